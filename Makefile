@@ -1,0 +1,39 @@
+# PRT Bake: set-up and common jobs. `make test` and `make demo` are all a new machine needs.
+SHELL := /bin/bash
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+
+.PHONY: test test-core demo bench study clean validate
+
+# Python 3.13: bpy >= 5.1 ships cp313 wheels only. Look it up on PATH, then through pyenv.
+PYTHON313 := $(shell \
+  for c in "$$PYTHON313" python3.13 "$$(command -v pyenv >/dev/null && PYENV_VERSION=3.13.0 pyenv which python3.13 2>/dev/null)"; do \
+    [ -n "$$c" ] && PYENV_VERSION=3.13.0 "$$c" -c 'import sys; assert sys.version_info[:2] == (3, 13)' 2>/dev/null && { echo "$$c"; break; }; \
+  done)
+
+$(STAMP): requirements.txt requirements-dev.txt
+	@if [ -z "$(PYTHON313)" ]; then \
+	  echo "error: Python 3.13 not found (bpy 5.3.1 needs it). Install it, or set PYTHON313=/path/to/python3.13." >&2; exit 1; fi
+	PYENV_VERSION=3.13.0 $(PYTHON313) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -r requirements-dev.txt
+	touch $(STAMP)
+
+test: $(STAMP)
+	$(PY) -m pytest
+
+test-core: $(STAMP)
+	$(PY) -m pytest tests/core
+
+demo: $(STAMP)
+	$(PY) scripts/demo.py --out out
+
+bench: $(STAMP)
+	$(PY) bench/run_all.py
+
+validate: $(STAMP)
+	$(PY) scripts/ext_tool.py validate
+
+clean:
+	rm -rf $(VENV) out .pytest_cache

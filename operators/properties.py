@@ -1,0 +1,71 @@
+"""Scene settings and the list of projected environments (``scene.prt``)."""
+
+from __future__ import annotations
+
+import bpy
+import numpy as np
+from bpy.props import (CollectionProperty, EnumProperty, IntProperty, PointerProperty,
+                       StringProperty)
+
+from ..prt_addon import sh
+
+WINDOWS = [
+    ("none", "None", "No windowing: the plain truncated projection"),
+    ("hann", "Hann", "Hann window: smooth fall-off, little ringing"),
+    ("lanczos", "Lanczos", "Lanczos σ-factors"),
+    ("nonneg", "Non-negative", "Keeps the reconstruction of any positive light ≥ 0 (blurriest)"),
+]
+
+
+class PRT_PG_environment(bpy.types.PropertyGroup):
+    """One projected environment; coefficients live in the ID property ``coeffs``."""
+
+    source: StringProperty(name="Source", description="Where the light was read from")
+    degree: IntProperty(name="Degree", min=0)
+
+    def set_coeffs(self, coeffs: np.ndarray) -> None:
+        c = np.asarray(coeffs, dtype=np.float64)
+        self.degree = sh.degree_of_count(c.shape[0])
+        self["coeffs"] = c.reshape(-1).tolist()
+
+    def get_coeffs(self) -> np.ndarray:
+        flat = np.asarray(self.get("coeffs", []), dtype=np.float64)
+        return flat.reshape(sh.sh_count(self.degree), 3)
+
+
+class PRT_PG_scene(bpy.types.PropertyGroup):
+    degree: IntProperty(name="Degree", description="SH degree L of the lighting ((L+1)² coefficients)",
+                        default=2, min=0, max=12)
+    window: EnumProperty(name="Window", items=WINDOWS, default="none",
+                         description="De-ringing window applied to the projected light")
+    cubemap_folder: StringProperty(name="Cubemap Folder", subtype="DIR_PATH",
+                                   description="Folder with posx/negx/posy/negy/posz/negz images")
+    environments: CollectionProperty(type=PRT_PG_environment)
+    active_environment: IntProperty(name="Active Environment", default=0, min=0)
+
+
+def store_environment(scene, name: str, coeffs, source: str) -> PRT_PG_environment:
+    """Add or replace the environment called ``name`` and make it active."""
+    envs = scene.prt.environments
+    index = envs.find(name)
+    item = envs[index] if index >= 0 else envs.add()
+    item.name = name
+    item.source = source
+    item.set_coeffs(coeffs)
+    scene.prt.active_environment = envs.find(name)
+    return item
+
+
+classes = (PRT_PG_environment, PRT_PG_scene)
+
+
+def register():
+    for cls in classes:
+        bpy.utils.register_class(cls)
+    bpy.types.Scene.prt = PointerProperty(type=PRT_PG_scene)
+
+
+def unregister():
+    del bpy.types.Scene.prt
+    for cls in reversed(classes):
+        bpy.utils.unregister_class(cls)

@@ -1,0 +1,32 @@
+"""Small image helpers for the demo and the study: tone-mapped PNG output with OpenImageIO."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+
+def linear_to_srgb(x: np.ndarray) -> np.ndarray:
+    x = np.clip(x, 0.0, 1.0)
+    return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055)
+
+
+def write_png(path: Path, linear_rgb: np.ndarray, exposure: float = 1.0) -> None:
+    """Write linear RGB (H, W, 3), row 0 at the top, as an 8-bit sRGB PNG."""
+    import OpenImageIO as oiio
+
+    img = (linear_to_srgb(np.asarray(linear_rgb, np.float64) * exposure) * 255 + 0.5).astype(np.uint8)
+    h, w = img.shape[:2]
+    out = oiio.ImageOutput.create(str(path))
+    if out is None:
+        raise RuntimeError(f"cannot write {path}: {oiio.geterror()}")
+    out.open(str(path), oiio.ImageSpec(w, h, 3, oiio.UINT8))
+    out.write_image(np.ascontiguousarray(img))
+    out.close()
+
+
+def box_downsample(img: np.ndarray, factor: int) -> np.ndarray:
+    h, w, c = img.shape
+    h2, w2 = h // factor, w // factor
+    return img[:h2 * factor, :w2 * factor].reshape(h2, factor, w2, factor, c).mean(axis=(1, 3))

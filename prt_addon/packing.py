@@ -1,0 +1,59 @@
+"""The one attribute packing layout, shared by the bake, the GLSL, the node group and the CPU.
+
+A vertex's transport is flattened to a stream of floats — mono: ``T[k]`` for k = 0..K−1;
+RGB: ``T[k, c]`` in the order k-major, then channel (r, g, b) — and that stream is cut into
+consecutive groups of 4 stored as point-domain ``FLOAT_COLOR`` attributes named
+``prt_0, prt_1, …`` (the last group zero-padded). Float ``i`` of the stream is component
+``i % 4`` of attribute ``prt_{i // 4}``.
+
+Examples: degree 2 mono = 9 floats = 3 attributes; degree 2 RGB = 27 floats = 7
+attributes; degree 3 RGB = 48 floats = 12 attributes.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+PREFIX = "prt_"
+GROUP = 4
+LAYOUT = "float4-stream-v1"
+EEVEE_ATTRIBUTE_LIMIT = 14  # Attribute nodes per Eevee material
+
+
+def float_count(K: int, rgb: bool) -> int:
+    return K * (3 if rgb else 1)
+
+
+def attribute_count(K: int, rgb: bool) -> int:
+    return math.ceil(float_count(K, rgb) / GROUP)
+
+
+def attribute_names(K: int, rgb: bool) -> list:
+    return [f"{PREFIX}{i}" for i in range(attribute_count(K, rgb))]
+
+
+def stream_index(k: int, channel: int, rgb: bool) -> tuple:
+    """(attribute index, component) holding coefficient ``k`` (and ``channel`` if RGB)."""
+    i = k * 3 + channel if rgb else k
+    return i // GROUP, i % GROUP
+
+
+def pack(T: np.ndarray) -> np.ndarray:
+    """Transport (V, K) or (V, K, 3) → (n_attributes, V, 4) float32."""
+    T = np.asarray(T, dtype=np.float32)
+    V = T.shape[0]
+    flat = T.reshape(V, -1)
+    n = math.ceil(flat.shape[1] / GROUP)
+    padded = np.zeros((V, n * GROUP), np.float32)
+    padded[:, :flat.shape[1]] = flat
+    return np.ascontiguousarray(padded.reshape(V, n, GROUP).transpose(1, 0, 2))
+
+
+def unpack(groups: np.ndarray, K: int, rgb: bool) -> np.ndarray:
+    """Inverse of :func:`pack`: (n_attributes, V, 4) → (V, K) or (V, K, 3) float32."""
+    g = np.asarray(groups, dtype=np.float32)
+    V = g.shape[1]
+    flat = g.transpose(1, 0, 2).reshape(V, -1)[:, :float_count(K, rgb)]
+    return flat.reshape(V, K, 3) if rgb else flat.reshape(V, K)

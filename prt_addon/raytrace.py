@@ -1,0 +1,97 @@
+"""Batched, multi-threaded ray queries with embreex.
+
+One :class:`Tracer` per bake holds all triangles (receivers and occluders) in world space.
+Each embreex call runs on one thread and releases the GIL, so rays are cut into batches
+spread over a pool of ``os.cpu_count()`` workers.
+
+Self-intersection: embreex has no ``tnear``, so ray origins are moved off the surface by
+:func:`offset_origins`: along the normal by ``ε = 1e-4·h + 32·ulp(|p|)``, where ``h`` is the
+mean length of the edges at the vertex (the local feature size: scale-invariant from 1e-4 to
+1e4) and the ulp term covers float32 rounding of large coordinates. Axis-aligned triangles
+need nothing special: the offset is along the normal, not along a coordinate axis.
+"""
+
+from __future__ import annotations
+
+import os
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+
+BATCH = 1 << 17  # rays per embreex call (≥ 10⁵)
+
+
+def edge_scale(verts: np.ndarray, tris: np.ndarray) -> np.ndarray:
+    """Mean length of the edges incident to each vertex (V,); 0 for loose vertices."""
+    V = verts.shape[0]
+    total = np.zeros(V)
+    count = np.zeros(V)
+    for a, b in ((0, 1), (1, 2), (2, 0)):
+        length = np.linalg.norm(verts[tris[:, a]] - verts[tris[:, b]], axis=1)
+        for end in (a, b):
+            total += np.bincount(tris[:, end], length, minlength=V)
+            count += np.bincount(tris[:, end], minlength=V)
+    return np.divide(total, count, out=np.zeros(V), where=count > 0)
+
+
+def offset_origins(points: np.ndarray, normals: np.ndarray, scale: np.ndarray) -> np.ndarray:
+    """Points moved by ``1e-4·scale + 32·ulp`` along their unit normals (float64 in)."""
+    mag = np.abs(points).max(axis=1)
+    ulp = np.spacing(mag.astype(np.float32)).astype(np.float64)
+    eps = 1e-4 * scale + 32.0 * ulp
+    return points + normals * eps[:, None]
+
+
+class Tracer:
+    """Occlusion and closest-hit queries against a fixed set of triangles (T, 3, 3)."""
+
+    def __init__(self, triangles: np.ndarray, workers: int | None = None):
+        from embreex import rtcore_scene
+        from embreex.mesh_construction import TriangleMesh
+
+        tri = np.ascontiguousarray(triangles, dtype=np.float32)
+        if tri.ndim != 3 or tri.shape[1:] != (3, 3):
+            raise ValueError(f"triangles must be (T, 3, 3), got {tri.shape}")
+        self.n_triangles = tri.shape[0]
+        self.workers = max(1, workers or os.cpu_count() or 1)
+        self._scene = rtcore_scene.EmbreeScene()
+        if self.n_triangles:
+            TriangleMesh(self._scene, tri)
+        self._pool = ThreadPoolExecutor(self.workers) if self.workers > 1 else None
+
+    def close(self):
+        if self._pool is not None:
+            self._pool.shutdown()
+            self._pool = None
+
+    def _map(self, fn, n: int):
+        spans = [(a, min(a + BATCH, n)) for a in range(0, n, BATCH)]
+        if self._pool is None or len(spans) == 1:
+            return [fn(a, b) for a, b in spans]
+        return list(self._pool.map(lambda ab: fn(*ab), spans))
+
+    def occluded(self, origins: np.ndarray, dirs: np.ndarray) -> np.ndarray:
+        """Bool (N,): does the ray hit anything? (directions need not be unit)."""
+        o = np.ascontiguousarray(origins, dtype=np.float32)
+        d = np.ascontiguousarray(dirs, dtype=np.float32)
+        if self.n_triangles == 0 or o.shape[0] == 0:
+            return np.zeros(o.shape[0], dtype=bool)
+        parts = self._map(lambda a, b: self._scene.run(o[a:b], d[a:b], query="OCCLUDED") != -1,
+                          o.shape[0])
+        return np.concatenate(parts)
+
+    def intersect(self, origins: np.ndarray, dirs: np.ndarray):
+        """Closest hit: ``(prim (N,) int32 with −1 = miss, u (N,), v (N,), t (N,))``."""
+        o = np.ascontiguousarray(origins, dtype=np.float32)
+        d = np.ascontiguousarray(dirs, dtype=np.float32)
+        n = o.shape[0]
+        if self.n_triangles == 0 or n == 0:
+            return (np.full(n, -1, np.int32), np.zeros(n, np.float32), np.zeros(n, np.float32),
+                    np.full(n, np.inf, np.float32))
+
+        def run(a, b):
+            r = self._scene.run(o[a:b], d[a:b], output=1)
+            return r["primID"], r["u"], r["v"], r["tfar"]
+
+        parts = self._map(run, n)
+        return tuple(np.concatenate([p[i] for p in parts]) for i in range(4))

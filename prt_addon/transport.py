@@ -1,0 +1,299 @@
+"""Diffuse PRT transport per vertex: unshadowed, shadowed, interreflected.
+
+For a vertex with unit normal ``n`` and SH degree ``L`` (``K = (L+1)²`` coefficients):
+
+* unshadowed  ``T = (1/π) ∫ max(n·ω, 0) Y(ω) dω = A_l Y_lm(n)`` (Funk–Hecke; no rays);
+* shadowed    ``T = (1/π) ∫ V(ω) max(n·ω, 0) Y(ω) dω`` (embreex occlusion);
+* interreflected: ``T_0 = ρ ⊙ T_shadowed`` and ``T_k = ρ ⊙ (B · T_{k−1})``, where the sparse
+  bounce operator ``B`` (V×V) holds, for each vertex, the cosine-weighted fraction of its
+  hemisphere that sees each other vertex (through the barycentrics of the closest hit).
+  The stored RGB transport is ``Σ_k T_k`` (V, K, 3).
+
+Shading (:mod:`.shading`): ``albedo · Σ_k L_k T_k`` for mono transport, ``Σ_k L_k T_k^rgb``
+for RGB, so a uniform sky of radiance 1 over an unoccluded vertex shades to ``albedo``.
+
+Estimator (:mod:`.sampling`): one cosine-distributed Fibonacci set of S local directions,
+shared by all vertices, each vertex's frame turned by its own random angle about ``n``.
+``Y`` is evaluated once on the local set (S×K); a chunk's local coefficients are one matrix
+product ``vis (C×S) · Y / S``, and an exact batched SH rotation (:mod:`.rotation`) takes them
+to world space — so ray casting dominates the cost.
+
+Only triangles of the receivers pass light on between bounces; hits on occluder-only
+geometry and on back faces block light and add nothing (they are not baked).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import raytrace, rotation, sampling, sh
+
+MODES = ("UNSHADOWED", "SHADOWED", "INTERREFLECTED")
+
+
+@dataclass
+class BakeResult:
+    """Transport (V, K) float32 mono, or (V, K, 3) float32 RGB for INTERREFLECTED."""
+
+    transport: np.ndarray
+    mode: str
+    degree: int
+    samples: int
+    seed: int
+    bounces: int = 0
+    bounce_energy: list = field(default_factory=list)
+    rays: int = 0
+    seconds: float = 0.0
+    warnings: list = field(default_factory=list)
+    invalid_vertices: int = 0
+    blocked_rays: int = 0
+    bounce_operator: object = None  # kept only with keep_operator=True
+
+
+def face_normals(verts: np.ndarray, tris: np.ndarray) -> np.ndarray:
+    """Area-weighted (unnormalised) face normals (T, 3): ``cross(b − a, c − a)``."""
+    v = np.asarray(verts, dtype=np.float64)
+    a, b, c = v[tris[:, 0]], v[tris[:, 1]], v[tris[:, 2]]
+    return np.cross(b - a, c - a)
+
+
+def vertex_normals(verts, tris, normals=None):
+    """Unit vertex normals (V, 3) and a validity mask (V,).
+
+    Given ``normals`` are used where finite and non-zero; elsewhere the area-weighted
+    average of the incident face normals, then the plain average of their unit normals
+    (a vertex of only zero-area triangles). Vertices with none of these (loose vertices)
+    are invalid and get zero transport.
+    """
+    verts = np.asarray(verts, dtype=np.float64)
+    V = verts.shape[0]
+    fn = face_normals(verts, tris)
+    area_sum = np.zeros((V, 3))
+    unit_sum = np.zeros((V, 3))
+    length = np.linalg.norm(fn, axis=1, keepdims=True)
+    unit = np.divide(fn, length, out=np.zeros_like(fn), where=length > 0)
+    for corner in range(3):
+        for axis in range(3):
+            area_sum[:, axis] += np.bincount(tris[:, corner], fn[:, axis], minlength=V)
+            unit_sum[:, axis] += np.bincount(tris[:, corner], unit[:, axis], minlength=V)
+    out = np.zeros((V, 3))
+    valid = np.zeros(V, dtype=bool)
+    candidates = [area_sum, unit_sum]
+    if normals is not None:
+        candidates.insert(0, np.asarray(normals, dtype=np.float64))
+    for cand in candidates:
+        n = np.linalg.norm(cand, axis=1)
+        ok = ~valid & np.isfinite(n) & (n > 1e-30)
+        out[ok] = cand[ok] / n[ok, None]
+        valid |= ok
+    return out, valid
+
+
+def unshadowed(normals: np.ndarray, L: int) -> np.ndarray:
+    """Analytic unshadowed transport (V, K) float64 for unit ``normals``."""
+    A = sh.diffuse_transfer_zonal(L)[sh.band_of(L)]
+    return sh.eval_sh(normals, L) * A[None, :]
+
+
+class SparseBounce:
+    """The bounce operator B as coalesced COO with sorted rows (any mesh size, numpy only)."""
+
+    def __init__(self, V: int):
+        self.V = V
+        self._parts = []
+
+    def add(self, rows, cols, vals):
+        key = rows.astype(np.int64) * self.V + cols
+        uniq, inv = np.unique(key, return_inverse=True)
+        self._parts.append((uniq, np.bincount(inv, vals, minlength=uniq.size)))
+
+    def finish(self):
+        keys = np.concatenate([k for k, _ in self._parts]) if self._parts else np.zeros(0, np.int64)
+        self.vals = (np.concatenate([v for _, v in self._parts]) if self._parts
+                     else np.zeros(0)).astype(np.float32)
+        self.rows, self.cols = keys // self.V, keys % self.V
+        self._parts = []
+
+    @property
+    def nnz(self) -> int:
+        return int(self.rows.size)
+
+    def apply(self, X: np.ndarray, block: int = 1 << 18) -> np.ndarray:
+        """``B @ X`` for X (V, ...) in bounded blocks of non-zeros."""
+        flat = np.ascontiguousarray(X.reshape(self.V, -1), dtype=np.float32)
+        out = np.zeros(flat.shape, np.float64)
+        for a in range(0, self.nnz, block):
+            r, c, w = self.rows[a:a + block], self.cols[a:a + block], self.vals[a:a + block]
+            starts = np.flatnonzero(np.r_[True, r[1:] != r[:-1]])
+            out[r[starts]] += np.add.reduceat(flat[c] * w[:, None], starts, axis=0)
+        return out.reshape(X.shape)
+
+
+class DenseBounce(SparseBounce):
+    """B as a dense float32 V×V matrix: for small meshes a BLAS product beats any gather."""
+
+    MAX_VERTICES = 10_000  # 400 MB at the limit
+
+    def __init__(self, V: int):
+        self.V = V
+        self.matrix = np.zeros((V, V), np.float32)
+
+    def add(self, rows, cols, vals):
+        if rows.size == 0:
+            return
+        lo, hi = int(rows.min()), int(rows.max()) + 1
+        block = np.bincount((rows - lo) * self.V + cols, vals, minlength=(hi - lo) * self.V)
+        self.matrix[lo:hi] += block.reshape(hi - lo, self.V)
+
+    def finish(self):
+        pass
+
+    @property
+    def nnz(self) -> int:
+        return int(np.count_nonzero(self.matrix))
+
+    def apply(self, X: np.ndarray, block: int = 0) -> np.ndarray:
+        flat = np.ascontiguousarray(X.reshape(self.V, -1), dtype=np.float32)
+        return (self.matrix @ flat).astype(np.float64).reshape(X.shape)
+
+
+def bounce_operator(V: int):
+    """A fresh bounce operator for V vertices: dense when small, sparse otherwise."""
+    return DenseBounce(V) if V <= DenseBounce.MAX_VERTICES else SparseBounce(V)
+
+
+def bake_steps(verts, tris, normals=None, *, mode="SHADOWED", degree=2, samples=256, seed=0,
+               bounces=0, albedo=None, occluders=None, tolerance=1e-3, max_bounces=32,
+               rays_per_chunk=1 << 20, workers=None, keep_operator=False):
+    """Generator of ``(fraction, phase)`` progress; its return value is a :class:`BakeResult`.
+
+    ``verts`` (V,3) and ``tris`` (T,3) are the receivers in world space; ``normals``
+    optional (V,3); ``occluders`` extra world-space triangles (M,3,3) that cast shadows;
+    ``albedo`` (V,3) or (3,) in [0,1] (INTERREFLECTED only; values > 1 are clamped with a
+    warning); ``bounces`` = 0 means "until the added energy < ``tolerance``" (capped at
+    ``max_bounces``). Stop iterating (or ``close()`` it) to cancel: nothing is returned.
+    """
+    t_start = time.perf_counter()
+    mode = mode.upper()
+    if mode not in MODES:
+        raise ValueError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
+    if samples < 1:
+        raise ValueError("samples must be >= 1")
+    verts = np.asarray(verts, dtype=np.float64)
+    tris = np.asarray(tris, dtype=np.int64).reshape(-1, 3)
+    V = verts.shape[0]
+    if tris.size and (tris.min() < 0 or tris.max() >= V):
+        raise ValueError("triangle indices out of range")
+    if not np.all(np.isfinite(verts)):
+        raise ValueError("vertex positions contain NaN/Inf")
+    K = sh.sh_count(degree)
+    n, valid = vertex_normals(verts, tris, normals)
+    result = BakeResult(np.zeros((V, K), np.float32), mode, degree, samples, seed,
+                        invalid_vertices=int((~valid).sum()))
+    if result.invalid_vertices:
+        result.warnings.append(f"{result.invalid_vertices} vertex/vertices without faces or a "
+                               "usable normal get zero transport")
+    yield 0.0, "normals"
+    T0 = np.zeros((V, K))
+    T0[valid] = unshadowed(n[valid], degree)
+    if mode == "UNSHADOWED":
+        result.transport = T0.astype(np.float32)
+        result.seconds = time.perf_counter() - t_start
+        yield 1.0, "done"
+        return result
+
+    rho = None
+    if mode == "INTERREFLECTED":
+        rho = np.broadcast_to(np.asarray(1.0 if albedo is None else albedo, np.float64), (V, 3))
+        if np.any(~np.isfinite(rho)):
+            raise ValueError("albedo contains NaN/Inf")
+        if rho.max() > 1.0 or rho.min() < 0.0:
+            result.warnings.append("albedo outside [0, 1] clamped (energy would not converge)")
+        rho = np.clip(rho, 0.0, 1.0)
+
+    receiver_tris = verts[tris].astype(np.float32)
+    all_tris = receiver_tris
+    if occluders is not None and len(occluders):
+        all_tris = np.concatenate([receiver_tris, np.asarray(occluders, np.float32).reshape(-1, 3, 3)])
+    tracer = raytrace.Tracer(all_tris, workers)
+    face_n = face_normals(verts, tris)
+    local = sampling.cosine_fibonacci(samples)
+    Y_local = sh.eval_sh(local, degree)  # (S, K), once
+    scale = raytrace.edge_scale(verts, tris)
+    origins_all = raytrace.offset_origins(verts, n, scale)
+    T = np.zeros((V, K))
+    bounce_op = bounce_operator(V) if mode == "INTERREFLECTED" else None
+    idx = np.flatnonzero(valid)
+    chunk = max(1, rays_per_chunk // samples)
+    try:
+        for a in range(0, idx.size, chunk):
+            vid = idx[a:a + chunk]
+            C = vid.size
+            frames = sampling.random_frames(n[vid], seed, first_index=int(vid[0]))
+            # Frame columns are (t, b, n): world direction = F · local.
+            dirs = (local @ frames.transpose(0, 2, 1)).reshape(-1, 3)
+            origins = np.repeat(origins_all[vid], samples, axis=0)
+            if bounce_op is None:
+                blocked = tracer.occluded(origins, dirs)
+            else:
+                prim, u, v, _ = tracer.intersect(origins, dirs)
+                blocked = prim >= 0
+                own = (prim >= 0) & (prim < tris.shape[0])
+                hit_rows = np.flatnonzero(own)
+                p = prim[hit_rows]
+                front = np.einsum("ij,ij->i", face_n[p], dirs[hit_rows]) < 0
+                hit_rows, p = hit_rows[front], p[front]
+                bu, bv = u[hit_rows].astype(np.float64), v[hit_rows].astype(np.float64)
+                bary = np.stack([1.0 - bu - bv, bu, bv], axis=1) / samples
+                rows = np.repeat(vid[hit_rows // samples], 3)
+                bounce_op.add(rows, tris[p].reshape(-1), bary.reshape(-1))
+            result.rays += dirs.shape[0]
+            result.blocked_rays += int(np.count_nonzero(blocked))
+            vis = (~blocked).reshape(C, samples).astype(np.float64)
+            t_local = vis @ Y_local / samples
+            T[vid] = rotation.rotate_batch(t_local, frames)
+            yield 0.9 * min(1.0, (a + C) / max(1, idx.size)), "rays"
+    finally:
+        tracer.close()
+
+    if bounce_op is None:
+        result.transport = T.astype(np.float32)
+    else:
+        bounce_op.finish()
+        if keep_operator:
+            result.bounce_operator = bounce_op
+        yield 0.9, "bounces"
+        current = T[:, :, None] * rho[:, None, :]
+        total = current.copy()
+        base = float(np.linalg.norm(total)) or 1.0
+        limit = bounces if bounces > 0 else max_bounces
+        for k in range(limit):
+            current = bounce_op.apply(current) * rho[:, None, :]
+            energy = float(np.linalg.norm(current)) / base
+            total += current
+            result.bounce_energy.append(energy)
+            result.bounces = k + 1
+            yield 0.9 + 0.1 * (k + 1) / limit, "bounces"
+            if bounces == 0 and energy < tolerance:
+                break
+        result.transport = total.astype(np.float32)
+    result.seconds = time.perf_counter() - t_start
+    yield 1.0, "done"
+    return result
+
+
+def drain(steps):
+    """Run a :func:`bake_steps` generator to the end and return its :class:`BakeResult`."""
+    while True:
+        try:
+            next(steps)
+        except StopIteration as stop:
+            return stop.value
+
+
+def bake(verts, tris, normals=None, **kwargs) -> BakeResult:
+    """:func:`bake_steps` run to completion (same arguments)."""
+    return drain(bake_steps(verts, tris, normals, **kwargs))

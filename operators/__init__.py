@@ -1,8 +1,9 @@
 """Blender glue: read scene data into arrays, call the core, write results. Thin."""
 
-from . import project, properties
+from . import bake, clear, project, properties
+from .attributes import read_transport  # noqa: F401  (public: decode a bake back to arrays)
 
-_modules = (properties, project)
+_modules = (properties, project, bake, clear)
 
 
 def register():

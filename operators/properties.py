@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import bpy
 import numpy as np
-from bpy.props import (CollectionProperty, EnumProperty, IntProperty, PointerProperty,
-                       StringProperty)
+from bpy.props import (BoolProperty, CollectionProperty, EnumProperty, FloatVectorProperty,
+                       IntProperty, PointerProperty, StringProperty)
 
 from ..prt_addon import sh
 
@@ -44,6 +44,14 @@ class PRT_PG_scene(bpy.types.PropertyGroup):
     active_environment: IntProperty(name="Active Environment", default=0, min=0)
 
 
+class PRT_PG_object(bpy.types.PropertyGroup):
+    use_albedo_override: BoolProperty(
+        name="Override Albedo", description="Use this colour instead of the material's base colour")
+    albedo_override: FloatVectorProperty(
+        name="Albedo", subtype="COLOR", size=3, min=0.0, max=1.0, default=(0.8, 0.8, 0.8),
+        description="Diffuse albedo for interreflection (linear)")
+
+
 def store_environment(scene, name: str, coeffs, source: str) -> PRT_PG_environment:
     """Add or replace the environment called ``name`` and make it active."""
     envs = scene.prt.environments
@@ -56,16 +64,18 @@ def store_environment(scene, name: str, coeffs, source: str) -> PRT_PG_environme
     return item
 
 
-classes = (PRT_PG_environment, PRT_PG_scene)
+classes = (PRT_PG_environment, PRT_PG_scene, PRT_PG_object)
 
 
 def register():
     for cls in classes:
         bpy.utils.register_class(cls)
     bpy.types.Scene.prt = PointerProperty(type=PRT_PG_scene)
+    bpy.types.Object.prt = PointerProperty(type=PRT_PG_object)
 
 
 def unregister():
+    del bpy.types.Object.prt
     del bpy.types.Scene.prt
     for cls in reversed(classes):
         bpy.utils.unregister_class(cls)

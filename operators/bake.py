@@ -1,0 +1,237 @@
+"""``prt.bake``: bake PRT transport for the selected meshes into their attributes.
+
+Flow: check every receiver and gather arrays (nothing written) → run the core bake as a
+generator (drained in ``execute``; stepped by a timer in ``invoke`` with ESC to cancel) →
+only when it finished, write all attributes and metadata. Failure or cancel writes nothing.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import bpy
+import numpy as np
+from bpy.props import EnumProperty, FloatProperty, IntProperty
+
+from ..prt_addon import packing, sh, transport
+from . import albedo as albedo_mod
+from .attributes import AttributeConflict, check_writable, write_transport
+from .scene_data import (SceneDataError, check_receiver, check_topology, evaluated_mesh,
+                         occluder_objects, occluder_triangles)
+
+MODE_ITEMS = [
+    ("UNSHADOWED", "Unshadowed", "Cosine transfer only: analytic, no rays"),
+    ("SHADOWED", "Shadowed", "Self- and inter-object shadows from the environment"),
+    ("INTERREFLECTED", "Interreflected", "Shadows plus diffuse bounces coloured by the albedo (RGB)"),
+]
+OCCLUDER_ITEMS = [
+    ("VISIBLE", "Visible Objects", "Every visible object that casts shadows blocks light"),
+    ("SELECTED", "Selected Objects", "Only the selected objects block light"),
+    ("NONE", "Receivers Only", "Only the baked objects block light"),
+]
+
+
+@dataclass
+class BakeJob:
+    """Everything a bake needs, gathered up front as arrays (no bpy access while baking)."""
+
+    receivers: list
+    offsets: list  # first global vertex index of each receiver
+    verts: np.ndarray
+    tris: np.ndarray
+    normals: np.ndarray
+    albedo: np.ndarray
+    occluders: np.ndarray
+    occluder_names: list
+    notes: list = field(default_factory=list)
+
+
+def bake_params(op) -> dict:
+    return dict(mode=op.mode, degree=op.degree, samples=op.samples, seed=op.seed,
+                bounces=op.bounces, tolerance=op.tolerance)
+
+
+def prepare_job(context, objects, occluders: str, mode: str, degree: int) -> BakeJob:
+    """Validate the receivers and read their evaluated geometry; raises on bad input."""
+    receivers = [o for o in objects]
+    if not receivers:
+        raise SceneDataError("nothing selected: select the mesh objects to bake")
+    notes = []
+    meshes = [o for o in receivers if o.type == "MESH"]
+    for o in receivers:
+        if o.type != "MESH":
+            notes.append(f"skipped '{o.name}' ({o.type.lower()}): only meshes hold baked attributes")
+    if not meshes:
+        raise SceneDataError("no mesh among the selected objects: " + "; ".join(notes))
+    seen = {}
+    for o in meshes:
+        check_receiver(o)
+        if o.data.name in seen:
+            raise SceneDataError(f"'{o.name}' and '{seen[o.data.name]}' share mesh '{o.data.name}': "
+                                 "make it single-user (Object › Relations) to bake both")
+        seen[o.data.name] = o.name
+        check_writable(o.data, packing.attribute_names(sh.sh_count(degree), mode == "INTERREFLECTED"))
+    depsgraph = context.evaluated_depsgraph_get()
+    parts, offsets, albedos, count = [], [], [], 0
+    for o in meshes:
+        sources = albedo_mod.sources_for(o) if mode == "INTERREFLECTED" else []
+        arrays = evaluated_mesh(o, depsgraph, with_uv=any(s.kind == "image" for s in sources),
+                                colors=albedo_mod.needed_attributes(sources))
+        check_topology(o, arrays)
+        parts.append(arrays)
+        offsets.append(count)
+        count += arrays.verts.shape[0]
+        if mode == "INTERREFLECTED":
+            albedos.append(albedo_mod.vertex_albedo(o, arrays, sources, notes))
+    occ_objects = occluder_objects(context, meshes, occluders) if mode != "UNSHADOWED" else []
+    verts = np.concatenate([p.verts for p in parts])
+    tris = np.concatenate([p.tris + off for p, off in zip(parts, offsets)])
+    normals = np.concatenate([p.normals for p in parts])
+    alb = np.concatenate(albedos) if albedos else np.zeros((0, 3))
+    return BakeJob(meshes, offsets, verts, tris, normals, alb,
+                   occluder_triangles(occ_objects, depsgraph), [o.name for o in occ_objects], notes)
+
+
+def job_steps(job: BakeJob, params: dict):
+    kwargs = dict(params)
+    if kwargs["mode"] == "INTERREFLECTED":
+        kwargs["albedo"] = job.albedo
+    return transport.bake_steps(job.verts, job.tris, job.normals, occluders=job.occluders, **kwargs)
+
+
+def commit(job: BakeJob, result: transport.BakeResult, params: dict) -> None:
+    """Write every receiver's slice of the result (called only after a finished bake)."""
+    for obj, start in zip(job.receivers, job.offsets):
+        V = len(obj.data.vertices)
+        meta = {"mode": result.mode, "samples": result.samples, "seed": result.seed,
+                "bounces": result.bounces, "bounce_energy": list(result.bounce_energy),
+                "tolerance": params["tolerance"], "seconds": round(result.seconds, 4),
+                "rays": result.rays, "occluders": job.occluder_names,
+                "baked_at": time.strftime("%Y-%m-%d %H:%M:%S")}
+        write_transport(obj.data, result.transport[start:start + V], meta)
+
+
+def summary(job: BakeJob, result: transport.BakeResult) -> str:
+    text = (f"PRT {result.mode.lower()} bake of {len(job.receivers)} object(s), "
+            f"{job.verts.shape[0]} vertices, degree {result.degree}: {result.rays:,} rays in "
+            f"{result.seconds:.2f} s")
+    if result.mode == "INTERREFLECTED":
+        text += f", {result.bounces} bounce(s)"
+    return text
+
+
+class PRT_OT_bake(bpy.types.Operator):
+    """Bake precomputed radiance transfer for the selected meshes into their attributes"""
+
+    bl_idname = "prt.bake"
+    bl_label = "Bake PRT"
+    bl_options = {"REGISTER", "UNDO"}
+
+    mode: EnumProperty(name="Mode", items=MODE_ITEMS, default="SHADOWED")
+    degree: IntProperty(name="Degree", default=2, min=0, max=8,
+                        description="SH degree L: (L+1)² coefficients per vertex (and per channel in RGB)")
+    samples: IntProperty(name="Samples", default=256, min=1, max=1 << 20,
+                         description="Rays per vertex (cosine-weighted quasi-Monte-Carlo)")
+    bounces: IntProperty(name="Bounces", default=0, min=0, max=64,
+                         description="Interreflection bounces; 0 = until the added energy is below the tolerance")
+    tolerance: FloatProperty(name="Tolerance", default=1e-3, min=1e-6, max=0.5,
+                             description="Stop bouncing when a bounce adds less than this fraction")
+    seed: IntProperty(name="Seed", default=0, min=0)
+    occluders: EnumProperty(name="Occluders", items=OCCLUDER_ITEMS, default="VISIBLE")
+
+    _timer = None
+    _steps = None
+    _job = None
+
+    @classmethod
+    def poll(cls, context):
+        if context.mode != "OBJECT":
+            cls.poll_message_set("Switch to Object Mode to bake")
+            return False
+        if not any(o.type == "MESH" for o in context.selected_objects):
+            cls.poll_message_set("Select at least one mesh object")
+            return False
+        return True
+
+    def _prepare(self, context):
+        try:
+            self._job = prepare_job(context, context.selected_objects, self.occluders, self.mode,
+                                    self.degree)
+        except (SceneDataError, AttributeConflict, ValueError) as exc:
+            self.report({"ERROR"}, str(exc))
+            return False
+        for note in self._job.notes:
+            self.report({"WARNING"}, note)
+        return True
+
+    def _finish(self, result):
+        commit(self._job, result, bake_params(self))
+        for w in result.warnings:
+            self.report({"WARNING"}, w)
+        self.report({"INFO"}, summary(self._job, result))
+        return {"FINISHED"}
+
+    def execute(self, context):
+        if not self._prepare(context):
+            return {"CANCELLED"}
+        try:
+            result = transport.drain(job_steps(self._job, bake_params(self)))
+        except ValueError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        return self._finish(result)
+
+    def invoke(self, context, event):
+        if bpy.app.background:
+            return self.execute(context)
+        if not self._prepare(context):
+            return {"CANCELLED"}
+        self._steps = job_steps(self._job, bake_params(self))
+        wm = context.window_manager
+        self._timer = wm.event_timer_add(0.05, window=context.window)
+        wm.progress_begin(0, 100)
+        wm.modal_handler_add(self)
+        return {"RUNNING_MODAL"}
+
+    def _end(self, context):
+        wm = context.window_manager
+        wm.event_timer_remove(self._timer)
+        wm.progress_end()
+        context.workspace.status_text_set(None)
+
+    def modal(self, context, event):
+        if event.type == "ESC":
+            self._steps.close()
+            self._end(context)
+            self.report({"WARNING"}, "PRT bake cancelled: nothing was written")
+            return {"CANCELLED"}
+        if event.type != "TIMER":
+            return {"PASS_THROUGH"}
+        deadline = time.perf_counter() + 0.1
+        try:
+            while time.perf_counter() < deadline:
+                fraction, phase = next(self._steps)
+                context.window_manager.progress_update(int(100 * fraction))
+                context.workspace.status_text_set(f"PRT bake: {phase} {100 * fraction:.0f}%  (Esc to cancel)")
+        except StopIteration as stop:
+            self._end(context)
+            return self._finish(stop.value)
+        except ValueError as exc:
+            self._end(context)
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        return {"RUNNING_MODAL"}
+
+
+classes = (PRT_OT_bake,)
+
+
+def register():
+    for cls in classes:
+        bpy.utils.register_class(cls)
+
+
+def unregister():
+    for cls in reversed(classes):
+        bpy.utils.unregister_class(cls)

@@ -1,0 +1,43 @@
+"""``prt.clear_bake``: remove PRT Bake's attributes and metadata (and nothing else)."""
+
+import bpy
+
+from .attributes import META_KEY, remove_ours
+
+
+class PRT_OT_clear_bake(bpy.types.Operator):
+    """Remove the baked PRT attributes from the selected meshes (other attributes are kept)"""
+
+    bl_idname = "prt.clear_bake"
+    bl_label = "Clear PRT Bake"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        if not any(o.type == "MESH" and META_KEY in o.data for o in context.selected_objects):
+            cls.poll_message_set("No selected mesh holds a PRT bake")
+            return False
+        return context.mode == "OBJECT"
+
+    def execute(self, context):
+        done = 0
+        for obj in context.selected_objects:
+            if obj.type == "MESH" and META_KEY in obj.data and obj.data.library is None:
+                remove_ours(obj.data)
+                obj.data.update()
+                done += 1
+        self.report({"INFO"}, f"Cleared the PRT bake of {done} mesh(es)")
+        return {"FINISHED"}
+
+
+classes = (PRT_OT_clear_bake,)
+
+
+def register():
+    for cls in classes:
+        bpy.utils.register_class(cls)
+
+
+def unregister():
+    for cls in reversed(classes):
+        bpy.utils.unregister_class(cls)

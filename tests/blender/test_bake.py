@@ -1,0 +1,221 @@
+"""The bake operator: attributes written right, bad input refused with nothing changed."""
+
+import bpy
+import numpy as np
+import pytest
+from bpy_scenes import add_mesh, select_only, uniform_world
+
+
+@pytest.fixture
+def core(addon):
+    class Core:
+        envmap = addon.sub("prt_addon.envmap")
+        shading = addon.sub("prt_addon.shading")
+        ops = addon.sub("operators")
+    return Core
+
+
+def _shade_white(core, obj, albedo=None):
+    T, meta = core.ops.read_transport(obj)
+    light = core.envmap.project_constant([1, 1, 1], meta["degree"])
+    return core.shading.shade(T, light, albedo), meta
+
+
+def _attribute_snapshot(mesh):
+    out = {}
+    for a in mesh.attributes:
+        if a.name.startswith("."):
+            continue
+        width = {"FLOAT_COLOR": 4, "BYTE_COLOR": 4, "FLOAT_VECTOR": 3, "FLOAT": 1, "INT": 1,
+                 "FLOAT2": 2, "BOOLEAN": 1}.get(a.data_type)
+        if width is None:
+            continue
+        key = {"FLOAT_COLOR": "color", "BYTE_COLOR": "color", "FLOAT_VECTOR": "vector",
+               "FLOAT2": "vector"}.get(a.data_type, "value")
+        buf = np.empty(len(a.data) * width, np.float64 if a.data_type != "BOOLEAN" else bool)
+        a.data.foreach_get(key, buf)
+        out[a.name] = (a.domain, a.data_type, buf.tobytes())
+    return out
+
+
+def test_unshadowed_plane_under_white_sky_is_albedo(scene, core):
+    uniform_world(scene)
+    plane = add_mesh("grid", x_subdivisions=4, y_subdivisions=4, size=2)
+    select_only(plane)
+    assert bpy.ops.prt.bake(mode="UNSHADOWED", degree=2) == {"FINISHED"}
+    shaded, meta = _shade_white(core, plane, albedo=(0.25, 0.5, 1.0))
+    np.testing.assert_allclose(shaded, np.tile([0.25, 0.5, 1.0], (len(plane.data.vertices), 1)), atol=1e-6)
+    assert meta["mode"] == "UNSHADOWED" and meta["rays"] == 0
+    assert meta["attributes"] == ["prt_0", "prt_1", "prt_2"]
+    assert all(plane.data.attributes[n].data_type == "FLOAT_COLOR" and plane.data.attributes[n].domain == "POINT"
+               for n in meta["attributes"])
+
+
+def test_sphere_over_plane_through_the_operator(scene, core):
+    uniform_world(scene)
+    plane = add_mesh("grid", x_subdivisions=40, y_subdivisions=40, size=40)
+    sphere = add_mesh("uv_sphere", segments=64, ring_count=32, radius=1.0, location=(0, 0, 2.5))
+    select_only(plane)
+    assert bpy.ops.prt.bake(mode="SHADOWED", degree=2, samples=4096, occluders="VISIBLE") == {"FINISHED"}
+    shaded, meta = _shade_white(core, plane)
+    co = np.array([v.co for v in plane.data.vertices])
+    below = int(np.argmin(np.linalg.norm(co, axis=1)))
+    assert shaded[below, 0] == pytest.approx(1 - (1 / 2.5) ** 2, rel=1e-2)
+    assert meta["occluders"] == [sphere.name]
+    assert "prt_bake" not in sphere.data  # occluders are not written to
+
+
+def test_object_transform_is_honoured(scene, core):
+    uniform_world(scene)
+    plane = add_mesh("grid", x_subdivisions=2, y_subdivisions=2, size=2, rotation=(np.pi, 0, 0))
+    select_only(plane)
+    bpy.ops.prt.bake(mode="UNSHADOWED", degree=1)
+    T, _ = core.ops.read_transport(plane)
+    # the plane faces −Z in the world: T_10 = A_1 Y_10(−Z) = −(2/3)·√(3/4π)
+    np.testing.assert_allclose(T[:, 2], -(2 / 3) * np.sqrt(3 / (4 * np.pi)), rtol=1e-6)
+    np.testing.assert_allclose(T[:, [1, 3]], 0, atol=1e-6)
+
+
+def test_rebake_at_another_degree_replaces_ours_only(scene, core):
+    uniform_world(scene)
+    plane = add_mesh("grid", x_subdivisions=3, y_subdivisions=3, size=2)
+    plane.data.attributes.new("user_paint", "FLOAT_COLOR", "POINT")
+    plane.data.color_attributes.active_color_name = "user_paint"
+    select_only(plane)
+    bpy.ops.prt.bake(mode="UNSHADOWED", degree=4)  # 25 floats → 7 attributes
+    assert len([a for a in plane.data.attributes if a.name.startswith("prt_")]) == 7
+    bpy.ops.prt.bake(mode="UNSHADOWED", degree=1)  # 4 floats → 1 attribute
+    names = sorted(a.name for a in plane.data.attributes if a.name.startswith("prt_"))
+    assert names == ["prt_0"]
+    assert "user_paint" in plane.data.attributes
+    assert plane.data.color_attributes.active_color_name == "user_paint"
+    bpy.ops.prt.clear_bake()
+    assert not [a for a in plane.data.attributes if a.name.startswith("prt_")]
+    assert "prt_bake" not in plane.data and "user_paint" in plane.data.attributes
+
+
+def test_user_attribute_with_our_name_is_never_overwritten(scene):
+    uniform_world(scene)
+    plane = add_mesh("grid", x_subdivisions=3, y_subdivisions=3, size=2)
+    attr = plane.data.attributes.new("prt_1", "FLOAT", "POINT")
+    attr.data.foreach_set("value", np.arange(len(attr.data), dtype=np.float32))
+    before = _attribute_snapshot(plane.data)
+    select_only(plane)
+    with pytest.raises(RuntimeError, match="prt_1"):
+        bpy.ops.prt.bake(mode="UNSHADOWED", degree=2)
+    assert _attribute_snapshot(plane.data) == before
+    assert "prt_bake" not in plane.data
+
+
+def test_topology_changing_modifier_is_refused(scene):
+    uniform_world(scene)
+    cube = add_mesh("cube")
+    cube.modifiers.new("Subdivision", "SUBSURF")
+    select_only(cube)
+    before = _attribute_snapshot(cube.data)
+    with pytest.raises(RuntimeError, match="modifiers change the vertex count"):
+        bpy.ops.prt.bake(mode="SHADOWED", samples=16)
+    assert _attribute_snapshot(cube.data) == before
+
+
+def test_deforming_modifier_bakes_the_evaluated_shape(scene, core):
+    uniform_world(scene)
+    plane = add_mesh("grid", x_subdivisions=4, y_subdivisions=4, size=2)
+    mod = plane.modifiers.new("Flip", "SIMPLE_DEFORM")
+    mod.deform_method, mod.angle, mod.deform_axis = "BEND", np.pi, "X"
+    select_only(plane)
+    assert bpy.ops.prt.bake(mode="UNSHADOWED", degree=1) == {"FINISHED"}
+    T, _ = core.ops.read_transport(plane)
+    assert T[:, 1:].std() > 0.05  # normals of the bent shape differ, the flat base mesh's would not
+
+
+def test_non_mesh_selection(scene):
+    uniform_world(scene)
+    bpy.ops.object.text_add()
+    text = bpy.context.active_object
+    select_only(text)
+    with pytest.raises(RuntimeError, match="poll"):
+        bpy.ops.prt.bake()  # poll refuses: "Select at least one mesh object"
+    plane = add_mesh("grid", size=2)
+    select_only(plane, text)
+    assert bpy.ops.prt.bake(mode="SHADOWED", samples=16) == {"FINISHED"}
+    assert "prt_bake" in plane.data
+
+
+def test_nothing_selected_and_edit_mode_are_refused(scene):
+    uniform_world(scene)
+    plane = add_mesh("grid", size=2)
+    select_only()
+    with pytest.raises(RuntimeError):
+        bpy.ops.prt.bake()
+    select_only(plane)
+    bpy.ops.object.mode_set(mode="EDIT")
+    try:
+        with pytest.raises(RuntimeError):
+            bpy.ops.prt.bake()
+    finally:
+        bpy.ops.object.mode_set(mode="OBJECT")
+    assert "prt_bake" not in plane.data
+
+
+def test_shared_mesh_is_refused(scene):
+    uniform_world(scene)
+    a = add_mesh("grid", size=2)
+    b = bpy.data.objects.new("Linked copy", a.data)
+    scene.collection.objects.link(b)
+    select_only(a, b)
+    with pytest.raises(RuntimeError, match="share mesh"):
+        bpy.ops.prt.bake(samples=8)
+
+
+def test_same_seed_same_attributes_and_save_load(scene, core, tmp_path):
+    uniform_world(scene)
+    monkey = add_mesh("monkey")
+    select_only(monkey)
+    bpy.ops.prt.bake(mode="SHADOWED", degree=2, samples=64, seed=4)
+    first, _ = core.ops.read_transport(monkey)
+    bpy.ops.prt.bake(mode="SHADOWED", degree=2, samples=64, seed=4)
+    second, _ = core.ops.read_transport(monkey)
+    np.testing.assert_array_equal(first, second)
+    path = tmp_path / "baked.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    bpy.ops.wm.open_mainfile(filepath=str(path))
+    loaded, meta = core.ops.read_transport(bpy.data.objects["Suzanne"])
+    np.testing.assert_array_equal(loaded, first)
+    assert meta["samples"] == 64 and meta["degree"] == 2 and meta["layout"] == "float4-stream-v1"
+
+
+def test_interreflected_reads_material_albedo(scene, core):
+    uniform_world(scene)
+    plane = add_mesh("grid", x_subdivisions=3, y_subdivisions=3, size=2)
+    mat = bpy.data.materials.new("Paint")
+    mat.node_tree.nodes["Principled BSDF"].inputs["Base Color"].default_value = (0.2, 0.4, 0.6, 1)
+    plane.data.materials.append(mat)
+    select_only(plane)
+    bpy.ops.prt.bake(mode="INTERREFLECTED", degree=2, samples=32)
+    shaded, meta = _shade_white(core, plane)
+    assert meta["rgb"]
+    np.testing.assert_allclose(shaded, np.tile([0.2, 0.4, 0.6], (len(plane.data.vertices), 1)), rtol=2e-2)
+    plane.prt.use_albedo_override = True
+    plane.prt.albedo_override = (1.0, 0.0, 0.5)
+    bpy.ops.prt.bake(mode="INTERREFLECTED", degree=2, samples=32)
+    shaded, _ = _shade_white(core, plane)
+    np.testing.assert_allclose(shaded[0], [1.0, 0.0, 0.5], atol=2e-2)
+
+
+def test_albedo_from_colour_attribute(scene, core):
+    uniform_world(scene)
+    plane = add_mesh("grid", x_subdivisions=3, y_subdivisions=3, size=2)
+    col = plane.data.color_attributes.new("Col", "FLOAT_COLOR", "POINT")
+    values = np.tile([0.1, 0.7, 0.3, 1.0], len(col.data)).astype(np.float32)
+    col.data.foreach_set("color", values)
+    mat = bpy.data.materials.new("Painted")
+    nodes = mat.node_tree.nodes
+    attr = nodes.new("ShaderNodeVertexColor")
+    attr.layer_name = "Col"
+    mat.node_tree.links.new(attr.outputs["Color"], nodes["Principled BSDF"].inputs["Base Color"])
+    plane.data.materials.append(mat)
+    select_only(plane)
+    bpy.ops.prt.bake(mode="INTERREFLECTED", degree=1, samples=16)
+    shaded, _ = _shade_white(core, plane)
+    np.testing.assert_allclose(shaded, np.tile([0.1, 0.7, 0.3], (len(plane.data.vertices), 1)), rtol=2e-2)

@@ -21,6 +21,7 @@ $(STAMP): requirements.txt requirements-dev.txt
 	touch $(STAMP)
 
 test: $(STAMP)
+	$(PY) -m ruff check .
 	$(PY) -m pytest
 
 test-core: $(STAMP)
@@ -30,7 +31,9 @@ demo: $(STAMP)
 	$(PY) scripts/demo.py --out out
 
 bench: $(STAMP)
-	$(PY) bench/run_all.py
+	$(PY) bench/bench_sh.py
+	$(PY) bench/bench_transport.py
+	$(PY) bench/bench_memory.py
 
 validate: $(STAMP)
 	$(PY) scripts/ext_tool.py validate

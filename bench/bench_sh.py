@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from prt_addon import rotation, sh  # noqa: E402
+from prt_addon import rotation, sh
 
 
 def best_of(fn, repeats=5):
@@ -26,14 +26,14 @@ def main():
     d = np.random.default_rng(0).normal(size=(2_000_000, 3))
     sh.eval_sh(d[:10], 2)
     for L in (2, 4, 8):
-        t = best_of(lambda: sh.eval_sh(d, L), 3)
+        t = best_of(lambda L=L: sh.eval_sh(d, L), 3)
         print(f"eval_sh L={L}: {d.shape[0] / t / 1e6:6.2f} M directions/s")
     R = np.linalg.qr(np.random.default_rng(1).normal(size=(3, 3)))[0]
     R *= np.sign(np.linalg.det(R))
     for L in (2, 4, 8):
         c = np.ones((sh.sh_count(L), 3))
         rotation.rotate_coeffs(c, R)
-        t = best_of(lambda: [rotation.rotate_coeffs(c, R) for _ in range(100)]) / 100
+        t = best_of(lambda c=c: [rotation.rotate_coeffs(c, R) for _ in range(100)]) / 100
         print(f"rotate (build + apply) L={L}: {t * 1e3:.3f} ms  (target ≤ 1 ms for L ≤ 4)")
 
 

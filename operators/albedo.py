@@ -85,7 +85,7 @@ def _sample_bilinear(pixels: np.ndarray, uv: np.ndarray) -> np.ndarray:
     y = (1.0 - uv[:, 1] % 1.0) * H - 0.5
     x0, y0 = np.floor(x).astype(int), np.floor(y).astype(int)
     fx, fy = (x - x0)[:, None], (y - y0)[:, None]
-    def px(yy, xx):  # noqa: E306
+    def px(yy, xx):
         return pixels[yy % H, xx % W]
     return ((1 - fx) * (1 - fy) * px(y0, x0) + fx * (1 - fy) * px(y0, x0 + 1)
             + (1 - fx) * fy * px(y0 + 1, x0) + fx * fy * px(y0 + 1, x0 + 1))

@@ -17,8 +17,14 @@ from bpy.props import EnumProperty, FloatProperty, IntProperty
 from ..prt_addon import packing, sh, transport
 from . import albedo as albedo_mod
 from .attributes import AttributeConflict, check_writable, write_transport
-from .scene_data import (SceneDataError, check_receiver, check_topology, evaluated_mesh,
-                         occluder_objects, occluder_triangles)
+from .scene_data import (
+    SceneDataError,
+    check_receiver,
+    check_topology,
+    evaluated_mesh,
+    occluder_objects,
+    occluder_triangles,
+)
 
 MODE_ITEMS = [
     ("UNSHADOWED", "Unshadowed", "Cosine transfer only: analytic, no rays"),
@@ -213,7 +219,8 @@ class PRT_OT_bake(bpy.types.Operator):
             while time.perf_counter() < deadline:
                 fraction, phase = next(self._steps)
                 context.window_manager.progress_update(int(100 * fraction))
-                context.workspace.status_text_set(f"PRT bake: {phase} {100 * fraction:.0f}%  (Esc to cancel)")
+                context.workspace.status_text_set(
+                    f"PRT bake: {phase} {100 * fraction:.0f}%  (Esc to cancel)")
         except StopIteration as stop:
             self._end(context)
             return self._finish(stop.value)

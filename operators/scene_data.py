@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import bpy
 import numpy as np
 
 MESH_LIKE = {"MESH", "CURVE", "SURFACE", "FONT", "META", "CURVES"}

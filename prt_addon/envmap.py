@@ -30,20 +30,20 @@ from . import sh
 
 __all__ = [
     "FACE_NAMES",
-    "equirect_directions",
-    "equirect_row_solid_angles",
-    "project_equirect",
+    "LoadedImage",
     "cubemap_directions",
     "cubemap_texel_solid_angles",
-    "project_cubemap",
+    "equirect_directions",
+    "equirect_row_solid_angles",
+    "load_cubemap_folder",
+    "load_image",
     "project_constant",
+    "project_cubemap",
     "project_directions",
+    "project_equirect",
     "reconstruct",
     "render_equirect",
-    "LoadedImage",
     "sanitize",
-    "load_image",
-    "load_cubemap_folder",
     "srgb_to_linear",
 ]
 

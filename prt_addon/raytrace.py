@@ -64,6 +64,43 @@ class Tracer:
             self._pool.shutdown()
             self._pool = None
 
+    def map_ordered(self, fn, items, inflight: int | None = None):
+        """Yield ``fn(item)`` in order, running up to ``inflight`` items at once on the pool.
+
+        Whole work items (ray generation, tracing, reduction) run on the workers, so the
+        numpy work around the rays overlaps with tracing instead of idling the other cores.
+        """
+        items = list(items)
+        if self._pool is None:
+            for item in items:
+                yield fn(item)
+            return
+        inflight = inflight or 2 * self.workers
+        pending = []
+        for item in items:
+            pending.append(self._pool.submit(fn, item))
+            if len(pending) >= inflight:
+                yield pending.pop(0).result()
+        for fut in pending:
+            yield fut.result()
+
+    def occluded_batch(self, origins: np.ndarray, dirs: np.ndarray) -> np.ndarray:
+        """Like :meth:`occluded` but in the calling thread (for work already on the pool)."""
+        if self.n_triangles == 0 or origins.shape[0] == 0:
+            return np.zeros(origins.shape[0], dtype=bool)
+        return self._scene.run(np.ascontiguousarray(origins, np.float32),
+                               np.ascontiguousarray(dirs, np.float32), query="OCCLUDED") != -1
+
+    def intersect_batch(self, origins: np.ndarray, dirs: np.ndarray):
+        """Like :meth:`intersect` but in the calling thread."""
+        n = origins.shape[0]
+        if self.n_triangles == 0 or n == 0:
+            return (np.full(n, -1, np.int32), np.zeros(n, np.float32), np.zeros(n, np.float32),
+                    np.full(n, np.inf, np.float32))
+        r = self._scene.run(np.ascontiguousarray(origins, np.float32),
+                            np.ascontiguousarray(dirs, np.float32), output=1)
+        return r["primID"], r["u"], r["v"], r["tfar"]
+
     def _map(self, fn, n: int):
         spans = [(a, min(a + BATCH, n)) for a in range(0, n, BATCH)]
         if self._pool is None or len(spans) == 1:

@@ -22,8 +22,14 @@ import numpy as np
 
 from . import sh
 
-__all__ = ["orthonormalize", "sh_rotation", "rotation_blocks", "rotate_coeffs", "rotate_batch",
-           "block_diagonal"]
+__all__ = [
+    "block_diagonal",
+    "orthonormalize",
+    "rotate_batch",
+    "rotate_coeffs",
+    "rotation_blocks",
+    "sh_rotation",
+]
 
 
 @lru_cache(maxsize=32)

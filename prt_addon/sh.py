@@ -26,17 +26,17 @@ import math
 import numpy as np
 
 __all__ = [
-    "sh_count",
-    "sh_index",
-    "band_of",
-    "eval_sh",
-    "normalize_dirs",
-    "legendre_q",
+    "apply_window",
     "azimuthal",
+    "band_of",
     "clamped_cosine_zonal",
     "diffuse_transfer_zonal",
+    "eval_sh",
+    "legendre_q",
+    "normalize_dirs",
+    "sh_count",
+    "sh_index",
     "window",
-    "apply_window",
 ]
 
 

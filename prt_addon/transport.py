@@ -32,6 +32,7 @@ import numpy as np
 from . import raytrace, rotation, sampling, sh
 
 MODES = ("UNSHADOWED", "SHADOWED", "INTERREFLECTED")
+SPARSE_BYTES_LIMIT = 6 << 30  # refuse interreflection bakes whose operator could exceed this
 
 
 @dataclass
@@ -220,42 +221,56 @@ def bake_steps(verts, tris, normals=None, *, mode="SHADOWED", degree=2, samples=
         all_tris = np.concatenate([receiver_tris, np.asarray(occluders, np.float32).reshape(-1, 3, 3)])
     tracer = raytrace.Tracer(all_tris, workers)
     face_n = face_normals(verts, tris)
-    local = sampling.cosine_fibonacci(samples)
-    Y_local = sh.eval_sh(local, degree)  # (S, K), once
+    local = sampling.cosine_fibonacci(samples).astype(np.float32)
+    Y_local = sh.eval_sh(local.astype(np.float64), degree)  # (S, K) float64, once
     scale = raytrace.edge_scale(verts, tris)
-    origins_all = raytrace.offset_origins(verts, n, scale)
+    origins_all = raytrace.offset_origins(verts, n, scale).astype(np.float32)
     T = np.zeros((V, K))
     bounce_op = bounce_operator(V) if mode == "INTERREFLECTED" else None
+    if isinstance(bounce_op, SparseBounce) and not isinstance(bounce_op, DenseBounce):
+        worst = V * min(3 * samples, V) * 20  # bytes of a fully populated operator
+        if worst > SPARSE_BYTES_LIMIT:
+            raise ValueError(f"interreflection of {V:,} vertices at {samples} samples could need "
+                             f"{worst / 2**30:.1f} GB for the bounce operator; use fewer samples "
+                             f"(≤ {SPARSE_BYTES_LIMIT // (20 * 3 * V)}) or bake the shadowed mode")
     idx = np.flatnonzero(valid)
-    chunk = max(1, rays_per_chunk // samples)
+    per_task = max(1, raytrace.BATCH // samples)  # vertices per work item (≥ 10⁵ rays)
+    tasks = [idx[a:a + per_task] for a in range(0, idx.size, per_task)]
+
+    def trace(vid):
+        """One work item, run on a pool thread: rays → local SH → world SH (+ hit records)."""
+        frames = sampling.random_frames(n[vid], seed, first_index=int(vid[0]))
+        # Frame columns are (t, b, n): world direction = F · local.
+        dirs = (local @ frames.transpose(0, 2, 1).astype(np.float32)).reshape(-1, 3)
+        origins = np.repeat(origins_all[vid], samples, axis=0)
+        hits = None
+        if bounce_op is None:
+            blocked = tracer.occluded_batch(origins, dirs)
+        else:
+            prim, u, v, _ = tracer.intersect_batch(origins, dirs)
+            blocked = prim >= 0
+            rows = np.flatnonzero((prim >= 0) & (prim < tris.shape[0]))
+            p = prim[rows]
+            front = np.einsum("ij,ij->i", face_n[p], dirs[rows]) < 0
+            rows, p = rows[front], p[front]
+            bu, bv = u[rows].astype(np.float64), v[rows].astype(np.float64)
+            bary = np.stack([1.0 - bu - bv, bu, bv], axis=1) / samples
+            hits = (np.repeat(vid[rows // samples], 3), tris[p].reshape(-1), bary.reshape(-1))
+        vis = (~blocked).reshape(vid.size, samples).astype(np.float64)  # float64 accumulation
+        # einsum, not `@`: a BLAS call here would start BLAS threads that fight the ray workers
+        t_local = np.einsum("cs,sk->ck", vis, Y_local) / samples
+        return vid, rotation.rotate_batch(t_local, frames), int(np.count_nonzero(blocked)), hits
+
     try:
-        for a in range(0, idx.size, chunk):
-            vid = idx[a:a + chunk]
-            C = vid.size
-            frames = sampling.random_frames(n[vid], seed, first_index=int(vid[0]))
-            # Frame columns are (t, b, n): world direction = F · local.
-            dirs = (local @ frames.transpose(0, 2, 1)).reshape(-1, 3)
-            origins = np.repeat(origins_all[vid], samples, axis=0)
-            if bounce_op is None:
-                blocked = tracer.occluded(origins, dirs)
-            else:
-                prim, u, v, _ = tracer.intersect(origins, dirs)
-                blocked = prim >= 0
-                own = (prim >= 0) & (prim < tris.shape[0])
-                hit_rows = np.flatnonzero(own)
-                p = prim[hit_rows]
-                front = np.einsum("ij,ij->i", face_n[p], dirs[hit_rows]) < 0
-                hit_rows, p = hit_rows[front], p[front]
-                bu, bv = u[hit_rows].astype(np.float64), v[hit_rows].astype(np.float64)
-                bary = np.stack([1.0 - bu - bv, bu, bv], axis=1) / samples
-                rows = np.repeat(vid[hit_rows // samples], 3)
-                bounce_op.add(rows, tris[p].reshape(-1), bary.reshape(-1))
-            result.rays += dirs.shape[0]
-            result.blocked_rays += int(np.count_nonzero(blocked))
-            vis = (~blocked).reshape(C, samples).astype(np.float64)
-            t_local = vis @ Y_local / samples
-            T[vid] = rotation.rotate_batch(t_local, frames)
-            yield 0.9 * min(1.0, (a + C) / max(1, idx.size)), "rays"
+        done = 0
+        for vid, t_world, n_blocked, hits in tracer.map_ordered(trace, tasks):
+            T[vid] = t_world
+            result.rays += vid.size * samples
+            result.blocked_rays += n_blocked
+            if hits is not None:
+                bounce_op.add(*hits)
+            done += vid.size
+            yield 0.9 * done / max(1, idx.size), "rays"
     finally:
         tracer.close()
 

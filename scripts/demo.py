@@ -17,13 +17,13 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-import devext  # noqa: E402
+import devext
 
 USER_DIR = devext.isolate_user_resources()
 
-import bpy  # noqa: E402
-import numpy as np  # noqa: E402
-from imageio import box_downsample, write_png  # noqa: E402
+import bpy
+import numpy as np
+from imageio import box_downsample, write_png
 
 
 def build_scene(hdri: str = "forest"):

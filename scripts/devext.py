@@ -29,22 +29,17 @@ def isolate_user_resources(base: Path | None = None) -> Path:
 
 def enable_checkout(user_dir: Path, repo_module: str = "prt_dev"):
     """Install the checkout as a developer repository and enable it; returns (name, repo)."""
-    import addon_utils
-    import bpy
+    return _batch().enable_checkout(user_dir, repo_module, ROOT)
 
-    parent = Path(user_dir) / "repo"
-    parent.mkdir(parents=True, exist_ok=True)
-    link = parent / EXT_ID
-    if not link.exists():
-        link.symlink_to(ROOT, target_is_directory=True)
-    repo = bpy.context.preferences.extensions.repos.new(
-        name="PRT checkout", module=repo_module, custom_directory=str(parent), source="USER")
-    name = f"bl_ext.{repo_module}.{EXT_ID}"
-    errors: list = []
-    addon_utils.enable(name, default_set=True, handle_error=errors.append)
-    if errors:
-        raise RuntimeError(f"enabling {name} failed: {errors}")
-    return name, repo
+
+def _batch():
+    """operators/batch.py, loaded by path (it is a script, not part of the add-on's imports)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("prt_batch_script", ROOT / "operators" / "batch.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 def submodule(name: str, path: str):

@@ -18,7 +18,7 @@ from pathlib import Path
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
-import devext  # noqa: E402
+import devext
 
 # Must happen before bpy is imported anywhere, so Blender never reads ~/.config/blender.
 _USER_DIR = devext.isolate_user_resources(Path(tempfile.gettempdir()) / f"prt_bake_tests_{os.getpid()}")

@@ -13,7 +13,7 @@ def uv_sphere(n_lat=48, n_lon=96, radius=1.0, center=(0, 0, 0), inward=False, z_
     verts = np.vstack([[0, 0, 1], pts, [0, 0, -1]]) * radius + np.asarray(center, float)
     top, bottom = 0, verts.shape[0] - 1
     tris = []
-    idx = lambda i, j: 1 + i * n_lon + (j % n_lon)  # noqa: E731
+    idx = lambda i, j: 1 + i * n_lon + (j % n_lon)
     for j in range(n_lon):
         tris.append((top, idx(0, j), idx(0, j + 1)))
         tris.append((bottom, idx(n_lat - 2, j + 1), idx(n_lat - 2, j)))

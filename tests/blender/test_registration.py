@@ -1,7 +1,7 @@
 """The extension installs from a developer repository, registers, and unregisters cleanly."""
 
-import bpy
 import addon_utils
+import bpy
 
 OUR_TYPES = ("PRT_OT_project_world", "PRT_OT_project_cubemap", "PRT_PT_environment")
 

@@ -1,6 +1,7 @@
 """Real SH basis: convention, orthonormality at high degree, zonal cosine, windows."""
 
 import math
+
 import numpy as np
 import pytest
 from quadrature import exact_sphere_quadrature, random_dirs

@@ -1,0 +1,50 @@
+"""Shared helpers for the benchmarks: test meshes from bpy, timing."""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path[:0] = [str(ROOT), str(ROOT / "scripts"), str(ROOT / "tests")]
+
+
+def suzanne_on_plane(subdivisions: int = 2):
+    """Subdivided Suzanne (level 2 ≈ 8k vertices) 1 above a 4×4 plane, as world-space arrays."""
+    import devext
+
+    devext.isolate_user_resources()
+    import bpy
+    import numpy as np
+
+    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
+    bpy.ops.mesh.primitive_monkey_add(location=(0, 0, 1))
+    monkey = bpy.context.active_object
+    mod = monkey.modifiers.new("s", "SUBSURF")
+    mod.levels = subdivisions
+    bpy.ops.object.modifier_apply(modifier=mod.name)
+    bpy.ops.object.shade_smooth()
+    bpy.ops.mesh.primitive_grid_add(x_subdivisions=20, y_subdivisions=20, size=4)
+    parts = []
+    for obj in (monkey, bpy.context.active_object):
+        me = obj.data
+        me.calc_loop_triangles()
+        v = np.empty(len(me.vertices) * 3, np.float32)
+        me.vertices.foreach_get("co", v)
+        t = np.empty(len(me.loop_triangles) * 3, np.int32)
+        me.loop_triangles.foreach_get("vertices", t)
+        M = np.array(obj.matrix_world)
+        parts.append((v.reshape(-1, 3) @ M[:3, :3].T + M[:3, 3], t.reshape(-1, 3)))
+    return parts
+
+
+def timed(fn, repeats: int = 1):
+    """Median wall time of ``repeats`` runs and the last result."""
+    times, out = [], None
+    for _ in range(repeats):
+        t = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t)
+    times.sort()
+    return times[len(times) // 2], out

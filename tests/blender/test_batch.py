@@ -1,0 +1,79 @@
+"""The headless batch script under the bpy module: bakes, saves, and fails cleanly."""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import bpy
+import numpy as np
+import pytest
+from bpy_scenes import add_mesh, select_only, uniform_world
+
+ROOT = Path(__file__).resolve().parents[2]
+BATCH = ROOT / "operators" / "batch.py"
+
+
+def _run(*args, timeout=300):
+    env = {k: v for k, v in os.environ.items() if k != "BLENDER_USER_RESOURCES"}
+    return subprocess.run([sys.executable, str(BATCH), *map(str, args)], capture_output=True, text=True,
+                          timeout=timeout, env=env)
+
+
+@pytest.fixture
+def blend(scene, tmp_path):
+    uniform_world(scene)
+    add_mesh("grid", x_subdivisions=10, y_subdivisions=10, size=8)
+    bpy.context.active_object.name = "Ground"
+    add_mesh("monkey", location=(0, 0, 1.2))
+    bpy.context.active_object.name = "Monkey"
+    select_only()
+    path = tmp_path / "scene.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    return path
+
+
+def test_batch_bake_writes_the_output(blend, tmp_path, addon):
+    out = tmp_path / "baked.blend"
+    run = _run(blend, "--mode", "shadowed", "--degree", "2", "--samples", "64", "--objects", "Ground,Monkey",
+               "--output", out)
+    assert run.returncode == 0, run.stderr
+    assert "%" in run.stderr and "saved" in run.stderr
+    bpy.ops.wm.open_mainfile(filepath=str(out))
+    read = addon.sub("operators").read_transport
+    for name in ("Ground", "Monkey"):
+        T, meta = read(bpy.data.objects[name])
+        assert meta["mode"] == "SHADOWED" and meta["samples"] == 64 and np.all(np.isfinite(T))
+    # the input file is untouched when --output is given
+    bpy.ops.wm.open_mainfile(filepath=str(blend))
+    assert "prt_bake" not in bpy.data.objects["Ground"].data
+
+
+def test_batch_interreflected_auto_bounces_and_dry_run(blend, tmp_path):
+    before = blend.read_bytes()
+    dry = _run(blend, "--mode", "interreflected", "--samples", "32", "--dry-run")
+    assert dry.returncode == 0, dry.stderr
+    assert "dry run" in dry.stderr and blend.read_bytes() == before
+    run = _run(blend, "--mode", "interreflected", "--samples", "32", "--bounces", "auto", "--output",
+               tmp_path / "ir.blend")
+    assert run.returncode == 0, run.stderr
+    assert "bounce(s)" in run.stderr
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--objects", "Nope"], "no object named Nope"),
+    (["--bounces", "many"], "--bounces must be"),
+    (["--mode", "glossy"], "invalid choice"),
+])
+def test_batch_bad_input_exits_nonzero_with_one_line(blend, args, message):
+    before = blend.read_bytes()
+    run = _run(blend, *args)
+    assert run.returncode != 0
+    assert message in run.stderr
+    assert blend.read_bytes() == before
+
+
+def test_batch_missing_file(tmp_path):
+    run = _run(tmp_path / "missing.blend")
+    assert run.returncode == 1
+    assert run.stderr.strip().splitlines()[-1].startswith("prt-bake: error: cannot open")

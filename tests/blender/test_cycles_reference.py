@@ -1,0 +1,118 @@
+"""Cycles as ground truth: Suzanne on a plane under a band-limited forest world.
+
+The world is the non-negatively windowed degree-2 SH reconstruction of Blender's bundled
+forest.exr, written as an equirect EXR, so its SH projection at degree 2 is exact and the
+only differences left are sampling noise and geometry handling. Cycles' DIFFUSE bake without
+the COLOR pass is irradiance/π per vertex — the same quantity as our transport shading.
+"""
+
+import bpy
+import numpy as np
+import pytest
+from bpy_scenes import add_mesh, select_only
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture
+def core(addon):
+    class Core:
+        envmap = addon.sub("prt_addon.envmap")
+        sh = addon.sub("prt_addon.sh")
+        shading = addon.sub("prt_addon.shading")
+        ops = addon.sub("operators")
+    return Core
+
+
+def _band_limited_world(scene, core, bundled_hdri, tmp_path):
+    import OpenImageIO as oiio
+
+    px = core.envmap.load_image(bundled_hdri("forest")).pixels
+    coeffs = core.sh.apply_window(core.envmap.project_equirect(px, 2), "nonneg")
+    img = core.envmap.render_equirect(coeffs, 128, 256).astype(np.float32)
+    assert img.min() >= 0
+    path = tmp_path / "forest_L2.exr"
+    out = oiio.ImageOutput.create(str(path))
+    out.open(str(path), oiio.ImageSpec(256, 128, 3, oiio.FLOAT))
+    out.write_image(img)
+    out.close()
+    world = bpy.data.worlds.new("Band-limited forest")
+    nt = world.node_tree
+    env = nt.nodes.new("ShaderNodeTexEnvironment")
+    env.image = bpy.data.images.load(str(path))
+    env.interpolation = "Linear"
+    nt.links.new(env.outputs["Color"], nt.nodes["Background"].inputs["Color"])
+    scene.world = world
+    return core.envmap.project_equirect(img, 2)
+
+
+def _scene(scene, albedo):
+    plane = add_mesh("grid", x_subdivisions=16, y_subdivisions=16, size=6)
+    monkey = add_mesh("monkey", location=(0, 0, 1.0))
+    # Subdivided and applied: at 507 vertices Cycles' per-face-corner evaluation (rays below
+    # each incident face's plane count as blocked: the shading terminator) differs from the
+    # smooth surface's value at the vertex by ~8%; at level 2 the facets are small enough.
+    subsurf = monkey.modifiers.new("Subdivision", "SUBSURF")
+    subsurf.levels = 2
+    bpy.ops.object.modifier_apply(modifier=subsurf.name)
+    bpy.ops.object.shade_smooth()
+    mat = bpy.data.materials.new("Diffuse")
+    bsdf = mat.node_tree.nodes["Principled BSDF"]
+    bsdf.inputs["Base Color"].default_value = (*albedo, 1.0)
+    bsdf.inputs["Roughness"].default_value = 1.0
+    bsdf.inputs["Specular IOR Level"].default_value = 0.0
+    for o in (plane, monkey):
+        o.data.materials.append(mat)
+    return plane, monkey
+
+
+def _cycles_bake(scene, obj, passes, samples):
+    scene.render.engine = "CYCLES"
+    scene.cycles.device = "CPU"
+    scene.cycles.samples = samples
+    scene.cycles.use_denoising = False
+    scene.cycles.max_bounces = 3
+    scene.cycles.diffuse_bounces = 3
+    scene.cycles.glossy_bounces = 0
+    scene.cycles.transmission_bounces = 0
+    attr = obj.data.color_attributes.new("cycles_ref", "FLOAT_COLOR", "POINT")
+    obj.data.color_attributes.active_color = attr
+    select_only(obj)
+    bpy.ops.object.bake(type="DIFFUSE", pass_filter=passes, target="VERTEX_COLORS")
+    buf = np.empty(len(obj.data.vertices) * 4, np.float32)
+    obj.data.color_attributes["cycles_ref"].data.foreach_get("color", buf)
+    obj.data.color_attributes.remove(obj.data.color_attributes["cycles_ref"])
+    return buf.reshape(-1, 4)[:, :3].astype(np.float64)
+
+
+def _rel_rms(a, b):
+    return float(np.sqrt(np.mean((a - b) ** 2)) / np.sqrt(np.mean(b ** 2)))
+
+
+def test_shadowed_matches_cycles_direct(scene, core, bundled_hdri, tmp_path):
+    light = _band_limited_world(scene, core, bundled_hdri, tmp_path)
+    plane, monkey = _scene(scene, (0.8, 0.8, 0.8))
+    reference = _cycles_bake(scene, monkey, {"DIRECT"}, 512)
+    select_only(monkey)
+    assert bpy.ops.prt.bake(mode="SHADOWED", degree=2, samples=2048, occluders="VISIBLE") == {"FINISHED"}
+    T, _ = core.ops.read_transport(monkey)
+    ours = core.shading.shade(T, light)
+    err = _rel_rms(ours, reference)
+    print(f"shadowed vs Cycles DIRECT: relative RMS {err:.4f}")
+    assert err <= 0.03
+
+
+def test_interreflected_matches_cycles_direct_indirect(scene, core, bundled_hdri, tmp_path):
+    light = _band_limited_world(scene, core, bundled_hdri, tmp_path)
+    albedo = (0.7, 0.5, 0.3)
+    plane, monkey = _scene(scene, albedo)
+    reference = _cycles_bake(scene, monkey, {"DIRECT", "INDIRECT"}, 512)
+    select_only(monkey, plane)
+    assert bpy.ops.prt.bake(mode="INTERREFLECTED", degree=2, samples=2048, bounces=3) == {"FINISHED"}
+    T, meta = core.ops.read_transport(monkey)
+    assert meta["bounces"] == 3
+    # our RGB transport includes the receiving surface's albedo; Cycles without COLOR does not
+    ours = core.shading.shade(T, light) / np.asarray(albedo)
+    err = _rel_rms(ours, reference)
+    print(f"interreflected (3 bounces) vs Cycles DIRECT+INDIRECT: relative RMS {err:.4f}")
+    assert err <= 0.03

@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import bpy
+import numpy as np
 from bpy.props import StringProperty
 
 from ..prt_addon import envmap, sh
+from .light import apply_light
 from .properties import store_environment
 from .world import WorldError, world_light
 
@@ -33,7 +35,10 @@ class PRT_OT_project_world(bpy.types.Operator):
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
         coeffs = sh.apply_window(light.coeffs, settings.window)
-        store_environment(scene, scene.world.name, coeffs, f"World ({light.detail})")
+        env = store_environment(scene, scene.world.name, coeffs, f"World ({light.detail})")
+        if light.mapping_rotation is not None:
+            env["mapping_rotation"] = np.asarray(light.mapping_rotation).ravel().tolist()
+        apply_light(scene)
         for w in light.warnings:
             self.report({"WARNING"}, w)
         self.report({"INFO"}, f"Projected World '{scene.world.name}' at degree {settings.degree} "
@@ -70,6 +75,7 @@ class PRT_OT_project_cubemap(bpy.types.Operator):
         name = bpy.path.basename(folder.rstrip("/\\")) or "Cubemap"
         store_environment(context.scene, name, sh.apply_window(coeffs, settings.window),
                           f"Cubemap {folder}")
+        apply_light(context.scene)
         for w in warnings:
             self.report({"WARNING"}, w)
         self.report({"INFO"}, f"Projected cubemap '{name}' at degree {settings.degree}")

@@ -8,6 +8,7 @@ from bpy.props import (
     BoolProperty,
     CollectionProperty,
     EnumProperty,
+    FloatProperty,
     FloatVectorProperty,
     IntProperty,
     PointerProperty,
@@ -40,6 +41,20 @@ class PRT_PG_environment(bpy.types.PropertyGroup):
         return flat.reshape(sh.sh_count(self.degree), 3)
 
 
+def _light_changed(self, context):
+    from .light import apply_light
+
+    apply_light(context.scene)
+
+
+def _display_changed(self, context):
+    from ..shaders import viewport
+
+    if self.display:
+        viewport.ensure_handler()
+    viewport.tag_redraw()
+
+
 class PRT_PG_scene(bpy.types.PropertyGroup):
     degree: IntProperty(name="Degree", description="SH degree L of the lighting ((L+1)² coefficients)",
                         default=2, min=0, max=12)
@@ -48,7 +63,20 @@ class PRT_PG_scene(bpy.types.PropertyGroup):
     cubemap_folder: StringProperty(name="Cubemap Folder", subtype="DIR_PATH",
                                    description="Folder with posx/negx/posy/negy/posz/negz images")
     environments: CollectionProperty(type=PRT_PG_environment)
-    active_environment: IntProperty(name="Active Environment", default=0, min=0)
+    active_environment: IntProperty(name="Active Environment", default=0, min=0, update=_light_changed,
+                                    description="The environment that lights the PRT display")
+    env_rotation: FloatVectorProperty(
+        name="Environment Rotation", subtype="EULER", size=3, update=_light_changed,
+        description="Turn the environment (and its SH light, exactly); keyframe it to animate")
+    exposure: FloatProperty(name="Exposure", default=1.0, min=0.0, soft_max=16.0, update=_light_changed,
+                            description="Multiplier on the PRT shading (viewport and node groups)")
+    display: BoolProperty(name="PRT Display", default=False, update=_display_changed,
+                          description="Draw baked objects with their PRT shading in the viewport")
+    sync_world: BoolProperty(name="Rotate World", default=False, update=_light_changed,
+                             description="Turn the World's Mapping node with the lighting so the "
+                                         "background matches")
+    show_gizmo: BoolProperty(name="Rotation Gizmo", default=True,
+                             description="Show a dial in the viewport that turns the environment")
 
 
 class PRT_PG_object(bpy.types.PropertyGroup):

@@ -33,6 +33,7 @@ class WorldLight:
     source: str  # "constant", "image", "render"
     detail: str = ""
     warnings: list = field(default_factory=list)
+    mapping_rotation: np.ndarray | None = None  # R of the World's Mapping (lookup at R d)
 
 
 @dataclass
@@ -155,7 +156,7 @@ def world_light(scene, L: int, render_size: int = 256, render_samples: int = 64)
     warnings: list = []
     px = envmap.sanitize(image_pixels(parts.image), warnings)
     coeffs = envmap.project_equirect(px, L, rotation=parts.rotation) * parts.strength
-    return WorldLight(coeffs, "image", f"image '{parts.image.name}'", warnings)
+    return WorldLight(coeffs, "image", f"image '{parts.image.name}'", warnings, parts.rotation)
 
 
 def render_world_equirect(scene, size: int = 256, samples: int = 64) -> np.ndarray:

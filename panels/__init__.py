@@ -1,33 +1,88 @@
-"""The "PRT" tab of the 3D viewport sidebar."""
+"""The "PRT" tab of the 3D viewport sidebar: Environment, Bake, Display."""
 
 import bpy
 
+from ..operators.attributes import META_KEY
 
-class PRT_PT_environment(bpy.types.Panel):
-    bl_label = "Environment"
-    bl_idname = "PRT_PT_environment"
+
+class _PRTPanel:
     bl_space_type = "VIEW_3D"
     bl_region_type = "UI"
     bl_category = "PRT"
+
+
+class PRT_UL_environments(bpy.types.UIList):
+    def draw_item(self, context, layout, data, item, icon, active_data, active_propname, index=0):
+        row = layout.row(align=True)
+        row.label(text=item.name, icon="WORLD")
+        row.label(text=f"L={item.degree}")
+
+
+class PRT_PT_environment(_PRTPanel, bpy.types.Panel):
+    bl_label = "Environment"
+    bl_idname = "PRT_PT_environment"
 
     def draw(self, context):
         layout = self.layout
         settings = context.scene.prt
         col = layout.column()
-        col.prop(settings, "degree")
-        col.prop(settings, "window")
+        row = col.row(align=True)
+        row.prop(settings, "degree")
+        row.prop(settings, "window", text="")
         col.operator("prt.project_world", icon="WORLD")
         row = col.row(align=True)
         row.prop(settings, "cubemap_folder", text="")
         row.operator("prt.project_cubemap", text="", icon="FILE_FOLDER")
-        if settings.environments:
-            col.label(text="Environments:")
-            for i, env in enumerate(settings.environments):
-                icon = "RADIOBUT_ON" if i == settings.active_environment else "RADIOBUT_OFF"
-                col.label(text=f"{env.name}  (L={env.degree})", icon=icon)
+        col.template_list("PRT_UL_environments", "", settings, "environments", settings,
+                          "active_environment", rows=3)
 
 
-classes = (PRT_PT_environment,)
+class PRT_PT_bake(_PRTPanel, bpy.types.Panel):
+    bl_label = "Bake"
+    bl_idname = "PRT_PT_bake"
+
+    def draw(self, context):
+        layout = self.layout
+        obj = context.active_object
+        col = layout.column()
+        col.operator("prt.bake", icon="RENDER_STILL")
+        col.operator("prt.clear_bake", icon="TRASH")
+        if obj is not None and obj.type == "MESH":
+            col.prop(obj.prt, "use_albedo_override")
+            sub = col.row()
+            sub.active = obj.prt.use_albedo_override
+            sub.prop(obj.prt, "albedo_override", text="")
+            meta = obj.data.get(META_KEY)
+            if meta is not None:
+                box = col.box()
+                box.label(text=f"{meta['mode'].title()}, L={meta['degree']}, {meta['samples']} samples")
+                box.label(text=f"{meta['rays']:,} rays, {meta['seconds']:.2f} s, {meta['bounces']} bounce(s)")
+
+
+class PRT_PT_display(_PRTPanel, bpy.types.Panel):
+    bl_label = "Display"
+    bl_idname = "PRT_PT_display"
+
+    def draw(self, context):
+        from ..shaders import viewport
+
+        layout = self.layout
+        settings = context.scene.prt
+        col = layout.column()
+        col.prop(settings, "display", toggle=True, icon="SHADING_RENDERED")
+        col.prop(settings, "exposure")
+        col.prop(settings, "env_rotation")
+        row = col.row(align=True)
+        row.prop(settings, "show_gizmo")
+        row.prop(settings, "sync_world")
+        row = col.row(align=True)
+        row.operator("prt.assign_shading", icon="NODE_MATERIAL")
+        row.operator("prt.remove_shading", text="", icon="LOOP_BACK")
+        for name, why in viewport.problems().items():
+            col.label(text=f"{name}: {why}", icon="ERROR")
+
+
+classes = (PRT_UL_environments, PRT_PT_environment, PRT_PT_bake, PRT_PT_display)
 
 
 def register():

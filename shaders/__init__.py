@@ -1,12 +1,16 @@
-"""GLSL sources, the viewport draw handler, the node-group builder and the gizmo.
+"""GLSL sources (``glsl``), the viewport draw handler (``viewport``), the node-group builder
+(``nodes``) and the rotation gizmo (``gizmo``)."""
 
-Nothing is registered here yet: the live-shading work fills it in.
-"""
+from . import gizmo, viewport
+
+_modules = (viewport, gizmo)
 
 
 def register():
-    pass
+    for module in _modules:
+        module.register()
 
 
 def unregister():
-    pass
+    for module in reversed(_modules):
+        module.unregister()

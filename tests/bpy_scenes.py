@@ -1,6 +1,7 @@
-"""Small bpy scene builders shared by the Blender tests."""
+"""Small bpy scene builders and reference renderers shared by the Blender tests."""
 
 import bpy
+import numpy as np
 
 
 def uniform_world(scene, rgb=(1.0, 1.0, 1.0), strength=1.0):
@@ -10,6 +11,16 @@ def uniform_world(scene, rgb=(1.0, 1.0, 1.0), strength=1.0):
     bg.inputs["Strength"].default_value = strength
     scene.world = world
     return world
+
+
+def image_world(scene, path, name="Image world"):
+    world = bpy.data.worlds.new(name)
+    nt = world.node_tree
+    env = nt.nodes.new("ShaderNodeTexEnvironment")
+    env.image = bpy.data.images.load(str(path), check_existing=True)
+    nt.links.new(env.outputs["Color"], nt.nodes["Background"].inputs["Color"])
+    scene.world = world
+    return world, env
 
 
 def add_mesh(kind: str, **kwargs):
@@ -24,3 +35,59 @@ def select_only(*objs):
     for o in objs:
         o.select_set(True)
     bpy.context.view_layer.objects.active = objs[0] if objs else None
+
+
+def world_triangles(objects):
+    """Evaluated world-space vertices, triangles and per-object vertex offsets."""
+    deps = bpy.context.evaluated_depsgraph_get()
+    verts, tris, offsets, n = [], [], [], 0
+    for obj in objects:
+        ev = obj.evaluated_get(deps)
+        me = ev.data
+        me.calc_loop_triangles()
+        v = np.empty(len(me.vertices) * 3, np.float32)
+        me.vertices.foreach_get("co", v)
+        t = np.empty(len(me.loop_triangles) * 3, np.int32)
+        me.loop_triangles.foreach_get("vertices", t)
+        M = np.array(ev.matrix_world)
+        verts.append(v.reshape(-1, 3) @ M[:3, :3].T + M[:3, 3])
+        tris.append(t.reshape(-1, 3) + n)
+        offsets.append(n)
+        n += len(me.vertices)
+    return np.vstack(verts), np.vstack(tris), offsets
+
+
+def top_view_reference(verts, tris, vertex_colors, half_size, W, H, rows_top_down=True):
+    """What an orthographic top view (looking down −Z over [−s, s]²) shows at pixel centres.
+
+    Casts one ray per pixel centre with embreex and interpolates the per-vertex colours with
+    the hit's barycentrics — an exact rasteriser for Gouraud shading. Returns (colour (H,W,3),
+    mask of pixels whose ray and all 8 neighbours hit, i.e. away from silhouettes).
+    """
+    from embreex import rtcore_scene
+    from embreex.mesh_construction import TriangleMesh
+
+    xs = ((np.arange(W) + 0.5) / W * 2 - 1) * half_size
+    ys = ((np.arange(H) + 0.5) / H * 2 - 1) * half_size
+    if rows_top_down:
+        ys = ys[::-1]
+    X, Y = np.meshgrid(xs, ys)
+    origins = np.stack([X.ravel(), Y.ravel(), np.full(X.size, 100.0)], 1).astype(np.float32)
+    dirs = np.tile(np.float32([0, 0, -1]), (X.size, 1))
+    scene = rtcore_scene.EmbreeScene()
+    TriangleMesh(scene, verts[tris].astype(np.float32))
+    hit = scene.run(origins, dirs, output=1)
+    prim = hit["primID"]
+    u, v = hit["u"].astype(np.float64), hit["v"].astype(np.float64)
+    ok = prim >= 0
+    t = tris[np.where(ok, prim, 0)]
+    c = ((1 - u - v)[:, None] * vertex_colors[t[:, 0]] + u[:, None] * vertex_colors[t[:, 1]]
+         + v[:, None] * vertex_colors[t[:, 2]])
+    c[~ok] = 0
+    ok = ok.reshape(H, W)
+    inner = ok.copy()
+    inner[1:-1, 1:-1] = np.all([np.roll(np.roll(ok, dy, 0), dx, 1) for dy in (-1, 0, 1) for dx in (-1, 0, 1)],
+                               axis=0)[1:-1, 1:-1]
+    inner[[0, -1], :] = False
+    inner[:, [0, -1]] = False
+    return c.reshape(H, W, 3), inner

@@ -1,0 +1,96 @@
+"""The viewport shader: an offscreen GPU draw against the CPU reconstruction of the same vertices."""
+
+import bpy
+import numpy as np
+import pytest
+from bpy_scenes import add_mesh, image_world, select_only, top_view_reference, world_triangles
+
+
+@pytest.fixture(scope="module")
+def gpu_mod():
+    import gpu
+
+    if bpy.app.version < (5, 2, 0) or not hasattr(gpu, "init"):
+        pytest.skip("the gpu module cannot draw in background before Blender 5.2 (no gpu.init)")
+    try:
+        gpu.init()
+    except Exception as exc:  # no EGL / no GPU here
+        pytest.skip(f"gpu.init() failed: {exc}")
+    return gpu
+
+
+@pytest.fixture
+def mods(addon):
+    class M:
+        viewport = addon.sub("shaders.viewport")
+        glsl = addon.sub("shaders.glsl")
+        shading = addon.sub("prt_addon.shading")
+        ops = addon.sub("operators")
+        light = addon.sub("operators.light")
+    return M
+
+
+def _ortho(s, depth=20.0):
+    return np.array([[1 / s, 0, 0, 0], [0, 1 / s, 0, 0], [0, 0, -1 / depth, 0], [0, 0, 0, 1]])
+
+
+def _draw(gpu, mods, scene, objects, s, W=96, H=96):
+    off = gpu.types.GPUOffScreen(W, H, format="RGBA32F")
+    with off.bind():
+        fb = gpu.state.active_framebuffer_get()
+        fb.clear(color=(0.0, 0.0, 0.0, 0.0), depth=1.0)
+        deps = bpy.context.evaluated_depsgraph_get()
+        n = mods.viewport.draw_objects([o.evaluated_get(deps) for o in objects], scene, _ortho(s))
+        px = np.array(fb.read_color(0, 0, W, H, 4, 0, "FLOAT").to_list(), dtype=np.float64).reshape(H, W, 4)
+    off.free()
+    return n, px[::-1]  # row 0 at the top
+
+
+@pytest.mark.parametrize("mode", ["SHADOWED", "INTERREFLECTED"])
+def test_offscreen_draw_matches_cpu_reconstruction(scene, gpu_mod, mods, bundled_hdri, mode):
+    image_world(scene, bundled_hdri("forest"))
+    scene.prt.degree = 2
+    bpy.ops.prt.project_world()
+    sphere = add_mesh("uv_sphere", segments=32, ring_count=16, radius=1.0, location=(0.3, 0, 1.0))
+    bpy.ops.object.shade_smooth()
+    sphere.rotation_euler = (0.4, 0.2, 0.9)  # the draw must follow the object transform
+    plane = add_mesh("grid", x_subdivisions=12, y_subdivisions=12, size=3)
+    select_only(sphere, plane)
+    bpy.ops.prt.bake(mode=mode, degree=2, samples=64)
+    scene.prt.exposure = 0.5
+    scene.prt.env_rotation = (0.0, 0.0, 1.0)  # a rotated light reaches the shader too
+    n, px = _draw(gpu_mod, mods, scene, [sphere, plane], s=1.6)
+    assert n == 2
+    verts, tris, offsets = world_triangles([sphere, plane])
+    light = mods.light.current_light(scene, 9)
+    colours = np.vstack([mods.shading.shade(mods.ops.read_transport(o)[0], light) for o in (sphere, plane)])
+    ref, inner = top_view_reference(verts, tris, colours * 0.5, 1.6, 96, 96)
+    assert inner.sum() > 2000
+    err = np.abs(px[..., :3] - ref)[inner]
+    print(f"{mode}: {inner.sum()} pixels, max |gpu - cpu| {err.max():.2e} of max {np.abs(ref[inner]).max():.3f}")
+    assert err.max() <= 2e-3 * np.abs(ref[inner]).max(), err.max()
+    assert np.all(px[..., 3][inner] == 1.0)
+
+
+def test_layout_beyond_vertex_inputs_is_refused_not_drawn(mods):
+    assert mods.glsl.attribute_budget_message(16, True) is None  # degree 3 RGB: 12 inputs
+    msg = mods.glsl.attribute_budget_message(25, True)  # degree 4 RGB: 19 inputs
+    assert msg and "at most 15" in msg
+    with pytest.raises(ValueError, match="at most"):
+        mods.glsl.create_shader(25, True)
+
+
+def test_handler_lifecycle(scene, mods):
+    vp = mods.viewport
+    vp.remove_handler()
+    assert not vp.has_handler()
+    scene.prt.display = True
+    assert vp.has_handler()
+    first = vp._handle
+    vp.ensure_handler()
+    scene.prt.display = False
+    scene.prt.display = True
+    assert vp._handle is first  # never duplicated
+    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)  # a file load removes it
+    assert not vp.has_handler() and vp._batches == {}
+    vp.remove_handler()  # removing twice is harmless

@@ -110,8 +110,8 @@ def _parse(world) -> _EnvParts | None:
             if rotation is None:
                 return None
             src, src_socket = _linked_node(vec.inputs["Vector"])
-            if src is not None and not (src.bl_idname == "ShaderNodeTexCoord"
-                                        and src_socket.name == "Generated"):
+            # an unlinked Mapping input is the vector (0, 0, 0), not the view direction
+            if src is None or not (src.bl_idname == "ShaderNodeTexCoord" and src_socket.name == "Generated"):
                 return None
     return _EnvParts(strength=strength, image=tex.image, rotation=rotation)
 

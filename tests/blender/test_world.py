@@ -77,6 +77,8 @@ def test_texture_type_mapping_is_the_inverse(scene, world_mod, core, bundled_hdr
     world, nt, env = _env_world(scene, path)
     mapping = nt.nodes.new("ShaderNodeMapping")
     mapping.vector_type = "TEXTURE"
+    coord = nt.nodes.new("ShaderNodeTexCoord")
+    nt.links.new(coord.outputs["Generated"], mapping.inputs["Vector"])
     nt.links.new(mapping.outputs["Vector"], env.inputs["Vector"])
     mapping.inputs["Rotation"].default_value = (0.0, 0.0, math.pi / 2)
     light = world_mod.world_light(scene, 2)

@@ -90,3 +90,30 @@ def test_batch_matches_single():
     batch = rotation.rotate_batch(c, Rs)
     for v in (0, 17, 49):
         np.testing.assert_allclose(batch[v], rotation.rotate_coeffs(c[v], Rs[v]), atol=1e-13)
+
+
+def _blobs(dirs):
+    """A smooth, not band-limited environment: a sun-like lobe, a broad lobe, a sky gradient."""
+    sun = np.array([0.3, -0.5, 0.81])
+    sun /= np.linalg.norm(sun)
+    broad = np.array([-0.7, 0.2, -0.3])
+    broad /= np.linalg.norm(broad)
+    return (20 * np.exp(40 * (dirs @ sun - 1)) + 2 * np.exp(3 * (dirs @ broad - 1))
+            + 0.5 + 0.3 * dirs[:, 2])[:, None] * np.array([1.0, 0.8, 0.6])
+
+
+def test_rotate_then_project_equals_project_then_rotate():
+    from prt_addon import envmap
+
+    H, W = 256, 512
+    d = envmap.equirect_directions(H, W).reshape(-1, 3)
+    R = rz(0.7) @ rx(-0.4) @ ry(1.9)
+    original = _blobs(d).reshape(H, W, 3)
+    mapped = _blobs(d @ R.T).reshape(H, W, 3)  # a POINT Mapping R shows L(R d)
+    L = 6
+    direct = envmap.project_equirect(mapped, L)
+    via_rotation = rotation.rotate_coeffs(envmap.project_equirect(original, L), R.T)
+    scale = np.abs(direct).max()
+    assert np.abs(direct - via_rotation).max() <= 2e-3 * scale
+    # and the projection's own Mapping path agrees
+    np.testing.assert_allclose(envmap.project_equirect(original, L, rotation=R), via_rotation, atol=1e-12 * scale)

@@ -1,0 +1,161 @@
+"""Light state: switching environments, rotation (exact), keyframes, World sync, material wiring."""
+
+import math
+
+import bpy
+import numpy as np
+import pytest
+from bpy_scenes import add_mesh, image_world, select_only, uniform_world
+
+
+@pytest.fixture
+def mods(addon):
+    class M:
+        light = addon.sub("operators.light")
+        nodes = addon.sub("shaders.nodes")
+        rotation = addon.sub("prt_addon.rotation")
+        world = addon.sub("operators.world")
+    return M
+
+
+def _baked_sphere(scene):
+    sphere = add_mesh("uv_sphere", segments=16, ring_count=8)
+    select_only(sphere)
+    bpy.ops.prt.bake(mode="UNSHADOWED", degree=2)
+    return sphere
+
+
+def _group(mods):
+    groups = mods.nodes.prt_groups()
+    assert len(groups) == 1
+    return groups[0]
+
+
+def test_switching_environments_uses_the_new_coefficients(scene, mods):
+    uniform_world(scene, (1.0, 0.0, 0.0))
+    bpy.ops.prt.project_world()
+    scene.world.name = "Red"
+    uniform_world(scene, (0.0, 0.0, 1.0))
+    scene.world.name = "Blue"
+    bpy.ops.prt.project_world()
+    assert [e.name for e in scene.prt.environments] == ["Uniform", "Blue"]
+    sphere = _baked_sphere(scene)
+    select_only(sphere)
+    bpy.ops.prt.assign_shading()
+    L00 = 2 * math.sqrt(math.pi)
+    np.testing.assert_allclose(mods.nodes.read_light_values(_group(mods))[0], [0, 0, L00], rtol=1e-6)
+    scene.prt.active_environment = 0  # switch: no re-bake, values follow at once
+    np.testing.assert_allclose(mods.nodes.read_light_values(_group(mods))[0], [L00, 0, 0], rtol=1e-6)
+    np.testing.assert_allclose(mods.light.current_light(scene)[0], [L00, 0, 0], rtol=1e-12)
+
+
+def test_rotation_property_rotates_the_light_exactly(scene, mods, bundled_hdri):
+    image_world(scene, bundled_hdri("city"))
+    bpy.ops.prt.project_world()
+    _baked_sphere(scene)
+    bpy.ops.prt.assign_shading()
+    base = scene.prt.environments[0].get_coeffs()
+    scene.prt.env_rotation = (0.3, -0.2, 1.2)
+    R = mods.light.rotation_matrix(scene)
+    expect = mods.rotation.rotate_coeffs(base, R)
+    np.testing.assert_allclose(mods.light.current_light(scene), expect, atol=1e-12)
+    np.testing.assert_allclose(mods.nodes.read_light_values(_group(mods)), expect, rtol=1e-6, atol=1e-6)
+
+
+def test_keyframed_rotation_relights_on_frame_change(scene, mods):
+    uniform_world(scene)
+    bpy.ops.prt.project_world()
+    env = scene.prt.environments[0]
+    c = env.get_coeffs()
+    c[3] = [1.0, 0.5, 0.25]  # light from −X (Y_1^1 ∝ −x): make the rotation visible
+    env.set_coeffs(c)
+    _baked_sphere(scene)
+    bpy.ops.prt.assign_shading()
+    scene.prt.env_rotation = (0, 0, 0)
+    scene.prt.keyframe_insert("env_rotation", index=2, frame=1)
+    scene.prt.env_rotation = (0, 0, math.pi)
+    scene.prt.keyframe_insert("env_rotation", index=2, frame=11)
+    for fc in scene.animation_data.action.fcurves if hasattr(scene.animation_data.action, "fcurves") else []:
+        for kp in fc.keyframe_points:
+            kp.interpolation = "LINEAR"
+    scene.frame_set(11)
+    np.testing.assert_allclose(mods.nodes.read_light_values(_group(mods))[3], -c[3], atol=1e-5)
+    scene.frame_set(1)
+    np.testing.assert_allclose(mods.nodes.read_light_values(_group(mods))[3], c[3], atol=1e-5)
+
+
+def test_sync_world_rotates_the_background_with_the_light(scene, mods, bundled_hdri):
+    world, env = image_world(scene, bundled_hdri("sunrise"))
+    bpy.ops.prt.project_world()
+    scene.prt.sync_world = True
+    scene.prt.env_rotation = (0.0, 0.0, 0.9)
+    # the World now has a Mapping node; re-projecting it gives the rotated light
+    reprojected = mods.world.world_light(scene, 2).coeffs
+    np.testing.assert_allclose(reprojected, mods.light.current_light(scene), atol=1e-5 * np.abs(reprojected).max())
+
+
+@pytest.mark.slow
+def test_rendered_rotated_world_agrees_with_rotated_coefficients(scene, mods, bundled_hdri):
+    """Not circular: Cycles renders the mapped World; we rotate the unmapped projection."""
+    world, env = image_world(scene, bundled_hdri("sunset"))
+    base = mods.world.world_light(scene, 2).coeffs
+    nt = world.node_tree
+    mapping = nt.nodes.new("ShaderNodeMapping")
+    mapping.inputs["Rotation"].default_value = (0.5, -0.3, 2.0)
+    coord = nt.nodes.new("ShaderNodeTexCoord")
+    nt.links.new(coord.outputs["Generated"], mapping.inputs["Vector"])
+    nt.links.new(mapping.outputs["Vector"], env.inputs["Vector"])
+    mix = nt.nodes.new("ShaderNodeMixRGB")  # forces the render path
+    mix.inputs["Fac"].default_value = 0.0
+    nt.links.new(env.outputs["Color"], mix.inputs["Color1"])
+    nt.links.new(mix.outputs["Color"], nt.nodes["Background"].inputs["Color"])
+    rendered = mods.world.world_light(scene, 2, render_size=128, render_samples=16)
+    assert rendered.source == "render"
+    M = np.array(mapping.inputs["Rotation"].default_value.to_matrix())
+    rotated = mods.rotation.rotate_coeffs(base, M.T)
+    assert np.abs(rendered.coeffs - rotated).max() < 0.03 * np.abs(base[0]).max()
+
+
+def test_assign_and_remove_shading_keep_the_user_material(scene, mods):
+    uniform_world(scene)
+    sphere = _baked_sphere(scene)
+    mat = bpy.data.materials.new("User paint")
+    mat.node_tree.nodes["Principled BSDF"].inputs["Base Color"].default_value = (0.2, 0.3, 0.4, 1)
+    sphere.data.materials.append(mat)
+    before = (len(mat.node_tree.nodes), len(mat.node_tree.links))
+    select_only(sphere)
+    bpy.ops.prt.assign_shading()
+    copy = sphere.material_slots[0].material
+    assert copy.name == "User paint PRT" and copy.node_tree.nodes.get("PRT Shading") is not None
+    assert tuple(copy.node_tree.nodes["PRT Shading"].inputs["Albedo"].default_value)[:3] == pytest.approx(
+        (0.2, 0.3, 0.4))
+    assert (len(mat.node_tree.nodes), len(mat.node_tree.links)) == before
+    bpy.ops.prt.assign_shading()  # idempotent
+    assert sphere.material_slots[0].material == copy
+    bpy.ops.prt.remove_shading()
+    assert sphere.material_slots[0].material == mat
+    assert "User paint PRT" not in bpy.data.materials
+
+
+def test_object_without_material_gets_a_removable_one(scene):
+    uniform_world(scene)
+    sphere = _baked_sphere(scene)
+    bpy.ops.prt.assign_shading()
+    assert len(sphere.material_slots) == 1 and sphere.material_slots[0].material.name.startswith("PRT Display")
+    bpy.ops.prt.remove_shading()
+    assert len(sphere.data.materials) == 0
+    assert not [m for m in bpy.data.materials if m.name.startswith("PRT Display")]
+
+
+def test_eevee_budget_falls_back_with_a_warning(scene, mods, capsys):
+    uniform_world(scene)
+    bpy.ops.prt.project_world()
+    plane = add_mesh("grid", x_subdivisions=2, y_subdivisions=2)
+    select_only(plane)
+    bpy.ops.prt.bake(mode="INTERREFLECTED", degree=4, samples=8)  # 75 floats = 19 attributes
+    assert bpy.ops.prt.assign_shading() == {"FINISHED"}
+    assert "budget" in capsys.readouterr().out
+    group = _group(mods)
+    assert group["prt_degree"] == 3 and group["prt_rgb"]
+    attrs = [n for n in group.nodes if n.bl_idname == "ShaderNodeAttribute"]
+    assert len(attrs) == 12 <= 14

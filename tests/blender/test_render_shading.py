@@ -1,0 +1,100 @@
+"""The PRT Shading node group in final renders: Eevee and Cycles against the CPU reconstruction."""
+
+import bpy
+import numpy as np
+import pytest
+from bpy_scenes import add_mesh, image_world, select_only, top_view_reference, world_triangles
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture
+def mods(addon):
+    class M:
+        shading = addon.sub("prt_addon.shading")
+        envmap = addon.sub("prt_addon.envmap")
+        ops = addon.sub("operators")
+        light = addon.sub("operators.light")
+        nodes = addon.sub("shaders.nodes")
+    return M
+
+
+def _top_camera(scene, s, res):
+    cam_data = bpy.data.cameras.new("Top")
+    cam_data.type = "ORTHO"
+    cam_data.ortho_scale = 2 * s
+    cam_data.clip_start, cam_data.clip_end = 0.1, 100
+    cam = bpy.data.objects.new("Top", cam_data)
+    cam.location = (0, 0, 10)
+    scene.collection.objects.link(cam)
+    scene.camera = cam
+    scene.render.resolution_x = scene.render.resolution_y = res
+    scene.render.resolution_percentage = 100
+    scene.render.film_transparent = True
+    scene.render.image_settings.file_format = "OPEN_EXR"
+    scene.render.image_settings.color_depth = "32"
+    scene.view_settings.view_transform = "Standard"
+
+
+def _render(scene, path):
+    scene.render.filepath = str(path)
+    bpy.ops.render.render(write_still=True)
+    import OpenImageIO as oiio
+
+    inp = oiio.ImageInput.open(str(path))
+    px = inp.read_image(0, 0, 0, 4, oiio.FLOAT)
+    inp.close()
+    return np.asarray(px, np.float64)
+
+
+def _baked_scene(scene, mods, hdri, mode):
+    image_world(scene, hdri)
+    scene.prt.degree = 2
+    bpy.ops.prt.project_world()
+    sphere = add_mesh("uv_sphere", segments=32, ring_count=16, radius=0.8, location=(0, 0, 0.9))
+    bpy.ops.object.shade_smooth()
+    plane = add_mesh("grid", x_subdivisions=8, y_subdivisions=8, size=3)
+    select_only(sphere, plane)
+    bpy.ops.prt.bake(mode=mode, degree=2, samples=64)
+    assert bpy.ops.prt.assign_shading() == {"FINISHED"}
+    scene.prt.env_rotation = (0.0, 0.0, 0.7)
+    scene.prt.exposure = 0.8
+    objs = [sphere, plane]
+    verts, tris, _ = world_triangles(objs)
+    light = mods.light.current_light(scene, 9)
+    albedo = (0.8, 0.8, 0.8)  # the default Principled base colour the group copies for mono bakes
+    cols = []
+    for o in objs:
+        T, meta = mods.ops.read_transport(o)
+        cols.append(mods.shading.shade(T, light, None if meta["rgb"] else albedo) * 0.8)
+    return verts, tris, np.vstack(cols)
+
+
+@pytest.mark.parametrize("mode", ["SHADOWED", "INTERREFLECTED"])
+def test_eevee_render_matches_cpu(scene, mods, bundled_hdri, tmp_path, mode):
+    verts, tris, colours = _baked_scene(scene, mods, bundled_hdri("forest"), mode)
+    _top_camera(scene, 1.6, 64)
+    scene.render.engine = "BLENDER_EEVEE"
+    scene.eevee.taa_render_samples = 1
+    scene.render.filter_size = 0.0
+    px = _render(scene, tmp_path / "eevee.exr")
+    ref, inner = top_view_reference(verts, tris, colours, 1.6, 64, 64)
+    err = np.abs(px[..., :3] - ref)[inner] / np.abs(ref[inner]).max()
+    print(f"Eevee {mode}: {inner.sum()} pixels, max relative error {err.max():.2e}, mean {err.mean():.2e}")
+    assert err.max() < 3e-3  # Eevee writes half floats
+
+
+def test_cycles_render_matches_cpu(scene, mods, bundled_hdri, tmp_path):
+    verts, tris, colours = _baked_scene(scene, mods, bundled_hdri("forest"), "SHADOWED")
+    _top_camera(scene, 1.6, 64)
+    scene.render.engine = "CYCLES"
+    scene.cycles.device = "CPU"
+    scene.cycles.samples = 1
+    scene.cycles.use_denoising = False
+    scene.cycles.filter_width = 0.01  # sample at pixel centres
+    scene.cycles.max_bounces = 0
+    px = _render(scene, tmp_path / "cycles.exr")
+    ref, inner = top_view_reference(verts, tris, colours, 1.6, 64, 64)
+    err = np.abs(px[..., :3] - ref)[inner] / np.abs(ref[inner]).max()
+    print(f"Cycles: {inner.sum()} pixels, max relative error {err.max():.2e}")
+    assert err.max() < 1e-4

@@ -1,17 +1,21 @@
-"""`make demo`: build the demo scene in bpy, project its World and write pictures + a report.
+"""`make demo`: build the demo scene in bpy, project its World, bake, render, report.
 
 Writes into ``--out`` (default ``out/``):
   * ``env_L{2,4}.txt`` — the coefficients, one RGB row per coefficient (GAMES202 light.txt
     layout, Blender's Z-up frame), and ``environment.json`` with all of them;
   * ``environment.png`` — the bundled forest.exr (top) and its degree-2 and degree-4 SH
     reconstructions below, tone-mapped the same way;
-  * ``report.md`` — what was done and how long it took.
+  * ``prt_unshadowed.png``, ``prt_shadowed.png``, ``prt_interreflected.png`` — Eevee renders of
+    Suzanne on a plane shaded by the PRT node group, one per bake mode;
+  * ``turntable.gif`` — the environment turning (no re-bake: only the SH light rotates);
+  * ``demo.blend`` — the baked scene; ``report.md`` — what was done and how long it took.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 from pathlib import Path
@@ -23,7 +27,8 @@ USER_DIR = devext.isolate_user_resources()
 
 import bpy
 import numpy as np
-from imageio import box_downsample, write_png
+from mathutils import Vector
+from pngio import box_downsample, write_png
 
 
 def build_scene(hdri: str = "forest"):
@@ -43,6 +48,8 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     parser.add_argument("--out", default="out")
     parser.add_argument("--hdri", default="forest")
+    parser.add_argument("--frames", type=int, default=24, help="turntable frames")
+    parser.add_argument("--size", type=int, default=360, help="render width in pixels")
     args = parser.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -75,9 +82,107 @@ def main(argv=None):
     exposure = 0.18 / max(float(rows[1].mean()), 1e-6)
     write_png(out / "environment.png", np.concatenate(rows, axis=0), exposure)
     report += ["", "![environment: original, L=2, L=4](environment.png)", ""]
+    report += render_modes(scene, out, args)
     (out / "report.md").write_text("\n".join(report) + "\n")
     print("\n".join(report))
     print(f"wrote {out}/environment.png, env_L2.txt, env_L4.txt, environment.json, report.md")
+
+
+def add_objects():
+    bpy.ops.mesh.primitive_grid_add(x_subdivisions=24, y_subdivisions=24, size=5)
+    plane = bpy.context.active_object
+    plane.name = "Ground"
+    bpy.ops.mesh.primitive_monkey_add(location=(0, 0, 0.95), rotation=(-0.35, 0, 0))
+    monkey = bpy.context.active_object
+    mod = monkey.modifiers.new("Subdivision", "SUBSURF")
+    mod.levels = 2
+    bpy.ops.object.modifier_apply(modifier=mod.name)
+    bpy.ops.object.shade_smooth()
+    for obj, colour in ((plane, (0.8, 0.8, 0.8)), (monkey, (0.85, 0.45, 0.2))):
+        mat = bpy.data.materials.new(f"{obj.name} paint")
+        mat.node_tree.nodes["Principled BSDF"].inputs["Base Color"].default_value = (*colour, 1)
+        obj.data.materials.append(mat)
+    return plane, monkey
+
+
+def setup_render(scene, width):
+    cam_data = bpy.data.cameras.new("Camera")
+    cam_data.lens = 40
+    cam = bpy.data.objects.new("Camera", cam_data)
+    scene.collection.objects.link(cam)
+    cam.location = (3.4, -4.4, 2.5)
+    cam.rotation_euler = (Vector((0, 0, 0.55)) - cam.location).to_track_quat("-Z", "Y").to_euler()
+    scene.camera = cam
+    r = scene.render
+    r.engine = "BLENDER_EEVEE"
+    r.resolution_x, r.resolution_y, r.resolution_percentage = width, width * 3 // 4, 100
+    r.image_settings.file_format = "PNG"
+    scene.eevee.taa_render_samples = 8
+    scene.view_settings.view_transform = "Standard"
+
+
+def render_still(scene, path):
+    scene.render.filepath = str(path)
+    bpy.ops.render.render(write_still=True)
+
+
+def select(*objs):
+    for o in bpy.context.view_layer.objects:
+        o.select_set(o in objs)
+    bpy.context.view_layer.objects.active = objs[0]
+
+
+def render_modes(scene, out, args):
+    plane, monkey = add_objects()
+    setup_render(scene, args.size)
+    scene.prt.degree = 2
+    bpy.ops.prt.project_world()
+    scene.prt.exposure = 0.6
+    lines = ["", "## Bakes (Suzanne level 2 on a plane, degree 2, 256 samples)", "",
+             "| mode | vertices | rays | bake time | bounces |", "|---|---|---|---|---|"]
+    for mode in ("UNSHADOWED", "SHADOWED", "INTERREFLECTED"):
+        select(monkey, plane)
+        bpy.ops.prt.remove_shading()
+        bpy.ops.prt.bake(mode=mode, degree=2, samples=256, bounces=0)
+        meta = monkey.data["prt_bake"]
+        lines.append(f"| {mode.lower()} | {len(monkey.data.vertices) + len(plane.data.vertices)} | "
+                     f"{meta['rays']:,} | {meta['seconds']:.2f} s | {meta['bounces']} |")
+        bpy.ops.prt.assign_shading()
+        t = time.perf_counter()
+        render_still(scene, out / f"prt_{mode.lower()}.png")
+        print(f"rendered {mode.lower()} in {time.perf_counter() - t:.1f} s")
+    lines += ["", "![unshadowed](prt_unshadowed.png) ![shadowed](prt_shadowed.png) "
+              "![interreflected](prt_interreflected.png)", ""]
+    lines += turntable(scene, out, args.frames)
+    bpy.ops.wm.save_as_mainfile(filepath=str((out / "demo.blend").resolve()))
+    return lines
+
+
+def turntable(scene, out, frames):
+    from PIL import Image
+
+    scene.prt.sync_world = True
+    scene.render.resolution_percentage = 60
+    scene.eevee.taa_render_samples = 4
+    paths, t = [], time.perf_counter()
+    for i in range(frames):
+        scene.prt.env_rotation = (0.0, 0.0, 2 * math.pi * i / frames)
+        path = out / "turntable" / f"frame_{i:03d}.png"
+        path.parent.mkdir(exist_ok=True)
+        render_still(scene, path)
+        paths.append(path)
+    dt = time.perf_counter() - t
+    images = [Image.open(p).convert("P", palette=Image.Palette.ADAPTIVE) for p in paths]
+    images[0].save(out / "turntable.gif", save_all=True, append_images=images[1:], duration=80, loop=0)
+    # keyframe the rotation in the saved file so a user can render the animation themselves
+    scene.prt.env_rotation = (0, 0, 0)
+    scene.prt.keyframe_insert("env_rotation", index=2, frame=1)
+    scene.prt.env_rotation = (0, 0, 2 * math.pi)
+    scene.prt.keyframe_insert("env_rotation", index=2, frame=frames + 1)
+    scene.frame_start, scene.frame_end = 1, frames
+    scene.render.resolution_percentage = 100
+    return [f"Turntable: {frames} frames, the SH light rotated exactly per frame, no re-bake; "
+            f"{dt:.1f} s rendering (Eevee). ![turntable](turntable.gif)"]
 
 
 if __name__ == "__main__":

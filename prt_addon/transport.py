@@ -168,7 +168,8 @@ def bounce_operator(V: int):
 
 def bake_steps(verts, tris, normals=None, *, mode="SHADOWED", degree=2, samples=256, seed=0,
                bounces=0, albedo=None, occluders=None, tolerance=1e-3, max_bounces=32,
-               rays_per_chunk=1 << 20, workers=None, keep_operator=False):
+               rays_per_chunk=raytrace.BATCH, workers=None, keep_operator=False, sampler="qmc",
+               vertices=None):
     """Generator of ``(fraction, phase)`` progress; its return value is a :class:`BakeResult`.
 
     ``verts`` (V,3) and ``tris`` (T,3) are the receivers in world space; ``normals``
@@ -176,6 +177,11 @@ def bake_steps(verts, tris, normals=None, *, mode="SHADOWED", degree=2, samples=
     ``albedo`` (V,3) or (3,) in [0,1] (INTERREFLECTED only; values > 1 are clamped with a
     warning); ``bounces`` = 0 means "until the added energy < ``tolerance``" (capped at
     ``max_bounces``). Stop iterating (or ``close()`` it) to cancel: nothing is returned.
+
+    ``sampler``: ``"qmc"`` (default, see module doc) or the accuracy-study baselines
+    ``"iid"`` / ``"grid"`` (per-vertex i.i.d. or jittered-grid sphere sets, SH evaluated per
+    ray). ``vertices``: trace only these vertex indices (pilot estimates); the other rows keep
+    the unshadowed transport. ``rays_per_chunk`` bounds the rays of one work item.
     """
     t_start = time.perf_counter()
     mode = mode.upper()
@@ -183,6 +189,8 @@ def bake_steps(verts, tris, normals=None, *, mode="SHADOWED", degree=2, samples=
         raise ValueError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
     if samples < 1:
         raise ValueError("samples must be >= 1")
+    if sampler not in ("qmc", "iid", "grid"):
+        raise ValueError(f"sampler must be qmc, iid or grid, got {sampler!r}")
     verts = np.asarray(verts, dtype=np.float64)
     tris = np.asarray(tris, dtype=np.int64).reshape(-1, 3)
     V = verts.shape[0]
@@ -225,7 +233,7 @@ def bake_steps(verts, tris, normals=None, *, mode="SHADOWED", degree=2, samples=
     Y_local = sh.eval_sh(local.astype(np.float64), degree)  # (S, K) float64, once
     scale = raytrace.edge_scale(verts, tris)
     origins_all = raytrace.offset_origins(verts, n, scale).astype(np.float32)
-    T = np.zeros((V, K))
+    T = T0.copy()  # rows not traced (a pilot subset) keep the unshadowed transport
     bounce_op = bounce_operator(V) if mode == "INTERREFLECTED" else None
     if isinstance(bounce_op, SparseBounce) and not isinstance(bounce_op, DenseBounce):
         worst = V * min(3 * samples, V) * 20  # bytes of a fully populated operator
@@ -234,15 +242,34 @@ def bake_steps(verts, tris, normals=None, *, mode="SHADOWED", degree=2, samples=
                              f"{worst / 2**30:.1f} GB for the bounce operator; use fewer samples "
                              f"(≤ {SPARSE_BYTES_LIMIT // (20 * 3 * V)}) or bake the shadowed mode")
     idx = np.flatnonzero(valid)
-    per_task = max(1, raytrace.BATCH // samples)  # vertices per work item (≥ 10⁵ rays)
+    if vertices is not None:
+        idx = np.intersect1d(idx, np.asarray(vertices, dtype=np.int64))
+    per_task = max(1, min(rays_per_chunk, raytrace.BATCH) // samples)  # vertices per work item
     tasks = [idx[a:a + per_task] for a in range(0, idx.size, per_task)]
+
+    def baseline_rays(vid, frames):
+        """i.i.d./grid baselines: per-vertex sphere sets, upper hemisphere only, own weights."""
+        rng = np.random.default_rng([seed, int(vid[0])])
+        pick = sampling.uniform_iid if sampler == "iid" else sampling.jittered_grid
+        sets = [pick(samples, rng) for _ in vid]
+        local_v = [d[w > 0] for d, w in sets]
+        weights = np.concatenate([w[w > 0] for _, w in sets])
+        counts = np.array([len(d) for d in local_v])
+        owner = np.repeat(np.arange(vid.size), counts)
+        local_all = np.concatenate(local_v)
+        dirs = np.einsum("rij,rj->ri", frames[owner], local_all).astype(np.float32)
+        return dirs, owner, weights, sh.eval_sh(local_all, degree)
 
     def trace(vid):
         """One work item, run on a pool thread: rays → local SH → world SH (+ hit records)."""
         frames = sampling.random_frames(n[vid], seed, first_index=int(vid[0]))
-        # Frame columns are (t, b, n): world direction = F · local.
-        dirs = (local @ frames.transpose(0, 2, 1).astype(np.float32)).reshape(-1, 3)
-        origins = np.repeat(origins_all[vid], samples, axis=0)
+        if sampler == "qmc":
+            # Frame columns are (t, b, n): world direction = F · local.
+            dirs = (local @ frames.transpose(0, 2, 1).astype(np.float32)).reshape(-1, 3)
+            owner = np.repeat(np.arange(vid.size), samples)
+        else:
+            dirs, owner, weights, Y_rays = baseline_rays(vid, frames)
+        origins = origins_all[vid][owner]
         hits = None
         if bounce_op is None:
             blocked = tracer.occluded_batch(origins, dirs)
@@ -254,18 +281,24 @@ def bake_steps(verts, tris, normals=None, *, mode="SHADOWED", degree=2, samples=
             front = np.einsum("ij,ij->i", face_n[p], dirs[rows]) < 0
             rows, p = rows[front], p[front]
             bu, bv = u[rows].astype(np.float64), v[rows].astype(np.float64)
-            bary = np.stack([1.0 - bu - bv, bu, bv], axis=1) / samples
-            hits = (np.repeat(vid[rows // samples], 3), tris[p].reshape(-1), bary.reshape(-1))
-        vis = (~blocked).reshape(vid.size, samples).astype(np.float64)  # float64 accumulation
-        # einsum, not `@`: a BLAS call here would start BLAS threads that fight the ray workers
-        t_local = np.einsum("cs,sk->ck", vis, Y_local) / samples
-        return vid, rotation.rotate_batch(t_local, frames), int(np.count_nonzero(blocked)), hits
+            hit_weight = 1.0 / samples if sampler == "qmc" else weights[rows][:, None]
+            bary = np.stack([1.0 - bu - bv, bu, bv], axis=1) * hit_weight
+            hits = (np.repeat(vid[owner[rows]], 3), tris[p].reshape(-1), bary.reshape(-1))
+        if sampler == "qmc":
+            vis = (~blocked).reshape(vid.size, samples).astype(np.float64)  # float64 accumulation
+            # einsum, not `@`: a BLAS call here would start BLAS threads that fight the ray workers
+            t_local = np.einsum("cs,sk->ck", vis, Y_local) / samples
+        else:
+            t_local = np.zeros((vid.size, K))
+            np.add.at(t_local, owner, Y_rays * (weights * ~blocked)[:, None])
+        return (vid, rotation.rotate_batch(t_local, frames), int(np.count_nonzero(blocked)), hits,
+                dirs.shape[0])
 
     try:
         done = 0
-        for vid, t_world, n_blocked, hits in tracer.map_ordered(trace, tasks):
+        for vid, t_world, n_blocked, hits, n_rays in tracer.map_ordered(trace, tasks):
             T[vid] = t_world
-            result.rays += vid.size * samples
+            result.rays += n_rays
             result.blocked_rays += n_blocked
             if hits is not None:
                 bounce_op.add(*hits)

@@ -109,7 +109,7 @@ def test_black_albedo_adds_nothing_and_albedo_one_stops():
 def test_determinism_and_chunking_invariance():
     v, t = merge(grid_plane(6.0, 10), uv_sphere(10, 20, radius=1.0, center=(0, 0, 1.2)))
     a = transport.bake(v, t, mode="SHADOWED", degree=2, samples=100, seed=7)
-    b = transport.bake(v, t, mode="SHADOWED", degree=2, samples=100, seed=7, rays_per_chunk=1000)
+    b = transport.bake(v, t, mode="SHADOWED", degree=2, samples=100, seed=7, rays_per_chunk=300)
     c = transport.bake(v, t, mode="SHADOWED", degree=2, samples=100, seed=8)
     np.testing.assert_array_equal(a.transport, transport.bake(v, t, mode="SHADOWED", degree=2, samples=100,
                                                                seed=7).transport)
@@ -184,3 +184,28 @@ def test_packing_roundtrip_and_layout():
         a, c = packing.stream_index(K - 1, 2 if rgb else 0, rgb)
         assert groups[a, 3, c] == (T[3, K - 1, 2] if rgb else T[3, K - 1])
     assert packing.attribute_count(9, True) == 7 and packing.attribute_count(16, True) == 12
+
+
+@pytest.mark.parametrize("sampler", ["iid", "grid"])
+def test_study_baselines_converge_to_the_same_answer(sampler):
+    r, d = 1.0, 2.5
+    plane = grid_plane(40.0, 40)
+    v, t = merge(plane, uv_sphere(32, 64, radius=r, center=(0, 0, d)))
+    below = int(np.argmin(np.linalg.norm(plane[0], axis=1)))
+    res = transport.bake(v, t, mode="SHADOWED", degree=2, samples=16384, seed=2, sampler=sampler,
+                         vertices=[below])
+    assert shading.shade(res.transport, WHITE_SKY)[below, 0] == pytest.approx(1 - (r / d) ** 2, rel=2e-2)
+    assert res.rays < 16384 * 0.6  # only rays above the horizon are traced
+    with pytest.raises(ValueError, match="sampler"):
+        transport.bake(v, t, mode="SHADOWED", sampler="sobol?")
+
+
+def test_interreflection_with_a_baseline_sampler_matches_qmc():
+    v, t = uv_sphere(16, 32, inward=True, z_max=0.6)
+    qmc = transport.bake(v, t, mode="INTERREFLECTED", degree=1, samples=2048, albedo=0.7, bounces=3)
+    iid = transport.bake(v, t, mode="INTERREFLECTED", degree=1, samples=4096, albedo=0.7, bounces=3,
+                         sampler="iid")
+    a, b = shading.shade(qmc.transport, WHITE_SKY), shading.shade(iid.transport, WHITE_SKY)
+    used = np.unique(t)
+    assert abs(a[used].mean() - b[used].mean()) < 1e-2 * a[used].mean()  # same answer on average (i.i.d. noise ~0.2%)
+    assert np.abs(a[used] - b[used]).mean() < 0.05 * a[used].mean()  # within i.i.d. noise per vertex

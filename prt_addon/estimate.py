@@ -1,0 +1,239 @@
+"""What a bake will cost and how accurate it is: predicted time and noise, measured error.
+
+Error metric (used everywhere): the relative RMS of the per-vertex shading,
+``sqrt(mean |s − s_ref|²) / sqrt(mean |s_ref|²)``, under a given light (default: a uniform
+white sky, i.e. the error of the cosine-weighted visibility).
+
+* **Noise from two randomisations.** Two bakes of the same vertices with different seeds
+  are independent randomised-QMC estimates, so ``RMS(a − b)/√2`` estimates the error of
+  one of them — no reference needed. Done on a pilot subset of vertices.
+* **Convergence law.** Pilot errors at two sample counts give the slope α of
+  ``error ∝ S^−α`` (clipped to [0.5, 1]: ½ for i.i.d. Monte Carlo, ~¾ for QMC with
+  visibility edges), extrapolated to the requested S — or inverted for a target error.
+* **Time.** Pilot bakes on the full scene (so BVH build and per-vertex set-up are included)
+  give a linear model ``t = a + b·rays``; closest-hit rays (interreflection) are scaled by
+  a measured closest-hit/occlusion cost ratio, plus the bounce operator's cost.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import envmap, raytrace, sampling, sh, shading, transport
+from .transport import DenseBounce
+
+
+@dataclass
+class Prediction:
+    seconds: float
+    rel_error: float
+    rays: int
+    slope: float
+    pilot_vertices: int
+    pilot_seconds: float
+    pilot_errors: dict
+    bounces: int = 0
+
+    def samples_for(self, target: float, samples: int) -> int:
+        """Samples per vertex for a target relative error, from the fitted law."""
+        if self.rel_error <= 0 or target <= 0:
+            return 1
+        return max(1, int(math.ceil(samples * (self.rel_error / target) ** (1.0 / self.slope))))
+
+    def describe(self) -> str:
+        err = "exact (no occlusion found)" if self.rel_error == 0 else f"±{100 * self.rel_error:.2g}%"
+        text = f"predicted {self.seconds:.2g} s, {self.rays:,} rays, noise {err}"
+        if self.bounces:
+            text += f", ~{self.bounces} bounce(s)"
+        return text
+
+
+def pilot_indices(V: int, n: int, seed: int = 0) -> np.ndarray:
+    """``n`` distinct vertex indices spread over the mesh (deterministic)."""
+    if V <= n:
+        return np.arange(V)
+    return np.sort(np.random.default_rng(seed + 7919).choice(V, size=n, replace=False))
+
+
+def _shade(T, light, rows):
+    return shading.shade(T[rows], light)
+
+
+def relative_rms(a, b) -> float:
+    den = math.sqrt(float(np.mean(np.asarray(b, np.float64) ** 2)))
+    return math.sqrt(float(np.mean((np.asarray(a) - np.asarray(b)) ** 2))) / den if den > 0 else 0.0
+
+
+def _light_or_white(light, degree):
+    K = sh.sh_count(degree)
+    if light is None:
+        return envmap.project_constant([1.0, 1.0, 1.0], degree)
+    out = np.zeros((K, 3))
+    n = min(K, len(light))
+    out[:n] = np.asarray(light)[:n]
+    return out
+
+
+def two_seed_error(verts, tris, normals, rows, *, samples, degree, light=None, occluders=None,
+                   seeds=(0, 1), sampler="qmc", workers=None):
+    """Noise of a shadowed bake at ``samples`` on vertex ``rows`` from two seeds (:class:`PilotRun`)."""
+    L = _light_or_white(light, degree)
+    shaded, seconds, rays, blocked = [], [], 0, 0
+    for seed in seeds:
+        t = time.perf_counter()
+        res = transport.bake(verts, tris, normals, mode="SHADOWED", degree=degree, samples=samples,
+                             seed=seed, occluders=occluders, vertices=rows, sampler=sampler,
+                             rays_per_chunk=max(samples, 8192), workers=workers)
+        seconds.append(time.perf_counter() - t)
+        rays, blocked = res.rays, res.blocked_rays
+        shaded.append(_shade(res.transport, L, rows))
+    # RMS(a − b)/√2 relative to the level: a − mean(a, b) = (a − b)/2, hence the ×√2.
+    err = relative_rms(shaded[0], 0.5 * (shaded[0] + shaded[1])) * math.sqrt(2.0)
+    return PilotRun(err, seconds, rays, blocked / max(rays, 1))
+
+
+@dataclass
+class PilotRun:
+    error: float  # relative RMS noise of one bake
+    seconds: list  # wall time of each seeded run
+    rays: int  # rays of one run
+    blocked_fraction: float
+
+
+@dataclass
+class Throughput:
+    setup: float  # normals, edge scales, origins: everything before the first ray
+    build: float  # embree BVH build
+    occluded_rate: float  # rays/s
+    closest_hit_rate: float  # rays/s
+
+
+def measure_throughput(verts, tris, normals, occluders, rows, workers=None, rays: int | None = None) -> Throughput:
+    """Time the bake's fixed set-up and probe ray rates with ``rays`` rays from ``rows``.
+
+    The default probe is two batches per worker, so every worker traces as in a bake.
+    """
+    tracer = raytrace.Tracer(np.zeros((0, 3, 3)), workers)
+    rays = rays or 2 * tracer.workers * raytrace.BATCH
+    tracer.close()
+    t = time.perf_counter()
+    transport.bake(verts, tris, normals, mode="SHADOWED", degree=0, samples=1, vertices=[], workers=workers)
+    setup = time.perf_counter() - t
+    tri = verts[tris]
+    if occluders is not None and len(occluders):
+        tri = np.concatenate([tri, np.asarray(occluders, np.float64).reshape(-1, 3, 3)])
+    n, _ = transport.vertex_normals(verts, tris, normals)
+    per_vertex = max(1, rays // max(1, rows.size))
+    local = sampling.cosine_fibonacci(per_vertex)
+    frames = sampling.random_frames(n[rows], 0)
+    dirs = (local @ frames.transpose(0, 2, 1)).reshape(-1, 3)
+    origins = np.repeat(raytrace.offset_origins(verts[rows], n[rows], raytrace.edge_scale(verts, tris)[rows]),
+                        per_vertex, axis=0)
+    tracer = raytrace.Tracer(tri, workers)
+    try:
+        t = time.perf_counter()
+        tracer.occluded(origins[:64], dirs[:64])  # the first query builds the BVH
+        build = time.perf_counter() - t
+        t = time.perf_counter()
+        tracer.occluded(origins, dirs)
+        occ = len(dirs) / max(time.perf_counter() - t, 1e-9)
+        t = time.perf_counter()
+        tracer.intersect(origins, dirs)
+        hit = len(dirs) / max(time.perf_counter() - t, 1e-9)
+    finally:
+        tracer.close()
+    return Throughput(setup, build, occ, hit)
+
+
+_GEMM_FLOPS = []
+
+
+def _gemm_flops() -> float:
+    """This machine's float32 matrix-product rate (FLOP/s), probed once (~10 ms)."""
+    if not _GEMM_FLOPS:
+        a = np.ones((1024, 1024), np.float32)
+        b = np.ones((1024, 27), np.float32)
+        a @ b
+        t = time.perf_counter()
+        for _ in range(5):
+            a @ b
+        _GEMM_FLOPS.append(5 * 2.0 * 1024 * 1024 * 27 / max(time.perf_counter() - t, 1e-9))
+    return _GEMM_FLOPS[0]
+
+
+def predict(verts, tris, normals=None, *, mode="SHADOWED", degree=2, samples=256, light=None,
+            occluders=None, albedo=None, bounces=0, tolerance=1e-3, pilot_vertices=256,
+            pilot_samples=(32, 128), workers=None) -> Prediction:
+    """Predicted time and noise of ``transport.bake`` with these arguments (see module doc)."""
+    verts = np.asarray(verts, np.float64)
+    tris = np.asarray(tris, np.int64).reshape(-1, 3)
+    V = verts.shape[0]
+    _, valid = transport.vertex_normals(verts, tris, normals)
+    n_valid = int(valid.sum())
+    if mode.upper() == "UNSHADOWED":
+        return Prediction(1e-6 * V, 0.0, 0, 1.0, 0, 0.0, {})
+    t0 = time.perf_counter()
+    rows = pilot_indices(V, pilot_vertices)
+    rows = rows[valid[rows]]
+    errors, points, blocked = {}, [], 0.0
+    for S in pilot_samples:
+        run = two_seed_error(verts, tris, normals, rows, samples=S, degree=degree, light=light,
+                             occluders=occluders, workers=workers)
+        errors[S] = run.error
+        points += [(run.rays, s) for s in run.seconds]
+        blocked = run.blocked_fraction
+    s1, s2 = pilot_samples[0], pilot_samples[-1]
+    e1, e2 = errors[s1], errors[s2]
+    if e1 > 0 and e2 > 0 and s2 > s1:
+        slope = float(np.clip(math.log(e1 / e2) / math.log(s2 / s1), 0.5, 1.0))
+    else:
+        slope = 0.75
+    predicted_error = e2 * (samples / s2) ** (-slope) if e2 > 0 else 0.0
+    tp = measure_throughput(verts, tris, normals, occluders, rows, workers)
+    rays = n_valid * samples
+    interreflected = mode.upper() == "INTERREFLECTED"
+    rate = tp.closest_hit_rate if interreflected else tp.occluded_rate
+    seconds = tp.setup + tp.build + rays / rate
+    n_bounces = 0
+    if interreflected:
+        rho = float(np.mean(np.clip(1.0 if albedo is None else albedo, 0, 1)))
+        # each bounce adds about ρ × (the fraction of rays that hit the scene) of the last
+        per_bounce = min(rho * blocked, 0.999)
+        if bounces:
+            n_bounces = bounces
+        elif per_bounce <= tolerance:
+            n_bounces = 1  # nothing to bounce from: the first bounce adds (almost) nothing
+        else:
+            n_bounces = int(min(32, math.ceil(math.log(tolerance) / math.log(per_bounce))))
+        K3 = 3 * sh.sh_count(degree)
+        if V <= DenseBounce.MAX_VERTICES:  # filling a V×V float32 matrix, then BLAS products
+            seconds += V * V * 4 / 2e9 + n_bounces * 2.0 * V * V * K3 / _gemm_flops()
+        else:
+            seconds += n_bounces * V * min(3 * samples, V) * K3 * 2e-9
+    return Prediction(seconds, predicted_error, rays, slope, int(rows.size), time.perf_counter() - t0,
+                      errors, n_bounces)
+
+
+def estimate_error(result, verts, tris, normals=None, *, light=None, occluders=None, pilot_vertices=256,
+                   workers=None) -> float:
+    """Error estimate of a finished bake: re-bake a pilot subset with another seed, compare.
+
+    For interreflected bakes this measures the direct (shadowed) part, whose rays are the
+    same; the bounces average many rays per vertex and add less noise.
+    """
+    if result.mode == "UNSHADOWED":
+        return 0.0
+    rows = pilot_indices(len(verts), pilot_vertices)
+    L = _light_or_white(light, result.degree)
+    kw = dict(mode="SHADOWED", degree=result.degree, samples=result.samples, occluders=occluders,
+              vertices=rows, rays_per_chunk=max(result.samples, 8192), workers=workers)
+    if result.mode == "SHADOWED":
+        a = _shade(result.transport.astype(np.float64), L, rows)
+    else:
+        a = _shade(transport.bake(verts, tris, normals, seed=result.seed, **kw).transport, L, rows)
+    b = _shade(transport.bake(verts, tris, normals, seed=result.seed + 1, **kw).transport, L, rows)
+    return relative_rms(a, 0.5 * (a + b)) * math.sqrt(2.0)

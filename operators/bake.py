@@ -14,7 +14,7 @@ import bpy
 import numpy as np
 from bpy.props import EnumProperty, FloatProperty, IntProperty
 
-from ..prt_addon import packing, sh, transport
+from ..prt_addon import estimate, packing, sh, transport
 from . import albedo as albedo_mod
 from .attributes import AttributeConflict, check_writable, write_transport
 from .scene_data import (
@@ -106,7 +106,25 @@ def job_steps(job: BakeJob, params: dict):
     return transport.bake_steps(job.verts, job.tris, job.normals, occluders=job.occluders, **kwargs)
 
 
-def commit(job: BakeJob, result: transport.BakeResult, params: dict) -> None:
+def job_light(scene, degree: int):
+    """The light the error figures are measured under: the current one, else a white sky."""
+    from .light import current_light
+
+    return current_light(scene, sh.sh_count(degree)) if scene is not None else None
+
+
+def predict_job(job: BakeJob, params: dict, light=None) -> estimate.Prediction:
+    albedo = job.albedo if params["mode"] == "INTERREFLECTED" and len(job.albedo) else None
+    return estimate.predict(job.verts, job.tris, job.normals, mode=params["mode"], degree=params["degree"],
+                            samples=params["samples"], light=light, occluders=job.occluders, albedo=albedo,
+                            bounces=params["bounces"], tolerance=params["tolerance"])
+
+
+def measure_error(job: BakeJob, result: transport.BakeResult, light=None) -> float:
+    return estimate.estimate_error(result, job.verts, job.tris, job.normals, light=light, occluders=job.occluders)
+
+
+def commit(job: BakeJob, result: transport.BakeResult, params: dict, error: float | None = None) -> None:
     """Write every receiver's slice of the result (called only after a finished bake)."""
     for obj, start in zip(job.receivers, job.offsets):
         V = len(obj.data.vertices)
@@ -114,16 +132,19 @@ def commit(job: BakeJob, result: transport.BakeResult, params: dict) -> None:
                 "bounces": result.bounces, "bounce_energy": list(result.bounce_energy),
                 "tolerance": params["tolerance"], "seconds": round(result.seconds, 4),
                 "rays": result.rays, "occluders": job.occluder_names,
+                "error_estimate": -1.0 if error is None else float(error),
                 "baked_at": time.strftime("%Y-%m-%d %H:%M:%S")}
         write_transport(obj.data, result.transport[start:start + V], meta)
 
 
-def summary(job: BakeJob, result: transport.BakeResult) -> str:
+def summary(job: BakeJob, result: transport.BakeResult, error: float | None = None) -> str:
     text = (f"PRT {result.mode.lower()} bake of {len(job.receivers)} object(s), "
             f"{job.verts.shape[0]} vertices, degree {result.degree}: {result.rays:,} rays in "
             f"{result.seconds:.2f} s")
     if result.mode == "INTERREFLECTED":
         text += f", {result.bounces} bounce(s)"
+    if error is not None and result.mode != "UNSHADOWED":
+        text += f", noise ≈ {100 * error:.2g}% RMS"
     return text
 
 
@@ -171,11 +192,12 @@ class PRT_OT_bake(bpy.types.Operator):
             self.report({"WARNING"}, note)
         return True
 
-    def _finish(self, result):
-        commit(self._job, result, bake_params(self))
+    def _finish(self, context, result):
+        error = measure_error(self._job, result, job_light(context.scene, result.degree))
+        commit(self._job, result, bake_params(self), error)
         for w in result.warnings:
             self.report({"WARNING"}, w)
-        self.report({"INFO"}, summary(self._job, result))
+        self.report({"INFO"}, summary(self._job, result, error))
         return {"FINISHED"}
 
     def execute(self, context):
@@ -186,7 +208,7 @@ class PRT_OT_bake(bpy.types.Operator):
         except ValueError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
-        return self._finish(result)
+        return self._finish(context, result)
 
     def invoke(self, context, event):
         if bpy.app.background:
@@ -223,7 +245,7 @@ class PRT_OT_bake(bpy.types.Operator):
                     f"PRT bake: {phase} {100 * fraction:.0f}%  (Esc to cancel)")
         except StopIteration as stop:
             self._end(context)
-            return self._finish(stop.value)
+            return self._finish(context, stop.value)
         except ValueError as exc:
             self._end(context)
             self.report({"ERROR"}, str(exc))
@@ -231,7 +253,41 @@ class PRT_OT_bake(bpy.types.Operator):
         return {"RUNNING_MODAL"}
 
 
-classes = (PRT_OT_bake,)
+class PRT_OT_predict(bpy.types.Operator):
+    """Predict the time and noise of a bake with the panel's settings (a quick pilot run)"""
+
+    bl_idname = "prt.predict"
+    bl_label = "Predict Cost"
+
+    mode: EnumProperty(name="Mode", items=MODE_ITEMS, default="SHADOWED")
+    degree: IntProperty(name="Degree", default=2, min=0, max=8)
+    samples: IntProperty(name="Samples", default=256, min=1, max=1 << 20)
+    bounces: IntProperty(name="Bounces", default=0, min=0, max=64)
+    tolerance: FloatProperty(name="Tolerance", default=1e-3, min=1e-6, max=0.5)
+    seed: IntProperty(name="Seed", default=0, min=0)
+    occluders: EnumProperty(name="Occluders", items=OCCLUDER_ITEMS, default="VISIBLE")
+    target_error: FloatProperty(name="Target Error", default=0.0, min=0.0, max=1.0, subtype="FACTOR",
+                                description="If set, also say how many samples reach this relative error")
+
+    poll = PRT_OT_bake.poll
+
+    def execute(self, context):
+        try:
+            job = prepare_job(context, context.selected_objects, self.occluders, self.mode, self.degree)
+            pred = predict_job(job, bake_params(self), job_light(context.scene, self.degree))
+        except (SceneDataError, AttributeConflict, ValueError) as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        text = pred.describe()
+        if self.target_error > 0 and pred.rel_error > 0:
+            need = pred.samples_for(self.target_error, self.samples)
+            text += f"; {100 * self.target_error:.2g}% needs ~{need:,} samples"
+        context.scene.prt.prediction = text
+        self.report({"INFO"}, f"PRT {self.mode.lower()}, {self.samples} samples: {text}")
+        return {"FINISHED"}
+
+
+classes = (PRT_OT_bake, PRT_OT_predict)
 
 
 def register():

@@ -131,6 +131,8 @@ def run(argv) -> int:
           f"{job.verts.shape[0]} vertices, {len(job.occluders)} occluder triangles, "
           f"mode {args.mode.lower()}, degree {args.degree}, {rays:,} rays", file=sys.stderr)
     if args.dry_run:
+        pred = bake.predict_job(job, params)
+        print(f"prt-bake: {pred.describe()}", file=sys.stderr)
         print("prt-bake: dry run, nothing baked or saved", file=sys.stderr)
         return 0
     steps = bake.job_steps(job, params)
@@ -147,12 +149,13 @@ def run(argv) -> int:
         if pct != last:
             print(f"prt-bake: {pct:3d}% {phase}", file=sys.stderr, flush=True)
             last = pct
-    bake.commit(job, result, params)
+    error = bake.measure_error(job, result)
+    bake.commit(job, result, params, error)
     for w in result.warnings:
         print(f"prt-bake: warning: {w}", file=sys.stderr)
     out = os.path.abspath(args.output) if args.output else bpy.data.filepath
     bpy.ops.wm.save_as_mainfile(filepath=out, copy=bool(args.output))
-    print(f"prt-bake: {bake.summary(job, result)}; saved {out}", file=sys.stderr)
+    print(f"prt-bake: {bake.summary(job, result, error)}; saved {out}", file=sys.stderr)
     assert isinstance(result, transport.BakeResult)
     return 0
 

@@ -75,6 +75,18 @@ class PRT_PG_scene(bpy.types.PropertyGroup):
     sync_world: BoolProperty(name="Rotate World", default=False, update=_light_changed,
                              description="Turn the World's Mapping node with the lighting so the "
                                          "background matches")
+    prediction: StringProperty(name="Prediction", description="The last predicted bake cost")
+    bake_mode: EnumProperty(name="Mode", items=[
+        ("UNSHADOWED", "Unshadowed", "Cosine transfer only: analytic, no rays"),
+        ("SHADOWED", "Shadowed", "Self- and inter-object shadows"),
+        ("INTERREFLECTED", "Interreflected", "Shadows plus diffuse bounces (RGB)")], default="SHADOWED")
+    bake_samples: IntProperty(name="Samples", default=256, min=1, max=1 << 20, description="Rays per vertex")
+    bake_bounces: IntProperty(name="Bounces", default=0, min=0, max=64, description="0 = until converged")
+    bake_occluders: EnumProperty(name="Occluders", items=[
+        ("VISIBLE", "Visible Objects", ""), ("SELECTED", "Selected Objects", ""),
+        ("NONE", "Receivers Only", "")], default="VISIBLE")
+    target_error: FloatProperty(name="Target Error", default=0.01, min=0.0, max=1.0,
+                                description="Relative RMS noise wanted: the prediction says what samples reach it")
     show_gizmo: BoolProperty(name="Rotation Gizmo", default=True,
                              description="Show a dial in the viewport that turns the environment")
 

@@ -44,8 +44,27 @@ class PRT_PT_bake(_PRTPanel, bpy.types.Panel):
     def draw(self, context):
         layout = self.layout
         obj = context.active_object
+        settings = context.scene.prt
         col = layout.column()
-        col.operator("prt.bake", icon="RENDER_STILL")
+        col.prop(settings, "bake_mode")
+        col.prop(settings, "degree")
+        col.prop(settings, "bake_samples")
+        row = col.row()
+        row.active = settings.bake_mode == "INTERREFLECTED"
+        row.prop(settings, "bake_bounces")
+        col.prop(settings, "bake_occluders")
+        col.prop(settings, "target_error")
+        kwargs = dict(mode=settings.bake_mode, degree=settings.degree, samples=settings.bake_samples,
+                      bounces=settings.bake_bounces, occluders=settings.bake_occluders)
+        op = col.operator("prt.predict", icon="TIME")
+        for key, value in kwargs.items():
+            setattr(op, key, value)
+        op.target_error = settings.target_error
+        if settings.prediction:
+            col.label(text=settings.prediction, icon="INFO")
+        op = col.operator("prt.bake", icon="RENDER_STILL")
+        for key, value in kwargs.items():
+            setattr(op, key, value)
         col.operator("prt.clear_bake", icon="TRASH")
         if obj is not None and obj.type == "MESH":
             col.prop(obj.prt, "use_albedo_override")
@@ -57,6 +76,9 @@ class PRT_PT_bake(_PRTPanel, bpy.types.Panel):
                 box = col.box()
                 box.label(text=f"{meta['mode'].title()}, L={meta['degree']}, {meta['samples']} samples")
                 box.label(text=f"{meta['rays']:,} rays, {meta['seconds']:.2f} s, {meta['bounces']} bounce(s)")
+                err = meta.get("error_estimate", -1.0)
+                if err >= 0:
+                    box.label(text=f"measured noise ≈ {100 * err:.2g}% RMS")
 
 
 class PRT_PT_display(_PRTPanel, bpy.types.Panel):

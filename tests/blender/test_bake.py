@@ -219,3 +219,16 @@ def test_albedo_from_colour_attribute(scene, core):
     bpy.ops.prt.bake(mode="INTERREFLECTED", degree=1, samples=16)
     shaded, _ = _shade_white(core, plane)
     np.testing.assert_allclose(shaded, np.tile([0.1, 0.7, 0.3], (len(plane.data.vertices), 1)), rtol=2e-2)
+
+
+def test_predict_then_bake_reports_time_and_noise(scene):
+    uniform_world(scene)
+    plane = add_mesh("grid", x_subdivisions=20, y_subdivisions=20, size=6)
+    monkey = add_mesh("monkey", location=(0, 0, 1))
+    select_only(plane, monkey)
+    assert bpy.ops.prt.predict(mode="SHADOWED", samples=128, target_error=0.005) == {"FINISHED"}
+    text = scene.prt.prediction
+    assert text.startswith("predicted") and "noise ±" in text and "needs ~" in text
+    bpy.ops.prt.bake(mode="SHADOWED", samples=128)
+    meta = plane.data["prt_bake"]
+    assert 0 < meta["error_estimate"] < 0.2 and meta["seconds"] > 0

@@ -54,6 +54,7 @@ def test_batch_interreflected_auto_bounces_and_dry_run(blend, tmp_path):
     dry = _run(blend, "--mode", "interreflected", "--samples", "32", "--dry-run")
     assert dry.returncode == 0, dry.stderr
     assert "dry run" in dry.stderr and blend.read_bytes() == before
+    assert "predicted" in dry.stderr and "rays" in dry.stderr
     run = _run(blend, "--mode", "interreflected", "--samples", "32", "--bounces", "auto", "--output",
                tmp_path / "ir.blend")
     assert run.returncode == 0, run.stderr

@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: test test-core demo bench study clean validate
+.PHONY: test test-core demo bench study clean validate package
 
 # Python 3.13: bpy >= 5.1 ships cp313 wheels only. Look it up on PATH, then through pyenv.
 PYTHON313 := $(shell \
@@ -30,10 +30,14 @@ test-core: $(STAMP)
 demo: $(STAMP)
 	$(PY) scripts/demo.py --out out
 
+study: $(STAMP)
+	$(PY) scripts/study.py --out out/study
+
 bench: $(STAMP)
 	$(PY) bench/bench_sh.py
 	$(PY) bench/bench_transport.py
 	$(PY) bench/bench_memory.py
+	$(PY) bench/bench_planner.py
 
 validate: $(STAMP)
 	$(PY) scripts/ext_tool.py validate

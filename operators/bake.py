@@ -12,9 +12,9 @@ from dataclasses import dataclass, field
 
 import bpy
 import numpy as np
-from bpy.props import EnumProperty, FloatProperty, IntProperty
+from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty
 
-from ..prt_addon import estimate, packing, sh, transport
+from ..prt_addon import estimate, packing, planning, sh, transport
 from . import albedo as albedo_mod
 from .attributes import AttributeConflict, check_writable, write_transport
 from .scene_data import (
@@ -48,9 +48,29 @@ class BakeJob:
     tris: np.ndarray
     normals: np.ndarray
     albedo: np.ndarray
-    occluders: np.ndarray
-    occluder_names: list
+    parts: list  # planning.Receiver per receiver
+    occluder_parts: list  # planning.Occluder per occluder-only object
     notes: list = field(default_factory=list)
+    plan: planning.Plan | None = None
+
+    @property
+    def kept_occluders(self) -> list:
+        if self.plan is None:
+            return self.occluder_parts
+        return [o for o in self.occluder_parts if o.name in self.plan.occluders]
+
+    @property
+    def occluders(self) -> np.ndarray:
+        tris = [o.triangles for o in self.kept_occluders if len(o.triangles)]
+        return np.concatenate(tris) if tris else np.zeros((0, 3, 3))
+
+    @property
+    def occluder_names(self) -> list:
+        return [o.name for o in self.kept_occluders]
+
+    @property
+    def traced(self):
+        return None if self.plan is None else self.plan.traced
 
 
 def bake_params(op) -> dict:
@@ -95,15 +115,37 @@ def prepare_job(context, objects, occluders: str, mode: str, degree: int) -> Bak
     tris = np.concatenate([p.tris + off for p, off in zip(parts, offsets)])
     normals = np.concatenate([p.normals for p in parts])
     alb = np.concatenate(albedos) if albedos else np.zeros((0, 3))
-    return BakeJob(meshes, offsets, verts, tris, normals, alb,
-                   occluder_triangles(occ_objects, depsgraph), [o.name for o in occ_objects], notes)
+    receivers_arrays = [planning.Receiver(o.name, p.verts, p.tris, p.normals, albedos[i] if albedos else None)
+                        for i, (o, p) in enumerate(zip(meshes, parts))]
+    occluder_arrays = [planning.Occluder(o.name, occluder_triangles([o], depsgraph)) for o in occ_objects]
+    return BakeJob(meshes, offsets, verts, tris, normals, alb, receivers_arrays, occluder_arrays, notes)
+
+
+def plan_job(job: BakeJob, params: dict, *, light=None, target_error=0.01, auto_degree=False,
+             auto_samples=False) -> dict:
+    """Decide what to compute (:mod:`prt_addon.planning`); returns the updated parameters."""
+    def pilot(degree, traced):
+        return estimate.predict(job.verts, job.tris, job.normals, mode="SHADOWED", degree=degree,
+                                samples=params["samples"], occluders=job.occluders, traced=traced)
+
+    job.plan = planning.make_plan(job.parts, job.occluder_parts, mode=params["mode"], degree=params["degree"],
+                                  samples=params["samples"], target_error=target_error, light=light,
+                                  auto_degree=auto_degree, auto_samples=auto_samples, pilot=pilot)
+    updated = dict(params, degree=job.plan.degree, samples=job.plan.samples)
+    if params["bounces"] == 0 and auto_samples:
+        updated["tolerance"] = job.plan.tolerance
+    for obj in job.receivers:
+        check_writable(obj.data, packing.attribute_names(sh.sh_count(updated["degree"]),
+                                                         params["mode"] == "INTERREFLECTED"))
+    return updated
 
 
 def job_steps(job: BakeJob, params: dict):
     kwargs = dict(params)
     if kwargs["mode"] == "INTERREFLECTED":
         kwargs["albedo"] = job.albedo
-    return transport.bake_steps(job.verts, job.tris, job.normals, occluders=job.occluders, **kwargs)
+    return transport.bake_steps(job.verts, job.tris, job.normals, occluders=job.occluders,
+                                vertices=job.traced, **kwargs)
 
 
 def job_light(scene, degree: int):
@@ -113,15 +155,27 @@ def job_light(scene, degree: int):
     return current_light(scene, sh.sh_count(degree)) if scene is not None else None
 
 
+def planning_light(scene, degree: int = 8):
+    """The World projected at a high degree (to judge which bands matter), else the active light."""
+    from .light import current_light
+    from .world import WorldError, world_light
+
+    try:
+        return world_light(scene, degree).coeffs
+    except (WorldError, ValueError):
+        return current_light(scene)
+
+
 def predict_job(job: BakeJob, params: dict, light=None) -> estimate.Prediction:
     albedo = job.albedo if params["mode"] == "INTERREFLECTED" and len(job.albedo) else None
     return estimate.predict(job.verts, job.tris, job.normals, mode=params["mode"], degree=params["degree"],
                             samples=params["samples"], light=light, occluders=job.occluders, albedo=albedo,
-                            bounces=params["bounces"], tolerance=params["tolerance"])
+                            bounces=params["bounces"], tolerance=params["tolerance"], traced=job.traced)
 
 
 def measure_error(job: BakeJob, result: transport.BakeResult, light=None) -> float:
-    return estimate.estimate_error(result, job.verts, job.tris, job.normals, light=light, occluders=job.occluders)
+    return estimate.estimate_error(result, job.verts, job.tris, job.normals, light=light, occluders=job.occluders,
+                                   traced=job.traced)
 
 
 def commit(job: BakeJob, result: transport.BakeResult, params: dict, error: float | None = None) -> None:
@@ -133,6 +187,7 @@ def commit(job: BakeJob, result: transport.BakeResult, params: dict, error: floa
                 "tolerance": params["tolerance"], "seconds": round(result.seconds, 4),
                 "rays": result.rays, "occluders": job.occluder_names,
                 "error_estimate": -1.0 if error is None else float(error),
+                "plan": job.plan.explain() if job.plan is not None else "",
                 "baked_at": time.strftime("%Y-%m-%d %H:%M:%S")}
         write_transport(obj.data, result.transport[start:start + V], meta)
 
@@ -166,8 +221,18 @@ class PRT_OT_bake(bpy.types.Operator):
                              description="Stop bouncing when a bounce adds less than this fraction")
     seed: IntProperty(name="Seed", default=0, min=0)
     occluders: EnumProperty(name="Occluders", items=OCCLUDER_ITEMS, default="VISIBLE")
+    plan: BoolProperty(name="Plan", default=True,
+                       description="Skip what cannot matter (exactly): unoccludable vertices get the analytic "
+                                   "transport with no rays, objects that cannot shadow are left out")
+    auto_degree: BoolProperty(name="Auto Degree", default=False,
+                              description="Pick the smallest degree the lighting needs for the target error")
+    auto_samples: BoolProperty(name="Auto Samples", default=False,
+                               description="Pick the samples the target error needs (pilot estimate)")
+    target_error: FloatProperty(name="Target Error", default=0.01, min=1e-4, max=0.5,
+                                description="Relative RMS error the automatic choices aim for")
 
     _timer = None
+    _params = None
     _steps = None
     _job = None
 
@@ -185,16 +250,23 @@ class PRT_OT_bake(bpy.types.Operator):
         try:
             self._job = prepare_job(context, context.selected_objects, self.occluders, self.mode,
                                     self.degree)
+            self._params = bake_params(self)
+            if self.plan or self.auto_degree or self.auto_samples:
+                light = planning_light(context.scene) if self.auto_degree else None
+                self._params = plan_job(self._job, self._params, light=light, target_error=self.target_error,
+                                        auto_degree=self.auto_degree, auto_samples=self.auto_samples)
         except (SceneDataError, AttributeConflict, ValueError) as exc:
             self.report({"ERROR"}, str(exc))
             return False
         for note in self._job.notes:
             self.report({"WARNING"}, note)
+        if self._job.plan is not None:
+            self.report({"INFO"}, self._job.plan.explain())
         return True
 
     def _finish(self, context, result):
         error = measure_error(self._job, result, job_light(context.scene, result.degree))
-        commit(self._job, result, bake_params(self), error)
+        commit(self._job, result, self._params, error)
         for w in result.warnings:
             self.report({"WARNING"}, w)
         self.report({"INFO"}, summary(self._job, result, error))
@@ -204,7 +276,7 @@ class PRT_OT_bake(bpy.types.Operator):
         if not self._prepare(context):
             return {"CANCELLED"}
         try:
-            result = transport.drain(job_steps(self._job, bake_params(self)))
+            result = transport.drain(job_steps(self._job, self._params))
         except ValueError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
@@ -215,7 +287,7 @@ class PRT_OT_bake(bpy.types.Operator):
             return self.execute(context)
         if not self._prepare(context):
             return {"CANCELLED"}
-        self._steps = job_steps(self._job, bake_params(self))
+        self._steps = job_steps(self._job, self._params)
         wm = context.window_manager
         self._timer = wm.event_timer_add(0.05, window=context.window)
         wm.progress_begin(0, 100)

@@ -65,8 +65,11 @@ def parse(argv):
     p.add_argument("blend", nargs="?", help="the .blend to open (bpy module only)")
     p.add_argument("--mode", default="shadowed", type=str.upper,
                    choices=["UNSHADOWED", "SHADOWED", "INTERREFLECTED"])
-    p.add_argument("--degree", type=int, default=2)
-    p.add_argument("--samples", type=int, default=256)
+    p.add_argument("--degree", default="2", help="SH degree, or 'auto' (what the lighting needs)")
+    p.add_argument("--samples", default="256", help="samples per vertex, or 'auto' (for --target-error)")
+    p.add_argument("--target-error", type=float, default=0.01, help="relative RMS error for the auto choices")
+    p.add_argument("--no-plan", action="store_true",
+                   help="trace every vertex against every occluder (no exact skipping)")
     p.add_argument("--bounces", default="auto", help="'auto' (until converged) or a count")
     p.add_argument("--tolerance", type=float, default=1e-3)
     p.add_argument("--seed", type=int, default=0)
@@ -75,6 +78,13 @@ def parse(argv):
     p.add_argument("--output", default="", help="where to save (default: over the input file)")
     p.add_argument("--dry-run", action="store_true", help="check and describe the bake, change nothing")
     args = p.parse_args(argv)
+    args.auto_degree = args.degree == "auto"
+    args.auto_samples = args.samples == "auto"
+    try:
+        args.degree = 2 if args.auto_degree else int(args.degree)
+        args.samples = 256 if args.auto_samples else int(args.samples)
+    except ValueError:
+        raise BatchError("--degree and --samples take a number or 'auto'") from None
     if args.bounces == "auto":
         args.bounces = 0
     else:
@@ -126,10 +136,20 @@ def run(argv) -> int:
         print(f"prt-bake: warning: {note}", file=sys.stderr)
     params = dict(mode=args.mode, degree=args.degree, samples=args.samples, seed=args.seed,
                   bounces=args.bounces, tolerance=args.tolerance)
-    rays = 0 if args.mode == "UNSHADOWED" else job.verts.shape[0] * args.samples
+    if not args.no_plan or args.auto_degree or args.auto_samples:
+        light = bake.planning_light(bpy.context.scene) if args.auto_degree else None
+        try:
+            params = bake.plan_job(job, params, light=light, target_error=args.target_error,
+                                   auto_degree=args.auto_degree, auto_samples=args.auto_samples)
+        except ValueError as exc:
+            raise BatchError(str(exc)) from None
+        for line in job.plan.explain().splitlines():
+            print(f"prt-bake: {line}", file=sys.stderr)
+    rays = job.plan.rays if job.plan is not None else (0 if args.mode == "UNSHADOWED"
+                                                        else job.verts.shape[0] * params["samples"])
     print(f"prt-bake: {len(job.receivers)} object(s) ({', '.join(o.name for o in job.receivers)}), "
           f"{job.verts.shape[0]} vertices, {len(job.occluders)} occluder triangles, "
-          f"mode {args.mode.lower()}, degree {args.degree}, {rays:,} rays", file=sys.stderr)
+          f"mode {args.mode.lower()}, degree {params['degree']}, {rays:,} rays", file=sys.stderr)
     if args.dry_run:
         pred = bake.predict_job(job, params)
         print(f"prt-bake: {pred.describe()}", file=sys.stderr)

@@ -167,18 +167,23 @@ def _gemm_flops() -> float:
 
 def predict(verts, tris, normals=None, *, mode="SHADOWED", degree=2, samples=256, light=None,
             occluders=None, albedo=None, bounces=0, tolerance=1e-3, pilot_vertices=256,
-            pilot_samples=(32, 128), workers=None) -> Prediction:
-    """Predicted time and noise of ``transport.bake`` with these arguments (see module doc)."""
+            pilot_samples=(32, 128), workers=None, traced=None) -> Prediction:
+    """Predicted time and noise of ``transport.bake`` with these arguments (see module doc).
+
+    ``traced``: the vertices a plan traces (others are exact); the noise is then the RMS over
+    all vertices, ``noise(traced) · √(traced / all)``.
+    """
     verts = np.asarray(verts, np.float64)
     tris = np.asarray(tris, np.int64).reshape(-1, 3)
     V = verts.shape[0]
     _, valid = transport.vertex_normals(verts, tris, normals)
-    n_valid = int(valid.sum())
-    if mode.upper() == "UNSHADOWED":
+    n_all = int(valid.sum())
+    candidates = np.flatnonzero(valid) if traced is None else np.asarray(traced, np.int64)
+    n_valid = int(candidates.size)
+    if mode.upper() == "UNSHADOWED" or n_valid == 0:
         return Prediction(1e-6 * V, 0.0, 0, 1.0, 0, 0.0, {})
     t0 = time.perf_counter()
-    rows = pilot_indices(V, pilot_vertices)
-    rows = rows[valid[rows]]
+    rows = candidates[pilot_indices(n_valid, pilot_vertices)]
     errors, points, blocked = {}, [], 0.0
     for S in pilot_samples:
         run = two_seed_error(verts, tris, normals, rows, samples=S, degree=degree, light=light,
@@ -193,6 +198,7 @@ def predict(verts, tris, normals=None, *, mode="SHADOWED", degree=2, samples=256
     else:
         slope = 0.75
     predicted_error = e2 * (samples / s2) ** (-slope) if e2 > 0 else 0.0
+    predicted_error *= math.sqrt(n_valid / max(n_all, 1))
     tp = measure_throughput(verts, tris, normals, occluders, rows, workers)
     rays = n_valid * samples
     interreflected = mode.upper() == "INTERREFLECTED"
@@ -219,7 +225,7 @@ def predict(verts, tris, normals=None, *, mode="SHADOWED", degree=2, samples=256
 
 
 def estimate_error(result, verts, tris, normals=None, *, light=None, occluders=None, pilot_vertices=256,
-                   workers=None) -> float:
+                   workers=None, traced=None) -> float:
     """Error estimate of a finished bake: re-bake a pilot subset with another seed, compare.
 
     For interreflected bakes this measures the direct (shadowed) part, whose rays are the
@@ -227,7 +233,11 @@ def estimate_error(result, verts, tris, normals=None, *, light=None, occluders=N
     """
     if result.mode == "UNSHADOWED":
         return 0.0
-    rows = pilot_indices(len(verts), pilot_vertices)
+    _, valid = transport.vertex_normals(verts, tris, normals)
+    candidates = np.flatnonzero(valid) if traced is None else np.asarray(traced, np.int64)
+    if candidates.size == 0:
+        return 0.0
+    rows = candidates[pilot_indices(candidates.size, pilot_vertices)]
     L = _light_or_white(light, result.degree)
     kw = dict(mode="SHADOWED", degree=result.degree, samples=result.samples, occluders=occluders,
               vertices=rows, rays_per_chunk=max(result.samples, 8192), workers=workers)
@@ -236,4 +246,4 @@ def estimate_error(result, verts, tris, normals=None, *, light=None, occluders=N
     else:
         a = _shade(transport.bake(verts, tris, normals, seed=result.seed, **kw).transport, L, rows)
     b = _shade(transport.bake(verts, tris, normals, seed=result.seed + 1, **kw).transport, L, rows)
-    return relative_rms(a, 0.5 * (a + b)) * math.sqrt(2.0)
+    return relative_rms(a, 0.5 * (a + b)) * math.sqrt(2.0) * math.sqrt(candidates.size / max(int(valid.sum()), 1))

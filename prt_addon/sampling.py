@@ -67,14 +67,17 @@ def orthonormal_frames(normals: np.ndarray) -> np.ndarray:
     return np.stack([t, bt, n], axis=2)
 
 
-def random_frames(normals: np.ndarray, seed: int, first_index: int = 0) -> np.ndarray:
+def random_frames(normals: np.ndarray, seed: int, first_index: int = 0, indices=None) -> np.ndarray:
     """Frames (V, 3, 3) about ``normals``, each rotated by a random angle about its normal.
 
-    The angle of vertex ``i`` depends only on ``(seed, first_index + i)``, so chunked and
-    unchunked bakes agree exactly.
+    The angle of vertex ``i`` depends only on ``(seed, i)`` — ``i`` from ``indices`` if given,
+    else ``first_index + row`` — so chunked, subset and full bakes agree exactly.
     """
     F = orthonormal_frames(normals)
-    idx = np.arange(first_index, first_index + F.shape[0], dtype=np.uint64)
+    if indices is None:
+        idx = np.arange(first_index, first_index + F.shape[0], dtype=np.uint64)
+    else:
+        idx = np.asarray(indices).astype(np.uint64)
     angle = _hash_uniform(idx, seed) * (2.0 * np.pi)
     c, s = np.cos(angle), np.sin(angle)
     t, b = F[:, :, 0].copy(), F[:, :, 1].copy()

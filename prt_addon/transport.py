@@ -106,7 +106,11 @@ class SparseBounce:
         self.V = V
         self._parts = []
 
+    has_entries = False
+
     def add(self, rows, cols, vals):
+        if rows.size:
+            self.has_entries = True
         key = rows.astype(np.int64) * self.V + cols
         uniq, inv = np.unique(key, return_inverse=True)
         self._parts.append((uniq, np.bincount(inv, vals, minlength=uniq.size)))
@@ -145,6 +149,7 @@ class DenseBounce(SparseBounce):
     def add(self, rows, cols, vals):
         if rows.size == 0:
             return
+        self.has_entries = True
         lo, hi = int(rows.min()), int(rows.max()) + 1
         block = np.bincount((rows - lo) * self.V + cols, vals, minlength=(hi - lo) * self.V)
         self.matrix[lo:hi] += block.reshape(hi - lo, self.V)
@@ -249,7 +254,7 @@ def bake_steps(verts, tris, normals=None, *, mode="SHADOWED", degree=2, samples=
 
     def baseline_rays(vid, frames):
         """i.i.d./grid baselines: per-vertex sphere sets, upper hemisphere only, own weights."""
-        rng = np.random.default_rng([seed, int(vid[0])])
+        rng = np.random.default_rng([seed, int(vid[0]), vid.size])
         pick = sampling.uniform_iid if sampler == "iid" else sampling.jittered_grid
         sets = [pick(samples, rng) for _ in vid]
         local_v = [d[w > 0] for d, w in sets]
@@ -262,7 +267,7 @@ def bake_steps(verts, tris, normals=None, *, mode="SHADOWED", degree=2, samples=
 
     def trace(vid):
         """One work item, run on a pool thread: rays → local SH → world SH (+ hit records)."""
-        frames = sampling.random_frames(n[vid], seed, first_index=int(vid[0]))
+        frames = sampling.random_frames(n[vid], seed, indices=vid)
         if sampler == "qmc":
             # Frame columns are (t, b, n): world direction = F · local.
             dirs = (local @ frames.transpose(0, 2, 1).astype(np.float32)).reshape(-1, 3)
@@ -318,6 +323,8 @@ def bake_steps(verts, tris, normals=None, *, mode="SHADOWED", degree=2, samples=
         total = current.copy()
         base = float(np.linalg.norm(total)) or 1.0
         limit = bounces if bounces > 0 else max_bounces
+        if not bounce_op.has_entries or rho.max() == 0:
+            limit = 0  # no ray hit a receiver, or nothing reflects: nothing can bounce
         for k in range(limit):
             current = bounce_op.apply(current) * rho[:, None, :]
             energy = float(np.linalg.norm(current)) / base

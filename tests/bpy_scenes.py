@@ -91,3 +91,23 @@ def top_view_reference(verts, tris, vertex_colors, half_size, W, H, rows_top_dow
     inner[[0, -1], :] = False
     inner[:, [0, -1]] = False
     return c.reshape(H, W, 3), inner
+
+
+def cycles_vertex_bake(scene, obj, passes, samples, bounces=3):
+    """Cycles DIFFUSE bake (no COLOR pass: irradiance/π) of ``obj``'s vertices → (V, 3)."""
+    scene.render.engine = "CYCLES"
+    scene.cycles.device = "CPU"
+    scene.cycles.samples = samples
+    scene.cycles.use_denoising = False
+    scene.cycles.max_bounces = bounces
+    scene.cycles.diffuse_bounces = bounces
+    scene.cycles.glossy_bounces = 0
+    scene.cycles.transmission_bounces = 0
+    attr = obj.data.color_attributes.new("cycles_ref", "FLOAT_COLOR", "POINT")
+    obj.data.color_attributes.active_color = attr
+    select_only(obj)
+    bpy.ops.object.bake(type="DIFFUSE", pass_filter=passes, target="VERTEX_COLORS")
+    buf = np.empty(len(obj.data.vertices) * 4, np.float32)
+    obj.data.color_attributes["cycles_ref"].data.foreach_get("color", buf)
+    obj.data.color_attributes.remove(obj.data.color_attributes["cycles_ref"])
+    return buf.reshape(-1, 4)[:, :3].astype(np.float64)

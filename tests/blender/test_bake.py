@@ -232,3 +232,34 @@ def test_predict_then_bake_reports_time_and_noise(scene):
     bpy.ops.prt.bake(mode="SHADOWED", samples=128)
     meta = plane.data["prt_bake"]
     assert 0 < meta["error_estimate"] < 0.2 and meta["seconds"] > 0
+
+
+def test_planner_in_the_operator_skips_a_convex_object_and_distant_occluders(scene, core):
+    uniform_world(scene)
+    sphere = add_mesh("uv_sphere", segments=32, ring_count=16, location=(0, 0, 5))
+    below = add_mesh("cube", location=(0, 0, -5))  # can shadow the sphere's lower half
+    select_only(sphere)
+    assert bpy.ops.prt.bake(mode="SHADOWED", samples=64) == {"FINISHED"}
+    meta = sphere.data["prt_bake"]
+    # the cube below can shadow the sphere's lower half, so those vertices are traced
+    assert 0 < meta["rays"] < len(sphere.data.vertices) * 64
+    assert "Sphere" in meta["plan"] and below.name in meta["plan"]
+    below.location = (0, 0, -50)
+    below.scale = (0.1, 0.1, 0.1)
+    bpy.ops.prt.bake(mode="SHADOWED", samples=256, plan=False)
+    brute = core.ops.read_transport(sphere)[0]
+    bpy.ops.prt.bake(mode="SHADOWED", samples=256)
+    planned, meta = core.ops.read_transport(sphere)
+    assert meta["rays"] < len(sphere.data.vertices) * 256
+    # skipped vertices get the analytic transport; brute force gets it up to 256-sample QMC noise
+    np.testing.assert_allclose(planned, brute, atol=5e-3)
+    assert np.abs(planned - brute).max() > 0  # (so the planned one really took the analytic path)
+
+
+def test_auto_degree_for_a_constant_world_is_zero(scene, core):
+    uniform_world(scene, (0.5, 0.6, 0.7))
+    plane = add_mesh("grid", x_subdivisions=3, y_subdivisions=3, size=2)
+    select_only(plane)
+    bpy.ops.prt.bake(mode="SHADOWED", samples=16, auto_degree=True)
+    T, meta = core.ops.read_transport(plane)
+    assert meta["degree"] == 0 and T.shape[1] == 1 and "degree 0" in meta["plan"]

@@ -9,7 +9,7 @@ the COLOR pass is irradiance/π per vertex — the same quantity as our transpor
 import bpy
 import numpy as np
 import pytest
-from bpy_scenes import add_mesh, select_only
+from bpy_scenes import add_mesh, cycles_vertex_bake, select_only
 
 pytestmark = pytest.mark.slow
 
@@ -66,25 +66,6 @@ def _scene(scene, albedo):
     return plane, monkey
 
 
-def _cycles_bake(scene, obj, passes, samples):
-    scene.render.engine = "CYCLES"
-    scene.cycles.device = "CPU"
-    scene.cycles.samples = samples
-    scene.cycles.use_denoising = False
-    scene.cycles.max_bounces = 3
-    scene.cycles.diffuse_bounces = 3
-    scene.cycles.glossy_bounces = 0
-    scene.cycles.transmission_bounces = 0
-    attr = obj.data.color_attributes.new("cycles_ref", "FLOAT_COLOR", "POINT")
-    obj.data.color_attributes.active_color = attr
-    select_only(obj)
-    bpy.ops.object.bake(type="DIFFUSE", pass_filter=passes, target="VERTEX_COLORS")
-    buf = np.empty(len(obj.data.vertices) * 4, np.float32)
-    obj.data.color_attributes["cycles_ref"].data.foreach_get("color", buf)
-    obj.data.color_attributes.remove(obj.data.color_attributes["cycles_ref"])
-    return buf.reshape(-1, 4)[:, :3].astype(np.float64)
-
-
 def _rel_rms(a, b):
     return float(np.sqrt(np.mean((a - b) ** 2)) / np.sqrt(np.mean(b ** 2)))
 
@@ -92,7 +73,7 @@ def _rel_rms(a, b):
 def test_shadowed_matches_cycles_direct(scene, core, bundled_hdri, tmp_path):
     light = _band_limited_world(scene, core, bundled_hdri, tmp_path)
     plane, monkey = _scene(scene, (0.8, 0.8, 0.8))
-    reference = _cycles_bake(scene, monkey, {"DIRECT"}, 512)
+    reference = cycles_vertex_bake(scene, monkey, {"DIRECT"}, 512)
     select_only(monkey)
     assert bpy.ops.prt.bake(mode="SHADOWED", degree=2, samples=2048, occluders="VISIBLE") == {"FINISHED"}
     T, _ = core.ops.read_transport(monkey)
@@ -106,7 +87,7 @@ def test_interreflected_matches_cycles_direct_indirect(scene, core, bundled_hdri
     light = _band_limited_world(scene, core, bundled_hdri, tmp_path)
     albedo = (0.7, 0.5, 0.3)
     plane, monkey = _scene(scene, albedo)
-    reference = _cycles_bake(scene, monkey, {"DIRECT", "INDIRECT"}, 512)
+    reference = cycles_vertex_bake(scene, monkey, {"DIRECT", "INDIRECT"}, 512)
     select_only(monkey, plane)
     assert bpy.ops.prt.bake(mode="INTERREFLECTED", degree=2, samples=2048, bounces=3) == {"FINISHED"}
     T, meta = core.ops.read_transport(monkey)

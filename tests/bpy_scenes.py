@@ -111,3 +111,45 @@ def cycles_vertex_bake(scene, obj, passes, samples, bounces=3):
     obj.data.color_attributes["cycles_ref"].data.foreach_get("color", buf)
     obj.data.color_attributes.remove(obj.data.color_attributes["cycles_ref"])
     return buf.reshape(-1, 4)[:, :3].astype(np.float64)
+
+
+def _tree_state(tree):
+    if tree is None:
+        return None
+    nodes = []
+    for n in sorted(tree.nodes, key=lambda n: n.name):
+        values = []
+        for s in n.inputs:
+            if hasattr(s, "default_value") and not s.is_linked:
+                v = s.default_value
+                values.append(tuple(v) if hasattr(v, "__len__") else v)
+        nodes.append((n.name, n.bl_idname, tuple(values)))
+    links = sorted((lk.from_node.name, lk.from_socket.identifier, lk.to_node.name, lk.to_socket.identifier)
+                   for lk in tree.links)
+    return tuple(nodes), tuple(links)
+
+
+def blend_state():
+    """Everything a failed operator must leave untouched: attributes (bytes), custom properties,
+    materials and their node trees, material slots, worlds and their node trees."""
+    meshes = {}
+    for me in bpy.data.meshes:
+        attrs = []
+        for a in me.attributes:
+            key = {"FLOAT_COLOR": ("color", 4), "BYTE_COLOR": ("color", 4), "FLOAT_VECTOR": ("vector", 3),
+                   "FLOAT2": ("vector", 2), "FLOAT": ("value", 1), "INT": ("value", 1)}.get(a.data_type)
+            if key is None:
+                attrs.append((a.name, a.domain, a.data_type))
+                continue
+            buf = np.empty(len(a.data) * key[1], np.float64)
+            a.data.foreach_get(key[0], buf)
+            attrs.append((a.name, a.domain, a.data_type, buf.tobytes()))
+        meshes[me.name] = (tuple(attrs), tuple(sorted(me.keys())), tuple(m.name if m else None for m in me.materials))
+    return {
+        "meshes": meshes,
+        "materials": {m.name: _tree_state(m.node_tree) for m in bpy.data.materials},
+        "slots": {o.name: tuple(s.material.name if s.material else None for s in o.material_slots)
+                  for o in bpy.data.objects},
+        "worlds": {w.name: _tree_state(w.node_tree) for w in bpy.data.worlds},
+        "scene_world": bpy.context.scene.world.name if bpy.context.scene.world else None,
+    }

@@ -1,0 +1,199 @@
+"""Bad input through the operators and the batch script: one clear message, and nothing lost.
+
+Each case asserts the message *and* that attributes, materials, slots and Worlds are identical
+before and after (``blend_state``).
+"""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+bpy = pytest.importorskip("bpy")
+import numpy as np  # noqa: E402
+from bpy_scenes import add_mesh, blend_state, select_only, uniform_world  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def refused(op, match, **kwargs):
+    """Run ``op`` expecting a refusal whose message matches; assert the .blend state is unchanged."""
+    before = blend_state()
+    with pytest.raises(RuntimeError, match=match):
+        op(**kwargs)
+    assert blend_state() == before
+
+
+@pytest.fixture
+def baked_world_scene(scene):
+    uniform_world(scene)
+    plane = add_mesh("grid", x_subdivisions=4, y_subdivisions=4, size=2)
+    mat = bpy.data.materials.new("User material")
+    plane.data.materials.append(mat)
+    select_only(plane)
+    return scene, plane
+
+
+def test_b01_no_world(scene):
+    """B01: projecting with no World is refused (poll says why)."""
+    scene.world = None
+    refused(bpy.ops.prt.project_world, "poll|no World")
+
+
+def test_b02_world_without_output_node(scene):
+    """B02: a World whose node tree has no output node: 'has no World Output node'."""
+    world = uniform_world(scene)
+    for n in list(world.node_tree.nodes):
+        world.node_tree.nodes.remove(n)
+    refused(bpy.ops.prt.project_world, "no World Output node")
+
+
+def test_b03_missing_image(scene, tmp_path):
+    """B03: an Environment Texture whose file is missing: 'cannot be loaded' with the path."""
+    world = uniform_world(scene)
+    env = world.node_tree.nodes.new("ShaderNodeTexEnvironment")
+    env.image = bpy.data.images.new("missing", 4, 4)
+    env.image.source = "FILE"
+    env.image.filepath = str(tmp_path / "nowhere.exr")
+    world.node_tree.links.new(env.outputs[0], world.node_tree.nodes["Background"].inputs["Color"])
+    refused(bpy.ops.prt.project_world, "cannot be loaded")
+
+
+def test_b04_unreadable_image(scene, tmp_path):
+    """B04: an Environment Texture whose file is garbage: refused, nothing stored."""
+    bad = tmp_path / "garbage.exr"
+    bad.write_bytes(b"\x00not an exr" * 100)
+    world = uniform_world(scene)
+    env = world.node_tree.nodes.new("ShaderNodeTexEnvironment")
+    env.image = bpy.data.images.load(str(bad))
+    world.node_tree.links.new(env.outputs[0], world.node_tree.nodes["Background"].inputs["Color"])
+    refused(bpy.ops.prt.project_world, "cannot be loaded")
+
+
+def test_b05_nothing_selected(baked_world_scene):
+    """B05: nothing selected: the bake refuses (poll: 'Select at least one mesh object')."""
+    select_only()
+    refused(bpy.ops.prt.bake, "poll")
+
+
+def test_b06_curve_and_text_are_skipped_with_a_message(baked_world_scene, capsys):
+    """B06: a text object selected with a mesh: the text is skipped with a warning, the mesh baked;
+    the text alone is refused."""
+    scene, plane = baked_world_scene
+    bpy.ops.object.text_add(location=(0, 0, 3))
+    text = bpy.context.active_object
+    select_only(text, plane)
+    assert bpy.ops.prt.bake(mode="SHADOWED", samples=16) == {"FINISHED"}
+    assert "skipped 'Text'" in capsys.readouterr().out
+    assert "prt_bake" in plane.data
+    select_only(text)
+    refused(bpy.ops.prt.bake, "poll")
+
+
+def test_b07_edit_mode(baked_world_scene):
+    """B07: edit mode: refused, and leaving edit mode shows nothing changed."""
+    scene, plane = baked_world_scene
+    bpy.ops.object.mode_set(mode="EDIT")
+    try:
+        with pytest.raises(RuntimeError, match="poll"):
+            bpy.ops.prt.bake()
+    finally:
+        bpy.ops.object.mode_set(mode="OBJECT")
+    assert "prt_bake" not in plane.data
+
+
+def test_b08_linked_library_data(scene, tmp_path):
+    """B08: an object linked from another .blend is read-only: 'linked library data'."""
+    add_mesh("grid", size=2).name = "Lib plane"
+    lib = tmp_path / "library.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(lib))
+    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
+    uniform_world(bpy.context.scene)
+    with bpy.data.libraries.load(str(lib), link=True) as (src, dst):
+        dst.objects = ["Lib plane"]
+    obj = dst.objects[0]
+    bpy.context.scene.collection.objects.link(obj)
+    select_only(obj)
+    refused(bpy.ops.prt.bake, "linked library data", mode="SHADOWED", samples=8)
+
+
+def test_b09_topology_changing_modifier(baked_world_scene):
+    """B09: a Subdivision modifier changes the vertex count: refused with the counts."""
+    scene, plane = baked_world_scene
+    plane.modifiers.new("Subsurf", "SUBSURF")
+    refused(bpy.ops.prt.bake, r"vertex count \(25 → \d+\)", mode="SHADOWED", samples=8)
+
+
+def test_b10_user_attribute_with_our_name(baked_world_scene):
+    """B10: a user's attribute named like ours is never overwritten: refused, naming it."""
+    scene, plane = baked_world_scene
+    a = plane.data.attributes.new("prt_2", "FLOAT_VECTOR", "POINT")
+    a.data.foreach_set("vector", np.arange(len(a.data) * 3, dtype=np.float32))
+    refused(bpy.ops.prt.bake, "prt_2", mode="SHADOWED", samples=8)
+
+
+def test_b11_cancel_mid_bake_writes_nothing(baked_world_scene, addon):
+    """B11: cancelling (closing the bake generator, as ESC does) writes nothing."""
+    scene, plane = baked_world_scene
+    bake = addon.sub("operators.bake")
+    before = blend_state()
+    job = bake.prepare_job(bpy.context, [plane], "VISIBLE", "SHADOWED", 2)
+    steps = bake.job_steps(job, dict(mode="SHADOWED", degree=2, samples=4096, seed=0, bounces=0,
+                                     tolerance=1e-3, rays_per_chunk=4096))
+    next(steps)
+    next(steps)
+    steps.close()
+    assert blend_state() == before
+
+
+def test_b12_rebake_at_another_degree_replaces_ours_cleanly(baked_world_scene, addon):
+    """B12: re-baking at another degree leaves exactly the new attribute set (none left over)."""
+    scene, plane = baked_world_scene
+    bpy.ops.prt.bake(mode="INTERREFLECTED", degree=3, samples=8)  # 48 floats: 12 attributes
+    bpy.ops.prt.bake(mode="SHADOWED", degree=1, samples=8)  # 4 floats: 1 attribute
+    ours = sorted(a.name for a in plane.data.attributes if a.name.startswith("prt_"))
+    assert ours == ["prt_0"]
+    T, meta = addon.sub("operators").read_transport(plane)
+    assert T.shape == (25, 4) and meta["degree"] == 1 and not meta["rgb"]
+
+
+def test_b13_corrupt_cubemap_folder(scene, tmp_path):
+    """B13: a cubemap folder with a missing face, then a corrupt face: each refused, naming it."""
+    folder = tmp_path / "cube"
+    folder.mkdir()
+    for name in ("posx", "negx", "posy", "negy", "posz"):
+        (folder / f"{name}.hdr").write_bytes(b"garbage")
+    refused(bpy.ops.prt.project_cubemap, "missing face.*negz", directory=str(folder))
+    (folder / "negz.hdr").write_bytes(b"garbage")
+    refused(bpy.ops.prt.project_cubemap, "cannot read image", directory=str(folder))
+
+
+def test_b14_batch_conflicting_attribute_exits_nonzero_and_keeps_the_file(scene, tmp_path):
+    """B14: the batch script on a file with a conflicting attribute: exit 1, one line, file unchanged."""
+    uniform_world(scene)
+    plane = add_mesh("grid", size=2)
+    plane.data.attributes.new("prt_0", "FLOAT", "POINT")
+    path = tmp_path / "conflict.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    before = path.read_bytes()
+    env = {k: v for k, v in os.environ.items() if k != "BLENDER_USER_RESOURCES"}
+    run = subprocess.run([sys.executable, str(ROOT / "operators" / "batch.py"), str(path), "--samples", "8"],
+                         capture_output=True, text=True, env=env, timeout=300)
+    assert run.returncode == 1
+    assert run.stderr.strip().splitlines()[-1].startswith("prt-bake: error:") and "prt_0" in run.stderr
+    assert path.read_bytes() == before
+
+
+def test_b15_albedo_above_one_in_the_material_is_clamped_with_a_warning(baked_world_scene, capsys, addon):
+    """B15: a base colour above 1 is clamped for the bake (warned); the material itself is untouched."""
+    scene, plane = baked_world_scene
+    mat = plane.material_slots[0].material
+    mat.node_tree.nodes["Principled BSDF"].inputs["Base Color"].default_value = (1.5, 0.5, 0.5, 1)
+    materials_before = blend_state()["materials"]
+    bpy.ops.prt.bake(mode="INTERREFLECTED", samples=8)
+    assert "clamped" in capsys.readouterr().out
+    assert blend_state()["materials"] == materials_before
+    T, _ = addon.sub("operators").read_transport(plane)
+    assert T[..., 0].max() <= T[..., 1].max() * 2 + 1e-6  # red clamped to 1 = 2× green's 0.5

@@ -38,6 +38,8 @@ __all__ = [
     "load_cubemap_folder",
     "load_image",
     "project_constant",
+    "sample_cubemap",
+    "cubemap_to_equirect",
     "project_cubemap",
     "project_directions",
     "project_equirect",
@@ -224,6 +226,44 @@ def project_cubemap(faces, L: int) -> np.ndarray:
         out += project_directions(cubemap_directions(f, N).reshape(-1, 3),
                                   imgs[f].reshape(-1, 3), w, L)
     return out
+
+
+def sample_cubemap(faces, dirs) -> np.ndarray:
+    """Bilinearly sample six faces (dict by :data:`FACE_NAMES`) at Blender directions (N, 3)."""
+    imgs = {f: _check_pixels(faces[f]).astype(np.float64) for f in FACE_NAMES}
+    N = imgs["posx"].shape[0]
+    d = np.asarray(dirs, np.float64)
+    g = np.stack([d[:, 0], d[:, 2], -d[:, 1]], axis=1)  # Blender → GL
+    ax = np.abs(g).argmax(axis=1)
+    out = np.zeros((d.shape[0], 3))
+    table = {  # face: (major axis, sign, sc, tc) in the OpenGL cube-map convention
+        "posx": (0, 1, lambda v: -v[:, 2], lambda v: -v[:, 1]),
+        "negx": (0, -1, lambda v: v[:, 2], lambda v: -v[:, 1]),
+        "posy": (1, 1, lambda v: v[:, 0], lambda v: v[:, 2]),
+        "negy": (1, -1, lambda v: v[:, 0], lambda v: -v[:, 2]),
+        "posz": (2, 1, lambda v: v[:, 0], lambda v: -v[:, 1]),
+        "negz": (2, -1, lambda v: -v[:, 0], lambda v: -v[:, 1]),
+    }
+    for face, (axis, sign, sc, tc) in table.items():
+        sel = (ax == axis) & (np.sign(g[:, axis]) == sign)
+        if not sel.any():
+            continue
+        v = g[sel]
+        ma = np.abs(v[:, axis])
+        col = np.clip((sc(v) / ma + 1) * 0.5 * N - 0.5, 0, N - 1)
+        row = np.clip((tc(v) / ma + 1) * 0.5 * N - 0.5, 0, N - 1)
+        c0, r0 = np.floor(col).astype(int), np.floor(row).astype(int)
+        c1, r1 = np.minimum(c0 + 1, N - 1), np.minimum(r0 + 1, N - 1)
+        fc, fr = (col - c0)[:, None], (row - r0)[:, None]
+        im = imgs[face]
+        out[sel] = ((1 - fc) * (1 - fr) * im[r0, c0] + fc * (1 - fr) * im[r0, c1]
+                    + (1 - fc) * fr * im[r1, c0] + fc * fr * im[r1, c1])
+    return out
+
+
+def cubemap_to_equirect(faces, H: int) -> np.ndarray:
+    """Resample a cubemap to an ``(H, 2H, 3)`` equirect (row 0 at the top), bilinear per face."""
+    return sample_cubemap(faces, equirect_directions(H, 2 * H).reshape(-1, 3)).reshape(H, 2 * H, 3)
 
 
 def project_constant(rgb, L: int) -> np.ndarray:

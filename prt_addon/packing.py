@@ -3,8 +3,9 @@
 A vertex's transport is flattened to a stream of floats — mono: ``T[k]`` for k = 0..K−1;
 RGB: ``T[k, c]`` in the order k-major, then channel (r, g, b) — and that stream is cut into
 consecutive groups of 4 stored as point-domain ``FLOAT_COLOR`` attributes named
-``prt_0, prt_1, …`` (the last group zero-padded). Float ``i`` of the stream is component
-``i % 4`` of attribute ``prt_{i // 4}``.
+``_prt_0, _prt_1, …`` (the last group zero-padded). Float ``i`` of the stream is component
+``i % 4`` of attribute ``_prt_{i // 4}``. The leading underscore makes Blender's glTF
+exporter keep them as custom attributes.
 
 Examples: degree 2 mono = 9 floats = 3 attributes; degree 2 RGB = 27 floats = 7
 attributes; degree 3 RGB = 48 floats = 12 attributes.
@@ -16,9 +17,9 @@ import math
 
 import numpy as np
 
-PREFIX = "prt_"
+PREFIX = "_prt_"
 GROUP = 4
-LAYOUT = "float4-stream-v1"
+LAYOUT = "float4-stream-v2"  # v2: names with a leading underscore
 EEVEE_ATTRIBUTE_LIMIT = 14  # Attribute nodes per Eevee material
 
 

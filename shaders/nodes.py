@@ -1,7 +1,7 @@
 """The "PRT Shading" shader node group for Eevee and Cycles, and its light values.
 
 One group per attribute layout, named ``PRT Shading L{degree} {Mono|RGB}``. Inside:
-Attribute nodes (Geometry) read ``prt_0 …`` (the :mod:`prt_addon.packing` float stream:
+Attribute nodes (Geometry) read ``_prt_0 …`` (the :mod:`prt_addon.packing` float stream:
 ``Vector`` = components 0–2, ``Alpha`` = component 3); the light coefficients are Combine XYZ
 nodes named ``PRT L{k}`` and the exposure a Value node ``PRT Exposure`` — the one place the
 light lives: :func:`update_light_values` sets them in every group, no tree is rebuilt.

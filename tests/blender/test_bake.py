@@ -46,7 +46,7 @@ def test_unshadowed_plane_under_white_sky_is_albedo(scene, core):
     shaded, meta = _shade_white(core, plane, albedo=(0.25, 0.5, 1.0))
     np.testing.assert_allclose(shaded, np.tile([0.25, 0.5, 1.0], (len(plane.data.vertices), 1)), atol=1e-6)
     assert meta["mode"] == "UNSHADOWED" and meta["rays"] == 0
-    assert meta["attributes"] == ["prt_0", "prt_1", "prt_2"]
+    assert meta["attributes"] == ["_prt_0", "_prt_1", "_prt_2"]
     assert all(plane.data.attributes[n].data_type == "FLOAT_COLOR" and plane.data.attributes[n].domain == "POINT"
                for n in meta["attributes"])
 
@@ -83,25 +83,25 @@ def test_rebake_at_another_degree_replaces_ours_only(scene, core):
     plane.data.color_attributes.active_color_name = "user_paint"
     select_only(plane)
     bpy.ops.prt.bake(mode="UNSHADOWED", degree=4)  # 25 floats → 7 attributes
-    assert len([a for a in plane.data.attributes if a.name.startswith("prt_")]) == 7
+    assert len([a for a in plane.data.attributes if a.name.startswith("_prt_")]) == 7
     bpy.ops.prt.bake(mode="UNSHADOWED", degree=1)  # 4 floats → 1 attribute
-    names = sorted(a.name for a in plane.data.attributes if a.name.startswith("prt_"))
-    assert names == ["prt_0"]
+    names = sorted(a.name for a in plane.data.attributes if a.name.startswith("_prt_"))
+    assert names == ["_prt_0"]
     assert "user_paint" in plane.data.attributes
     assert plane.data.color_attributes.active_color_name == "user_paint"
     bpy.ops.prt.clear_bake()
-    assert not [a for a in plane.data.attributes if a.name.startswith("prt_")]
+    assert not [a for a in plane.data.attributes if a.name.startswith("_prt_")]
     assert "prt_bake" not in plane.data and "user_paint" in plane.data.attributes
 
 
 def test_user_attribute_with_our_name_is_never_overwritten(scene):
     uniform_world(scene)
     plane = add_mesh("grid", x_subdivisions=3, y_subdivisions=3, size=2)
-    attr = plane.data.attributes.new("prt_1", "FLOAT", "POINT")
+    attr = plane.data.attributes.new("_prt_1", "FLOAT", "POINT")
     attr.data.foreach_set("value", np.arange(len(attr.data), dtype=np.float32))
     before = _attribute_snapshot(plane.data)
     select_only(plane)
-    with pytest.raises(RuntimeError, match="prt_1"):
+    with pytest.raises(RuntimeError, match="_prt_1"):
         bpy.ops.prt.bake(mode="UNSHADOWED", degree=2)
     assert _attribute_snapshot(plane.data) == before
     assert "prt_bake" not in plane.data
@@ -182,7 +182,7 @@ def test_same_seed_same_attributes_and_save_load(scene, core, tmp_path):
     bpy.ops.wm.open_mainfile(filepath=str(path))
     loaded, meta = core.ops.read_transport(bpy.data.objects["Suzanne"])
     np.testing.assert_array_equal(loaded, first)
-    assert meta["samples"] == 64 and meta["degree"] == 2 and meta["layout"] == "float4-stream-v1"
+    assert meta["samples"] == 64 and meta["degree"] == 2 and meta["layout"] == "float4-stream-v2"
 
 
 def test_interreflected_reads_material_albedo(scene, core):

@@ -129,9 +129,9 @@ def test_b09_topology_changing_modifier(baked_world_scene):
 def test_b10_user_attribute_with_our_name(baked_world_scene):
     """B10: a user's attribute named like ours is never overwritten: refused, naming it."""
     scene, plane = baked_world_scene
-    a = plane.data.attributes.new("prt_2", "FLOAT_VECTOR", "POINT")
+    a = plane.data.attributes.new("_prt_2", "FLOAT_VECTOR", "POINT")
     a.data.foreach_set("vector", np.arange(len(a.data) * 3, dtype=np.float32))
-    refused(bpy.ops.prt.bake, "prt_2", mode="SHADOWED", samples=8)
+    refused(bpy.ops.prt.bake, "_prt_2", mode="SHADOWED", samples=8)
 
 
 def test_b11_cancel_mid_bake_writes_nothing(baked_world_scene, addon):
@@ -153,8 +153,8 @@ def test_b12_rebake_at_another_degree_replaces_ours_cleanly(baked_world_scene, a
     scene, plane = baked_world_scene
     bpy.ops.prt.bake(mode="INTERREFLECTED", degree=3, samples=8)  # 48 floats: 12 attributes
     bpy.ops.prt.bake(mode="SHADOWED", degree=1, samples=8)  # 4 floats: 1 attribute
-    ours = sorted(a.name for a in plane.data.attributes if a.name.startswith("prt_"))
-    assert ours == ["prt_0"]
+    ours = sorted(a.name for a in plane.data.attributes if a.name.startswith("_prt_"))
+    assert ours == ["_prt_0"]
     T, meta = addon.sub("operators").read_transport(plane)
     assert T.shape == (25, 4) and meta["degree"] == 1 and not meta["rgb"]
 
@@ -174,7 +174,7 @@ def test_b14_batch_conflicting_attribute_exits_nonzero_and_keeps_the_file(scene,
     """B14: the batch script on a file with a conflicting attribute: exit 1, one line, file unchanged."""
     uniform_world(scene)
     plane = add_mesh("grid", size=2)
-    plane.data.attributes.new("prt_0", "FLOAT", "POINT")
+    plane.data.attributes.new("_prt_0", "FLOAT", "POINT")
     path = tmp_path / "conflict.blend"
     bpy.ops.wm.save_as_mainfile(filepath=str(path))
     before = path.read_bytes()
@@ -182,7 +182,7 @@ def test_b14_batch_conflicting_attribute_exits_nonzero_and_keeps_the_file(scene,
     run = subprocess.run([sys.executable, str(ROOT / "operators" / "batch.py"), str(path), "--samples", "8"],
                          capture_output=True, text=True, env=env, timeout=300)
     assert run.returncode == 1
-    assert run.stderr.strip().splitlines()[-1].startswith("prt-bake: error:") and "prt_0" in run.stderr
+    assert run.stderr.strip().splitlines()[-1].startswith("prt-bake: error:") and "_prt_0" in run.stderr
     assert path.read_bytes() == before
 
 

@@ -4,13 +4,21 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: test test-core demo bench study clean validate package
+.PHONY: test test-core test-lts demo bench study clean validate package
 
 # Python 3.13: bpy >= 5.1 ships cp313 wheels only. Look it up on PATH, then through pyenv.
 PYTHON313 := $(shell \
   for c in "$$PYTHON313" python3.13 "$$(command -v pyenv >/dev/null && PYENV_VERSION=3.13.0 pyenv which python3.13 2>/dev/null)"; do \
     [ -n "$$c" ] && PYENV_VERSION=3.13.0 "$$c" -c 'import sys; assert sys.version_info[:2] == (3, 13)' 2>/dev/null && { echo "$$c"; break; }; \
   done)
+
+# Python 3.11 for the Blender 4.2 LTS check (bpy 4.2 is cp311 only).
+PYTHON311 := $(shell \
+  for c in "$$PYTHON311" python3.11 python3; do \
+    [ -n "$$c" ] && "$$c" -c 'import sys; assert sys.version_info[:2] == (3, 11)' 2>/dev/null && { echo "$$c"; break; }; \
+  done)
+LTS_VENV := .venv-lts
+LTS_STAMP := $(LTS_VENV)/.installed
 
 $(STAMP): requirements.txt requirements-dev.txt
 	@if [ -z "$(PYTHON313)" ]; then \
@@ -26,6 +34,19 @@ test: $(STAMP)
 
 test-core: $(STAMP)
 	$(PY) -m pytest tests/core
+
+$(LTS_STAMP): requirements-lts.txt
+	@if [ -z "$(PYTHON311)" ]; then \
+	  echo "error: Python 3.11 not found (bpy 4.2 LTS needs it). Set PYTHON311=/path/to/python3.11." >&2; exit 1; fi
+	$(PYTHON311) -m venv $(LTS_VENV)
+	$(LTS_VENV)/bin/python -m pip install --quiet --upgrade pip
+	$(LTS_VENV)/bin/python -m pip install --quiet -r requirements-lts.txt
+	touch $(LTS_STAMP)
+
+# Blender 4.2 LTS (the manifest's minimum): the core suite plus install, bake and node-group smoke tests.
+test-lts: $(LTS_STAMP)
+	$(LTS_VENV)/bin/python -m pytest -p no:cacheprovider tests/core tests/blender/test_registration.py \
+	  tests/blender/test_manifest.py tests/blender/test_smoke.py
 
 demo: $(STAMP)
 	$(PY) scripts/demo.py --out out
@@ -43,4 +64,7 @@ validate: $(STAMP)
 	$(PY) scripts/ext_tool.py validate
 
 clean:
-	rm -rf $(VENV) out .pytest_cache
+	rm -rf $(VENV) $(LTS_VENV) out .pytest_cache
+
+package: $(STAMP)
+	$(PY) scripts/package.py --out out/package

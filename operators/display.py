@@ -7,13 +7,14 @@ import bpy
 from ..shaders import nodes
 from .albedo import material_source
 from .attributes import META_KEY
+from .compat import ensure_node_tree
 from .light import apply_light
 
 ORIGINAL_KEY = "prt_original"  # on a PRT copy: the name of the material it replaced ("" = none)
 
 
 def _wire(material, group, albedo) -> None:
-    tree = material.node_tree
+    tree = ensure_node_tree(material)
     outs = [n for n in tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial"]
     out = next((n for n in outs if n.is_active_output), outs[0] if outs else None)
     if out is None:

@@ -12,6 +12,7 @@ from bpy.props import StringProperty
 
 from ..prt_addon import envmap, games202, sh
 from .attributes import META_KEY, read_transport
+from .compat import ensure_node_tree
 from .light import apply_light, current_light
 from .properties import store_environment
 from .scene_data import evaluated_mesh
@@ -126,7 +127,7 @@ file, so Eevee and Cycles see the same light; also projects it"""
         finally:
             os.remove(path)
         world = bpy.data.worlds.new(f"{name} cubemap")
-        nt = world.node_tree
+        nt = ensure_node_tree(world)
         env = nt.nodes.new("ShaderNodeTexEnvironment")
         env.image = image
         nt.links.new(env.outputs["Color"], nt.nodes["Background"].inputs["Color"])

@@ -4,8 +4,22 @@ import bpy
 import numpy as np
 
 
+def new_world(name):
+    world = bpy.data.worlds.new(name)
+    if bpy.app.version < (5, 0, 0):
+        world.use_nodes = True  # 4.2 LTS creates Worlds without a node tree
+    return world
+
+
+def new_material(name):
+    mat = bpy.data.materials.new(name)
+    if bpy.app.version < (5, 0, 0):
+        mat.use_nodes = True
+    return mat
+
+
 def uniform_world(scene, rgb=(1.0, 1.0, 1.0), strength=1.0):
-    world = bpy.data.worlds.new("Uniform")
+    world = new_world("Uniform")
     bg = world.node_tree.nodes["Background"]
     bg.inputs["Color"].default_value = (*rgb, 1.0)
     bg.inputs["Strength"].default_value = strength
@@ -14,7 +28,7 @@ def uniform_world(scene, rgb=(1.0, 1.0, 1.0), strength=1.0):
 
 
 def image_world(scene, path, name="Image world"):
-    world = bpy.data.worlds.new(name)
+    world = new_world(name)
     nt = world.node_tree
     env = nt.nodes.new("ShaderNodeTexEnvironment")
     env.image = bpy.data.images.load(str(path), check_existing=True)

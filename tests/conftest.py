@@ -51,7 +51,8 @@ def addon():
     import addon_utils
 
     addon_utils.disable(name, default_set=True)
-    bpy.context.preferences.extensions.repos.remove(repo)
+    if bpy.app.version >= (5, 0, 0):  # bpy 4.2 segfaults at exit after a repository is removed
+        bpy.context.preferences.extensions.repos.remove(repo)
 
 
 @pytest.fixture

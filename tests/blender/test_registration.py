@@ -1,6 +1,5 @@
 """The extension installs from a developer repository, registers, and unregisters cleanly."""
 
-import addon_utils
 import bpy
 
 OUR_TYPES = ("PRT_OT_project_world", "PRT_OT_project_cubemap", "PRT_PT_environment")
@@ -29,6 +28,8 @@ def test_enabled_registers_everything(addon, scene):
 
 
 def test_disable_enable_leaves_nothing_stale(addon):
+    import addon_utils  # importable once bpy is (it lives in Blender's scripts/modules)
+
     handlers_before = _handler_counts()
     addon_utils.disable(addon.module_name, default_set=True)
     try:

@@ -1,0 +1,58 @@
+"""`make package` builds validated zips; the linux-x64 zip installs into a fresh Blender and bakes."""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+pytestmark = pytest.mark.slow
+
+INSTALL_AND_BAKE = r"""
+import sys
+import bpy, addon_utils
+zip_path = sys.argv[1]
+bpy.ops.extensions.package_install_files(filepath=zip_path, repo="user_default", enable_on_install=True)
+assert hasattr(bpy.types, "PRT_OT_bake"), "not registered after install"
+mod = next(m for m in bpy.context.preferences.addons.keys() if m.endswith("prt_bake"))
+bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
+scene = bpy.context.scene
+world = bpy.data.worlds.new("W")
+if bpy.app.version < (5, 0, 0):
+    world.use_nodes = True
+scene.world = world
+bpy.ops.mesh.primitive_grid_add(x_subdivisions=8, y_subdivisions=8, size=4)
+plane = bpy.context.active_object
+bpy.ops.mesh.primitive_monkey_add(location=(0, 0, 1))
+for o in bpy.context.view_layer.objects:
+    o.select_set(True)
+bpy.ops.prt.bake(mode="SHADOWED", samples=32)
+import importlib
+pkg = importlib.import_module(mod)
+T, meta = importlib.import_module(mod + ".operators").read_transport(plane)
+assert T.shape == (len(plane.data.vertices), 9) and meta["rays"] > 0
+print("MODULE", mod, pkg.__file__)
+"""
+
+
+def test_package_builds_installs_and_bakes(tmp_path):
+    out = tmp_path / "pkg"
+    build = subprocess.run([sys.executable, str(ROOT / "scripts" / "package.py"), "--out", str(out)],
+                           capture_output=True, text=True, timeout=600)
+    if build.returncode != 0 and "No matching distribution" in build.stdout + build.stderr:
+        pytest.skip("embreex wheels could not be downloaded here")
+    assert build.returncode == 0, build.stdout + build.stderr
+    zips = sorted(p.name for p in out.glob("*.zip"))
+    assert [z.split("-")[-1] for z in zips] == ["linux_x64.zip", "macos_arm64.zip", "macos_x64.zip",
+                                                "windows_x64.zip"]
+    assert build.stdout.count("validated") == 4
+    env = dict(os.environ, BLENDER_USER_RESOURCES=str(tmp_path / "user"))
+    (tmp_path / "user").mkdir()
+    zip_path = next(out.glob("*linux_x64.zip"))
+    run = subprocess.run([sys.executable, "-c", INSTALL_AND_BAKE, str(zip_path)], capture_output=True, text=True,
+                         env=env, timeout=600)
+    assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
+    line = next(ln for ln in run.stdout.splitlines() if ln.startswith("MODULE"))
+    assert str(tmp_path / "user") in line  # baked by the installed copy, not the checkout

@@ -74,8 +74,12 @@ class BakeJob:
 
 
 def bake_params(op) -> dict:
+    from .properties import preferences
+
+    prefs = preferences()
+    workers = prefs.worker_threads if prefs is not None and prefs.worker_threads > 0 else None
     return dict(mode=op.mode, degree=op.degree, samples=op.samples, seed=op.seed,
-                bounces=op.bounces, tolerance=op.tolerance)
+                bounces=op.bounces, tolerance=op.tolerance, workers=workers)
 
 
 def prepare_job(context, objects, occluders: str, mode: str, degree: int) -> BakeJob:
@@ -170,7 +174,8 @@ def predict_job(job: BakeJob, params: dict, light=None) -> estimate.Prediction:
     albedo = job.albedo if params["mode"] == "INTERREFLECTED" and len(job.albedo) else None
     return estimate.predict(job.verts, job.tris, job.normals, mode=params["mode"], degree=params["degree"],
                             samples=params["samples"], light=light, occluders=job.occluders, albedo=albedo,
-                            bounces=params["bounces"], tolerance=params["tolerance"], traced=job.traced)
+                            bounces=params["bounces"], tolerance=params["tolerance"], traced=job.traced,
+                            workers=params.get("workers"))
 
 
 def measure_error(job: BakeJob, result: transport.BakeResult, light=None) -> float:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import bpy
 import numpy as np
+from bpy.app.handlers import persistent
 from bpy.props import (
     BoolProperty,
     CollectionProperty,
@@ -99,6 +100,48 @@ class PRT_PG_object(bpy.types.PropertyGroup):
         description="Diffuse albedo for interreflection (linear)")
 
 
+ADDON_PACKAGE = __package__.rsplit(".", 1)[0]  # the extension's root package (for preferences)
+
+
+class PRT_AP_preferences(bpy.types.AddonPreferences):
+    bl_idname = ADDON_PACKAGE
+
+    worker_threads: IntProperty(name="Worker Threads", default=0, min=0, max=256,
+                                description="Ray-tracing threads; 0 = one per CPU core")
+    default_samples: IntProperty(name="Default Samples", default=256, min=1, max=1 << 20,
+                                 description="Samples per vertex for new scenes")
+    default_degree: IntProperty(name="Default Degree", default=2, min=0, max=8,
+                                description="SH degree for new scenes")
+
+    def draw(self, context):
+        col = self.layout.column()
+        col.prop(self, "worker_threads")
+        col.prop(self, "default_samples")
+        col.prop(self, "default_degree")
+
+
+def preferences():
+    """The add-on preferences, or None when not registered as an add-on (tests of parts)."""
+    addon = bpy.context.preferences.addons.get(ADDON_PACKAGE)
+    return addon.preferences if addon is not None else None
+
+
+def apply_defaults(scene) -> None:
+    """Give a scene that never had PRT settings the preferences' defaults (once)."""
+    prefs = preferences()
+    if prefs is None or scene.prt.get("initialised"):
+        return
+    scene.prt.degree = prefs.default_degree
+    scene.prt.bake_samples = prefs.default_samples
+    scene.prt["initialised"] = True
+
+
+@persistent
+def _on_load_post(*_args):
+    for scene in bpy.data.scenes:
+        apply_defaults(scene)
+
+
 def store_environment(scene, name: str, coeffs, source: str) -> PRT_PG_environment:
     """Add or replace the environment called ``name`` and make it active."""
     envs = scene.prt.environments
@@ -111,7 +154,7 @@ def store_environment(scene, name: str, coeffs, source: str) -> PRT_PG_environme
     return item
 
 
-classes = (PRT_PG_environment, PRT_PG_scene, PRT_PG_object)
+classes = (PRT_PG_environment, PRT_PG_scene, PRT_PG_object, PRT_AP_preferences)
 
 
 def register():
@@ -119,9 +162,13 @@ def register():
         bpy.utils.register_class(cls)
     bpy.types.Scene.prt = PointerProperty(type=PRT_PG_scene)
     bpy.types.Object.prt = PointerProperty(type=PRT_PG_object)
+    if _on_load_post not in bpy.app.handlers.load_post:
+        bpy.app.handlers.load_post.append(_on_load_post)
 
 
 def unregister():
+    if _on_load_post in bpy.app.handlers.load_post:
+        bpy.app.handlers.load_post.remove(_on_load_post)
     del bpy.types.Object.prt
     del bpy.types.Scene.prt
     for cls in reversed(classes):

@@ -104,7 +104,21 @@ class PRT_PT_display(_PRTPanel, bpy.types.Panel):
             col.label(text=f"{name}: {why}", icon="ERROR")
 
 
-classes = (PRT_UL_environments, PRT_PT_environment, PRT_PT_bake, PRT_PT_display)
+class PRT_PT_export(_PRTPanel, bpy.types.Panel):
+    bl_label = "Export"
+    bl_idname = "PRT_PT_export"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw(self, context):
+        col = self.layout.column()
+        col.operator("prt.export_games202", icon="EXPORT")
+        col.operator("prt.import_games202_light", icon="IMPORT")
+        col.operator("prt.import_cubemap_world", icon="WORLD_DATA")
+        op = col.operator("export_scene.gltf", text="glTF with PRT Attributes", icon="EXPORT")
+        op.export_attributes = True
+
+
+classes = (PRT_UL_environments, PRT_PT_environment, PRT_PT_bake, PRT_PT_display, PRT_PT_export)
 
 
 def register():

@@ -1,0 +1,145 @@
+"""The sidebar: every panel draws, and every operator it offers runs headless on a demo scene."""
+
+import bpy
+import numpy as np
+import pytest
+from bpy_scenes import add_mesh, select_only, uniform_world
+
+
+class StubLayout:
+    """Records what a panel's draw() asks for; every container returns another stub."""
+
+    def __init__(self, log):
+        self.log = log
+        self.active = self.enabled = True
+
+    def _child(self, *args, **kwargs):
+        return StubLayout(self.log)
+
+    row = column = box = split = column_flow = grid_flow = _child
+
+    def prop(self, data, prop, **kwargs):
+        assert prop in data.bl_rna.properties, f"{type(data).__name__} has no property {prop!r}"
+        self.log.append(("prop", prop))
+
+    def operator(self, idname, **kwargs):
+        assert hasattr(bpy.types, _op_class(idname)) or idname.startswith("export_scene."), idname
+        self.log.append(("operator", idname))
+        return _OpProps()
+
+    def label(self, **kwargs):
+        self.log.append(("label", kwargs.get("text", "")))
+
+    def template_list(self, *args, **kwargs):
+        self.log.append(("template_list", args[0]))
+
+    def separator(self, **kwargs):
+        pass
+
+
+class _OpProps:
+    def __setattr__(self, name, value):
+        object.__setattr__(self, name, value)
+
+
+def _op_class(idname):
+    mod, name = idname.split(".")
+    return f"{mod.upper()}_OT_{name}"
+
+
+PANELS = ("PRT_PT_environment", "PRT_PT_bake", "PRT_PT_display", "PRT_PT_export")
+
+
+@pytest.fixture
+def demo(scene):
+    uniform_world(scene, (0.5, 0.7, 1.0))
+    plane = add_mesh("grid", x_subdivisions=8, y_subdivisions=8, size=4)
+    monkey = add_mesh("monkey", location=(0, 0, 1))
+    select_only(monkey, plane)
+    return scene, monkey, plane
+
+
+def _draw_all():
+    log = []
+    for name in PANELS:
+        panel = getattr(bpy.types, name)
+        stub = type("PanelSelf", (), {"layout": StubLayout(log)})()
+        panel.draw(stub, bpy.context)
+    return log
+
+
+def test_panels_draw_before_and_after_a_bake(demo):
+    scene, monkey, plane = demo
+    before = _draw_all()
+    bpy.ops.prt.project_world()
+    bpy.ops.prt.bake(mode="SHADOWED", samples=16)
+    after = _draw_all()
+    assert ("operator", "prt.bake") in before
+    assert any(kind == "label" and "measured noise" in text for kind, text in after)
+    assert ("template_list", "PRT_UL_environments") in after
+
+
+def test_every_panel_operator_runs_headless(demo, tmp_path, addon):
+    scene, monkey, plane = demo
+    ops = [op for kind, op in _draw_all() if kind == "operator"]
+    assert len(set(ops)) >= 11
+    results = {}
+    calls = {
+        "prt.project_world": {},
+        "prt.predict": dict(mode="SHADOWED", samples=16),
+        "prt.bake": dict(mode="INTERREFLECTED", samples=16),
+        "prt.assign_shading": {},
+        "prt.remove_shading": {},
+        "prt.export_games202": dict(directory=str(tmp_path)),
+        "prt.import_games202_light": dict(filepath=str(tmp_path / "light.txt")),
+        "prt.clear_bake": {},
+    }
+    order = ["prt.project_world", "prt.predict", "prt.bake", "prt.assign_shading", "prt.remove_shading",
+             "prt.export_games202", "prt.import_games202_light"]
+    for idname in order + [o for o in ops if o not in order and o not in ("prt.clear_bake",)]:
+        mod, name = idname.split(".")
+        op = getattr(getattr(bpy.ops, mod), name)
+        kwargs = calls.get(idname)
+        if kwargs is None:
+            if idname == "prt.project_cubemap" or idname == "prt.import_cubemap_world":
+                folder = tmp_path / "cube"
+                _faces(folder)
+                kwargs = dict(directory=str(folder))
+            elif idname == "export_scene.gltf":
+                kwargs = dict(filepath=str(tmp_path / "scene.glb"), export_attributes=True)
+            else:
+                kwargs = {}
+        results[idname] = op(**kwargs)
+    results["prt.clear_bake"] = bpy.ops.prt.clear_bake()
+    assert all(r == {"FINISHED"} for r in results.values()), results
+    assert set(results) >= set(ops)
+
+
+def _faces(folder):
+    import OpenImageIO as oiio
+
+    folder.mkdir(exist_ok=True)
+    for name in ("posx", "negx", "posy", "negy", "posz", "negz"):
+        path = folder / f"{name}.exr"
+        out = oiio.ImageOutput.create(str(path))
+        out.open(str(path), oiio.ImageSpec(8, 8, 3, oiio.FLOAT))
+        out.write_image(np.full((8, 8, 3), 0.5, np.float32))
+        out.close()
+
+
+def test_preferences_defaults_and_threads(scene, addon):
+    prefs = bpy.context.preferences.addons[addon.module_name].preferences
+    prefs.worker_threads = 1
+    prefs.default_samples = 77
+    try:
+        bake = addon.sub("operators.bake")
+
+        class Op:
+            mode, degree, samples, seed, bounces, tolerance = "SHADOWED", 2, 8, 0, 0, 1e-3
+        assert bake.bake_params(Op)["workers"] == 1
+        new = bpy.data.scenes.new("Fresh")
+        addon.sub("operators.properties").apply_defaults(new)
+        assert new.prt.bake_samples == 77
+    finally:
+        prefs.worker_threads = 0
+        prefs.default_samples = 256

@@ -16,7 +16,6 @@ def suzanne_on_plane(subdivisions: int = 2):
 
     devext.isolate_user_resources()
     import bpy
-    import numpy as np
 
     bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
     bpy.ops.mesh.primitive_monkey_add(location=(0, 0, 1))
@@ -26,16 +25,12 @@ def suzanne_on_plane(subdivisions: int = 2):
     bpy.ops.object.modifier_apply(modifier=mod.name)
     bpy.ops.object.shade_smooth()
     bpy.ops.mesh.primitive_grid_add(x_subdivisions=20, y_subdivisions=20, size=4)
+    from bpy_scenes import world_triangles
+
     parts = []
     for obj in (monkey, bpy.context.active_object):
-        me = obj.data
-        me.calc_loop_triangles()
-        v = np.empty(len(me.vertices) * 3, np.float32)
-        me.vertices.foreach_get("co", v)
-        t = np.empty(len(me.loop_triangles) * 3, np.int32)
-        me.loop_triangles.foreach_get("vertices", t)
-        M = np.array(obj.matrix_world)
-        parts.append((v.reshape(-1, 3) @ M[:3, :3].T + M[:3, 3], t.reshape(-1, 3)))
+        verts, tris, _ = world_triangles([obj])
+        parts.append((verts, tris))
     return parts
 
 

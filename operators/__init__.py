@@ -1,16 +1,8 @@
 """Blender glue: read scene data into arrays, call the core, write results. Thin."""
 
-from . import bake, clear, display, interop, light, project, properties
+import bpy
+
 from .attributes import read_transport  # noqa: F401  (public: decode a bake back to arrays)
 
-_modules = (properties, light, project, bake, clear, display, interop)
-
-
-def register():
-    for module in _modules:
-        module.register()
-
-
-def unregister():
-    for module in reversed(_modules):
-        module.unregister()
+register, unregister = bpy.utils.register_submodule_factory(
+    __name__, ("properties", "light", "project", "bake", "clear", "display", "interop"))

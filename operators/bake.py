@@ -17,6 +17,7 @@ from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty
 from ..prt_addon import estimate, packing, planning, sh, transport
 from . import albedo as albedo_mod
 from .attributes import AttributeConflict, check_writable, write_transport
+from .properties import MODE_ITEMS, OCCLUDER_ITEMS
 from .scene_data import (
     SceneDataError,
     check_receiver,
@@ -25,17 +26,6 @@ from .scene_data import (
     occluder_objects,
     occluder_triangles,
 )
-
-MODE_ITEMS = [
-    ("UNSHADOWED", "Unshadowed", "Cosine transfer only: analytic, no rays"),
-    ("SHADOWED", "Shadowed", "Self- and inter-object shadows from the environment"),
-    ("INTERREFLECTED", "Interreflected", "Shadows plus diffuse bounces coloured by the albedo (RGB)"),
-]
-OCCLUDER_ITEMS = [
-    ("VISIBLE", "Visible Objects", "Every visible object that casts shadows blocks light"),
-    ("SELECTED", "Selected Objects", "Only the selected objects block light"),
-    ("NONE", "Receivers Only", "Only the baked objects block light"),
-]
 
 
 @dataclass
@@ -366,12 +356,4 @@ class PRT_OT_predict(bpy.types.Operator):
 
 classes = (PRT_OT_bake, PRT_OT_predict)
 
-
-def register():
-    for cls in classes:
-        bpy.utils.register_class(cls)
-
-
-def unregister():
-    for cls in reversed(classes):
-        bpy.utils.unregister_class(cls)
+register, unregister = bpy.utils.register_classes_factory(classes)

@@ -130,12 +130,4 @@ class PRT_OT_remove_shading(bpy.types.Operator):
 
 classes = (PRT_OT_assign_shading, PRT_OT_remove_shading)
 
-
-def register():
-    for cls in classes:
-        bpy.utils.register_class(cls)
-
-
-def unregister():
-    for cls in reversed(classes):
-        bpy.utils.unregister_class(cls)
+register, unregister = bpy.utils.register_classes_factory(classes)

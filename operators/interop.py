@@ -143,12 +143,4 @@ file, so Eevee and Cycles see the same light; also projects it"""
 
 classes = (PRT_OT_export_games202, PRT_OT_import_games202_light, PRT_OT_import_cubemap_world)
 
-
-def register():
-    for cls in classes:
-        bpy.utils.register_class(cls)
-
-
-def unregister():
-    for cls in reversed(classes):
-        bpy.utils.unregister_class(cls)
+register, unregister = bpy.utils.register_classes_factory(classes)

@@ -84,12 +84,4 @@ class PRT_OT_project_cubemap(bpy.types.Operator):
 
 classes = (PRT_OT_project_world, PRT_OT_project_cubemap)
 
-
-def register():
-    for cls in classes:
-        bpy.utils.register_class(cls)
-
-
-def unregister():
-    for cls in reversed(classes):
-        bpy.utils.unregister_class(cls)
+register, unregister = bpy.utils.register_classes_factory(classes)

@@ -26,6 +26,18 @@ WINDOWS = [
 ]
 
 
+MODE_ITEMS = [
+    ("UNSHADOWED", "Unshadowed", "Cosine transfer only: analytic, no rays"),
+    ("SHADOWED", "Shadowed", "Self- and inter-object shadows from the environment"),
+    ("INTERREFLECTED", "Interreflected", "Shadows plus diffuse bounces coloured by the albedo (RGB)"),
+]
+OCCLUDER_ITEMS = [
+    ("VISIBLE", "Visible Objects", "Every visible object that casts shadows blocks light"),
+    ("SELECTED", "Selected Objects", "Only the selected objects block light"),
+    ("NONE", "Receivers Only", "Only the baked objects block light"),
+]
+
+
 class PRT_PG_environment(bpy.types.PropertyGroup):
     """One projected environment; coefficients live in the ID property ``coeffs``."""
 
@@ -77,15 +89,10 @@ class PRT_PG_scene(bpy.types.PropertyGroup):
                              description="Turn the World's Mapping node with the lighting so the "
                                          "background matches")
     prediction: StringProperty(name="Prediction", description="The last predicted bake cost")
-    bake_mode: EnumProperty(name="Mode", items=[
-        ("UNSHADOWED", "Unshadowed", "Cosine transfer only: analytic, no rays"),
-        ("SHADOWED", "Shadowed", "Self- and inter-object shadows"),
-        ("INTERREFLECTED", "Interreflected", "Shadows plus diffuse bounces (RGB)")], default="SHADOWED")
+    bake_mode: EnumProperty(name="Mode", items=MODE_ITEMS, default="SHADOWED")
     bake_samples: IntProperty(name="Samples", default=256, min=1, max=1 << 20, description="Rays per vertex")
     bake_bounces: IntProperty(name="Bounces", default=0, min=0, max=64, description="0 = until converged")
-    bake_occluders: EnumProperty(name="Occluders", items=[
-        ("VISIBLE", "Visible Objects", ""), ("SELECTED", "Selected Objects", ""),
-        ("NONE", "Receivers Only", "")], default="VISIBLE")
+    bake_occluders: EnumProperty(name="Occluders", items=OCCLUDER_ITEMS, default="VISIBLE")
     target_error: FloatProperty(name="Target Error", default=0.01, min=0.0, max=1.0,
                                 description="Relative RMS noise wanted: the prediction says what samples reach it")
     show_gizmo: BoolProperty(name="Rotation Gizmo", default=True,
@@ -157,9 +164,11 @@ def store_environment(scene, name: str, coeffs, source: str) -> PRT_PG_environme
 classes = (PRT_PG_environment, PRT_PG_scene, PRT_PG_object, PRT_AP_preferences)
 
 
+_register_classes, _unregister_classes = bpy.utils.register_classes_factory(classes)
+
+
 def register():
-    for cls in classes:
-        bpy.utils.register_class(cls)
+    _register_classes()
     bpy.types.Scene.prt = PointerProperty(type=PRT_PG_scene)
     bpy.types.Object.prt = PointerProperty(type=PRT_PG_object)
     if _on_load_post not in bpy.app.handlers.load_post:
@@ -171,5 +180,4 @@ def unregister():
         bpy.app.handlers.load_post.remove(_on_load_post)
     del bpy.types.Object.prt
     del bpy.types.Scene.prt
-    for cls in reversed(classes):
-        bpy.utils.unregister_class(cls)
+    _unregister_classes()

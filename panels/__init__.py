@@ -120,12 +120,4 @@ class PRT_PT_export(_PRTPanel, bpy.types.Panel):
 
 classes = (PRT_UL_environments, PRT_PT_environment, PRT_PT_bake, PRT_PT_display, PRT_PT_export)
 
-
-def register():
-    for cls in classes:
-        bpy.utils.register_class(cls)
-
-
-def unregister():
-    for cls in reversed(classes):
-        bpy.utils.unregister_class(cls)
+register, unregister = bpy.utils.register_classes_factory(classes)

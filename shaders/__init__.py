@@ -1,16 +1,6 @@
 """GLSL sources (``glsl``), the viewport draw handler (``viewport``), the node-group builder
 (``nodes``) and the rotation gizmo (``gizmo``)."""
 
-from . import gizmo, viewport
+import bpy
 
-_modules = (viewport, gizmo)
-
-
-def register():
-    for module in _modules:
-        module.register()
-
-
-def unregister():
-    for module in reversed(_modules):
-        module.unregister()
+register, unregister = bpy.utils.register_submodule_factory(__name__, ("viewport", "gizmo"))

@@ -38,12 +38,4 @@ class PRT_GGT_environment_rotation(bpy.types.GizmoGroup):
 
 classes = (PRT_GGT_environment_rotation,)
 
-
-def register():
-    for cls in classes:
-        bpy.utils.register_class(cls)
-
-
-def unregister():
-    for cls in reversed(classes):
-        bpy.utils.unregister_class(cls)
+register, unregister = bpy.utils.register_classes_factory(classes)

@@ -5,6 +5,16 @@ This file only registers the extension; the numeric core is ``prt_addon`` (no bp
 the Blender glue is ``operators``, ``panels`` and ``shaders``.
 """
 
-import bpy
+from . import operators, panels, shaders
 
-register, unregister = bpy.utils.register_submodule_factory(__package__, ("operators", "shaders", "panels"))
+_modules = (operators, shaders, panels)
+
+
+def register():
+    for module in _modules:
+        module.register()
+
+
+def unregister():
+    for module in reversed(_modules):
+        module.unregister()

@@ -1,8 +1,16 @@
 """Blender glue: read scene data into arrays, call the core, write results. Thin."""
 
-import bpy
-
+from . import bake, clear, display, interop, light, project, properties
 from .attributes import read_transport  # noqa: F401  (public: decode a bake back to arrays)
 
-register, unregister = bpy.utils.register_submodule_factory(
-    __name__, ("properties", "light", "project", "bake", "clear", "display", "interop"))
+_modules = (properties, light, project, bake, clear, display, interop)
+
+
+def register():
+    for module in _modules:
+        module.register()
+
+
+def unregister():
+    for module in reversed(_modules):
+        module.unregister()

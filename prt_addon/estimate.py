@@ -217,7 +217,8 @@ def predict(verts, tris, normals=None, *, mode="SHADOWED", degree=2, samples=256
             n_bounces = int(min(32, math.ceil(math.log(tolerance) / math.log(per_bounce))))
         K3 = 3 * sh.sh_count(degree)
         if V <= DenseBounce.MAX_VERTICES:  # filling a V×V float32 matrix, then BLAS products
-            seconds += V * V / 2e8 + n_bounces * 2.0 * V * V * K3 / _gemm_flops()  # fill: ~2e8 entries/s
+            seconds += V * V * 4 / 4e9 + n_bounces * 2.0 * V * V * K3 / _gemm_flops()  # zeroing + products
+            seconds += rays * blocked * 3 * 5e-8  # scattering the hits into the matrix (cache-missing)
         else:
             seconds += n_bounces * V * min(3 * samples, V) * K3 * 2e-9
     return Prediction(seconds, predicted_error, rays, slope, int(rows.size), time.perf_counter() - t0,

@@ -108,12 +108,21 @@ class SparseBounce:
 
     has_entries = False
 
-    def add(self, rows, cols, vals):
-        if rows.size:
+    @staticmethod
+    def coalesce(V: int, rows, cols, vals):
+        """Sum duplicate (row, col) entries → sorted flat keys ``row·V + col`` and their values.
+
+        Called on the worker threads (each work item owns its rows), so only the cheap merge
+        runs on the main thread.
+        """
+        uniq, inv = np.unique(rows.astype(np.int64) * V + cols, return_inverse=True)
+        return uniq, np.bincount(inv, vals, minlength=uniq.size)
+
+    def add(self, keys, sums):
+        """Merge one work item's coalesced entries (its rows appear in no other item)."""
+        if keys.size:
             self.has_entries = True
-        key = rows.astype(np.int64) * self.V + cols
-        uniq, inv = np.unique(key, return_inverse=True)
-        self._parts.append((uniq, np.bincount(inv, vals, minlength=uniq.size)))
+        self._parts.append((keys, sums))
 
     def finish(self):
         keys = np.concatenate([k for k, _ in self._parts]) if self._parts else np.zeros(0, np.int64)
@@ -146,13 +155,11 @@ class DenseBounce(SparseBounce):
         self.V = V
         self.matrix = np.zeros((V, V), np.float32)
 
-    def add(self, rows, cols, vals):
-        if rows.size == 0:
+    def add(self, keys, sums):
+        if keys.size == 0:
             return
         self.has_entries = True
-        lo, hi = int(rows.min()), int(rows.max()) + 1
-        block = np.bincount((rows - lo) * self.V + cols, vals, minlength=(hi - lo) * self.V)
-        self.matrix[lo:hi] += block.reshape(hi - lo, self.V)
+        self.matrix.reshape(-1)[keys] += sums.astype(np.float32)  # keys are unique: plain indexing
 
     def finish(self):
         pass
@@ -271,10 +278,12 @@ def bake_steps(verts, tris, normals=None, *, mode="SHADOWED", degree=2, samples=
         if sampler == "qmc":
             # Frame columns are (t, b, n): world direction = F · local.
             dirs = (local @ frames.transpose(0, 2, 1).astype(np.float32)).reshape(-1, 3)
-            owner = np.repeat(np.arange(vid.size), samples)
+            owner = None  # ray r belongs to vertex r // samples
         else:
             dirs, owner, weights, Y_rays = baseline_rays(vid, frames)
-        origins = origins_all[vid][owner]
+        # np.repeat, not a gather through ``owner``: it is measurably faster on the hot path
+        origins = (np.repeat(origins_all[vid], samples, axis=0) if sampler == "qmc"
+                   else origins_all[vid][owner])
         hits = None
         if bounce_op is None:
             blocked = tracer.occluded_batch(origins, dirs)
@@ -288,7 +297,8 @@ def bake_steps(verts, tris, normals=None, *, mode="SHADOWED", degree=2, samples=
             bu, bv = u[rows].astype(np.float64), v[rows].astype(np.float64)
             hit_weight = 1.0 / samples if sampler == "qmc" else weights[rows][:, None]
             bary = np.stack([1.0 - bu - bv, bu, bv], axis=1) * hit_weight
-            hits = (np.repeat(vid[owner[rows]], 3), tris[p].reshape(-1), bary.reshape(-1))
+            ray_vertex = rows // samples if owner is None else owner[rows]
+            hits = SparseBounce.coalesce(V, np.repeat(vid[ray_vertex], 3), tris[p].reshape(-1), bary.reshape(-1))
         if sampler == "qmc":
             vis = (~blocked).reshape(vid.size, samples).astype(np.float64)  # float64 accumulation
             # einsum, not `@`: a BLAS call here would start BLAS threads that fight the ray workers

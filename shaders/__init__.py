@@ -1,6 +1,16 @@
 """GLSL sources (``glsl``), the viewport draw handler (``viewport``), the node-group builder
 (``nodes``) and the rotation gizmo (``gizmo``)."""
 
-import bpy
+from . import gizmo, viewport
 
-register, unregister = bpy.utils.register_submodule_factory(__name__, ("viewport", "gizmo"))
+_modules = (viewport, gizmo)
+
+
+def register():
+    for module in _modules:
+        module.register()
+
+
+def unregister():
+    for module in reversed(_modules):
+        module.unregister()

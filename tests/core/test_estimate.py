@@ -25,9 +25,12 @@ def scene(request):
 def test_predicted_time_and_noise_within_a_factor_of_two(scene, mode, samples):
     name, (v, t) = scene
     pred = estimate.predict(v, t, mode=mode, degree=2, samples=samples, albedo=0.8)
-    start = time.perf_counter()
-    res = transport.bake(v, t, mode=mode, degree=2, samples=samples, albedo=0.8, seed=0)
-    measured = time.perf_counter() - start
+    times = []
+    for _ in range(2):  # the faster of two runs: the steady-state time the model predicts
+        start = time.perf_counter()
+        res = transport.bake(v, t, mode=mode, degree=2, samples=samples, albedo=0.8, seed=0)
+        times.append(time.perf_counter() - start)
+    measured = min(times)
     assert measured / 2 <= pred.seconds <= measured * 2, (name, pred.seconds, measured)
     assert pred.rays == res.rays
     if mode == "INTERREFLECTED":

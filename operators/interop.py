@@ -103,8 +103,6 @@ file, so Eevee and Cycles see the same light; also projects it"""
         return {"RUNNING_MODAL"}
 
     def execute(self, context):
-        import OpenImageIO as oiio
-
         folder = bpy.path.abspath(self.directory)
         try:
             faces, warnings = envmap.load_cubemap_folder(folder)
@@ -117,10 +115,7 @@ file, so Eevee and Cycles see the same light; also projects it"""
         fd, path = tempfile.mkstemp(suffix=".exr", prefix="prt_cubemap_")
         os.close(fd)
         try:
-            out = oiio.ImageOutput.create(path)
-            out.open(path, oiio.ImageSpec(equi.shape[1], equi.shape[0], 3, oiio.FLOAT))
-            out.write_image(equi)
-            out.close()
+            envmap.save_image(path, equi)
             image = bpy.data.images.load(path)
             image.name = f"{name} (equirect)"
             image.pack()

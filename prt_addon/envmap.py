@@ -37,6 +37,7 @@ __all__ = [
     "equirect_row_solid_angles",
     "load_cubemap_folder",
     "load_image",
+    "save_image",
     "project_constant",
     "sample_cubemap",
     "cubemap_to_equirect",
@@ -340,6 +341,28 @@ def load_image(path: str) -> LoadedImage:
     if colorspace == "sRGB":
         data = srgb_to_linear(data)
     return LoadedImage(np.ascontiguousarray(data), str(path), colorspace, warnings)
+
+
+def save_image(path, pixels) -> None:
+    """Write ``pixels`` (H, W, C), row 0 at the top, with OpenImageIO: uint8 arrays as 8-bit,
+    anything else as 32-bit float (use a float format: EXR/HDR). Raises ``ValueError``."""
+    import OpenImageIO as oiio
+
+    data = np.ascontiguousarray(pixels)
+    if data.ndim == 2:
+        data = data[:, :, None]
+    fmt = oiio.UINT8 if data.dtype == np.uint8 else oiio.FLOAT
+    if fmt == oiio.FLOAT:
+        data = data.astype(np.float32)
+    out = oiio.ImageOutput.create(str(path))
+    if out is None:
+        raise ValueError(f"cannot write {path!r}: {oiio.geterror()}")
+    try:
+        if not out.open(str(path), oiio.ImageSpec(data.shape[1], data.shape[0], data.shape[2], fmt)) \
+                or not out.write_image(data):
+            raise ValueError(f"cannot write {path!r}: {out.geterror()}")
+    finally:
+        out.close()
 
 
 def _check_channels(data: np.ndarray, path) -> np.ndarray:

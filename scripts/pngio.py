@@ -14,16 +14,9 @@ def linear_to_srgb(x: np.ndarray) -> np.ndarray:
 
 def write_png(path: Path, linear_rgb: np.ndarray, exposure: float = 1.0) -> None:
     """Write linear RGB (H, W, 3), row 0 at the top, as an 8-bit sRGB PNG."""
-    import OpenImageIO as oiio
+    from prt_addon.envmap import save_image
 
-    img = (linear_to_srgb(np.asarray(linear_rgb, np.float64) * exposure) * 255 + 0.5).astype(np.uint8)
-    h, w = img.shape[:2]
-    out = oiio.ImageOutput.create(str(path))
-    if out is None:
-        raise RuntimeError(f"cannot write {path}: {oiio.geterror()}")
-    out.open(str(path), oiio.ImageSpec(w, h, 3, oiio.UINT8))
-    out.write_image(np.ascontiguousarray(img))
-    out.close()
+    save_image(path, (linear_to_srgb(np.asarray(linear_rgb, np.float64) * exposure) * 255 + 0.5).astype(np.uint8))
 
 
 def box_downsample(img: np.ndarray, factor: int) -> np.ndarray:

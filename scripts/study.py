@@ -185,16 +185,11 @@ def cycles_sweep(scene, monkey, plane, rows_out, lines, spp_list):
     """Our bake vs Cycles DIFFUSE DIRECT under the same band-limited (L = 2) world."""
     import tempfile
 
-    import OpenImageIO as oiio
-
     folder = Path(bpy.utils.system_resource("DATAFILES", path="studiolights/world"))
     coeffs = sh.apply_window(envmap.project_equirect(envmap.load_image(folder / "forest.exr").pixels, 2), "nonneg")
     img = envmap.render_equirect(coeffs, 128, 256).astype(np.float32)
     path = Path(tempfile.mkdtemp()) / "forest_L2.exr"
-    out = oiio.ImageOutput.create(str(path))
-    out.open(str(path), oiio.ImageSpec(256, 128, 3, oiio.FLOAT))
-    out.write_image(img)
-    out.close()
+    envmap.save_image(path, img)
     image_world(scene, path, "Band-limited")
     light = envmap.project_equirect(img, 2)
     v, t, offsets = world_triangles([monkey, plane])

@@ -25,17 +25,12 @@ def core(addon):
 
 
 def _band_limited_world(scene, core, bundled_hdri, tmp_path):
-    import OpenImageIO as oiio
-
     px = core.envmap.load_image(bundled_hdri("forest")).pixels
     coeffs = core.sh.apply_window(core.envmap.project_equirect(px, 2), "nonneg")
     img = core.envmap.render_equirect(coeffs, 128, 256).astype(np.float32)
     assert img.min() >= 0
     path = tmp_path / "forest_L2.exr"
-    out = oiio.ImageOutput.create(str(path))
-    out.open(str(path), oiio.ImageSpec(256, 128, 3, oiio.FLOAT))
-    out.write_image(img)
-    out.close()
+    core.envmap.save_image(path, img)
     world = bpy.data.worlds.new("Band-limited forest")
     nt = world.node_tree
     env = nt.nodes.new("ShaderNodeTexEnvironment")

@@ -19,16 +19,10 @@ def mods(addon):
     return M
 
 
-def _write_faces(folder, faces):
-    import OpenImageIO as oiio
-
+def _write_faces(envmap, folder, faces):
     folder.mkdir(exist_ok=True)
     for name, img in faces.items():
-        path = folder / f"{name}.exr"
-        out = oiio.ImageOutput.create(str(path))
-        out.open(str(path), oiio.ImageSpec(img.shape[1], img.shape[0], 3, oiio.FLOAT))
-        out.write_image(img.astype(np.float32))
-        out.close()
+        envmap.save_image(folder / f"{name}.exr", img)
 
 
 def test_export_games202_then_import_the_light(scene, mods, tmp_path):
@@ -63,7 +57,7 @@ def test_cubemap_folder_as_world_renders_the_same_light(scene, mods, tmp_path):
     c[0] += 3
     faces = {f: mods.envmap.reconstruct(c, mods.envmap.cubemap_directions(f, 32).reshape(-1, 3)).reshape(32, 32, 3)
              for f in mods.envmap.FACE_NAMES}
-    _write_faces(tmp_path / "sky", faces)
+    _write_faces(mods.envmap, tmp_path / "sky", faces)
     assert bpy.ops.prt.import_cubemap_world(directory=str(tmp_path / "sky")) == {"FINISHED"}
     assert scene.world.name.startswith("sky")
     image = next(n.image for n in scene.world.node_tree.nodes if n.bl_idname == "ShaderNodeTexEnvironment")

@@ -159,3 +159,16 @@ def test_eevee_budget_falls_back_with_a_warning(scene, mods, capsys):
     assert group["prt_degree"] == 3 and group["prt_rgb"]
     attrs = [n for n in group.nodes if n.bl_idname == "ShaderNodeAttribute"]
     assert len(attrs) == 12 <= 14
+
+
+def test_rotation_gizmo_is_bound_to_the_environment_rotation(scene, addon):
+    gizmo = bpy.types.GizmoGroup.bl_rna_get_subclass_py("PRT_GGT_environment_rotation")
+    assert gizmo is addon.sub("shaders.gizmo").PRT_GGT_environment_rotation  # registered
+    scene.prt.display = False
+    assert not gizmo.poll(bpy.context)
+    scene.prt.display = True
+    scene.prt.show_gizmo = True
+    assert gizmo.poll(bpy.context)
+    scene.prt.show_gizmo = False
+    assert not gizmo.poll(bpy.context)
+    scene.prt.display = False

@@ -103,7 +103,7 @@ def test_every_panel_operator_runs_headless(demo, tmp_path, addon):
         if kwargs is None:
             if idname == "prt.project_cubemap" or idname == "prt.import_cubemap_world":
                 folder = tmp_path / "cube"
-                _faces(folder)
+                _faces(addon.sub("prt_addon.envmap"), folder)
                 kwargs = dict(directory=str(folder))
             elif idname == "export_scene.gltf":
                 kwargs = dict(filepath=str(tmp_path / "scene.glb"), export_attributes=True)
@@ -115,16 +115,10 @@ def test_every_panel_operator_runs_headless(demo, tmp_path, addon):
     assert set(results) >= set(ops)
 
 
-def _faces(folder):
-    import OpenImageIO as oiio
-
+def _faces(envmap, folder):
     folder.mkdir(exist_ok=True)
-    for name in ("posx", "negx", "posy", "negy", "posz", "negz"):
-        path = folder / f"{name}.exr"
-        out = oiio.ImageOutput.create(str(path))
-        out.open(str(path), oiio.ImageSpec(8, 8, 3, oiio.FLOAT))
-        out.write_image(np.full((8, 8, 3), 0.5, np.float32))
-        out.close()
+    for name in envmap.FACE_NAMES:
+        envmap.save_image(folder / f"{name}.exr", np.full((8, 8, 3), 0.5, np.float32))
 
 
 def test_preferences_defaults_and_threads(scene, addon):

@@ -137,13 +137,10 @@ def test_tiny_environments():
 
 
 def test_load_image_srgb_and_linear(tmp_path):
-    oiio = pytest.importorskip("OpenImageIO")
+    pytest.importorskip("OpenImageIO")
     data8 = np.array([[[0, 128, 255]]], np.uint8).repeat(4, axis=0).repeat(8, axis=1)
     png = tmp_path / "env.png"
-    out = oiio.ImageOutput.create(str(png))
-    out.open(str(png), oiio.ImageSpec(8, 4, 3, oiio.UINT8))
-    out.write_image(data8)
-    out.close()
+    envmap.save_image(png, data8)
     img = envmap.load_image(png)
     assert img.colorspace == "sRGB"
     np.testing.assert_allclose(img.pixels[0, 0], [0.0, 0.21586, 1.0], atol=1e-4)
@@ -151,10 +148,7 @@ def test_load_image_srgb_and_linear(tmp_path):
     exr = tmp_path / "env.exr"
     vals = np.full((4, 8, 3), 0.5, np.float32)
     vals[0, 0] = [np.nan, 2.0, -1.0]
-    out = oiio.ImageOutput.create(str(exr))
-    out.open(str(exr), oiio.ImageSpec(8, 4, 3, oiio.FLOAT))
-    out.write_image(vals)
-    out.close()
+    envmap.save_image(exr, vals)
     img = envmap.load_image(exr)
     assert img.colorspace == "linear"
     np.testing.assert_allclose(img.pixels[1, 1], [0.5, 0.5, 0.5])

@@ -125,16 +125,13 @@ def test_h08_bright_sun_nonneg_window_keeps_reconstruction_positive():
 
 def test_h09_nan_inf_negative_pixels(tmp_path):
     """H09: NaN/Inf/negative pixels are replaced, reported, and the projection equals the clean image's."""
-    oiio = pytest.importorskip("OpenImageIO")
+    pytest.importorskip("OpenImageIO")
     img = np.full((16, 32, 3), 0.5, np.float32)
     dirty = img.copy()
     dirty[3, 4] = [np.nan, np.inf, -np.inf]
     dirty[5, 6, 1] = -3.0
     path = tmp_path / "dirty.exr"
-    out = oiio.ImageOutput.create(str(path))
-    out.open(str(path), oiio.ImageSpec(32, 16, 3, oiio.FLOAT))
-    out.write_image(dirty)
-    out.close()
+    envmap.save_image(path, dirty)
     loaded = envmap.load_image(path)
     assert len(loaded.warnings) == 2
     clean = img.copy()
@@ -163,17 +160,14 @@ def test_h11_mismatched_cubemap_faces():
 
 def test_h12_srgb_8bit_vs_linear(tmp_path):
     """H12: the same radiance as an 8-bit sRGB PNG and as a float EXR projects alike (≤ 1% of L00)."""
-    oiio = pytest.importorskip("OpenImageIO")
+    pytest.importorskip("OpenImageIO")
     H, W = 32, 64
     d = envmap.equirect_directions(H, W)
     linear = (0.2 + 0.6 * np.clip(d[..., 2:3], 0, 1) * np.array([1.0, 0.8, 0.6])).astype(np.float32)
     srgb = np.where(linear <= 0.0031308, 12.92 * linear, 1.055 * linear ** (1 / 2.4) - 0.055)
     png, exr = tmp_path / "env.png", tmp_path / "env.exr"
-    for path, data, fmt in ((png, (srgb * 255 + 0.5).astype(np.uint8), oiio.UINT8), (exr, linear, oiio.FLOAT)):
-        out = oiio.ImageOutput.create(str(path))
-        out.open(str(path), oiio.ImageSpec(W, H, 3, fmt))
-        out.write_image(data)
-        out.close()
+    envmap.save_image(png, (srgb * 255 + 0.5).astype(np.uint8))
+    envmap.save_image(exr, linear)
     a = envmap.project_equirect(envmap.load_image(png).pixels, 2)
     b = envmap.project_equirect(envmap.load_image(exr).pixels, 2)
     assert np.abs(a - b).max() <= 0.01 * b[0].max()

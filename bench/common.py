@@ -16,16 +16,11 @@ def suzanne_on_plane(subdivisions: int = 2):
 
     devext.isolate_user_resources()
     import bpy
+    from bpy_scenes import smooth_suzanne, world_triangles
 
     bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
-    bpy.ops.mesh.primitive_monkey_add(location=(0, 0, 1))
-    monkey = bpy.context.active_object
-    mod = monkey.modifiers.new("s", "SUBSURF")
-    mod.levels = subdivisions
-    bpy.ops.object.modifier_apply(modifier=mod.name)
-    bpy.ops.object.shade_smooth()
+    monkey = smooth_suzanne(subdivisions)
     bpy.ops.mesh.primitive_grid_add(x_subdivisions=20, y_subdivisions=20, size=4)
-    from bpy_scenes import world_triangles
 
     parts = []
     for obj in (monkey, bpy.context.active_object):

@@ -138,12 +138,14 @@ def measure_throughput(verts, tris, normals, occluders, rows, workers=None, rays
         t = time.perf_counter()
         tracer.occluded(origins[:64], dirs[:64])  # the first query builds the BVH
         build = time.perf_counter() - t
-        t = time.perf_counter()
-        tracer.occluded(origins, dirs)
-        occ = len(dirs) / max(time.perf_counter() - t, 1e-9)
-        t = time.perf_counter()
-        tracer.intersect(origins, dirs)
-        hit = len(dirs) / max(time.perf_counter() - t, 1e-9)
+        occ = hit = 0.0
+        for _ in range(2):  # the better of two probes: the first can pay for warming up threads
+            t = time.perf_counter()
+            tracer.occluded(origins, dirs)
+            occ = max(occ, len(dirs) / max(time.perf_counter() - t, 1e-9))
+            t = time.perf_counter()
+            tracer.intersect(origins, dirs)
+            hit = max(hit, len(dirs) / max(time.perf_counter() - t, 1e-9))
     finally:
         tracer.close()
     return Throughput(setup, build, occ, hit)

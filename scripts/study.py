@@ -27,7 +27,7 @@ USER_DIR = devext.isolate_user_resources()
 
 import bpy  # noqa: E402
 import numpy as np  # noqa: E402
-from bpy_scenes import add_mesh, cycles_vertex_bake, image_world, world_triangles  # noqa: E402
+from bpy_scenes import add_mesh, cycles_vertex_bake, image_world, smooth_suzanne, world_triangles  # noqa: E402
 from meshes import uv_sphere  # noqa: E402
 
 from prt_addon import envmap, estimate, sh, shading, transport  # noqa: E402
@@ -58,11 +58,7 @@ def build_scenes():
     image_world(scene, folder / "forest.exr")
     forest = envmap.project_equirect(envmap.load_image(folder / "forest.exr").pixels, 12)
     plane = add_mesh("grid", x_subdivisions=24, y_subdivisions=24, size=5)
-    monkey = add_mesh("monkey", location=(0, 0, 1.0))
-    mod = monkey.modifiers.new("s", "SUBSURF")
-    mod.levels = 1
-    bpy.ops.object.modifier_apply(modifier=mod.name)
-    bpy.ops.object.shade_smooth()
+    monkey = smooth_suzanne(1)
     sv, st, _ = world_triangles([monkey, plane])
     white = envmap.project_constant([1, 1, 1], 12)
     return scene, monkey, plane, {

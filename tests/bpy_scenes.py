@@ -43,6 +43,17 @@ def add_mesh(kind: str, **kwargs):
     return bpy.context.active_object
 
 
+def smooth_suzanne(level: int, location=(0.0, 0.0, 1.0)):
+    """Suzanne with a Subdivision modifier of ``level`` applied (topology baked in), shaded smooth."""
+    monkey = add_mesh("monkey", location=location)
+    if level:
+        mod = monkey.modifiers.new("Subdivision", "SUBSURF")
+        mod.levels = level
+        bpy.ops.object.modifier_apply(modifier=mod.name)
+    bpy.ops.object.shade_smooth()
+    return monkey
+
+
 def select_only(*objs):
     for o in bpy.context.view_layer.objects:
         o.select_set(False)

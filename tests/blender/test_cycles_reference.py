@@ -9,7 +9,7 @@ the COLOR pass is irradiance/π per vertex — the same quantity as our transpor
 import bpy
 import numpy as np
 import pytest
-from bpy_scenes import add_mesh, cycles_vertex_bake, select_only
+from bpy_scenes import add_mesh, cycles_vertex_bake, select_only, smooth_suzanne
 
 pytestmark = pytest.mark.slow
 
@@ -43,14 +43,10 @@ def _band_limited_world(scene, core, bundled_hdri, tmp_path):
 
 def _scene(scene, albedo):
     plane = add_mesh("grid", x_subdivisions=16, y_subdivisions=16, size=6)
-    monkey = add_mesh("monkey", location=(0, 0, 1.0))
     # Subdivided and applied: at 507 vertices Cycles' per-face-corner evaluation (rays below
     # each incident face's plane count as blocked: the shading terminator) differs from the
     # smooth surface's value at the vertex by ~8%; at level 2 the facets are small enough.
-    subsurf = monkey.modifiers.new("Subdivision", "SUBSURF")
-    subsurf.levels = 2
-    bpy.ops.object.modifier_apply(modifier=subsurf.name)
-    bpy.ops.object.shade_smooth()
+    monkey = smooth_suzanne(2)
     mat = bpy.data.materials.new("Diffuse")
     bsdf = mat.node_tree.nodes["Principled BSDF"]
     bsdf.inputs["Base Color"].default_value = (*albedo, 1.0)

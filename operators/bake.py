@@ -335,13 +335,17 @@ class PRT_OT_predict(bpy.types.Operator):
     occluders: EnumProperty(name="Occluders", items=OCCLUDER_ITEMS, default="VISIBLE")
     target_error: FloatProperty(name="Target Error", default=0.0, min=0.0, max=1.0, subtype="FACTOR",
                                 description="If set, also say how many samples reach this relative error")
+    plan: BoolProperty(name="Plan", default=True, description="Predict the planned bake (as Bake PRT does)")
 
     poll = PRT_OT_bake.poll
 
     def execute(self, context):
         try:
             job = prepare_job(context, context.selected_objects, self.occluders, self.mode, self.degree)
-            pred = predict_job(job, bake_params(self), job_light(context.scene, self.degree))
+            params = bake_params(self)
+            if self.plan:
+                params = plan_job(job, params)
+            pred = predict_job(job, params, job_light(context.scene, self.degree))
         except (SceneDataError, AttributeConflict, ValueError) as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}

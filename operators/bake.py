@@ -8,6 +8,7 @@ only when it finished, write all attributes and metadata. Failure or cancel writ
 from __future__ import annotations
 
 import time
+import uuid
 from dataclasses import dataclass, field
 
 import bpy
@@ -183,7 +184,7 @@ def commit(job: BakeJob, result: transport.BakeResult, params: dict, error: floa
                 "rays": result.rays, "occluders": job.occluder_names,
                 "error_estimate": -1.0 if error is None else float(error),
                 "plan": job.plan.explain() if job.plan is not None else "",
-                "baked_at": time.strftime("%Y-%m-%d %H:%M:%S")}
+                "baked_at": time.strftime("%Y-%m-%d %H:%M:%S"), "bake_id": uuid.uuid4().hex}
         write_transport(obj.data, result.transport[start:start + V], meta)
 
 

@@ -63,8 +63,7 @@ def tag_redraw() -> None:
 
 def _bake_key(obj_eval, meta) -> tuple:
     me = obj_eval.data
-    return (me.name, len(me.vertices), meta.get("baked_at"), meta.get("seconds"), meta.get("degree"),
-            tuple(meta.get("attributes", [])))
+    return (me.name, len(me.vertices), meta.get("bake_id"), meta.get("degree"), tuple(meta.get("attributes", [])))
 
 
 def _build_batch(obj_eval, meta):

@@ -94,3 +94,18 @@ def test_handler_lifecycle(scene, mods):
     bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)  # a file load removes it
     assert not vp.has_handler() and vp._batches == {}
     vp.remove_handler()  # removing twice is harmless
+
+
+def test_rebake_invalidates_the_cached_batch(scene, gpu_mod, mods):
+    from bpy_scenes import uniform_world
+
+    uniform_world(scene)
+    bpy.ops.prt.project_world()
+    plane = add_mesh("grid", x_subdivisions=4, y_subdivisions=4, size=2)
+    select_only(plane)
+    bpy.ops.prt.bake(mode="UNSHADOWED", degree=1)
+    _draw(gpu_mod, mods, scene, [plane], s=1.5, W=16, H=16)
+    first = mods.viewport._batches[plane.name][0]
+    bpy.ops.prt.bake(mode="UNSHADOWED", degree=1)  # same settings, same second: still a new bake
+    _draw(gpu_mod, mods, scene, [plane], s=1.5, W=16, H=16)
+    assert mods.viewport._batches[plane.name][0] != first

@@ -125,10 +125,10 @@ def plan_job(job: BakeJob, params: dict, *, light=None, target_error=0.01, auto_
 
     job.plan = planning.make_plan(job.parts, job.occluder_parts, mode=params["mode"], degree=params["degree"],
                                   samples=params["samples"], target_error=target_error, light=light,
-                                  auto_degree=auto_degree, auto_samples=auto_samples, pilot=pilot)
-    updated = dict(params, degree=job.plan.degree, samples=job.plan.samples)
-    if params["bounces"] == 0 and auto_samples:
-        updated["tolerance"] = job.plan.tolerance
+                                  auto_degree=auto_degree, auto_samples=auto_samples, pilot=pilot,
+                                  tolerance=params["tolerance"])
+    # the bounce tolerance is the one the plan states (target/4 unless the caller's is smaller)
+    updated = dict(params, degree=job.plan.degree, samples=job.plan.samples, tolerance=job.plan.tolerance)
     for obj in job.receivers:
         check_writable(obj.data, packing.attribute_names(sh.sh_count(updated["degree"]),
                                                          params["mode"] == "INTERREFLECTED"))

@@ -13,7 +13,7 @@ Proofs, not guesses — everything skipped is exactly what a full bake would giv
   could shadow is left out of the ray-tracing scene.
 * **Interreflection** needs albedo > 0 and occlusion to bounce from; otherwise 0 bounces.
   With occlusion, the bake bounces until a bounce adds less than a tolerance tied to the
-  target error (``target/4``) and reports how many it took.
+  target error (``target/4``, or the caller's tolerance if smaller) and reports how many it took.
 * **Degree.** The shading of an unoccluded vertex has band energies ``A_l² Σ_m |L_lm|²``
   (Funk–Hecke); shadows add energy to every band, so for shadowed bakes the fall-off envelope
   ``max(A_l, A_{l−1})`` is used. The smallest degree whose discarded relative energy (RMS
@@ -162,7 +162,7 @@ def choose_degree(light, target: float, shadowed: bool, max_degree: int = 8) -> 
 
 
 def make_plan(receivers, occluders=(), *, mode="SHADOWED", degree=2, samples=256, target_error=0.01,
-              light=None, auto_degree=False, auto_samples=False, pilot=None) -> Plan:
+              light=None, auto_degree=False, auto_samples=False, pilot=None, tolerance=None) -> Plan:
     """Analyse the scene and decide what to compute (see module doc).
 
     ``light``: coefficients (K, 3) at a high degree (for ``auto_degree``); ``pilot``: an
@@ -170,6 +170,7 @@ def make_plan(receivers, occluders=(), *, mode="SHADOWED", degree=2, samples=256
     """
     mode = mode.upper()
     notes = []
+    bounce_tolerance = target_error / 4 if tolerance is None else min(tolerance, target_error / 4)
     if auto_degree and light is not None:
         degree, tail = choose_degree(light, target_error, mode != "UNSHADOWED")
         notes.append(f"degree {degree}: the lighting's energy beyond it is {100 * tail[degree]:.2g}% of the shading "
@@ -237,13 +238,13 @@ def make_plan(receivers, occluders=(), *, mode="SHADOWED", degree=2, samples=256
             elif n_proven == idx.size:
                 reasons.append("nothing to bounce from → 0 bounces")
             else:
-                reasons.append(f"albedo up to {rho:.2g} → bounces until a bounce adds < {100 * target_error / 4:.2g}%")
+                reasons.append(f"albedo up to {rho:.2g} → bounces until a bounce adds < {100 * bounce_tolerance:.2g}%")
         plans.append(ObjectPlan(r.name, verts.shape[0], n_proven, shadowers, reasons))
     traced = np.concatenate(traced) if traced else np.zeros(0, np.int64)
     dropped = [o.name for o in occluders if o.name not in needed_occluders]
     bounce_possible = mode == "INTERREFLECTED" and any_occlusion and any(
         r.albedo is not None and np.size(r.albedo) and np.max(r.albedo) > 0 for r in receivers)
-    plan = Plan(mode, degree, samples, target_error / 4, plans, traced,
+    plan = Plan(mode, degree, samples, bounce_tolerance, plans, traced,
                 [o.name for o in occluders if o.name in needed_occluders], dropped, bounce_possible, notes)
     if auto_samples and pilot is not None and traced.size and mode != "UNSHADOWED":
         pred = pilot(degree, traced)

@@ -61,7 +61,7 @@ bench: $(STAMP)
 	$(PY) bench/bench_planner.py
 
 validate: $(STAMP)
-	$(PY) scripts/ext_tool.py validate
+	$(PY) scripts/package.py --validate-source
 
 clean:
 	rm -rf $(VENV) $(LTS_VENV) out .pytest_cache

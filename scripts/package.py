@@ -87,7 +87,11 @@ def write_manifest(dest: Path, wheels: list) -> None:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--out", default="out/package")
+    ap.add_argument("--validate-source", action="store_true", help="only validate the checkout's manifest")
     args = ap.parse_args(argv)
+    if args.validate_source:
+        check = subprocess.run([sys.executable, str(blender_ext()), "validate", str(ROOT)], text=True)
+        return check.returncode
     out = (ROOT / args.out).resolve()
     src = out / "stage" / "prt_bake"
     shutil.rmtree(out, ignore_errors=True)

@@ -20,6 +20,11 @@ class AttributeConflict(ValueError):
     pass
 
 
+def is_baked(obj) -> bool:
+    """Does ``obj`` hold a PRT bake (a mesh with our metadata)?"""
+    return obj.type == "MESH" and META_KEY in obj.data
+
+
 def owned_names(mesh) -> list:
     meta = mesh.get(META_KEY)
     return list(meta.get("attributes", [])) if meta is not None else []

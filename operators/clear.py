@@ -2,7 +2,7 @@
 
 import bpy
 
-from .attributes import META_KEY, remove_ours
+from .attributes import is_baked, remove_ours
 
 
 class PRT_OT_clear_bake(bpy.types.Operator):
@@ -14,7 +14,7 @@ class PRT_OT_clear_bake(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        if not any(o.type == "MESH" and META_KEY in o.data for o in context.selected_objects):
+        if not any(is_baked(o) for o in context.selected_objects):
             cls.poll_message_set("No selected mesh holds a PRT bake")
             return False
         return context.mode == "OBJECT"
@@ -22,7 +22,7 @@ class PRT_OT_clear_bake(bpy.types.Operator):
     def execute(self, context):
         done = 0
         for obj in context.selected_objects:
-            if obj.type == "MESH" and META_KEY in obj.data and obj.data.library is None:
+            if is_baked(obj) and obj.data.library is None:
                 remove_ours(obj.data)
                 obj.data.update()
                 done += 1

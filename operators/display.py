@@ -6,7 +6,7 @@ import bpy
 
 from ..shaders import nodes
 from .albedo import material_source
-from .attributes import META_KEY
+from .attributes import META_KEY, is_baked
 from .compat import ensure_node_tree
 from .light import apply_light
 
@@ -96,7 +96,7 @@ materials wired through the PRT Shading node group (the originals are kept)"""
 
     @classmethod
     def poll(cls, context):
-        if not any(o.type == "MESH" and META_KEY in o.data for o in context.selected_objects):
+        if not any(is_baked(o) for o in context.selected_objects):
             cls.poll_message_set("Select a baked object")
             return False
         return True

@@ -11,7 +11,7 @@ import numpy as np
 from bpy.props import StringProperty
 
 from ..prt_addon import envmap, games202, sh
-from .attributes import META_KEY, read_transport
+from .attributes import is_baked, read_transport
 from .compat import ensure_node_tree
 from .light import apply_light, current_light
 from .properties import store_environment
@@ -29,7 +29,7 @@ class PRT_OT_export_games202(bpy.types.Operator):
     @classmethod
     def poll(cls, context):
         obj = context.active_object
-        if obj is None or obj.type != "MESH" or META_KEY not in obj.data:
+        if obj is None or not is_baked(obj):
             cls.poll_message_set("Make a baked mesh the active object")
             return False
         return True
@@ -84,7 +84,7 @@ class PRT_OT_import_games202_light(bpy.types.Operator):
         name = os.path.basename(os.path.dirname(path)) or "GAMES202 light"
         store_environment(context.scene, name, light, f"GAMES202 {path}")
         apply_light(context.scene)
-        self.report({"INFO"}, f"Imported '{name}' (degree {games202.degree_of(light)})")
+        self.report({"INFO"}, f"Imported '{name}' (degree {sh.degree_of_count(len(light))})")
         return {"FINISHED"}
 
 

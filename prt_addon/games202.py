@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import rotation, sh
+from . import rotation
 
 BLENDER_TO_GL = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
 
@@ -125,6 +125,3 @@ def write_obj(path, positions_blender) -> None:
         for i in range(0, len(p), 3):
             f.write(f"f {i + 1} {i + 2} {i + 3}\n")
 
-
-def degree_of(light) -> int:
-    return sh.degree_of_count(len(light))

@@ -14,7 +14,7 @@ import bpy
 import numpy as np
 from bpy.app.handlers import persistent
 
-from ..operators.attributes import META_KEY
+from ..operators.attributes import META_KEY, is_baked
 from ..prt_addon import sh
 from . import glsl
 
@@ -96,7 +96,7 @@ def _shader(K: int, rgb: bool):
 
 def baked_objects(view_layer_objects, depsgraph):
     for obj in view_layer_objects:
-        if obj.type == "MESH" and META_KEY in obj.data and obj.visible_get():
+        if is_baked(obj) and obj.visible_get():
             yield obj.evaluated_get(depsgraph)
 
 

@@ -59,6 +59,7 @@ bench: $(STAMP)
 	$(PY) bench/bench_transport.py
 	$(PY) bench/bench_memory.py
 	$(PY) bench/bench_planner.py
+	$(PY) bench/bench_prediction.py
 
 validate: $(STAMP)
 	$(PY) scripts/package.py --validate-source

@@ -3,7 +3,9 @@
 Read from each material slot's surface shader: Principled BSDF ``Base Color`` or Diffuse
 BSDF ``Color`` — a constant, a colour attribute (Color Attribute / Attribute node) or an
 Image Texture sampled at the corner's UV (bilinear, repeat). Corner values are averaged
-per vertex over the incident triangles. A per-object override (``object.prt``) wins.
+per vertex over the incident triangle corners, weighted by the corner angle (so a material
+seam follows the faces, not how they were triangulated). PRT material copies are read as
+the user's original material. A per-object override (``object.prt``) wins.
 Values are linear RGB; anything not understood falls back to the socket's default colour
 and is reported.
 """
@@ -15,6 +17,7 @@ from dataclasses import dataclass
 import bpy
 import numpy as np
 
+from .originals import original_of
 from .scene_data import MeshArrays
 from .world import image_pixels
 
@@ -31,19 +34,25 @@ class AlbedoSource:
     note: str = ""
 
 
-def _surface_color_socket(material):
-    if material is None or material.node_tree is None:
+def surface_color_socket(tree):
+    """The base-colour input of the shader feeding a material node tree's active output, or None."""
+    if tree is None:
         return None
-    if bpy.app.version < (5, 0, 0) and not material.use_nodes:  # 4.x: nodes switched off
-        return None
-    nodes = material.node_tree.nodes
-    outs = [n for n in nodes if n.bl_idname == "ShaderNodeOutputMaterial"]
+    outs = [n for n in tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial"]
     out = next((n for n in outs if n.is_active_output), outs[0] if outs else None)
     if out is None or not out.inputs["Surface"].is_linked:
         return None
     shader = out.inputs["Surface"].links[0].from_node
     name = _SHADERS.get(shader.bl_idname)
     return shader.inputs[name] if name else None
+
+
+def _surface_color_socket(material):
+    if material is None or material.node_tree is None:
+        return None
+    if bpy.app.version < (5, 0, 0) and not material.use_nodes:  # 4.x: nodes switched off
+        return None
+    return surface_color_socket(material.node_tree)
 
 
 def material_source(material) -> AlbedoSource:
@@ -70,7 +79,8 @@ def material_source(material) -> AlbedoSource:
 
 
 def sources_for(obj) -> list:
-    slots = [s.material for s in obj.material_slots] or [None]
+    """The albedo source of each material slot — always the user's material, never a PRT copy."""
+    slots = [original_of(s.material) for s in obj.material_slots] or [None]
     return [material_source(m) for m in slots]
 
 
@@ -91,13 +101,23 @@ def _sample_bilinear(pixels: np.ndarray, uv: np.ndarray) -> np.ndarray:
             + (1 - fx) * fy * px(y0 + 1, x0) + fx * fy * px(y0 + 1, x0 + 1))
 
 
-def vertex_albedo(obj, arrays: MeshArrays, sources, notes: list) -> np.ndarray:
-    """Per-vertex albedo (V, 3) in [0, 1] for ``obj``'s evaluated mesh."""
+def corner_angles(verts: np.ndarray, tris: np.ndarray) -> np.ndarray:
+    """Interior angle (T, 3) of each triangle corner, radians (0 for degenerate corners)."""
+    p = verts[tris]
+    angles = np.zeros(tris.shape)
+    for i in range(3):
+        a = p[:, (i + 1) % 3] - p[:, i]
+        b = p[:, (i + 2) % 3] - p[:, i]
+        angles[:, i] = np.arctan2(np.linalg.norm(np.cross(a, b), axis=1), np.einsum("ij,ij->i", a, b))
+    return angles
+
+
+def corner_albedo(obj, arrays: MeshArrays, sources, notes: list) -> np.ndarray:
+    """Albedo (T, 3, 3) of every triangle corner, as the material shows it there (unclamped)."""
     settings = getattr(obj, "prt", None)
-    V = arrays.verts.shape[0]
-    if settings is not None and settings.use_albedo_override:
-        return np.tile(np.asarray(settings.albedo_override, np.float64), (V, 1))
     T = arrays.tris.shape[0]
+    if settings is not None and settings.use_albedo_override:
+        return np.broadcast_to(np.asarray(settings.albedo_override, np.float64), (T, 3, 3)).copy()
     corner = np.zeros((T, 3, 3))
     slot = np.clip(arrays.tri_material, 0, len(sources) - 1)
     image_cache = {}
@@ -125,10 +145,22 @@ def vertex_albedo(obj, arrays: MeshArrays, sources, notes: list) -> np.ndarray:
                 uv = arrays.corner_uv[sel].reshape(-1, 2)
                 values = _sample_bilinear(image_cache[key], uv).reshape(-1, 3, 3)
         corner[sel] = values
+    return corner
+
+
+def vertex_albedo(obj, arrays: MeshArrays, sources, notes: list) -> np.ndarray:
+    """Per-vertex albedo (V, 3) in [0, 1] for ``obj``'s evaluated mesh."""
+    V = arrays.verts.shape[0]
+    settings = getattr(obj, "prt", None)
+    if settings is not None and settings.use_albedo_override:
+        return np.tile(np.asarray(settings.albedo_override, np.float64), (V, 1))
+    corner = corner_albedo(obj, arrays, sources, notes)
+    # each corner weighted by its angle, so material seams follow the faces, not the triangulation
+    weight = corner_angles(arrays.verts, arrays.tris).ravel() + 1e-12  # degenerate-only vertices still average
     total = np.zeros((V, 3))
-    count = np.bincount(arrays.tris.ravel(), minlength=V).astype(np.float64)
+    count = np.bincount(arrays.tris.ravel(), weight, minlength=V)
     for c in range(3):
-        total[:, c] = np.bincount(arrays.tris.ravel(), corner[:, :, c].ravel(), minlength=V)
+        total[:, c] = np.bincount(arrays.tris.ravel(), corner[:, :, c].ravel() * weight, minlength=V)
     albedo = np.divide(total, count[:, None], out=np.tile(DEFAULT_ALBEDO, (V, 1)), where=count[:, None] > 0)
     if albedo.max() > 1.0 or albedo.min() < 0.0:
         notes.append(f"{obj.name}: albedo outside [0, 1] clamped")

@@ -1,19 +1,18 @@
 """Baked transport ↔ mesh attributes, with metadata, following :mod:`prt_addon.packing`.
 
-Metadata lives in the mesh ID property ``prt_bake`` (a dict): version, mode, degree,
-samples, seed, bounces, rgb, layout, the attribute names written, time and error figures.
-Only attributes listed there are ours: any other attribute with one of our names is the
-user's and is never overwritten.
+Metadata lives in the mesh ID property ``prt_bake``: a :class:`prt_addon.bake_meta.BakeMeta`
+as a dict (the one schema; :func:`read_meta` checks it). Only attributes listed there are
+ours: any other attribute with one of our names is the user's and is never overwritten.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..prt_addon import packing, sh
+from ..prt_addon import packing
+from ..prt_addon.bake_meta import BakeMeta, BakeMetaError
 
 META_KEY = "prt_bake"
-VERSION = 1
 
 
 class AttributeConflict(ValueError):
@@ -49,7 +48,31 @@ def remove_ours(mesh) -> None:
         del mesh[META_KEY]
 
 
-def write_transport(mesh, transport: np.ndarray, meta: dict) -> list:
+def read_meta(mesh) -> BakeMeta | None:
+    """The checked metadata of ``mesh``'s bake, None if it has none; raises
+    :class:`BakeMetaError` for metadata this version cannot read."""
+    prop = mesh.get(META_KEY)
+    if prop is None:
+        return None
+    data = prop.to_dict() if hasattr(prop, "to_dict") else dict(prop)
+    return BakeMeta.from_dict(data, mesh.name)
+
+
+def meta_problem(mesh) -> str | None:
+    """Why ``mesh``'s bake cannot be used (unreadable metadata, missing attributes), or None."""
+    try:
+        meta = read_meta(mesh)
+    except BakeMetaError as exc:
+        return str(exc)
+    if meta is None:
+        return "not baked"
+    missing = [n for n in meta.attributes if n not in mesh.attributes]
+    if missing:
+        return f"its baked attribute(s) {', '.join(missing)} are missing: bake again"
+    return None
+
+
+def write_transport(mesh, transport: np.ndarray, meta: BakeMeta) -> list:
     """Replace our attributes on ``mesh`` by ``transport`` (V, K) or (V, K, 3); returns names."""
     rgb = transport.ndim == 3
     K = transport.shape[1]
@@ -58,6 +81,8 @@ def write_transport(mesh, transport: np.ndarray, meta: dict) -> list:
     if transport.shape[0] != len(mesh.vertices):
         raise ValueError(f"transport has {transport.shape[0]} rows, mesh '{mesh.name}' has "
                          f"{len(mesh.vertices)} vertices")
+    if meta.attributes != names or meta.rgb != rgb or meta.K != K:
+        raise ValueError(f"metadata of '{mesh.name}' does not describe the transport written")
     colors = mesh.color_attributes
     active, render = colors.active_color_name, colors.render_color_index
     remove_ours(mesh)
@@ -70,29 +95,27 @@ def write_transport(mesh, transport: np.ndarray, meta: dict) -> list:
         colors.active_color_name = active
     if render >= 0 and render < len(colors):
         colors.render_color_index = render
-    mesh[META_KEY] = {**meta, "version": VERSION, "layout": packing.LAYOUT, "rgb": rgb,
-                      "degree": sh.degree_of_count(K), "attributes": names}
+    mesh[META_KEY] = meta.to_dict()
     mesh.update()
     return names
 
 
 def read_transport(obj):
-    """Decode an object's baked attributes: ``(T, meta)`` with T (V, K) or (V, K, 3) float32.
+    """Decode an object's baked attributes: ``(T, meta)`` with T (V, K) or (V, K, 3) float32
+    and ``meta`` the bake's metadata as a dict (:class:`prt_addon.bake_meta.BakeMeta` fields).
 
-    Raises ``KeyError`` if the mesh holds no PRT bake.
+    Raises ``KeyError`` if the mesh holds no PRT bake or its attributes are missing, and
+    :class:`BakeMetaError` (a ``ValueError``) for metadata this version cannot read.
     """
     mesh = obj.data if hasattr(obj, "data") else obj
-    meta_prop = mesh.get(META_KEY)
-    if meta_prop is None:
+    meta = read_meta(mesh)
+    if meta is None:
         raise KeyError(f"'{mesh.name}' has no PRT bake")
-    meta = meta_prop.to_dict()
-    K = sh.sh_count(int(meta["degree"]))
-    rgb = bool(meta["rgb"])
     V = len(mesh.vertices)
-    groups = np.empty((len(meta["attributes"]), V * 4), np.float32)
-    for i, name in enumerate(meta["attributes"]):
+    groups = np.empty((len(meta.attributes), V * 4), np.float32)
+    for i, name in enumerate(meta.attributes):
         attr = mesh.attributes.get(name)
         if attr is None:
             raise KeyError(f"'{mesh.name}': baked attribute '{name}' is missing")
         attr.data.foreach_get("color", groups[i])
-    return packing.unpack(groups.reshape(-1, V, 4), K, rgb), meta
+    return packing.unpack(groups.reshape(-1, V, 4), meta.K, meta.rgb), meta.to_dict()

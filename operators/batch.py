@@ -4,50 +4,101 @@
         --samples 1024 [--objects A,B] [--bounces auto|N] [--output out.blend] [--dry-run]
     python operators/batch.py scene.blend --mode shadowed ...        (under the bpy module)
 
-Bakes the named objects (default: the file's selected meshes, else every mesh) and saves
-to ``--output`` (default: over the input file; Blender keeps its ``.blend1`` backup).
-Progress goes to stderr; on error it prints one line ``prt-bake: error: …`` and exits 1,
-saving nothing. If PRT Bake is not installed in that Blender, this checkout is enabled as a
-developer extension for the run (nothing is written to the user's preferences).
+Every bake setting of :mod:`prt_addon.settings` is an option (``--target-error``,
+``--single-user``, ``--no-plan``, …; ``--degree``/``--samples`` also take ``auto``), with the
+operator's ranges, checked before anything is opened. Bakes the named objects (default: the
+file's selected meshes, else every mesh) and saves to ``--output`` (default: over the input
+file; Blender keeps its ``.blend1`` backup). Progress goes to stderr; on any error it prints
+one line ``prt-bake: error: …`` and exits 1, saving nothing.
 
-This file is run as a script, not imported by the add-on: it uses no relative imports.
+PRT Bake must be enabled in that Blender; run from a checkout of the source, the checkout is
+enabled for the run instead (nothing is written to the user's preferences, no temporary
+folder is left behind). This file is run as a script: it uses no relative imports.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import importlib.util
 import os
+import shutil
 import sys
 import tempfile
 from pathlib import Path
 
 EXT_ID = "prt_bake"
-CHECKOUT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[1]
 
 
 class BatchError(Exception):
     pass
 
 
-def enable_checkout(user_dir: Path, repo_module: str = "prt_dev", root: Path = CHECKOUT):
-    """Install ``root`` as a developer extension repository and enable it → (module, repo)."""
-    import addon_utils
-    import bpy
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line and exit 1, as every other error
+        raise BatchError(message)
 
-    parent = Path(user_dir) / "repo"
-    parent.mkdir(parents=True, exist_ok=True)
-    link = parent / EXT_ID  # the extension folder's name is its module name
-    if not link.exists():
-        link.symlink_to(root, target_is_directory=True)
-    repo = bpy.context.preferences.extensions.repos.new(
-        name="PRT checkout", module=repo_module, custom_directory=str(parent), source="USER")
-    name = f"bl_ext.{repo_module}.{EXT_ID}"
-    errors: list = []
-    addon_utils.enable(name, default_set=True, handle_error=errors.append)
-    if errors:
-        raise RuntimeError(f"enabling {name} failed: {errors}")
-    return name, repo
+
+def _settings_table():
+    """prt_addon/settings.py of this copy, loaded by path (it imports nothing but the stdlib)."""
+    spec = importlib.util.spec_from_file_location("prt_bake_settings", ROOT / "prt_addon" / "settings.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # dataclasses look the module up while the class is made
+    spec.loader.exec_module(module)
+    return module
+
+
+def _add_setting(p, s) -> None:
+    if s.kind is bool:
+        p.add_argument(s.flag, action=argparse.BooleanOptionalAction, default=s.default, help=s.description)
+    elif s.kind == "enum":
+        ids = [i for i, _, _ in s.items]
+        p.add_argument(s.flag, default=s.default, type=str.upper, choices=ids, help=s.description)
+    else:
+        extra = " (or 'auto')" if s.auto or s.auto_means is not None else ""
+        p.add_argument(s.flag, default=str(s.default), help=f"{s.description}; {s.min:g}…{s.max:g}{extra}")
+
+
+def _value(s, text: str):
+    if text == "auto" and (s.auto or s.auto_means is not None):
+        return s.default if s.auto else s.auto_means
+    try:
+        return s.kind(text) if s.kind is float else int(text)
+    except ValueError:
+        raise BatchError(f"{s.flag} takes {'a number' if s.kind is float else 'a whole number'}"
+                         f"{' or auto' if s.auto or s.auto_means is not None else ''}, got {text!r}") from None
+
+
+def parse(argv):
+    """Parse and check every option → ``(args, values)``; raises :class:`BatchError`."""
+    table = _settings_table()
+    p = _Parser(prog="prt-bake", description="Batch PRT bake")
+    p.add_argument("blend", nargs="?", help="the .blend to open (bpy module only)")
+    for s in table.BAKE_SETTINGS:
+        _add_setting(p, s)
+    p.add_argument("--objects", default="", help="comma-separated object names")
+    p.add_argument("--output", default="", help="where to save (default: over the input file)")
+    p.add_argument("--dry-run", action="store_true", help="check and describe the bake, change nothing")
+    args = p.parse_args(argv)
+    values = {}
+    for s in table.BAKE_SETTINGS:
+        raw = getattr(args, s.name)
+        if s.kind in (int, float):
+            values[s.name] = _value(s, raw)
+            if raw == "auto" and s.auto:
+                values[s.auto] = True
+        else:
+            values[s.name] = raw
+    try:
+        table.check(values)
+    except ValueError as exc:
+        raise BatchError(str(exc).replace("_", "-")) from None
+    if args.output:
+        folder = os.path.dirname(os.path.abspath(args.output))
+        if not os.path.isdir(folder):
+            raise BatchError(f"--output {args.output!r}: the folder {folder!r} does not exist")
+    return args, values
 
 
 def installed_module():
@@ -60,44 +111,21 @@ def installed_module():
     return None
 
 
-def parse(argv):
-    p = argparse.ArgumentParser(prog="prt-bake", description="Batch PRT bake")
-    p.add_argument("blend", nargs="?", help="the .blend to open (bpy module only)")
-    p.add_argument("--mode", default="shadowed", type=str.upper,
-                   choices=["UNSHADOWED", "SHADOWED", "INTERREFLECTED"])
-    p.add_argument("--degree", default="2", help="SH degree, or 'auto' (what the lighting needs)")
-    p.add_argument("--samples", default="256", help="samples per vertex, or 'auto' (for --target-error)")
-    p.add_argument("--target-error", type=float, default=0.01, help="relative RMS error for the auto choices")
-    p.add_argument("--no-plan", action="store_true",
-                   help="trace every vertex against every occluder (no exact skipping)")
-    p.add_argument("--bounces", default="auto", help="'auto' (until converged) or a count")
-    p.add_argument("--tolerance", type=float, default=1e-3)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--objects", default="", help="comma-separated object names")
-    p.add_argument("--occluders", default="visible", type=str.upper, choices=["VISIBLE", "SELECTED", "NONE"])
-    p.add_argument("--output", default="", help="where to save (default: over the input file)")
-    p.add_argument("--dry-run", action="store_true", help="check and describe the bake, change nothing")
-    args = p.parse_args(argv)
-    args.auto_degree = args.degree == "auto"
-    args.auto_samples = args.samples == "auto"
-    try:
-        args.degree = 2 if args.auto_degree else int(args.degree)
-        args.samples = 256 if args.auto_samples else int(args.samples)
-    except ValueError:
-        raise BatchError("--degree and --samples take a number or 'auto'") from None
-    if args.bounces == "auto":
-        args.bounces = 0
-    else:
-        try:
-            args.bounces = int(args.bounces)
-        except ValueError:
-            raise BatchError(f"--bounces must be 'auto' or a number, got {args.bounces!r}") from None
-    return args
+def enable_this_checkout(user_dir: Path) -> str:
+    """Enable the source checkout this script belongs to (developers: scripts/devext.py)."""
+    devext_path = ROOT / "scripts" / "devext.py"
+    if not devext_path.exists():
+        raise BatchError("PRT Bake is not enabled in this Blender: enable it (Edit › Preferences › Add-ons) "
+                         "and run again")
+    spec = importlib.util.spec_from_file_location("prt_devext", devext_path)
+    devext = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(devext)
+    return devext.enable_checkout(user_dir, "prt_dev", ROOT)[0]
 
 
 def pick_objects(bpy, names: str):
     if names:
-        wanted = [n.strip() for n in names.split(",") if n.strip()]
+        wanted = list(dict.fromkeys(n.strip() for n in names.split(",") if n.strip()))
         missing = [n for n in wanted if n not in bpy.data.objects]
         if missing:
             raise BatchError(f"no object named {', '.join(missing)} in the file")
@@ -106,10 +134,7 @@ def pick_objects(bpy, names: str):
     return selected or [o for o in bpy.context.view_layer.objects if o.type == "MESH"]
 
 
-def run(argv) -> int:
-    args = parse(argv)
-    import bpy
-
+def _open(bpy, args) -> None:
     if args.blend:
         if not os.path.isfile(args.blend):
             raise BatchError(f"cannot open {args.blend!r}: no such file")
@@ -119,83 +144,101 @@ def run(argv) -> int:
             raise BatchError(f"cannot open {args.blend!r}: {exc}") from None
     if not bpy.data.filepath and not args.output:
         raise BatchError("no .blend file open: pass one (bpy module) or run blender with a file")
-    module = installed_module()
-    if module is None:
-        module, _ = enable_checkout(Path(tempfile.mkdtemp(prefix="prt_batch_")))
-    bake = importlib.import_module(f"{module}.operators.bake")
-    transport = importlib.import_module(f"{module}.prt_addon.transport")
 
-    objects = pick_objects(bpy, args.objects)
-    if bpy.context.object is not None and bpy.context.object.mode != "OBJECT":
-        bpy.ops.object.mode_set(mode="OBJECT")
-    try:
-        job = bake.prepare_job(bpy.context, objects, args.occluders, args.mode, args.degree)
-    except ValueError as exc:
-        raise BatchError(str(exc)) from None
-    for note in job.notes:
-        print(f"prt-bake: warning: {note}", file=sys.stderr)
-    params = dict(mode=args.mode, degree=args.degree, samples=args.samples, seed=args.seed,
-                  bounces=args.bounces, tolerance=args.tolerance)
-    if not args.no_plan or args.auto_degree or args.auto_samples:
-        light = bake.planning_light(bpy.context.scene) if args.auto_degree else None
-        try:
-            params = bake.plan_job(job, params, light=light, target_error=args.target_error,
-                                   auto_degree=args.auto_degree, auto_samples=args.auto_samples)
-        except ValueError as exc:
-            raise BatchError(str(exc)) from None
-        for line in job.plan.explain().splitlines():
-            print(f"prt-bake: {line}", file=sys.stderr)
-    rays = job.plan.rays if job.plan is not None else (0 if args.mode == "UNSHADOWED"
-                                                        else job.verts.shape[0] * params["samples"])
-    print(f"prt-bake: {len(job.receivers)} object(s) ({', '.join(o.name for o in job.receivers)}), "
-          f"{job.verts.shape[0]} vertices, {len(job.occluders)} occluder triangles, "
-          f"mode {args.mode.lower()}, degree {params['degree']}, {rays:,} rays", file=sys.stderr)
-    if args.dry_run:
-        pred = bake.predict_job(job, params)
-        print(f"prt-bake: {pred.describe()}", file=sys.stderr)
-        print("prt-bake: dry run, nothing baked or saved", file=sys.stderr)
-        return 0
-    steps = bake.job_steps(job, params)
+
+def _log(text: str) -> None:
+    print(f"prt-bake: {text}", file=sys.stderr, flush=True)
+
+
+def _drain(steps):
     last = -1
     while True:
         try:
             fraction, phase = next(steps)
         except StopIteration as stop:
-            result = stop.value
-            break
+            return stop.value
         except ValueError as exc:
             raise BatchError(str(exc)) from None
         pct = int(100 * fraction)
         if pct != last:
-            print(f"prt-bake: {pct:3d}% {phase}", file=sys.stderr, flush=True)
+            _log(f"{pct:3d}% {phase}")
             last = pct
-    error = bake.measure_error(job, result)
-    bake.commit(job, result, params, error)
-    for w in result.warnings:
-        print(f"prt-bake: warning: {w}", file=sys.stderr)
+
+
+def _stale_report(bpy, module, objects) -> None:
+    attributes = importlib.import_module(f"{module}.operators.attributes")
+    freshness = importlib.import_module(f"{module}.operators.freshness")
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    by_name = {o.name_full: o for o in bpy.data.objects}
+    for obj in objects:
+        meta = attributes.read_meta(obj.data) if obj.type == "MESH" else None
+        if meta is not None:
+            for reason in freshness.stale_reasons(obj, meta.depends, depsgraph, by_name):
+                _log(f"warning: the existing bake of '{obj.name}' is out of date: {reason}")
+
+
+def run(argv, user_dir: Path) -> int:
+    args, values = parse(argv)
+    import bpy
+
+    _open(bpy, args)
+    module = installed_module() or enable_this_checkout(user_dir)
+    bake = importlib.import_module(f"{module}.operators.bake")
+    bake_job = importlib.import_module(f"{module}.operators.bake_job")
+    settings = importlib.import_module(f"{module}.prt_addon.settings")
+    cfg = settings.check(values)
+    objects = pick_objects(bpy, args.objects)
+    if bpy.context.object is not None and bpy.context.object.mode != "OBJECT":
+        bpy.ops.object.mode_set(mode="OBJECT")
+    if args.dry_run:
+        _stale_report(bpy, module, objects)
+    try:
+        job, params, notes = bake.prepare(bpy.context, objects, cfg, dry_run=args.dry_run)
+    except ValueError as exc:
+        raise BatchError(str(exc)) from None
+    for note in notes:
+        _log(f"warning: {note}")
+    if job.plan is not None:
+        for line in job.plan.explain().splitlines():
+            _log(line)
+    rays = job.plan.rays if job.plan is not None else (0 if cfg.mode == "UNSHADOWED"
+                                                        else job.verts.shape[0] * params["samples"])
+    _log(f"{len(job.receivers)} object(s) ({', '.join(o.name for o in job.receivers)}), "
+         f"{job.verts.shape[0]} vertices, {len(job.occluders)} occluder triangles, mode {cfg.mode.lower()}, "
+         f"degree {params['degree']}, {rays:,} rays")
+    if args.dry_run:
+        _log(bake_job.predict_job(job, params).describe())
+        _log("dry run, nothing baked or saved")
+        return 0
+    result = _drain(bake_job.job_steps(job, params))
+    warnings, text = bake.finish(bpy.context, job, params, result)
+    for w in warnings:
+        _log(f"warning: {w}")
     out = os.path.abspath(args.output) if args.output else bpy.data.filepath
-    bpy.ops.wm.save_as_mainfile(filepath=out, copy=bool(args.output))
-    print(f"prt-bake: {bake.summary(job, result, error)}; saved {out}", file=sys.stderr)
-    assert isinstance(result, transport.BakeResult)
+    try:
+        bpy.ops.wm.save_as_mainfile(filepath=out, copy=bool(args.output))
+    except RuntimeError as exc:
+        raise BatchError(f"cannot save {out!r}: {exc}") from None
+    _log(f"{text}; saved {out}")
     return 0
 
 
 def main():
+    user_dir = Path(tempfile.mkdtemp(prefix="prt_batch_"))
     if "--" in sys.argv:  # blender -b file.blend --python batch.py -- args
         argv = sys.argv[sys.argv.index("--") + 1:]
-    else:  # python batch.py file.blend args (bpy module)
+    else:  # python batch.py file.blend args (bpy module): never touch the user's Blender config
         argv = sys.argv[1:]
-        os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="prt_batch_user_"))
+        os.environ.setdefault("BLENDER_USER_RESOURCES", str(user_dir / "resources"))
     try:
-        code = run(argv)
+        code = run(argv, user_dir)
     except BatchError as exc:
         print(f"prt-bake: error: {exc}", file=sys.stderr)
         code = 1
     sys.stdout.flush()
     sys.stderr.flush()
-    if code:
-        os._exit(code)  # also ends a `blender -b` session with this status
-    return code
+    shutil.rmtree(user_dir, ignore_errors=True)
+    os._exit(code)  # ends a `blender -b` session with this status, before Blender re-creates user files
 
 
 if __name__ == "__main__":

@@ -1,19 +1,39 @@
-"""Wire the "PRT Shading" node group into baked objects' materials — on copies — and back."""
+"""Wire the "PRT Shading" node group into baked objects' materials — on copies — and back.
+
+The copies keep the user's material whole (its node tree is copied) and add the group and an
+Emission shader in front of the Material Output. The group's Albedo input is linked to
+whatever feeds the material's base colour (an image texture, a colour attribute, a node
+chain), so textures show in mono renders. See :mod:`.originals` for how the originals are kept.
+"""
 
 from __future__ import annotations
 
 import bpy
 
 from ..shaders import nodes
-from .albedo import material_source
-from .attributes import META_KEY, is_baked
+from .albedo import surface_color_socket
+from .attributes import read_meta
 from .compat import ensure_node_tree
 from .light import apply_light
+from .originals import is_prt_copy, mark_copy, original_of
 
-ORIGINAL_KEY = "prt_original"  # on a PRT copy: the name of the material it replaced ("" = none)
+NODE_NAME = "PRT Shading"
+APPENDED_KEY = "prt_appended"
+DEFAULT_ALBEDO = (0.8, 0.8, 0.8, 1.0)
 
 
-def _wire(material, group, albedo) -> None:
+def _link_albedo(tree, node) -> None:
+    """Albedo ← the material's base-colour source (linked), or its constant colour."""
+    socket = surface_color_socket(tree)
+    if socket is None:
+        node.inputs["Albedo"].default_value = DEFAULT_ALBEDO
+    elif socket.is_linked:
+        tree.links.new(socket.links[0].from_socket, node.inputs["Albedo"])
+    else:
+        node.inputs["Albedo"].default_value = tuple(socket.default_value)
+
+
+def _wire(material, group) -> None:
     tree = ensure_node_tree(material)
     outs = [n for n in tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial"]
     out = next((n for n in outs if n.is_active_output), outs[0] if outs else None)
@@ -21,8 +41,8 @@ def _wire(material, group, albedo) -> None:
         out = tree.nodes.new("ShaderNodeOutputMaterial")
     node = tree.nodes.new("ShaderNodeGroup")
     node.node_tree = group
-    node.name = node.label = "PRT Shading"
-    node.inputs["Albedo"].default_value = (*albedo, 1.0)
+    node.name = node.label = NODE_NAME
+    _link_albedo(tree, node)
     node.location = (out.location.x - 400, out.location.y - 300)
     emission = tree.nodes.new("ShaderNodeEmission")
     emission.name = emission.label = "PRT Emission"
@@ -32,37 +52,66 @@ def _wire(material, group, albedo) -> None:
     tree.links.new(emission.outputs["Emission"], out.inputs["Surface"])
 
 
+def _group_for(obj, reports):
+    meta = read_meta(obj.data)
+    fit = nodes.fitting_degree(meta.degree, meta.rgb)
+    if fit < meta.degree:
+        reports.append(f"'{obj.name}': degree {meta.degree} {'RGB' if meta.rgb else 'mono'} exceeds Eevee's "
+                       f"attribute budget; the node group shades degree {fit}")
+    return nodes.build_group(fit, meta.rgb)
+
+
+def linked_problem(obj) -> str | None:
+    if obj.library is not None or obj.data.library is not None or obj.override_library is not None:
+        return (f"'{obj.name}' uses linked library data: PRT shading would change the library's "
+                "materials. Make it local (Object › Library Override › Make, or Object › Relations › "
+                "Make Local) first")
+    return None
+
+
 def assign(obj, reports: list) -> bool:
     """Give ``obj`` PRT copies of its materials (or a new PRT material); False if not baked."""
-    meta = obj.data.get(META_KEY)
-    if meta is None:
+    if read_meta(obj.data) is None:
         return False
-    degree, rgb = int(meta["degree"]), bool(meta["rgb"])
-    fit = nodes.fitting_degree(degree, rgb)
-    if fit < degree:
-        reports.append(f"'{obj.name}': degree {degree} {'RGB' if rgb else 'mono'} exceeds Eevee's "
-                       f"attribute budget; the node group shades degree {fit}")
-    group = nodes.build_group(fit, rgb)
+    problem = linked_problem(obj)
+    if problem:
+        reports.append(problem)
+        return False
+    group = _group_for(obj, reports)
     if not obj.material_slots:
         mat = bpy.data.materials.new(f"PRT Display {obj.name}")
-        mat[ORIGINAL_KEY] = ""
-        _wire(mat, group, (0.8, 0.8, 0.8))
+        mark_copy(mat, None)
+        mat[APPENDED_KEY] = True  # the object had no slot: restore removes the slot again
+        _wire(mat, group)
         obj.data.materials.append(mat)
         return True
     for slot in obj.material_slots:
         original = slot.material
-        if original is not None and ORIGINAL_KEY in original:
+        if is_prt_copy(original):
             continue  # already a PRT copy
         if original is None:
             copy = bpy.data.materials.new(f"PRT Display {obj.name}")
-            copy[ORIGINAL_KEY] = ""
         else:
             copy = original.copy()
             copy.name = f"{original.name} PRT"
-            copy[ORIGINAL_KEY] = original.name
-        _wire(copy, group, tuple(material_source(original).color)[:3])
+        mark_copy(copy, original)
+        _wire(copy, group)
         slot.material = copy
     return True
+
+
+def rewire(obj, reports: list) -> int:
+    """Point ``obj``'s PRT copies at the group of its current bake (after a re-bake)."""
+    copies = [s.material for s in obj.material_slots if is_prt_copy(s.material)]
+    if not copies or read_meta(obj.data) is None:
+        return 0
+    group = _group_for(obj, reports)
+    for mat in copies:
+        node = mat.node_tree.nodes.get(NODE_NAME) if mat.node_tree else None
+        if node is not None and node.node_tree is not group:
+            node.node_tree = group
+            _link_albedo(mat.node_tree, node)
+    return len(copies)
 
 
 def remove(obj) -> bool:
@@ -71,19 +120,21 @@ def remove(obj) -> bool:
     for index in reversed(range(len(obj.material_slots))):
         slot = obj.material_slots[index]
         mat = slot.material
-        if mat is None or ORIGINAL_KEY not in mat:
+        if not is_prt_copy(mat):
             continue
-        original = mat[ORIGINAL_KEY]
-        if original:
-            slot.material = bpy.data.materials.get(original)
-        elif slot.link == "DATA":
+        original = original_of(mat)
+        if mat.get(APPENDED_KEY) and slot.link == "DATA":
             obj.data.materials.pop(index=index)
         else:
-            slot.material = None
+            slot.material = original  # None for a slot that was empty
         if mat.users == 0:
             bpy.data.materials.remove(mat)
         changed = True
     return changed
+
+
+def has_prt_shading(obj) -> bool:
+    return any(is_prt_copy(s.material) for s in obj.material_slots)
 
 
 class PRT_OT_assign_shading(bpy.types.Operator):
@@ -96,7 +147,7 @@ materials wired through the PRT Shading node group (the originals are kept)"""
 
     @classmethod
     def poll(cls, context):
-        if not any(is_baked(o) for o in context.selected_objects):
+        if not any(o.type == "MESH" and o.data.get("prt_bake") is not None for o in context.selected_objects):
             cls.poll_message_set("Select a baked object")
             return False
         return True
@@ -105,11 +156,14 @@ materials wired through the PRT Shading node group (the originals are kept)"""
         reports: list = []
         try:
             done = [o.name for o in context.selected_objects if o.type == "MESH" and assign(o, reports)]
-        except ValueError as exc:
-            self.report({"ERROR"}, str(exc))
+        except Exception as exc:  # noqa: BLE001 — reported, never a traceback
+            self.report({"ERROR"}, f"PRT shading failed: {exc}")
             return {"CANCELLED"}
         for r in reports:
             self.report({"WARNING"}, r)
+        if not done:
+            self.report({"ERROR"}, "no selected object could get PRT shading" + (f": {reports[-1]}" if reports else ""))
+            return {"CANCELLED"}
         apply_light(context.scene)
         self.report({"INFO"}, f"PRT shading on {len(done)} object(s)")
         return {"FINISHED"}

@@ -88,15 +88,15 @@ def sync_world_mapping(scene) -> None:
 
 def apply_light(scene) -> None:
     """Push the current light to the node groups and redraw the viewports."""
-    from ..shaders import nodes, viewport
+    from ..shaders import nodes
+    from .overlay import tag_redraw
 
     light = current_light(scene)
     if light is not None:
         nodes.update_light_values(light, scene.prt.exposure)
         if scene.prt.sync_world:
             sync_world_mapping(scene)
-    viewport.tag_redraw()
-
+    tag_redraw()
 
 
 @persistent

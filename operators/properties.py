@@ -16,6 +16,7 @@ from bpy.props import (
     StringProperty,
 )
 
+from ..prt_addon import settings as bake_settings
 from ..prt_addon import sh
 
 WINDOWS = [
@@ -26,16 +27,34 @@ WINDOWS = [
 ]
 
 
-MODE_ITEMS = [
-    ("UNSHADOWED", "Unshadowed", "Cosine transfer only: analytic, no rays"),
-    ("SHADOWED", "Shadowed", "Self- and inter-object shadows from the environment"),
-    ("INTERREFLECTED", "Interreflected", "Shadows plus diffuse bounces coloured by the albedo (RGB)"),
-]
-OCCLUDER_ITEMS = [
-    ("VISIBLE", "Visible Objects", "Every visible object that casts shadows blocks light"),
-    ("SELECTED", "Selected Objects", "Only the selected objects block light"),
-    ("NONE", "Receivers Only", "Only the baked objects block light"),
-]
+def bpy_property(setting: bake_settings.Setting, **overrides):
+    """The bpy property of one bake setting (:mod:`prt_addon.settings`), as the table defines it."""
+    kw = dict(name=setting.label, description=setting.description, default=setting.default)
+    kw.update(overrides)
+    if setting.kind == "enum":
+        return EnumProperty(items=list(setting.items), **kw)
+    if setting.kind is bool:
+        return BoolProperty(**kw)
+    prop = IntProperty if setting.kind is int else FloatProperty
+    return prop(min=setting.min, max=setting.max, **kw)
+
+
+def add_settings(cls, names=None):
+    """Give ``cls`` (an operator or property group) the bake settings ``names`` (default: all)."""
+    chosen = [bake_settings.BY_NAME[n] for n in names] if names else bake_settings.BAKE_SETTINGS
+    cls.__annotations__ = {**cls.__dict__.get("__annotations__", {}),
+                           **{s.name: bpy_property(s) for s in chosen}}
+    return cls
+
+
+def settings_of(holder) -> dict:
+    """The bake settings held by an operator or ``scene.prt.bake`` as a plain dict."""
+    return {s.name: getattr(holder, s.name) for s in bake_settings.BAKE_SETTINGS}
+
+
+@add_settings
+class PRT_PG_bake_settings(bpy.types.PropertyGroup):
+    """The scene's bake settings, shown in the panel and passed whole to ``prt.bake``/``prt.predict``."""
 
 
 class PRT_PG_environment(bpy.types.PropertyGroup):
@@ -57,20 +76,19 @@ class PRT_PG_environment(bpy.types.PropertyGroup):
 def _light_changed(self, context):
     from .light import apply_light
 
-    apply_light(context.scene)
+    apply_light(self.id_data)  # the scene that owns this setting, not the active one
 
 
 def _display_changed(self, context):
-    from ..shaders import viewport
+    from .overlay import sync_handler, tag_redraw
 
-    if self.display:
-        viewport.ensure_handler()
-    viewport.tag_redraw()
+    sync_handler()
+    tag_redraw()
 
 
 class PRT_PG_scene(bpy.types.PropertyGroup):
-    degree: IntProperty(name="Degree", description="SH degree L of the lighting ((L+1)² coefficients)",
-                        default=2, min=0, max=12)
+    degree: IntProperty(name="Environment Degree", default=2, min=0, max=12,
+                        description="SH degree L the environment is projected at ((L+1)² coefficients)")
     window: EnumProperty(name="Window", items=WINDOWS, default="none",
                          description="De-ringing window applied to the projected light")
     cubemap_folder: StringProperty(name="Cubemap Folder", subtype="DIR_PATH",
@@ -89,12 +107,7 @@ class PRT_PG_scene(bpy.types.PropertyGroup):
                              description="Turn the World's Mapping node with the lighting so the "
                                          "background matches")
     prediction: StringProperty(name="Prediction", description="The last predicted bake cost")
-    bake_mode: EnumProperty(name="Mode", items=MODE_ITEMS, default="SHADOWED")
-    bake_samples: IntProperty(name="Samples", default=256, min=1, max=1 << 20, description="Rays per vertex")
-    bake_bounces: IntProperty(name="Bounces", default=0, min=0, max=64, description="0 = until converged")
-    bake_occluders: EnumProperty(name="Occluders", items=OCCLUDER_ITEMS, default="VISIBLE")
-    target_error: FloatProperty(name="Target Error", default=0.01, min=0.0, max=1.0,
-                                description="Relative RMS noise wanted: the prediction says what samples reach it")
+    bake: PointerProperty(type=PRT_PG_bake_settings)
     show_gizmo: BoolProperty(name="Rotation Gizmo", default=True,
                              description="Show a dial in the viewport that turns the environment")
 
@@ -115,10 +128,10 @@ class PRT_AP_preferences(bpy.types.AddonPreferences):
 
     worker_threads: IntProperty(name="Worker Threads", default=0, min=0, max=256,
                                 description="Ray-tracing threads; 0 = one per CPU core")
-    default_samples: IntProperty(name="Default Samples", default=256, min=1, max=1 << 20,
-                                 description="Samples per vertex for new scenes")
-    default_degree: IntProperty(name="Default Degree", default=2, min=0, max=8,
-                                description="SH degree for new scenes")
+    default_samples: bpy_property(bake_settings.BY_NAME["samples"], name="Default Samples",
+                                  description="Samples per vertex for new scenes")
+    default_degree: bpy_property(bake_settings.BY_NAME["degree"], name="Default Degree",
+                                 description="Bake SH degree for new scenes")
 
     def draw(self, context):
         col = self.layout.column()
@@ -138,8 +151,8 @@ def apply_defaults(scene) -> None:
     prefs = preferences()
     if prefs is None or scene.prt.get("initialised"):
         return
-    scene.prt.degree = prefs.default_degree
-    scene.prt.bake_samples = prefs.default_samples
+    scene.prt.bake.degree = prefs.default_degree
+    scene.prt.bake.samples = prefs.default_samples
     scene.prt["initialised"] = True
 
 
@@ -161,7 +174,7 @@ def store_environment(scene, name: str, coeffs, source: str) -> PRT_PG_environme
     return item
 
 
-classes = (PRT_PG_environment, PRT_PG_scene, PRT_PG_object, PRT_AP_preferences)
+classes = (PRT_PG_environment, PRT_PG_bake_settings, PRT_PG_scene, PRT_PG_object, PRT_AP_preferences)
 
 
 _register_classes, _unregister_classes = bpy.utils.register_classes_factory(classes)

@@ -44,6 +44,18 @@ def _corner_colors(me, name, tris, tri_loops):
     return values[tris] if attr.domain == "POINT" else values[tri_loops]
 
 
+def world_transform(matrix) -> tuple:
+    """``(M (3, 3), t (3,), normal matrix (3, 3), mirrored)`` of a 4×4 world matrix.
+
+    A mirroring transform (det < 0, from the object, a parent or an instance) keeps outward
+    normals under the inverse transpose; what it flips is the triangle winding, so callers
+    reverse the winding of mirrored geometry (the bounce pass's front-face test needs it).
+    """
+    M = np.array(matrix, dtype=np.float64)
+    A = M[:3, :3]
+    return A, M[:3, 3], np.linalg.inv(A).T, bool(np.linalg.det(A) < 0)
+
+
 def evaluated_mesh(obj, depsgraph, *, with_uv: bool = False, colors=()) -> MeshArrays:
     """The object's evaluated (modifiers applied) mesh as world-space arrays.
 
@@ -69,15 +81,24 @@ def evaluated_mesh(obj, depsgraph, *, with_uv: bool = False, colors=()) -> MeshA
                 corner_colors[name] = values
     finally:
         obj_eval.to_mesh_clear()
-    M = np.array(obj_eval.matrix_world, dtype=np.float64)
-    verts = verts @ M[:3, :3].T + M[:3, 3]
-    N = np.linalg.inv(M[:3, :3]).T
-    if np.linalg.det(M[:3, :3]) < 0:
-        N = -N  # a mirroring transform flips the winding, keep normals outward
+    A, t, N, mirrored = world_transform(obj_eval.matrix_world)
+    verts = verts @ A.T + t
     normals = normals @ N.T
     length = np.linalg.norm(normals, axis=1, keepdims=True)
     normals = np.divide(normals, length, out=np.zeros_like(normals), where=length > 0)
-    return MeshArrays(obj, verts, tris, normals, tri_material, corner_uv, tri_loops, corner_colors)
+    arrays = MeshArrays(obj, verts, tris, normals, tri_material, corner_uv, tri_loops, corner_colors)
+    return reverse_winding(arrays) if mirrored else arrays
+
+
+def reverse_winding(arrays: MeshArrays) -> MeshArrays:
+    """The same surface with every triangle's corners 0, 2, 1 (and its per-corner data alike)."""
+    order = [0, 2, 1]
+    arrays.tris = arrays.tris[:, order]
+    arrays.tri_loops = arrays.tri_loops[:, order]
+    if arrays.corner_uv is not None:
+        arrays.corner_uv = arrays.corner_uv[:, order]
+    arrays.corner_colors = {k: v[:, order] for k, v in (arrays.corner_colors or {}).items()}
+    return arrays
 
 
 def check_receiver(obj) -> None:
@@ -92,38 +113,168 @@ def check_receiver(obj) -> None:
                              "make it local to bake it")
 
 
+# Modifiers that move vertices but keep the topology: baking through them is fine.
+DEFORM_ONLY = {
+    "ARMATURE", "CAST", "CURVE", "DISPLACE", "HOOK", "LAPLACIANDEFORM", "LATTICE", "MESH_DEFORM",
+    "SHRINKWRAP", "SIMPLE_DEFORM", "SMOOTH", "CORRECTIVE_SMOOTH", "LAPLACIANSMOOTH", "SURFACE_DEFORM",
+    "WARP", "WAVE", "DATA_TRANSFER", "NORMAL_EDIT", "WEIGHTED_NORMAL", "UV_PROJECT", "UV_WARP",
+    "VERTEX_WEIGHT_EDIT", "VERTEX_WEIGHT_MIX", "VERTEX_WEIGHT_PROXIMITY", "MESH_CACHE",
+    "MESH_SEQUENCE_CACHE", "SOFT_BODY", "CLOTH", "COLLISION", "DYNAMIC_PAINT", "SMOOTH_BY_ANGLE",
+}
+
+
+def topology_modifiers(obj) -> list:
+    """The enabled viewport modifiers of ``obj`` that may change its vertex count."""
+    return [m for m in obj.modifiers if m.show_viewport and m.type not in DEFORM_ONLY]
+
+
 def check_topology(obj, arrays: MeshArrays) -> None:
     base = len(obj.data.vertices)
     if arrays.verts.shape[0] != base:
+        names = ", ".join(f"'{m.name}' ({m.type.replace('_', ' ').title()})" for m in topology_modifiers(obj))
         raise SceneDataError(
-            f"'{obj.name}': its modifiers change the vertex count ({base} → {arrays.verts.shape[0]}); "
-            "attributes live on the base mesh, so apply or disable those modifiers before baking")
+            f"'{obj.name}': modifier {names or '(a geometry-changing modifier)'} changes the vertex count "
+            f"({base} → {arrays.verts.shape[0]}); attributes live on the base mesh. Enable 'Apply "
+            "Modifiers' (bake option, or --apply-modifiers) to apply them and bake the result, "
+            "or disable them in the viewport")
+
+
+def subdivision_notes(obj) -> list:
+    """Warnings for subdivision modifiers whose viewport and render levels differ."""
+    notes = []
+    for m in obj.modifiers:
+        if m.type in {"SUBSURF", "MULTIRES"} and m.show_viewport:
+            view = m.levels
+            render = m.render_levels
+            if view != render:
+                notes.append(f"'{obj.name}': '{m.name}' is level {view} in the viewport and {render} in "
+                             f"renders; the bake uses the viewport level {view}, renders show level {render}")
+    return notes
+
+
+def mesh_users(objects) -> dict:
+    """Mesh pointer → every object in the file that uses it (for linked duplicates)."""
+    users = {}
+    for o in objects:
+        if o.type == "MESH" and o.data is not None:
+            users.setdefault(o.data.as_pointer(), []).append(o)
+    return users
+
+
+def shared_mesh_message(obj, users, receivers) -> str | None:
+    """Why ``obj``'s mesh cannot be baked as it is (other objects share it), or None."""
+    sharing = users.get(obj.data.as_pointer(), [obj])
+    if len(sharing) < 2:
+        return None
+    names = ", ".join(f"'{o.name}'" for o in sharing)
+    return (f"mesh '{obj.data.name}' is shared by {names} (linked duplicates): one bake in world space "
+            "cannot be right for all of them. Enable 'Make Single User' (bake option, or --single-user) "
+            "to give each selected object its own copy, or bake a copy")
+
+
+def make_single_user(obj) -> None:
+    """Give ``obj`` its own copy of its mesh (what Object › Relations › Make Single User does)."""
+    obj.data = obj.data.copy()
+
+
+def apply_topology_modifiers(obj, depsgraph) -> list:
+    """Apply ``obj``'s modifiers up to its last topology-changing one (as Apply does, in stack
+    order) into a new mesh of the same name; later modifiers stay live. Returns their names."""
+    import bpy
+
+    stack = list(obj.modifiers)
+    topo = topology_modifiers(obj)
+    if not topo:
+        return []
+    last = max(stack.index(m) for m in topo)
+    applied = [m.name for m in stack[:last + 1] if m.show_viewport]
+    later = {m.name: m.show_viewport for m in stack[last + 1:]}
+    for m in stack[last + 1:]:
+        m.show_viewport = False
+    depsgraph.update()
+    old = obj.data
+    new = bpy.data.meshes.new_from_object(obj.evaluated_get(depsgraph), preserve_all_data_layers=True,
+                                          depsgraph=depsgraph)
+    obj.data = new
+    new.name = old.name
+    for m in stack[:last + 1]:
+        obj.modifiers.remove(m)
+    for name, shown in later.items():
+        obj.modifiers[name].show_viewport = shown
+    if old.users == 0:
+        bpy.data.meshes.remove(old)
+    depsgraph.update()
+    return applied
 
 
 def casts_shadow(obj) -> bool:
     return getattr(obj, "visible_shadow", True) and not obj.hide_render
 
 
-def occluder_objects(context, receivers, which: str):
-    """Objects whose triangles block light: 'SELECTED', 'VISIBLE' or 'NONE' (receivers only)."""
+@dataclass
+class OccluderSource:
+    """One shadow-casting source: an object, or every instance of one object by one instancer."""
+
+    name: str
+    triangles: list  # world-space (M, 3, 3) arrays, one per instance
+    objects: list  # the original objects it depends on (for the stale-bake record)
+
+
+def _wanted(obj, which: str, selected: set) -> bool:
+    if obj.type not in MESH_LIKE or not casts_shadow(obj):
+        return False
+    return obj.name_full in selected if which == "SELECTED" else True
+
+
+def _local_triangles(obj_eval, cache: dict):
+    """Evaluated object-space triangles (M, 3, 3) float64, cached per evaluated geometry."""
+    key = obj_eval.data.as_pointer() if obj_eval.data is not None else obj_eval.as_pointer()
+    if key not in cache:
+        try:
+            me = obj_eval.to_mesh()
+        except RuntimeError:
+            me = None  # an object without geometry (empty text, a curve with no extrusion)
+        if me is None:
+            cache[key] = np.zeros((0, 3, 3))
+        else:
+            me.calc_loop_triangles()
+            verts = _foreach(me.vertices, "co", np.float32, 3).astype(np.float64)
+            tris = _foreach(me.loop_triangles, "vertices", np.int32, 3).astype(np.int64)
+            cache[key] = verts[tris]
+            obj_eval.to_mesh_clear()
+    return cache[key]
+
+
+def occluder_sources(context, depsgraph, receivers, which: str) -> list:
+    """Everything that blocks light besides the receivers, from the evaluated depsgraph:
+    visible (or selected) shadow-casting objects and every instance — collection instances,
+    geometry-nodes instances, particles, vertex/face instancing — with its own matrix
+    (mirrored ones included). Instances of a receiver are occluders too."""
     if which == "NONE":
         return []
-    if which == "SELECTED":
-        pool = context.selected_objects
-    else:
-        pool = [o for o in context.view_layer.objects if o.visible_get()]
-    names = {o.name for o in receivers}
-    return [o for o in pool if o.type in MESH_LIKE and o.name not in names and casts_shadow(o)]
-
-
-def occluder_triangles(objects, depsgraph) -> np.ndarray:
-    """World-space triangles (M, 3, 3) of the evaluated occluder objects."""
-    parts = []
-    for obj in objects:
-        try:
-            arrays = evaluated_mesh(obj, depsgraph)
-        except RuntimeError:
-            continue  # an object without geometry (empty text, a curve with no extrusion)
-        if arrays.tris.size:
-            parts.append(arrays.verts[arrays.tris])
-    return np.concatenate(parts) if parts else np.zeros((0, 3, 3))
+    receiver_names = {o.name_full for o in receivers}
+    visible = {o.name_full for o in context.view_layer.objects if o.visible_get()}
+    selected = {o.name_full for o in context.selected_objects}
+    sources, cache = {}, {}
+    for inst in depsgraph.object_instances:
+        obj = inst.object.original
+        if inst.is_instance:
+            owner = inst.parent.original if inst.parent is not None else obj
+            if owner.name_full not in visible or not _wanted(owner, which, selected) or not casts_shadow(obj):
+                continue
+            if obj.type not in MESH_LIKE:
+                continue
+            name = f"{owner.name} › {obj.name}"
+            depends = [owner, obj]
+        else:
+            if (obj.name_full in receiver_names or obj.name_full not in visible or not inst.show_self
+                    or not _wanted(obj, which, selected)):
+                continue
+            name, depends = obj.name, [obj]
+        local = _local_triangles(inst.object, cache)
+        if not local.size:
+            continue
+        A, t, _, _ = world_transform(inst.matrix_world)
+        src = sources.setdefault(name, OccluderSource(name, [], depends))
+        src.triangles.append(local @ A.T + t)
+    return list(sources.values())

@@ -2,7 +2,13 @@
 
 import bpy
 
-from ..operators.attributes import META_KEY
+from ..operators.attributes import read_meta
+from ..operators.freshness import stale_reasons
+from ..operators.properties import settings_of
+from ..operators.scene_data import mesh_users, shared_mesh_message, topology_modifiers
+from ..prt_addon.bake_meta import BakeMetaError
+from ..prt_addon.settings import BAKE_SETTINGS
+from ..shaders import viewport
 
 
 class _PRTPanel:
@@ -37,6 +43,55 @@ class PRT_PT_environment(_PRTPanel, bpy.types.Panel):
                           "active_environment", rows=3)
 
 
+MAIN_SETTINGS = ("mode", "degree", "samples", "bounces", "occluders", "target_error")
+
+
+def _forward(op, bake) -> None:
+    """Give an operator button every bake setting of the scene (the one table)."""
+    for name, value in settings_of(bake).items():
+        setattr(op, name, value)
+
+
+def _selection_problems(layout, context, bake) -> None:
+    """What would refuse the bake of the selection, each with its one-click way forward."""
+    users = mesh_users(bpy.data.objects)
+    selected = [o for o in context.selected_objects if o.type == "MESH"]
+    shared = [o for o in selected if shared_mesh_message(o, users, selected)]
+    modified = [o for o in selected if topology_modifiers(o)]
+    for objs, flag, text, icon in ((shared, "single_user", "shares its mesh", "LINKED"),
+                                   (modified, "apply_modifiers", "has topology modifiers", "MODIFIER")):
+        if not objs or getattr(bake, flag):
+            continue
+        box = layout.box()
+        box.label(text=f"'{objs[0].name}' {text}" + (f" (+{len(objs) - 1} more)" if len(objs) > 1 else ""),
+                  icon=icon)
+        op = box.operator("prt.bake", text=f"Bake with {bake.bl_rna.properties[flag].name}", icon="RENDER_STILL")
+        _forward(op, bake)
+        setattr(op, flag, True)
+
+
+def _bake_info(layout, context, obj) -> None:
+    try:
+        meta = read_meta(obj.data)
+    except BakeMetaError as exc:
+        layout.label(text=str(exc), icon="ERROR")
+        return
+    if meta is None:
+        return
+    box = layout.box()
+    box.label(text=f"{meta.mode.title()}, L={meta.degree}, {meta.samples} samples")
+    box.label(text=f"{meta.rays:,} rays, {meta.seconds:.2f} s, {meta.bounces} bounce(s)")
+    if meta.error_estimate >= 0:
+        box.label(text=f"measured noise ≈ {100 * meta.error_estimate:.2g}% RMS")
+    for reason in stale(obj, meta, context):
+        box.label(text=f"Bake is out of date: {reason}", icon="ERROR")
+
+
+def stale(obj, meta, context) -> list:
+    objects = {o.name_full: o for o in bpy.data.objects}
+    return stale_reasons(obj, meta.depends, context.evaluated_depsgraph_get(), objects)
+
+
 class PRT_PT_bake(_PRTPanel, bpy.types.Panel):
     bl_label = "Bake"
     bl_idname = "PRT_PT_bake"
@@ -44,41 +99,34 @@ class PRT_PT_bake(_PRTPanel, bpy.types.Panel):
     def draw(self, context):
         layout = self.layout
         obj = context.active_object
-        settings = context.scene.prt
+        bake = context.scene.prt.bake
         col = layout.column()
-        col.prop(settings, "bake_mode")
-        col.prop(settings, "degree")
-        col.prop(settings, "bake_samples")
-        row = col.row()
-        row.active = settings.bake_mode == "INTERREFLECTED"
-        row.prop(settings, "bake_bounces")
-        col.prop(settings, "bake_occluders")
-        col.prop(settings, "target_error")
-        kwargs = dict(mode=settings.bake_mode, degree=settings.degree, samples=settings.bake_samples,
-                      bounces=settings.bake_bounces, occluders=settings.bake_occluders)
-        op = col.operator("prt.predict", icon="TIME")
-        for key, value in kwargs.items():
-            setattr(op, key, value)
-        op.target_error = settings.target_error
-        if settings.prediction:
-            col.label(text=settings.prediction, icon="INFO")
-        op = col.operator("prt.bake", icon="RENDER_STILL")
-        for key, value in kwargs.items():
-            setattr(op, key, value)
+        col.use_property_split = True
+        col.use_property_decorate = False
+        for name in MAIN_SETTINGS:
+            row = col.row()
+            row.active = name != "bounces" or bake.mode == "INTERREFLECTED"
+            row.prop(bake, name)
+        header, body = col.panel("prt_bake_advanced", default_closed=True)
+        header.label(text="Advanced")
+        if body is not None:
+            for s in BAKE_SETTINGS:
+                if s.name not in MAIN_SETTINGS:
+                    body.prop(bake, s.name)
+        if not context.scene.prt.environments:
+            col.label(text="No environment yet — Project World", icon="INFO")
+        _forward(col.operator("prt.predict", icon="TIME"), bake)
+        if context.scene.prt.prediction:
+            col.label(text=context.scene.prt.prediction, icon="INFO")
+        _selection_problems(col, context, bake)
+        _forward(col.operator("prt.bake", icon="RENDER_STILL"), bake)
         col.operator("prt.clear_bake", icon="TRASH")
         if obj is not None and obj.type == "MESH":
             col.prop(obj.prt, "use_albedo_override")
             sub = col.row()
             sub.active = obj.prt.use_albedo_override
             sub.prop(obj.prt, "albedo_override", text="")
-            meta = obj.data.get(META_KEY)
-            if meta is not None:
-                box = col.box()
-                box.label(text=f"{meta['mode'].title()}, L={meta['degree']}, {meta['samples']} samples")
-                box.label(text=f"{meta['rays']:,} rays, {meta['seconds']:.2f} s, {meta['bounces']} bounce(s)")
-                err = meta.get("error_estimate", -1.0)
-                if err >= 0:
-                    box.label(text=f"measured noise ≈ {100 * err:.2g}% RMS")
+            _bake_info(col, context, obj)
 
 
 class PRT_PT_display(_PRTPanel, bpy.types.Panel):
@@ -86,8 +134,6 @@ class PRT_PT_display(_PRTPanel, bpy.types.Panel):
     bl_idname = "PRT_PT_display"
 
     def draw(self, context):
-        from ..shaders import viewport
-
         layout = self.layout
         settings = context.scene.prt
         col = layout.column()

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import envmap, raytrace, sampling, sh, shading, transport
+from .settings import DEFAULTS
 from .transport import DenseBounce
 
 
@@ -167,13 +168,16 @@ def _gemm_flops() -> float:
     return _GEMM_FLOPS[0]
 
 
-def predict(verts, tris, normals=None, *, mode="SHADOWED", degree=2, samples=256, light=None,
-            occluders=None, albedo=None, bounces=0, tolerance=1e-3, pilot_vertices=256,
-            pilot_samples=(32, 128), workers=None, traced=None) -> Prediction:
+def predict(verts, tris, normals=None, *, mode=DEFAULTS.mode, degree=DEFAULTS.degree,
+            samples=DEFAULTS.samples, light=None, occluders=None, albedo=None, bounces=DEFAULTS.bounces,
+            tolerance=DEFAULTS.tolerance, pilot_vertices=256,
+            pilot_samples=(32, 128), workers=None, traced=None, throughput: Throughput | None = None,
+            gemm_flops: float | None = None) -> Prediction:
     """Predicted time and noise of ``transport.bake`` with these arguments (see module doc).
 
     ``traced``: the vertices a plan traces (others are exact); the noise is then the RMS over
-    all vertices, ``noise(traced) · √(traced / all)``.
+    all vertices, ``noise(traced) · √(traced / all)``. ``throughput`` / ``gemm_flops``: use
+    these machine rates instead of probing them (tests of the cost model's arithmetic).
     """
     verts = np.asarray(verts, np.float64)
     tris = np.asarray(tris, np.int64).reshape(-1, 3)
@@ -201,7 +205,7 @@ def predict(verts, tris, normals=None, *, mode="SHADOWED", degree=2, samples=256
         slope = 0.75
     predicted_error = e2 * (samples / s2) ** (-slope) if e2 > 0 else 0.0
     predicted_error *= math.sqrt(n_valid / max(n_all, 1))
-    tp = measure_throughput(verts, tris, normals, occluders, rows, workers)
+    tp = throughput or measure_throughput(verts, tris, normals, occluders, rows, workers)
     rays = n_valid * samples
     interreflected = mode.upper() == "INTERREFLECTED"
     rate = tp.closest_hit_rate if interreflected else tp.occluded_rate
@@ -219,7 +223,8 @@ def predict(verts, tris, normals=None, *, mode="SHADOWED", degree=2, samples=256
             n_bounces = int(min(32, math.ceil(math.log(tolerance) / math.log(per_bounce))))
         K3 = 3 * sh.sh_count(degree)
         if V <= DenseBounce.MAX_VERTICES:  # filling a V×V float32 matrix, then BLAS products
-            seconds += V * V * 4 / 4e9 + n_bounces * 2.0 * V * V * K3 / _gemm_flops()  # zeroing + products
+            flops = gemm_flops or _gemm_flops()
+            seconds += V * V * 4 / 4e9 + n_bounces * 2.0 * V * V * K3 / flops  # zeroing + products
             seconds += rays * blocked * 3 * 5e-8  # scattering the hits into the matrix (cache-missing)
         else:
             seconds += n_bounces * V * min(3 * samples, V) * K3 * 2e-9

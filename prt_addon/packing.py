@@ -20,7 +20,6 @@ import numpy as np
 PREFIX = "_prt_"
 GROUP = 4
 LAYOUT = "float4-stream-v2"  # v2: names with a leading underscore
-EEVEE_ATTRIBUTE_LIMIT = 14  # Attribute nodes per Eevee material
 
 
 def float_count(K: int, rgb: bool) -> int:
@@ -35,9 +34,14 @@ def attribute_names(K: int, rgb: bool) -> list:
     return [f"{PREFIX}{i}" for i in range(attribute_count(K, rgb))]
 
 
+def float_index(k: int, channel: int, rgb: bool) -> int:
+    """Position in the float stream of coefficient ``k`` (and ``channel`` if RGB): the layout."""
+    return k * 3 + channel if rgb else k
+
+
 def stream_index(k: int, channel: int, rgb: bool) -> tuple:
     """(attribute index, component) holding coefficient ``k`` (and ``channel`` if RGB)."""
-    i = k * 3 + channel if rgb else k
+    i = float_index(k, channel, rgb)
     return i // GROUP, i % GROUP
 
 

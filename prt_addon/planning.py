@@ -28,7 +28,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import packing, raytrace, sh, transport
+from . import raytrace, sh, transport
+from .settings import DEFAULTS
 
 SELF_PROOF_MAX_VERTICES = 60_000  # beyond this the support-function proof is skipped (traced)
 
@@ -161,7 +162,8 @@ def choose_degree(light, target: float, shadowed: bool, max_degree: int = 8) -> 
     return min(max_degree, L_light), tail
 
 
-def make_plan(receivers, occluders=(), *, mode="SHADOWED", degree=2, samples=256, target_error=0.01,
+def make_plan(receivers, occluders=(), *, mode=DEFAULTS.mode, degree=DEFAULTS.degree, samples=DEFAULTS.samples,
+              target_error=DEFAULTS.target_error,
               light=None, auto_degree=False, auto_samples=False, pilot=None, tolerance=None) -> Plan:
     """Analyse the scene and decide what to compute (see module doc).
 
@@ -175,18 +177,15 @@ def make_plan(receivers, occluders=(), *, mode="SHADOWED", degree=2, samples=256
         degree, tail = choose_degree(light, target_error, mode != "UNSHADOWED")
         notes.append(f"degree {degree}: the lighting's energy beyond it is {100 * tail[degree]:.2g}% of the shading "
                      f"(target {100 * target_error:.2g}%)")
-        rgb = mode == "INTERREFLECTED"
-        n_attr = packing.attribute_count(sh.sh_count(degree), rgb)
-        if n_attr > packing.EEVEE_ATTRIBUTE_LIMIT:
-            notes.append(f"warning: degree {degree} needs {n_attr} attributes; Eevee shows at most "
-                         f"{packing.EEVEE_ATTRIBUTE_LIMIT} per material (renders fall back to a lower degree)")
     prepared = []
     offset = 0
     for r in receivers:
         verts = np.asarray(r.verts, np.float64)
         tris = np.asarray(r.tris, np.int64).reshape(-1, 3)
         n, valid = transport.vertex_normals(verts, tris, r.normals)
-        eps = 0.5 * (1e-4 * raytrace.edge_scale(verts, tris))
+        # half the smallest origin offset the tracer ever uses: geometry lower than that
+        # cannot be hit by a ray leaving the vertex (so the proofs stay exact if it changes)
+        eps = 0.5 * raytrace.OFFSET_FRACTION * raytrace.edge_scale(verts, tris)
         used = np.unique(tris) if tris.size else np.zeros(0, np.int64)
         prepared.append((r, verts, tris, n, valid, eps, used, offset))
         offset += verts.shape[0]

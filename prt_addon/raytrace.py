@@ -1,14 +1,19 @@
 """Batched, multi-threaded ray queries with embreex.
 
-One :class:`Tracer` per bake holds all triangles (receivers and occluders) in world space.
+One :class:`Tracer` per bake holds all triangles (receivers and occluders) in the trace frame.
 Each embreex call runs on one thread and releases the GIL, so rays are cut into batches
 spread over a pool of ``os.cpu_count()`` workers.
 
+Frame: rays are traced in a frame centred on the receivers (:func:`trace_centre`), so a small
+object far from the world origin keeps its float32 precision: the tracer's triangles and ray
+origins are world positions minus that centre (directions and results do not change).
+
 Self-intersection: embreex has no ``tnear``, so ray origins are moved off the surface by
-:func:`offset_origins`: along the normal by ``ε = 1e-4·h + 32·ulp(|p|)``, where ``h`` is the
-mean length of the edges at the vertex (the local feature size: scale-invariant from 1e-4 to
-1e4) and the ulp term covers float32 rounding of large coordinates. Axis-aligned triangles
-need nothing special: the offset is along the normal, not along a coordinate axis.
+:func:`offset_origins`: along the normal by ``ε = OFFSET_FRACTION·h + 32·ulp(|p − c|)``, where
+``h`` is the mean length of the edges at the vertex (the local feature size: scale-invariant
+from 1e-4 to 1e4) and the ulp term covers float32 rounding of coordinates in the trace frame.
+``OFFSET_FRACTION·h`` is the smallest offset any origin gets; the planner's exact proofs rely
+on it. Axis-aligned triangles need nothing special: the offset is along the normal.
 """
 
 from __future__ import annotations
@@ -34,11 +39,23 @@ def edge_scale(verts: np.ndarray, tris: np.ndarray) -> np.ndarray:
     return np.divide(total, count, out=np.zeros(V), where=count > 0)
 
 
+OFFSET_FRACTION = 1e-4  # the smallest ray-origin offset, as a fraction of the local edge length
+
+
+def trace_centre(points: np.ndarray) -> np.ndarray:
+    """The centre of the trace frame: the middle of the bounding box of ``points`` (float64)."""
+    points = np.asarray(points, np.float64).reshape(-1, 3)
+    if points.shape[0] == 0:
+        return np.zeros(3)
+    return 0.5 * (points.min(axis=0) + points.max(axis=0))
+
+
 def offset_origins(points: np.ndarray, normals: np.ndarray, scale: np.ndarray) -> np.ndarray:
-    """Points moved by ``1e-4·scale + 32·ulp`` along their unit normals (float64 in)."""
+    """Points (in the trace frame) moved by ``OFFSET_FRACTION·scale + 32·ulp`` along their
+    unit normals (float64 in)."""
     mag = np.abs(points).max(axis=1)
     ulp = np.spacing(mag.astype(np.float32)).astype(np.float64)
-    eps = 1e-4 * scale + 32.0 * ulp
+    eps = OFFSET_FRACTION * scale + 32.0 * ulp
     return points + normals * eps[:, None]
 
 

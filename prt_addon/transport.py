@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import raytrace, rotation, sampling, sh
+from .settings import DEFAULTS
 
 MODES = ("UNSHADOWED", "SHADOWED", "INTERREFLECTED")
 SPARSE_BYTES_LIMIT = 6 << 30  # refuse interreflection bakes whose operator could exceed this
@@ -178,8 +179,9 @@ def bounce_operator(V: int):
     return DenseBounce(V) if V <= DenseBounce.MAX_VERTICES else SparseBounce(V)
 
 
-def bake_steps(verts, tris, normals=None, *, mode="SHADOWED", degree=2, samples=256, seed=0,
-               bounces=0, albedo=None, occluders=None, tolerance=1e-3, max_bounces=32,
+def bake_steps(verts, tris, normals=None, *, mode=DEFAULTS.mode, degree=DEFAULTS.degree,
+               samples=DEFAULTS.samples, seed=DEFAULTS.seed, bounces=DEFAULTS.bounces, albedo=None,
+               occluders=None, tolerance=DEFAULTS.tolerance, max_bounces=32,
                rays_per_chunk=raytrace.BATCH, workers=None, keep_operator=False, sampler="qmc",
                vertices=None):
     """Generator of ``(fraction, phase)`` progress; its return value is a :class:`BakeResult`.
@@ -235,16 +237,18 @@ def bake_steps(verts, tris, normals=None, *, mode="SHADOWED", degree=2, samples=
             result.warnings.append("albedo outside [0, 1] clamped (energy would not converge)")
         rho = np.clip(rho, 0.0, 1.0)
 
-    receiver_tris = verts[tris].astype(np.float32)
-    all_tris = receiver_tris
+    centre = raytrace.trace_centre(verts)  # trace in a frame centred on the receivers
+    local_verts = verts - centre
+    all_tris = local_verts[tris].astype(np.float32)
     if occluders is not None and len(occluders):
-        all_tris = np.concatenate([receiver_tris, np.asarray(occluders, np.float32).reshape(-1, 3, 3)])
+        occ = np.asarray(occluders, np.float64).reshape(-1, 3, 3) - centre
+        all_tris = np.concatenate([all_tris, occ.astype(np.float32)])
     tracer = raytrace.Tracer(all_tris, workers)
     face_n = face_normals(verts, tris)
     local = sampling.cosine_fibonacci(samples).astype(np.float32)
     Y_local = sh.eval_sh(local.astype(np.float64), degree)  # (S, K) float64, once
     scale = raytrace.edge_scale(verts, tris)
-    origins_all = raytrace.offset_origins(verts, n, scale).astype(np.float32)
+    origins_all = raytrace.offset_origins(local_verts, n, scale).astype(np.float32)
     T = T0.copy()  # rows not traced (a pilot subset) keep the unshadowed transport
     bounce_op = bounce_operator(V) if mode == "INTERREFLECTED" else None
     if isinstance(bounce_op, SparseBounce) and not isinstance(bounce_op, DenseBounce):

@@ -27,19 +27,24 @@ def isolate_user_resources(base: Path | None = None) -> Path:
     return base
 
 
-def enable_checkout(user_dir: Path, repo_module: str = "prt_dev"):
-    """Install the checkout as a developer repository and enable it; returns (name, repo)."""
-    return _batch().enable_checkout(user_dir, repo_module, ROOT)
+def enable_checkout(user_dir: Path, repo_module: str = "prt_dev", root: Path = ROOT):
+    """Install ``root`` as a developer extension repository and enable it → (module, repo)."""
+    import addon_utils
+    import bpy
 
-
-def _batch():
-    """operators/batch.py, loaded by path (it is a script, not part of the add-on's imports)."""
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("prt_batch_script", ROOT / "operators" / "batch.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    parent = Path(user_dir) / "repo"
+    parent.mkdir(parents=True, exist_ok=True)
+    link = parent / EXT_ID  # the extension folder's name is its module name
+    if not link.exists():
+        link.symlink_to(root, target_is_directory=True)
+    repo = bpy.context.preferences.extensions.repos.new(
+        name="PRT checkout", module=repo_module, custom_directory=str(parent), source="USER")
+    name = f"bl_ext.{repo_module}.{EXT_ID}"
+    errors: list = []
+    addon_utils.enable(name, default_set=True, handle_error=errors.append)
+    if errors:
+        raise RuntimeError(f"enabling {name} failed: {errors}")
+    return name, repo
 
 
 def submodule(name: str, path: str):

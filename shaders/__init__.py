@@ -1,9 +1,10 @@
-"""GLSL sources (``glsl``), the viewport draw handler (``viewport``), the node-group builder
-(``nodes``) and the rotation gizmo (``gizmo``)."""
+"""GLSL sources (``glsl``), viewport drawing (``viewport``), renderer budgets (``budgets``), the
+node-group builder (``nodes``) and the rotation gizmo (``gizmo``). Nothing here imports
+``operators``: light, albedo and bake layouts come in as values."""
 
 from . import gizmo, viewport
 
-_modules = (viewport, gizmo)
+_modules = (gizmo,)
 
 
 def register():
@@ -14,3 +15,4 @@ def register():
 def unregister():
     for module in reversed(_modules):
         module.unregister()
+    viewport.unregister()

@@ -1,47 +1,50 @@
 """GLSL for the viewport PRT shader, generated from :mod:`prt_addon.packing`.
 
-Vertex inputs: ``pos`` (vec3, object space) and ``t0 … t{n−1}`` (vec4), the packed transport
-float stream. The light lives in a uniform buffer ``PRTLight``: ``coeffs[K]`` (vec4, rgb in
-xyz) and ``albedo_exposure`` (albedo rgb, exposure in w). The vertex shader computes exactly
-:func:`prt_addon.shading.shade` per vertex; the rasteriser interpolates the colour.
+Vertex inputs: ``pos`` (vec3, object space), ``albedo`` (vec3: the material's colour at the
+corner for mono bakes, 1 for RGB ones, whose transport holds the albedo) and ``t0 … t{n−1}``
+(vec4), the packed transport float stream (:mod:`prt_addon.packing`). The light lives in a
+uniform buffer ``PRTLight``: ``coeffs[K]`` (vec4, rgb in xyz) and ``exposure`` (in x). The
+vertex shader computes exactly :func:`prt_addon.shading.shade` per vertex; the rasteriser
+interpolates the colour.
 """
 
 from __future__ import annotations
 
 from ..prt_addon import packing
-
-MAX_VERTEX_INPUTS = 16  # the gpu module's limit; one is the position
+from .budgets import VIEWPORT_ATTRIBUTE_LIMIT
 
 
 def attribute_budget_message(K: int, rgb: bool) -> str | None:
     """Why this layout cannot be drawn in the viewport, or None if it can."""
     n = packing.attribute_count(K, rgb)
-    if n + 1 > MAX_VERTEX_INPUTS:
-        return (f"the viewport shader takes at most {MAX_VERTEX_INPUTS - 1} transport attributes; "
+    if n > VIEWPORT_ATTRIBUTE_LIMIT:
+        return (f"the viewport shader takes at most {VIEWPORT_ATTRIBUTE_LIMIT} transport attributes; "
                 f"this bake has {n} (degree too high for {'RGB' if rgb else 'mono'} display)")
     return None
 
 
 def typedef_source(K: int) -> str:
-    return f"struct PRTLight {{ vec4 coeffs[{K}]; vec4 albedo_exposure; }};\n"
+    return f"struct PRTLight {{ vec4 coeffs[{K}]; vec4 exposure; }};\n"
 
 
 def vertex_source(K: int, rgb: bool) -> str:
     n = packing.attribute_count(K, rgb)
-    fill = "\n".join(f"  s[{4 * i}] = t{i}.x; s[{4 * i + 1}] = t{i}.y; s[{4 * i + 2}] = t{i}.z; "
-                     f"s[{4 * i + 3}] = t{i}.w;" for i in range(n))
+    g = packing.GROUP  # float 4·i + j of the stream is component j of attribute i
+    fill = "\n".join(f"  s[{g * i}] = t{i}.x; s[{g * i + 1}] = t{i}.y; s[{g * i + 2}] = t{i}.z; "
+                     f"s[{g * i + 3}] = t{i}.w;" for i in range(n))
+    def at(k, c):
+        return f"s[{packing.float_index(k, c, rgb)}]"
     if rgb:
-        body = (f"  for (int k = 0; k < {K}; k++) {{\n"
-                "    c += vec3(s[3 * k], s[3 * k + 1], s[3 * k + 2]) * light.coeffs[k].xyz;\n  }\n")
+        body = "".join(f"  c += vec3({at(k, 0)}, {at(k, 1)}, {at(k, 2)}) * light.coeffs[{k}].xyz;\n"
+                       for k in range(K))
     else:
-        body = (f"  for (int k = 0; k < {K}; k++) {{\n    c += s[k] * light.coeffs[k].xyz;\n  }}\n"
-                "  c *= light.albedo_exposure.xyz;\n")
+        body = "".join(f"  c += {at(k, 0)} * light.coeffs[{k}].xyz;\n" for k in range(K)) + "  c *= albedo;\n"
     return (
         "void main()\n{\n"
-        f"  float s[{4 * n}];\n{fill}\n"
+        f"  float s[{g * n}];\n{fill}\n"
         "  vec3 c = vec3(0.0);\n"
         f"{body}"
-        "  shade = c * light.albedo_exposure.w;\n"
+        "  shade = c * light.exposure.x;\n"
         "  gl_Position = ModelViewProjectionMatrix * vec4(pos, 1.0);\n"
         "  gl_Position.z -= 2e-5 * gl_Position.w;  /* win the depth tie with the object's own draw */\n"
         "}\n"
@@ -66,8 +69,9 @@ def create_shader(K: int, rgb: bool):
     info.uniform_buf(0, "PRTLight", "light")
     info.push_constant("MAT4", "ModelViewProjectionMatrix")
     info.vertex_in(0, "VEC3", "pos")
+    info.vertex_in(1, "VEC3", "albedo")
     for i in range(n):
-        info.vertex_in(i + 1, "VEC4", f"t{i}")
+        info.vertex_in(i + 2, "VEC4", f"t{i}")
     info.vertex_out(iface)
     info.fragment_out(0, "VEC4", "fragColor")
     info.vertex_source(vertex_source(K, rgb))
@@ -75,13 +79,12 @@ def create_shader(K: int, rgb: bool):
     return gpu.shader.create_from_info(info)
 
 
-def light_buffer_data(light, albedo=(1.0, 1.0, 1.0), exposure: float = 1.0):
-    """The std140 float block for ``PRTLight``: K vec4 coefficients, then albedo+exposure."""
+def light_buffer_data(light, exposure: float = 1.0):
+    """The std140 float block for ``PRTLight``: K vec4 coefficients, then the exposure."""
     import numpy as np
 
     light = np.asarray(light, dtype=np.float32)
     block = np.zeros((light.shape[0] + 1, 4), np.float32)
     block[:-1, :3] = light
-    block[-1, :3] = albedo
-    block[-1, 3] = exposure
+    block[-1, 0] = exposure
     return block

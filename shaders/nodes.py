@@ -19,6 +19,7 @@ from __future__ import annotations
 import bpy
 
 from ..prt_addon import packing, sh
+from . import budgets
 
 GROUP_PREFIX = "PRT Shading"
 
@@ -29,9 +30,7 @@ def group_name(degree: int, rgb: bool) -> str:
 
 def fitting_degree(degree: int, rgb: bool) -> int:
     """The highest degree ≤ ``degree`` whose layout fits Eevee's attribute budget."""
-    while degree > 0 and packing.attribute_count(sh.sh_count(degree), rgb) > packing.EEVEE_ATTRIBUTE_LIMIT:
-        degree -= 1
-    return degree
+    return budgets.render_degree(degree, rgb)
 
 
 def _vmath(nodes, op, x, y):
@@ -49,9 +48,9 @@ def build_group(degree: int, rgb: bool):
         return existing
     K = sh.sh_count(degree)
     n_attr = packing.attribute_count(K, rgb)
-    if n_attr > packing.EEVEE_ATTRIBUTE_LIMIT:
+    if n_attr > budgets.EEVEE_ATTRIBUTE_LIMIT:
         raise ValueError(f"degree {degree} {'RGB' if rgb else 'mono'} needs {n_attr} attributes; "
-                         f"Eevee allows {packing.EEVEE_ATTRIBUTE_LIMIT} per material")
+                         f"Eevee allows {budgets.EEVEE_ATTRIBUTE_LIMIT} per material")
     tree = bpy.data.node_groups.new(name, "ShaderNodeTree")
     iface = tree.interface
     albedo = iface.new_socket("Albedo", in_out="INPUT", socket_type="NodeSocketColor")
@@ -84,14 +83,14 @@ def build_group(degree: int, rgb: bool):
             t = nodes.new("ShaderNodeCombineXYZ")
             t.location = (-700, -160 * k)
             for c, axis in enumerate("XYZ"):
-                links.new(stream[3 * k + c], t.inputs[axis])
+                links.new(stream[packing.float_index(k, c, rgb)], t.inputs[axis])
             term = _vmath(nodes, "MULTIPLY", -500, -160 * k)
             links.new(t.outputs["Vector"], term.inputs[0])
             links.new(light.outputs["Vector"], term.inputs[1])
         else:
             term = _vmath(nodes, "SCALE", -500, -160 * k)
             links.new(light.outputs["Vector"], term.inputs[0])
-            links.new(stream[k], term.inputs["Scale"])
+            links.new(stream[packing.float_index(k, 0, rgb)], term.inputs["Scale"])
         if total is None:
             total = term
         else:

@@ -1,40 +1,41 @@
-"""The viewport PRT display: a POST_VIEW draw handler on ``SpaceView3D``.
+"""Viewport PRT drawing: GPU batches of baked meshes drawn with :mod:`.glsl`'s shader.
 
-Every visible object with a PRT bake is drawn with :mod:`.glsl`'s shader over its normal
-display (depth test LESS_EQUAL, pulled a hair towards the camera), following its transform.
-Batches are cached per object name and rebuilt when the bake or the geometry changes; the
-cache holds names, never ID pointers, and is emptied on file load and undo. The handler is
-added lazily (first time the display is switched on), never twice, and removed on
-unregister and before a file loads.
+Takes everything as values — the light, the exposure, and for each object a :class:`DrawItem`
+(its identity, a content key, its world matrix and a function building its arrays) — and
+knows nothing of operators or bake metadata. Batches are cached per object identity
+(``as_pointer`` of the original object, never its name: a linked "A" and a local "A" are two
+objects) and rebuilt when the item's key changes. Each object is drawn on its own: one that
+fails is reported in :func:`problems` and never hides the others.
 """
 
 from __future__ import annotations
 
-import bpy
-import numpy as np
-from bpy.app.handlers import persistent
+from dataclasses import dataclass
+from typing import Callable
 
-from ..operators.attributes import META_KEY, is_baked
+import numpy as np
+
 from ..prt_addon import sh
 from . import glsl
 
-_handle = None
-_batches: dict = {}  # object name → (key, batch, K, rgb)
+_batches: dict = {}  # object identity → (key, batch)
 _shaders: dict = {}  # (K, rgb) → GPUShader
-_problems: dict = {}  # object name → why it is not drawn
+_problems: dict = {}  # object name → why it is not drawn (in full)
 
 
-def ensure_handler() -> None:
-    global _handle
-    if _handle is None:
-        _handle = bpy.types.SpaceView3D.draw_handler_add(_draw, (), "WINDOW", "POST_VIEW")
+@dataclass
+class DrawItem:
+    """One object to draw. ``build()`` → ``(positions (N, 3), groups (n, N, 4), albedo (N, 3),
+    indices (M, 3) or None)`` in object space, float32; ``degree``/``rgb`` the drawn layout."""
 
-
-def remove_handler() -> None:
-    global _handle
-    if _handle is not None:
-        bpy.types.SpaceView3D.draw_handler_remove(_handle, "WINDOW")
-        _handle = None
+    identity: int
+    name: str
+    key: tuple
+    matrix_world: object
+    degree: int
+    rgb: bool
+    build: Callable
+    note: str = ""  # shown in the panel although the object is drawn (e.g. a lower degree)
 
 
 def clear_cache() -> None:
@@ -42,49 +43,20 @@ def clear_cache() -> None:
     _problems.clear()
 
 
-def has_handler() -> bool:
-    return _handle is not None
+def forget(identity: int) -> None:
+    _batches.pop(identity, None)
 
 
 def problems() -> dict:
-    """Objects the display skips, with the reason (shown in the panel)."""
+    """Objects the display skips or shows reduced, with the reason (shown in the panel)."""
     return dict(_problems)
 
 
-def tag_redraw() -> None:
-    wm = getattr(bpy.context, "window_manager", None)
-    if wm is None:
-        return
-    for window in wm.windows:
-        for area in window.screen.areas:
-            if area.type == "VIEW_3D":
-                area.tag_redraw()
-
-
-def _bake_key(obj_eval, meta) -> tuple:
-    me = obj_eval.data
-    return (me.name, len(me.vertices), meta.get("bake_id"), meta.get("degree"), tuple(meta.get("attributes", [])))
-
-
-def _build_batch(obj_eval, meta):
-    from gpu_extras.batch import batch_for_shader
-
-    me = obj_eval.data
-    K = sh.sh_count(int(meta["degree"]))
-    rgb = bool(meta["rgb"])
-    shader = _shader(K, rgb)
-    me.calc_loop_triangles()
-    V = len(me.vertices)
-    pos = np.empty(V * 3, np.float32)
-    me.vertices.foreach_get("co", pos)
-    tris = np.empty(len(me.loop_triangles) * 3, np.int32)
-    me.loop_triangles.foreach_get("vertices", tris)
-    content = {"pos": pos.reshape(V, 3)}
-    for i, name in enumerate(meta["attributes"]):
-        buf = np.empty(V * 4, np.float32)
-        me.attributes[name].data.foreach_get("color", buf)
-        content[f"t{i}"] = buf.reshape(V, 4)
-    return batch_for_shader(shader, "TRIS", content, indices=tris.reshape(-1, 3)), K, rgb
+def set_problem(name: str, why: str | None) -> None:
+    if why:
+        _problems[name] = why
+    else:
+        _problems.pop(name, None)
 
 
 def _shader(K: int, rgb: bool):
@@ -94,61 +66,63 @@ def _shader(K: int, rgb: bool):
     return _shaders[key]
 
 
-def baked_objects(view_layer_objects, depsgraph):
-    for obj in view_layer_objects:
-        if is_baked(obj) and obj.visible_get():
-            yield obj.evaluated_get(depsgraph)
+def _batch(item: DrawItem):
+    from gpu_extras.batch import batch_for_shader
+
+    cached = _batches.get(item.identity)
+    if cached is not None and cached[0] == item.key:
+        return cached[1]
+    positions, groups, albedo, indices = item.build()
+    if positions.shape[0] == 0:
+        raise ValueError("its evaluated mesh is empty (a modifier or deletion removed every face)")
+    content = {"pos": positions, "albedo": albedo}
+    for i, group in enumerate(groups):
+        content[f"t{i}"] = group
+    shader = _shader(sh.sh_count(item.degree), item.rgb)
+    batch = batch_for_shader(shader, "TRIS", content, indices=indices)
+    _batches[item.identity] = (item.key, batch)
+    return batch
 
 
-def draw_objects(objects, scene, view_projection, albedo_of=None) -> int:
-    """Draw evaluated ``objects`` with the scene's current light; returns how many were drawn.
-
-    ``view_projection``: the 4×4 projection·view matrix. Used by the draw handler and by tests
-    drawing into a ``GPUOffScreen``.
-    """
+def _draw_one(item: DrawItem, light, exposure: float, view_projection) -> None:
     import gpu
     from mathutils import Matrix
 
-    from ..operators.light import current_light
+    K = sh.sh_count(item.degree)
+    batch = _batch(item)
+    shader = _shader(K, item.rgb)
+    block = glsl.light_buffer_data(_fit(light, K), exposure)
+    ubo = gpu.types.GPUUniformBuf(gpu.types.Buffer("FLOAT", block.size, block.ravel().tolist()))
+    shader.bind()
+    shader.uniform_block("light", ubo)
+    shader.uniform_float("ModelViewProjectionMatrix", Matrix(view_projection) @ item.matrix_world)
+    batch.draw(shader)
+
+
+def _fit(light, K: int) -> np.ndarray:
+    out = np.zeros((K, 3))
+    n = min(K, len(light))
+    out[:n] = np.asarray(light)[:n]
+    return out
+
+
+def draw_items(items, light, exposure: float, view_projection) -> int:
+    """Draw ``items`` under ``light`` (K, 3, any degree: cut or zero-padded per item); returns
+    how many were drawn. ``view_projection``: the 4×4 projection·view matrix."""
+    import gpu
 
     drawn = 0
     gpu.state.depth_test_set("LESS_EQUAL")
     gpu.state.depth_mask_set(True)  # our own triangles must hide each other
     try:
-        for obj in objects:
-            meta_prop = obj.original.data.get(META_KEY)
-            if meta_prop is None:
+        for item in items:
+            try:
+                _draw_one(item, light, exposure, view_projection)
+            except Exception as exc:  # noqa: BLE001 — one broken object never hides the others
+                _batches.pop(item.identity, None)
+                set_problem(item.name, f"not drawn: {exc}")
                 continue
-            meta = meta_prop.to_dict()
-            K = sh.sh_count(int(meta["degree"]))
-            rgb = bool(meta["rgb"])
-            problem = glsl.attribute_budget_message(K, rgb)
-            if problem is None and any(n not in obj.data.attributes for n in meta["attributes"]):
-                problem = "its baked attributes are missing (re-bake)"
-            if problem:
-                _problems[obj.name] = problem
-                continue
-            _problems.pop(obj.name, None)
-            light = current_light(scene, K)
-            if light is None:
-                _problems[obj.name] = "no environment projected yet"
-                continue
-            key = _bake_key(obj, meta)
-            cached = _batches.get(obj.name)
-            if cached is None or cached[0] != key:
-                batch, _, _ = _build_batch(obj, meta)
-                cached = (key, batch)
-                _batches[obj.name] = cached
-            batch = cached[1]
-            albedo = albedo_of(obj) if albedo_of else (1.0, 1.0, 1.0)
-            shader = _shader(K, rgb)
-            block = glsl.light_buffer_data(light, albedo, scene.prt.exposure)
-            ubo = gpu.types.GPUUniformBuf(gpu.types.Buffer("FLOAT", block.size, block.ravel().tolist()))
-            shader.bind()
-            shader.uniform_block("light", ubo)
-            mvp = Matrix(view_projection) @ obj.matrix_world
-            shader.uniform_float("ModelViewProjectionMatrix", mvp)
-            batch.draw(shader)
+            set_problem(item.name, item.note or None)
             drawn += 1
     finally:
         gpu.state.depth_mask_set(False)
@@ -156,71 +130,6 @@ def draw_objects(objects, scene, view_projection, albedo_of=None) -> int:
     return drawn
 
 
-def _display_albedo(obj):
-    """Mono bakes are shown times the first material's constant base colour."""
-    from ..operators.albedo import material_source
-
-    mat = obj.material_slots[0].material if obj.material_slots else None
-    return tuple(material_source(mat).color)[:3] if mat is not None else (0.8, 0.8, 0.8)
-
-
-def _draw():
-    context = bpy.context
-    scene = context.scene
-    if scene is None or not hasattr(scene, "prt") or not scene.prt.display:
-        return
-    region = context.region_data
-    if region is None:
-        return
-    depsgraph = context.evaluated_depsgraph_get()
-    objs = list(baked_objects(context.view_layer.objects, depsgraph))
-    draw_objects(objs, scene, region.perspective_matrix, _display_albedo)
-
-
-@persistent
-def _on_load_pre(*_args):
-    remove_handler()
-    clear_cache()
-
-
-@persistent
-def _on_load_post(*_args):
-    scene = bpy.context.scene
-    if scene is not None and hasattr(scene, "prt") and scene.prt.display:
-        ensure_handler()
-
-
-@persistent
-def _on_undo(*_args):
-    clear_cache()
-
-
-@persistent
-def _on_depsgraph(scene, depsgraph):
-    for update in depsgraph.updates:
-        if update.is_updated_geometry and isinstance(update.id, bpy.types.Object):
-            _batches.pop(update.id.name, None)
-
-
-_HANDLERS = (
-    (bpy.app.handlers.load_pre, _on_load_pre),
-    (bpy.app.handlers.load_post, _on_load_post),
-    (bpy.app.handlers.undo_post, _on_undo),
-    (bpy.app.handlers.redo_post, _on_undo),
-    (bpy.app.handlers.depsgraph_update_post, _on_depsgraph),
-)
-
-
-def register():
-    for handlers, fn in _HANDLERS:
-        if fn not in handlers:
-            handlers.append(fn)
-
-
-def unregister():
-    for handlers, fn in _HANDLERS:
-        if fn in handlers:
-            handlers.remove(fn)
-    remove_handler()
+def unregister() -> None:
     clear_cache()
     _shaders.clear()

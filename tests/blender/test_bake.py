@@ -113,7 +113,8 @@ def test_topology_changing_modifier_is_refused(scene):
     cube.modifiers.new("Subdivision", "SUBSURF")
     select_only(cube)
     before = _attribute_snapshot(cube.data)
-    with pytest.raises(RuntimeError, match="modifiers change the vertex count"):
+    message = r"modifier .Subdivision. \(Subsurf\) changes the vertex count \(8 → 26\).*Apply Modifiers"
+    with pytest.raises(RuntimeError, match=message):
         bpy.ops.prt.bake(mode="SHADOWED", samples=16)
     assert _attribute_snapshot(cube.data) == before
 
@@ -164,7 +165,7 @@ def test_shared_mesh_is_refused(scene):
     b = bpy.data.objects.new("Linked copy", a.data)
     scene.collection.objects.link(b)
     select_only(a, b)
-    with pytest.raises(RuntimeError, match="share mesh"):
+    with pytest.raises(RuntimeError, match="mesh 'Grid' is shared by 'Grid', 'Linked copy'.*Make Single User"):
         bpy.ops.prt.bake(samples=8)
 
 

@@ -18,6 +18,9 @@ class StubLayout:
 
     row = column = box = split = column_flow = grid_flow = _child
 
+    def panel(self, idname, **kwargs):
+        return StubLayout(self.log), StubLayout(self.log)  # (header, body): drawn open
+
     def prop(self, data, prop, **kwargs):
         assert prop in data.bl_rna.properties, f"{type(data).__name__} has no property {prop!r}"
         self.log.append(("prop", prop))
@@ -25,7 +28,7 @@ class StubLayout:
     def operator(self, idname, **kwargs):
         assert hasattr(bpy.types, _op_class(idname)) or idname.startswith("export_scene."), idname
         self.log.append(("operator", idname))
-        return _OpProps()
+        return _OpProps(idname)
 
     def label(self, **kwargs):
         self.log.append(("label", kwargs.get("text", "")))
@@ -38,7 +41,17 @@ class StubLayout:
 
 
 class _OpProps:
+    """An operator button's properties: setting one the operator does not have fails."""
+
+    def __init__(self, idname):
+        names = None
+        if hasattr(bpy.types, _op_class(idname)):
+            mod, name = idname.split(".")
+            names = set(getattr(getattr(bpy.ops, mod), name).get_rna_type().properties.keys())
+        object.__setattr__(self, "_names", names)
+
     def __setattr__(self, name, value):
+        assert self._names is None or name in self._names, f"the operator has no property {name!r}"
         object.__setattr__(self, name, value)
 
 
@@ -128,12 +141,10 @@ def test_preferences_defaults_and_threads(scene, addon):
     try:
         bake = addon.sub("operators.bake")
 
-        class Op:
-            mode, degree, samples, seed, bounces, tolerance = "SHADOWED", 2, 8, 0, 0, 1e-3
-        assert bake.bake_params(Op)["workers"] == 1
+        assert bake.bake_params(bpy.context.scene.prt.bake)["workers"] == 1
         new = bpy.data.scenes.new("Fresh")
         addon.sub("operators.properties").apply_defaults(new)
-        assert new.prt.bake_samples == 77
+        assert new.prt.bake.samples == 77
     finally:
         prefs.worker_threads = 0
         prefs.default_samples = 256

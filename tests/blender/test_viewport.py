@@ -23,6 +23,7 @@ def gpu_mod():
 def mods(addon):
     class M:
         viewport = addon.sub("shaders.viewport")
+        overlay = addon.sub("operators.overlay")
         glsl = addon.sub("shaders.glsl")
         shading = addon.sub("prt_addon.shading")
         ops = addon.sub("operators")
@@ -40,7 +41,7 @@ def _draw(gpu, mods, scene, objects, s, W=96, H=96):
         fb = gpu.state.active_framebuffer_get()
         fb.clear(color=(0.0, 0.0, 0.0, 0.0), depth=1.0)
         deps = bpy.context.evaluated_depsgraph_get()
-        n = mods.viewport.draw_objects([o.evaluated_get(deps) for o in objects], scene, _ortho(s))
+        n = mods.overlay.draw_objects([o.evaluated_get(deps) for o in objects], scene, _ortho(s))
         px = np.array(fb.read_color(0, 0, W, H, 4, 0, "FLOAT").to_list(), dtype=np.float64).reshape(H, W, 4)
     off.free()
     return n, px[::-1]  # row 0 at the top
@@ -63,7 +64,9 @@ def test_offscreen_draw_matches_cpu_reconstruction(scene, gpu_mod, mods, bundled
     assert n == 2
     verts, tris, offsets = world_triangles([sphere, plane])
     light = mods.light.current_light(scene, 9)
-    colours = np.vstack([mods.shading.shade(mods.ops.read_transport(o)[0], light) for o in (sphere, plane)])
+    # mono bakes are shown times the material's albedo (no material: Blender's default grey 0.8)
+    albedo = 1.0 if mode == "INTERREFLECTED" else 0.8
+    colours = np.vstack([mods.shading.shade(mods.ops.read_transport(o)[0], light) for o in (sphere, plane)]) * albedo
     ref, inner = top_view_reference(verts, tris, colours * 0.5, 1.6, 96, 96)
     assert inner.sum() > 2000
     err = np.abs(px[..., :3] - ref)[inner]
@@ -75,24 +78,26 @@ def test_offscreen_draw_matches_cpu_reconstruction(scene, gpu_mod, mods, bundled
 def test_layout_beyond_vertex_inputs_is_refused_not_drawn(mods):
     assert mods.glsl.attribute_budget_message(16, True) is None  # degree 3 RGB: 12 inputs
     msg = mods.glsl.attribute_budget_message(25, True)  # degree 4 RGB: 19 inputs
-    assert msg and "at most 15" in msg
+    assert msg and "at most 14" in msg  # 16 vertex inputs: position, albedo and 14 transport
     with pytest.raises(ValueError, match="at most"):
         mods.glsl.create_shader(25, True)
 
 
 def test_handler_lifecycle(scene, mods):
-    vp = mods.viewport
+    vp = mods.overlay
     vp.remove_handler()
     assert not vp.has_handler()
     scene.prt.display = True
     assert vp.has_handler()
     first = vp._handle
     vp.ensure_handler()
-    scene.prt.display = False
-    scene.prt.display = True
     assert vp._handle is first  # never duplicated
+    scene.prt.display = False
+    assert not vp.has_handler()  # no scene shows PRT: no handler
+    scene.prt.display = True
+    assert vp.has_handler()
     bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)  # a file load removes it
-    assert not vp.has_handler() and vp._batches == {}
+    assert not vp.has_handler() and mods.viewport._batches == {}
     vp.remove_handler()  # removing twice is harmless
 
 
@@ -105,7 +110,7 @@ def test_rebake_invalidates_the_cached_batch(scene, gpu_mod, mods):
     select_only(plane)
     bpy.ops.prt.bake(mode="UNSHADOWED", degree=1)
     _draw(gpu_mod, mods, scene, [plane], s=1.5, W=16, H=16)
-    first = mods.viewport._batches[plane.name][0]
+    first = mods.viewport._batches[plane.as_pointer()][0]
     bpy.ops.prt.bake(mode="UNSHADOWED", degree=1)  # same settings, same second: still a new bake
     _draw(gpu_mod, mods, scene, [plane], s=1.5, W=16, H=16)
-    assert mods.viewport._batches[plane.name][0] != first
+    assert mods.viewport._batches[plane.as_pointer()][0] != first

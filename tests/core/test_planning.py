@@ -128,11 +128,13 @@ def test_degree_from_the_lighting_spectrum():
     assert plan.degree == L_sun and f"degree {L_sun}" in plan.explain()
 
 
-def test_auto_degree_warns_about_the_eevee_budget():
+def test_auto_degree_of_a_sun_exceeds_what_eevee_shows():
+    """A sharp sun needs degree ≥ 4 (RGB: beyond Eevee's 14 attributes). The renderer budget is
+    not the core's business: the bake's display note says it (tests/blender/test_bake.py)."""
     H, W = 64, 128
     d = envmap.equirect_directions(H, W).reshape(-1, 3)
     img = (1e-3 + np.exp(800 * (d @ np.array([0, 0, 1.0]) - 1)))[:, None] * np.ones(3)
     light = envmap.project_equirect(img.reshape(H, W, 3), 8)
     plan = planning.make_plan([R("Bowl", uv_sphere(8, 16, inward=True, z_max=0.3), 0.5)], mode="INTERREFLECTED",
                               light=light, auto_degree=True, target_error=1e-3)
-    assert plan.degree >= 4 and "Eevee" in plan.explain()
+    assert plan.degree >= 4 and f"degree {plan.degree}" in plan.explain()

@@ -137,13 +137,13 @@ def test_b10_user_attribute_with_our_name(baked_world_scene):
 def test_b11_cancel_mid_bake_writes_nothing(baked_world_scene, addon):
     """B11: cancelling (closing the bake generator, as ESC does) writes nothing."""
     scene, plane = baked_world_scene
-    bake = addon.sub("operators.bake")
+    bake_job = addon.sub("operators.bake_job")
+    cfg = addon.sub("prt_addon.settings").check(dict(mode="SHADOWED", samples=4096))
     before = blend_state()
-    job = bake.prepare_job(bpy.context, [plane], "VISIBLE", "SHADOWED", 2)
-    steps = bake.job_steps(job, dict(mode="SHADOWED", degree=2, samples=4096, seed=0, bounces=0,
-                                     tolerance=1e-3, rays_per_chunk=4096))
-    next(steps)
-    next(steps)
+    job = bake_job.check_and_gather(bpy.context, [plane], cfg)
+    steps = bake_job.job_steps(job, dict(bake_job.core_params(cfg), rays_per_chunk=4096))
+    progress = [next(steps) for _ in range(3)]
+    assert progress[-1][1] == "rays" and progress[-1][0] < 0.9  # cancelled while tracing, not after it
     steps.close()
     assert blend_state() == before
 

@@ -1,0 +1,279 @@
+"""One bake from settings to written attributes, shared by ``prt.bake``, ``prt.predict`` and the batch script.
+
+Flow: :func:`check_and_gather` checks every receiver before anything changes (nothing written
+on refusal), applies the one-click fixes the settings ask for (single-user meshes, applied
+topology modifiers) and reads the evaluated scene into arrays → :func:`plan_job` →
+:func:`job_steps` (the core generator; no bpy access while it runs) → :func:`commit`, only
+after a finished bake. Failure or cancel writes nothing.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import uuid
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..prt_addon import estimate, packing, planning, sh, transport
+from ..prt_addon.bake_meta import BakeMeta
+from ..prt_addon.settings import BakeSettings
+from . import albedo as albedo_mod
+from . import freshness
+from .attributes import check_writable, write_transport
+from .scene_data import (
+    SceneDataError,
+    apply_topology_modifiers,
+    check_receiver,
+    check_topology,
+    evaluated_mesh,
+    make_single_user,
+    mesh_users,
+    occluder_sources,
+    shared_mesh_message,
+    subdivision_notes,
+)
+
+WHITE_SKY_L00 = 2.0 * math.sqrt(math.pi)  # ∫ Y00 over the sphere: a unit sky's first coefficient
+BLACK = 1e-3  # mean shading under a white sky below which a bake is reported as black
+
+
+@dataclass
+class BakeJob:
+    """Everything a bake needs, gathered up front as arrays (no bpy access while baking)."""
+
+    receivers: list
+    offsets: list  # first global vertex index of each receiver
+    verts: np.ndarray
+    tris: np.ndarray
+    normals: np.ndarray
+    albedo: np.ndarray
+    parts: list  # planning.Receiver per receiver
+    sources: list  # scene_data.OccluderSource per shadow-casting source
+    depends: list  # freshness record per receiver
+    notes: list = field(default_factory=list)
+    plan: planning.Plan | None = None
+
+    @property
+    def occluder_parts(self) -> list:
+        return [planning.Occluder(s.name, np.concatenate(s.triangles)) for s in self.sources]
+
+    @property
+    def kept_sources(self) -> list:
+        if self.plan is None:
+            return self.sources
+        return [s for s in self.sources if s.name in self.plan.occluders]
+
+    @property
+    def occluders(self) -> np.ndarray:
+        tris = [t for s in self.kept_sources for t in s.triangles if len(t)]
+        return np.concatenate(tris) if tris else np.zeros((0, 3, 3))
+
+    @property
+    def traced(self):
+        return None if self.plan is None else self.plan.traced
+
+
+def core_params(cfg: BakeSettings, workers=None) -> dict:
+    """The arguments of :func:`prt_addon.transport.bake_steps` for these settings."""
+    return dict(mode=cfg.mode, degree=cfg.degree, samples=cfg.samples, seed=cfg.seed, bounces=cfg.bounces,
+                tolerance=cfg.tolerance, workers=workers)
+
+
+def _receivers(objects, notes) -> list:
+    receivers = list(dict.fromkeys(objects))  # the same object named twice is one receiver
+    if not receivers:
+        raise SceneDataError("nothing selected: select the mesh objects to bake")
+    meshes = [o for o in receivers if o.type == "MESH"]
+    for o in receivers:
+        if o.type != "MESH":
+            notes.append(f"skipped '{o.name}' ({o.type.lower()}): only meshes hold baked attributes")
+    if not meshes:
+        raise SceneDataError("no mesh among the selected objects: " + "; ".join(notes))
+    return meshes
+
+
+def check_receivers(context, meshes, cfg: BakeSettings) -> list:
+    """Refuse what cannot be baked as it is (nothing changed); returns the fixes to apply."""
+    import bpy
+
+    users = mesh_users(bpy.data.objects)
+    depsgraph = context.evaluated_depsgraph_get()
+    fixes = []
+    names = packing.attribute_names(sh.sh_count(cfg.degree), cfg.mode == "INTERREFLECTED")
+    for o in meshes:
+        check_receiver(o)
+        shared = shared_mesh_message(o, users, meshes)
+        if shared and not cfg.single_user:
+            raise SceneDataError(f"'{o.name}': {shared}")
+        if shared:
+            fixes.append((make_single_user, o))
+        evaluated = len(o.evaluated_get(depsgraph).data.vertices)
+        if evaluated != len(o.data.vertices):
+            if not cfg.apply_modifiers:
+                check_topology(o, _Count(evaluated))
+            fixes.append((_applier(depsgraph), o))
+        check_writable(o.data, names)
+    return fixes
+
+
+def _applier(depsgraph):
+    def apply_modifiers(obj):
+        apply_topology_modifiers(obj, depsgraph)
+    return apply_modifiers
+
+
+@dataclass
+class _Count:
+    """Stands for evaluated arrays where only the vertex count is known."""
+
+    n: int
+
+    @property
+    def verts(self):
+        return np.zeros((self.n, 3))
+
+
+def check_and_gather(context, objects, cfg: BakeSettings, *, dry_run: bool = False) -> BakeJob:
+    """Validate the receivers, apply the fixes the settings ask for (not in a ``dry_run``,
+    which changes nothing and reads what would be baked), read the evaluated scene."""
+    notes: list = []
+    meshes = _receivers(objects, notes)
+    for fix, obj in check_receivers(context, meshes, cfg):
+        if not dry_run:
+            fix(obj)
+        done = "made single-user" if fix is make_single_user else "modifiers applied"
+        notes.append(f"'{obj.name}': {'would be ' if dry_run else ''}{done}")
+    depsgraph = context.evaluated_depsgraph_get()
+    interreflected = cfg.mode == "INTERREFLECTED"
+    parts, offsets, albedos, count = [], [], [], 0
+    for o in meshes:
+        notes += subdivision_notes(o)
+        sources = albedo_mod.sources_for(o) if interreflected else []
+        arrays = evaluated_mesh(o, depsgraph, with_uv=any(s.kind == "image" for s in sources),
+                                colors=albedo_mod.needed_attributes(sources))
+        if not (dry_run and cfg.apply_modifiers):
+            check_topology(o, arrays)
+        parts.append(arrays)
+        offsets.append(count)
+        count += arrays.verts.shape[0]
+        if interreflected:
+            albedos.append(albedo_mod.vertex_albedo(o, arrays, sources, notes))
+    occ = occluder_sources(context, depsgraph, meshes, cfg.occluders) if cfg.mode != "UNSHADOWED" else []
+    receivers = [planning.Receiver(o.name, p.verts, p.tris, p.normals, albedos[i] if albedos else None)
+                 for i, (o, p) in enumerate(zip(meshes, parts))]
+    return BakeJob(meshes, offsets, np.concatenate([p.verts for p in parts]),
+                   np.concatenate([p.tris + off for p, off in zip(parts, offsets)]),
+                   np.concatenate([p.normals for p in parts]),
+                   np.concatenate(albedos) if albedos else np.zeros((0, 3)), receivers, occ,
+                   _depends(meshes, occ, depsgraph), notes)
+
+
+def _depends(meshes, sources, depsgraph) -> list:
+    """Each receiver's stale-bake record, taken before baking; the shadow-casting state is
+    every source's objects and every receiver (one digest for the whole bake)."""
+    casting = {o.name_full: o for s in sources for o in s.objects}
+    casting.update({o.name_full: o for o in meshes})
+    shared = {"occluders": freshness.occluders_digest(list(casting.values()), depsgraph),
+              "occluder_names": sorted(casting)}
+    return [{"matrix": freshness.matrix_list(o), "geometry": freshness.geometry_digest(o.evaluated_get(depsgraph)),
+             **shared} for o in meshes]
+
+
+def plan_job(job: BakeJob, cfg: BakeSettings, params: dict, light=None) -> dict:
+    """Decide what to compute (:mod:`prt_addon.planning`); returns the updated core parameters."""
+    def pilot(degree, traced):
+        return estimate.predict(job.verts, job.tris, job.normals, mode="SHADOWED", degree=degree,
+                                samples=params["samples"], occluders=job.occluders, traced=traced,
+                                workers=params["workers"])
+
+    job.plan = planning.make_plan(job.parts, job.occluder_parts, mode=params["mode"], degree=params["degree"],
+                                  samples=params["samples"], target_error=cfg.target_error, light=light,
+                                  auto_degree=cfg.auto_degree, auto_samples=cfg.auto_samples, pilot=pilot,
+                                  tolerance=params["tolerance"])
+    # the bounce tolerance is the one the plan states (target/4 unless the caller's is smaller)
+    updated = dict(params, degree=job.plan.degree, samples=job.plan.samples, tolerance=job.plan.tolerance)
+    for obj in job.receivers:
+        check_writable(obj.data, packing.attribute_names(sh.sh_count(updated["degree"]),
+                                                         params["mode"] == "INTERREFLECTED"))
+    return updated
+
+
+def job_steps(job: BakeJob, params: dict):
+    kwargs = dict(params)
+    if kwargs["mode"] == "INTERREFLECTED":
+        kwargs["albedo"] = job.albedo
+    return transport.bake_steps(job.verts, job.tris, job.normals, occluders=job.occluders,
+                                vertices=job.traced, **kwargs)
+
+
+def predict_job(job: BakeJob, params: dict, light=None) -> estimate.Prediction:
+    albedo = job.albedo if params["mode"] == "INTERREFLECTED" and len(job.albedo) else None
+    return estimate.predict(job.verts, job.tris, job.normals, mode=params["mode"], degree=params["degree"],
+                            samples=params["samples"], light=light, occluders=job.occluders, albedo=albedo,
+                            bounces=params["bounces"], tolerance=params["tolerance"], traced=job.traced,
+                            workers=params.get("workers"))
+
+
+def measure_error(job: BakeJob, result: transport.BakeResult, light=None, workers=None) -> float:
+    return estimate.estimate_error(result, job.verts, job.tris, job.normals, light=light, occluders=job.occluders,
+                                   traced=job.traced, workers=workers)
+
+
+def black_receivers(job: BakeJob, result: transport.BakeResult) -> list:
+    """Receivers whose shading under a white sky is ≈ 0 although they have faces."""
+    white = result.transport[:, 0] * WHITE_SKY_L00
+    if white.ndim == 2:
+        white = white.mean(axis=1)
+    black = []
+    for obj, start, part in zip(job.receivers, job.offsets, job.parts):
+        rows = slice(start, start + part.verts.shape[0])
+        if part.tris.size and result.mode != "UNSHADOWED" and float(np.mean(white[rows])) < BLACK:
+            black.append(obj.name)
+    return black
+
+
+def result_warnings(job: BakeJob, result: transport.BakeResult) -> list:
+    warnings = list(result.warnings)
+    for name in black_receivers(job, result):
+        warnings.append(f"'{name}' baked black under a white sky (every ray blocked): its normals may point "
+                        "inward (Mesh › Normals › Recalculate Outside) or another object encloses it; "
+                        "its noise estimate means nothing")
+    return warnings
+
+
+def _object_plan(plan: planning.Plan | None, name: str) -> str:
+    if plan is None:
+        return ""
+    lines = [f"{o.name}: " + "; ".join(o.reasons) for o in plan.objects if o.name == name]
+    return "\n".join(lines + plan.notes)
+
+
+def commit(job: BakeJob, result: transport.BakeResult, params: dict, error: float | None = None):
+    """Write every receiver's slice of the result (called only after a finished bake)."""
+    kept = {s.name for s in job.kept_sources}
+    stamp = time.strftime("%Y-%m-%d %H:%M:%S")
+    for obj, start, depends in zip(job.receivers, job.offsets, job.depends):
+        V = len(obj.data.vertices)
+        rgb = result.transport.ndim == 3
+        meta = BakeMeta(
+            mode=result.mode, degree=result.degree, rgb=rgb,
+            attributes=packing.attribute_names(sh.sh_count(result.degree), rgb), samples=result.samples,
+            seed=result.seed, bounces=result.bounces, bounce_energy=list(result.bounce_energy),
+            tolerance=params["tolerance"], seconds=round(result.seconds, 4), rays=result.rays,
+            occluders=sorted(kept), error_estimate=-1.0 if error is None else float(error),
+            plan=_object_plan(job.plan, obj.name), baked_at=stamp, bake_id=uuid.uuid4().hex,
+            depends=depends)
+        write_transport(obj.data, result.transport[start:start + V], meta)
+
+
+def summary(job: BakeJob, result: transport.BakeResult, error: float | None = None) -> str:
+    text = (f"PRT {result.mode.lower()} bake of {len(job.receivers)} object(s), "
+            f"{job.verts.shape[0]} vertices, degree {result.degree}: {result.rays:,} rays in "
+            f"{result.seconds:.2f} s")
+    if result.mode == "INTERREFLECTED":
+        text += f", {result.bounces} bounce(s)"
+    if error is not None and result.mode != "UNSHADOWED":
+        text += f", noise ≈ {100 * error:.2g}% RMS"
+    return text

@@ -1,0 +1,61 @@
+"""Is a bake still true to the scene? What it depended on, recorded and compared.
+
+At bake time each receiver records (``BakeMeta.depends``) its world matrix, a digest of its
+evaluated object-space positions (deformers and edits change it) and one digest of its
+occluders' matrices and evaluated positions. :func:`stale_reasons` compares them with the
+scene now; the panel and the batch script show the result ("bake is out of date: …").
+"""
+
+from __future__ import annotations
+
+import zlib
+
+import numpy as np
+
+MATRIX_TOLERANCE = 1e-6  # float32 round-off of a re-read matrix_world, not a real move
+
+
+def _positions(obj_eval) -> np.ndarray:
+    me = obj_eval.data
+    if me is None or not hasattr(me, "vertices"):
+        return np.zeros((0, 3), np.float32)
+    co = np.empty(len(me.vertices) * 3, np.float32)
+    me.vertices.foreach_get("co", co)
+    return co
+
+
+def geometry_digest(obj_eval) -> str:
+    """CRC-32 of the evaluated object-space vertex positions (and their count)."""
+    co = _positions(obj_eval)
+    return f"{co.size // 3}:{zlib.crc32(co.tobytes()):08x}"
+
+
+def matrix_list(obj) -> list:
+    return [float(v) for row in obj.matrix_world for v in row]
+
+
+def occluders_digest(objects, depsgraph) -> str:
+    """One digest of the occluder objects' names, matrices and evaluated geometry."""
+    crc = 0
+    for obj in sorted(objects, key=lambda o: o.name_full):
+        crc = zlib.crc32(obj.name_full.encode(), crc)
+        crc = zlib.crc32(np.asarray(matrix_list(obj), np.float32).tobytes(), crc)
+        if obj.type == "MESH":
+            crc = zlib.crc32(_positions(obj.evaluated_get(depsgraph)).tobytes(), crc)
+    return f"{len(objects)}:{crc:08x}"
+
+
+def stale_reasons(obj, depends: dict, depsgraph, objects_by_name) -> list:
+    """What changed since the bake (empty: up to date, or nothing was recorded)."""
+    if not depends:
+        return []
+    reasons = []
+    if np.max(np.abs(np.subtract(matrix_list(obj), depends["matrix"]))) > MATRIX_TOLERANCE:
+        reasons.append("moved, rotated or scaled")
+    if geometry_digest(obj.evaluated_get(depsgraph)) != depends["geometry"]:
+        reasons.append("its geometry changed (edit, modifier or deformation)")
+    names = depends.get("occluder_names", [])
+    present = [objects_by_name[n] for n in names if n in objects_by_name]
+    if len(present) != len(names) or occluders_digest(present, depsgraph) != depends["occluders"]:
+        reasons.append("an object that shadows it moved or changed")
+    return reasons

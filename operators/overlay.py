@@ -1,0 +1,219 @@
+"""The viewport PRT display: a POST_VIEW draw handler that hands baked objects to :mod:`shaders.viewport`.
+
+Reads each visible baked object's metadata, the scene's current light and the material's
+albedo, and passes them to the drawing code as values. A bake beyond the viewport's
+attribute budget is drawn at the highest degree that fits (said in the panel). Mono bakes are
+shown times the albedo of each face corner's material (a constant, colour attribute or
+texture sampled at the corner), like Eevee; RGB bakes carry their albedo.
+
+Handler state follows the scenes: the handler exists while any scene has *PRT Display* on —
+checked on register, on file load and on every depsgraph update (a scene switch included) —
+and is added once, removed once. Batches of deforming objects (armatures, shape keys,
+deform modifiers) are rebuilt when the frame changes, so the overlay follows the pose.
+"""
+
+from __future__ import annotations
+
+import bpy
+import numpy as np
+from bpy.app.handlers import persistent
+
+from ..prt_addon import packing, sh
+from ..shaders import budgets, viewport
+from . import albedo as albedo_mod
+from .attributes import meta_problem, read_meta
+from .scene_data import MeshArrays, _corner_colors, _foreach
+
+_handle = None
+
+
+def ensure_handler() -> None:
+    global _handle
+    if _handle is None:
+        _handle = bpy.types.SpaceView3D.draw_handler_add(_draw, (), "WINDOW", "POST_VIEW")
+
+
+def remove_handler() -> None:
+    global _handle
+    if _handle is not None:
+        bpy.types.SpaceView3D.draw_handler_remove(_handle, "WINDOW")
+        _handle = None
+
+
+def has_handler() -> bool:
+    return _handle is not None
+
+
+def sync_handler() -> None:
+    """Add the handler if any scene shows PRT, remove it if none does."""
+    if any(getattr(s, "prt", None) is not None and s.prt.display for s in bpy.data.scenes):
+        ensure_handler()
+    else:
+        remove_handler()
+
+
+def tag_redraw() -> None:
+    wm = getattr(bpy.context, "window_manager", None)
+    if wm is None:
+        return
+    for window in wm.windows:
+        for area in window.screen.areas:
+            if area.type == "VIEW_3D":
+                area.tag_redraw()
+
+
+def _deforms(obj, scene) -> bool:
+    return bool(obj.is_deform_modified(scene, "PREVIEW") or getattr(obj.data, "shape_keys", None))
+
+
+def _mesh_arrays(obj_eval, needs_uv: bool, colors) -> MeshArrays:
+    me = obj_eval.data
+    me.calc_loop_triangles()
+    verts = _foreach(me.vertices, "co", np.float32, 3)
+    tris = _foreach(me.loop_triangles, "vertices", np.int32, 3).astype(np.int64)
+    loops = _foreach(me.loop_triangles, "loops", np.int32, 3).astype(np.int64)
+    mats = _foreach(me.loop_triangles, "material_index", np.int32, 1).astype(np.int64)
+    uv = None
+    if needs_uv and me.uv_layers.active is not None:
+        uv = _foreach(me.uv_layers.active.uv, "vector", np.float32, 2)[loops]
+    corner_colors = {n: c for n in colors if (c := _corner_colors(me, n, tris, loops)) is not None}
+    return MeshArrays(obj_eval, verts, tris, np.zeros((0, 3)), mats, uv, loops, corner_colors)
+
+
+def _builder(obj_eval, names, rgb):
+    """The item's array builder: indexed per vertex, or per corner where albedo varies at a vertex."""
+    def build():
+        original = obj_eval.original
+        sources = [] if rgb else albedo_mod.sources_for(original)
+        arrays = _mesh_arrays(obj_eval, any(s.kind == "image" for s in sources),
+                              albedo_mod.needed_attributes(sources))
+        V, tris = arrays.verts.shape[0], arrays.tris
+        groups = np.empty((len(names), V, 4), np.float32)
+        for i, name in enumerate(names):
+            obj_eval.data.attributes[name].data.foreach_get("color", groups[i].reshape(-1))
+        if rgb:
+            return arrays.verts, groups, np.ones((V, 3), np.float32), tris.astype(np.int32)
+        corner = albedo_mod.corner_albedo(original, arrays, sources, []).astype(np.float32)
+        per_vertex = np.zeros((V, 3), np.float32)
+        per_vertex[tris.ravel()] = corner.reshape(-1, 3)
+        if np.array_equal(per_vertex[tris], corner):  # one albedo per vertex: share vertices
+            return arrays.verts, groups, per_vertex, tris.astype(np.int32)
+        flat = tris.ravel()
+        return (arrays.verts[flat], np.ascontiguousarray(groups[:, flat]), corner.reshape(-1, 3), None)
+    return build
+
+
+def _material_key(obj) -> tuple:
+    from .originals import original_of
+
+    key = []
+    for slot in obj.material_slots:
+        src = albedo_mod.material_source(original_of(slot.material))
+        key.append((src.kind, tuple(src.color), src.attribute, src.image.name if src.image else ""))
+    return tuple(key)
+
+
+def draw_item(obj_eval, scene):
+    """The :class:`shaders.viewport.DrawItem` of a baked evaluated object, or None (with the
+    reason recorded for the panel)."""
+    original = obj_eval.original
+    problem = meta_problem(original.data)
+    if problem is None and any(n not in obj_eval.data.attributes for n in read_meta(original.data).attributes):
+        problem = "its baked attributes are missing from the evaluated mesh (a modifier removed them)"
+    if problem:
+        viewport.set_problem(original.name, problem)
+        return None
+    meta = read_meta(original.data)
+    degree = budgets.viewport_degree(meta.degree, meta.rgb)
+    names = meta.attributes[:packing.attribute_count(sh.sh_count(degree), meta.rgb)]
+    note = (f"shown at degree {degree} of {meta.degree} (viewport attribute limit)" if degree < meta.degree
+            else "")
+    key = (meta.bake_id, degree, len(obj_eval.data.vertices), len(obj_eval.data.polygons),
+           _material_key(original), scene.frame_current if _deforms(original, scene) else None)
+    return viewport.DrawItem(original.as_pointer(), original.name, key, obj_eval.matrix_world.copy(), degree,
+                             meta.rgb, _builder(obj_eval, names, meta.rgb), note)
+
+
+def draw_objects(objects, scene, view_projection) -> int:
+    """Draw evaluated ``objects`` with ``scene``'s light; returns how many were drawn (tests use
+    this with a ``GPUOffScreen``)."""
+    from .light import current_light
+
+    light = current_light(scene)
+    if light is None:
+        for obj in objects:
+            viewport.set_problem(obj.original.name, "no environment projected yet")
+        return 0
+    items = [item for obj in objects if (item := draw_item(obj, scene)) is not None]
+    return viewport.draw_items(items, light, scene.prt.exposure, view_projection)
+
+
+def baked_objects(view_layer_objects, depsgraph):
+    for obj in view_layer_objects:
+        if obj.type == "MESH" and obj.data.get("prt_bake") is not None and obj.visible_get():
+            yield obj.evaluated_get(depsgraph)
+
+
+def _draw():
+    context = bpy.context
+    scene = context.scene
+    if scene is None or not hasattr(scene, "prt") or not scene.prt.display:
+        return
+    region = context.region_data
+    if region is None:
+        return
+    depsgraph = context.evaluated_depsgraph_get()
+    draw_objects(list(baked_objects(context.view_layer.objects, depsgraph)), scene, region.perspective_matrix)
+
+
+@persistent
+def _on_load_pre(*_args):
+    remove_handler()
+    viewport.clear_cache()
+
+
+@persistent
+def _on_load_post(*_args):
+    sync_handler()
+
+
+@persistent
+def _on_undo(*_args):
+    viewport.clear_cache()
+
+
+@persistent
+def _on_depsgraph(scene, depsgraph):
+    for update in depsgraph.updates:
+        if update.is_updated_geometry and isinstance(update.id, bpy.types.Object):
+            viewport.forget(update.id.original.as_pointer())
+    sync_handler()
+
+
+_HANDLERS = (
+    (bpy.app.handlers.load_pre, _on_load_pre),
+    (bpy.app.handlers.load_post, _on_load_post),
+    (bpy.app.handlers.undo_post, _on_undo),
+    (bpy.app.handlers.redo_post, _on_undo),
+    (bpy.app.handlers.depsgraph_update_post, _on_depsgraph),
+)
+
+
+def register():
+    for handlers, fn in _HANDLERS:
+        if fn not in handlers:
+            handlers.append(fn)
+    try:
+        sync_handler()  # enabled in a running session: the scenes' settings are readable now
+    except AttributeError:  # at start-up bpy.data is not readable yet: check once it is
+        bpy.app.timers.register(sync_handler, first_interval=0.0)
+
+
+def unregister():
+    for handlers, fn in _HANDLERS:
+        if fn in handlers:
+            handlers.remove(fn)
+    if bpy.app.timers.is_registered(sync_handler):
+        bpy.app.timers.unregister(sync_handler)
+    remove_handler()
+    viewport.unregister()

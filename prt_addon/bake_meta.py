@@ -1,0 +1,75 @@
+"""The bake metadata: one versioned schema, written with every bake and checked on every read.
+
+Stored by the glue as the mesh ID property ``prt_bake`` (a plain dict, :meth:`BakeMeta.to_dict`)
+and read back with :meth:`BakeMeta.from_dict`, which refuses a layout it cannot decode with a
+message saying what to do (an old or foreign bake never becomes a wrong picture).
+
+``depends`` records what the bake depended on, for the stale-bake check: the receiver's world
+matrix (16 floats, row-major) and geometry digest, and one digest of the occluders' state.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field, fields
+
+from . import packing, sh
+
+VERSION = 2  # 2: domain, depends, per-object plan text
+READABLE_VERSIONS = (1, 2)  # same attribute layout; v1 lacks the stale-bake record
+
+
+class BakeMetaError(ValueError):
+    """Stored metadata this version cannot read; the message says what to do."""
+
+
+@dataclass
+class BakeMeta:
+    mode: str
+    degree: int
+    rgb: bool
+    attributes: list
+    samples: int = 0
+    seed: int = 0
+    bounces: int = 0
+    bounce_energy: list = field(default_factory=list)
+    tolerance: float = 0.0
+    seconds: float = 0.0
+    rays: int = 0
+    occluders: list = field(default_factory=list)
+    error_estimate: float = -1.0  # −1 = not measured
+    plan: str = ""  # this object's lines of the plan
+    baked_at: str = ""
+    bake_id: str = ""
+    domain: str = "POINT"
+    depends: dict = field(default_factory=dict)
+    layout: str = packing.LAYOUT
+    version: int = VERSION
+
+    @property
+    def K(self) -> int:
+        return sh.sh_count(self.degree)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict, owner: str = "") -> BakeMeta:
+        where = f"'{owner}': " if owner else ""
+        version = data.get("version")
+        if version not in READABLE_VERSIONS or data.get("layout") != packing.LAYOUT:
+            raise BakeMetaError(f"{where}the PRT bake was written by another version of PRT Bake (metadata "
+                                f"v{version}, layout {data.get('layout')!r}; this one reads layout "
+                                f"{packing.LAYOUT!r}): clear it and bake again")
+        known = {f.name for f in fields(cls)}
+        values = {k: v for k, v in data.items() if k in known}
+        try:
+            meta = cls(**values)
+        except TypeError as exc:
+            raise BakeMetaError(f"{where}the PRT bake metadata is incomplete ({exc}): clear it and bake "
+                                "again") from None
+        expected = packing.attribute_names(meta.K, meta.rgb)
+        if list(meta.attributes) != expected:
+            raise BakeMetaError(f"{where}the PRT bake lists attributes {list(meta.attributes)}, its layout "
+                                f"needs {expected}: clear it and bake again")
+        meta.version = VERSION
+        return meta

@@ -1,0 +1,107 @@
+"""Every bake setting, defined once: name, label, default, range, description.
+
+The operators (``prt.bake``, ``prt.predict``), the scene's bake settings shown in the panel,
+the add-on preferences and the batch script's command line are all generated from
+:data:`BAKE_SETTINGS`, and :func:`check` validates a set of values against it, so no two of
+them can disagree. :data:`DEFAULTS` is the core's one set of default values.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, make_dataclass
+
+MODE_ITEMS = (
+    ("UNSHADOWED", "Unshadowed", "Cosine transfer only: analytic, no rays"),
+    ("SHADOWED", "Shadowed", "Self- and inter-object shadows from the environment"),
+    ("INTERREFLECTED", "Interreflected", "Shadows plus diffuse bounces coloured by the albedo (RGB)"),
+)
+OCCLUDER_ITEMS = (
+    ("VISIBLE", "Visible Objects", "Every visible object that casts shadows blocks light (instances too)"),
+    ("SELECTED", "Selected Objects", "Only the selected objects block light"),
+    ("NONE", "Receivers Only", "Only the baked objects block light"),
+)
+MAX_BAKE_DEGREE = 8  # 81 coefficients (243 floats RGB): the largest layout worth storing per vertex
+
+
+@dataclass(frozen=True)
+class Setting:
+    """One bake setting. ``kind`` is ``int``, ``float``, ``bool`` or ``"enum"``."""
+
+    name: str
+    label: str
+    kind: object
+    default: object
+    description: str
+    min: float | None = None
+    max: float | None = None
+    items: tuple = ()
+    auto: str = ""  # the CLI also takes 'auto' for this setting: it sets the bool setting named here
+    auto_means: object = None  # ... or, when no bool is named, this value
+
+    @property
+    def flag(self) -> str:
+        """The batch script's option: ``--target-error`` for ``target_error``."""
+        return "--" + self.name.replace("_", "-")
+
+    def check(self, value) -> str | None:
+        """Why ``value`` is not acceptable, or None."""
+        if self.kind == "enum":
+            ids = [i for i, _, _ in self.items]
+            return None if value in ids else f"{self.name} must be one of {', '.join(ids)}, got {value!r}"
+        if self.kind is bool:
+            return None if isinstance(value, bool) else f"{self.name} must be true or false, got {value!r}"
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or (
+                self.kind is int and not float(value).is_integer()):
+            return f"{self.name} must be {'a whole number' if self.kind is int else 'a number'}, got {value!r}"
+        if not (self.min <= value <= self.max):
+            return f"{self.name} must be between {self.min:g} and {self.max:g}, got {value:g}"
+        return None
+
+
+BAKE_SETTINGS = (
+    Setting("mode", "Mode", "enum", "SHADOWED", "What the transport includes", items=MODE_ITEMS),
+    Setting("degree", "Degree", int, 2, "SH degree L: (L+1)² coefficients per vertex (and per channel "
+            "in RGB)", 0, MAX_BAKE_DEGREE, auto="auto_degree"),
+    Setting("samples", "Samples", int, 256, "Rays per vertex (cosine-weighted quasi-Monte-Carlo)",
+            1, 1 << 20, auto="auto_samples"),
+    Setting("bounces", "Bounces", int, 0, "Interreflection bounces; 0 = until a bounce adds less than "
+            "the tolerance", 0, 64, auto_means=0),
+    Setting("tolerance", "Tolerance", float, 1e-3, "Stop bouncing when a bounce adds less than this "
+            "fraction of the energy", 1e-6, 0.5),
+    Setting("seed", "Seed", int, 0, "Seed of the per-vertex sample rotation (another seed, other noise)",
+            0, (1 << 31) - 1),
+    Setting("occluders", "Occluders", "enum", "VISIBLE", "Which other objects block light",
+            items=OCCLUDER_ITEMS),
+    Setting("plan", "Plan", bool, True, "Skip what cannot matter (exactly): unoccludable vertices get the "
+            "analytic transport with no rays, objects that cannot shadow are left out"),
+    Setting("auto_degree", "Auto Degree", bool, False, "Pick the smallest degree the lighting needs for "
+            "the target error"),
+    Setting("auto_samples", "Auto Samples", bool, False, "Pick the samples the target error needs "
+            "(pilot estimate)"),
+    Setting("target_error", "Target Error", float, 0.01, "Relative RMS error the automatic choices aim "
+            "for, and the prediction reports samples for", 1e-4, 0.5),
+    # what the bake may change in the user's data to make a selection bakeable (off: it refuses)
+    Setting("single_user", "Make Single User", bool, False, "Give each selected object that shares its "
+            "mesh with another object (a linked duplicate) its own copy of the mesh, then bake"),
+    Setting("apply_modifiers", "Apply Modifiers", bool, False, "Apply the modifiers that change the "
+            "vertex count (Subdivision Surface, …) into the mesh, then bake the result"),
+)
+CORE_SETTINGS = ("mode", "degree", "samples", "seed", "bounces", "tolerance")  # what the core bake takes
+BY_NAME = {s.name: s for s in BAKE_SETTINGS}
+
+BakeSettings = make_dataclass(
+    "BakeSettings", [(s.name, s.kind if s.kind != "enum" else str, s.default) for s in BAKE_SETTINGS],
+    frozen=True)
+BakeSettings.__doc__ = "A complete, checked set of bake settings (the defaults: ``BakeSettings()``)."
+DEFAULTS = BakeSettings()
+
+
+def check(values: dict) -> BakeSettings:
+    """Defaults overridden by ``values``, each checked; raises ``ValueError`` listing every problem."""
+    unknown = sorted(set(values) - set(BY_NAME))
+    problems = [f"unknown setting {name!r}" for name in unknown]
+    problems += [p for name, value in values.items() if name in BY_NAME
+                 for p in [BY_NAME[name].check(value)] if p]
+    if problems:
+        raise ValueError("; ".join(problems))
+    return BakeSettings(**{name: values.get(name, s.default) for name, s in BY_NAME.items()})

@@ -175,8 +175,9 @@ def _depends(meshes, sources, depsgraph) -> list:
     every source's objects and every receiver (one digest for the whole bake)."""
     casting = {o.name_full: o for s in sources for o in s.objects}
     casting.update({o.name_full: o for o in meshes})
-    shared = {"occluders": freshness.occluders_digest(list(casting.values()), depsgraph),
-              "occluder_names": sorted(casting)}
+    names = sorted(casting)  # parallel lists: ID-property keys could not hold every object name
+    shared = {"casting_names": names,
+              "casting_digests": [freshness.object_digest(casting[n], depsgraph) for n in names]}
     return [{"matrix": freshness.matrix_list(o), "geometry": freshness.geometry_digest(o.evaluated_get(depsgraph)),
              **shared} for o in meshes]
 

@@ -70,9 +70,9 @@ def _value(s, text: str):
                          f"{' or auto' if s.auto or s.auto_means is not None else ''}, got {text!r}") from None
 
 
-def parse(argv):
-    """Parse and check every option → ``(args, values)``; raises :class:`BatchError`."""
-    table = _settings_table()
+def build_parser(table) -> argparse.ArgumentParser:
+    """The command line: every bake setting of ``table`` (:mod:`prt_addon.settings`) and the
+    batch script's own options."""
     p = _Parser(prog="prt-bake", description="Batch PRT bake")
     p.add_argument("blend", nargs="?", help="the .blend to open (bpy module only)")
     for s in table.BAKE_SETTINGS:
@@ -80,7 +80,16 @@ def parse(argv):
     p.add_argument("--objects", default="", help="comma-separated object names")
     p.add_argument("--output", default="", help="where to save (default: over the input file)")
     p.add_argument("--dry-run", action="store_true", help="check and describe the bake, change nothing")
-    args = p.parse_args(argv)
+    return p
+
+
+BATCH_ONLY = ("blend", "objects", "output", "dry_run")
+
+
+def parse(argv):
+    """Parse and check every option → ``(args, values)``; raises :class:`BatchError`."""
+    table = _settings_table()
+    args = build_parser(table).parse_args(argv)
     values = {}
     for s in table.BAKE_SETTINGS:
         raw = getattr(args, s.name)

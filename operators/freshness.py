@@ -1,8 +1,9 @@
 """Is a bake still true to the scene? What it depended on, recorded and compared.
 
 At bake time each receiver records (``BakeMeta.depends``) its world matrix, a digest of its
-evaluated object-space positions (deformers and edits change it) and one digest of its
-occluders' matrices and evaluated positions. :func:`stale_reasons` compares them with the
+evaluated object-space positions (deformers and edits change it) and, for every object that
+could shadow it (occluders, instancers, the other receivers), a digest of that object's
+matrix and evaluated positions. :func:`stale_reasons` compares them with the
 scene now; the panel and the batch script show the result ("bake is out of date: …").
 """
 
@@ -34,15 +35,12 @@ def matrix_list(obj) -> list:
     return [float(v) for row in obj.matrix_world for v in row]
 
 
-def occluders_digest(objects, depsgraph) -> str:
-    """One digest of the occluder objects' names, matrices and evaluated geometry."""
-    crc = 0
-    for obj in sorted(objects, key=lambda o: o.name_full):
-        crc = zlib.crc32(obj.name_full.encode(), crc)
-        crc = zlib.crc32(np.asarray(matrix_list(obj), np.float32).tobytes(), crc)
-        if obj.type == "MESH":
-            crc = zlib.crc32(_positions(obj.evaluated_get(depsgraph)).tobytes(), crc)
-    return f"{len(objects)}:{crc:08x}"
+def object_digest(obj, depsgraph) -> str:
+    """One digest of an object's world matrix and evaluated geometry."""
+    crc = zlib.crc32(np.asarray(matrix_list(obj), np.float32).tobytes())
+    if obj.type == "MESH":
+        crc = zlib.crc32(_positions(obj.evaluated_get(depsgraph)).tobytes(), crc)
+    return f"{crc:08x}"
 
 
 def stale_reasons(obj, depends: dict, depsgraph, objects_by_name) -> list:
@@ -54,8 +52,11 @@ def stale_reasons(obj, depends: dict, depsgraph, objects_by_name) -> list:
         reasons.append("moved, rotated or scaled")
     if geometry_digest(obj.evaluated_get(depsgraph)) != depends["geometry"]:
         reasons.append("its geometry changed (edit, modifier or deformation)")
-    names = depends.get("occluder_names", [])
-    present = [objects_by_name[n] for n in names if n in objects_by_name]
-    if len(present) != len(names) or occluders_digest(present, depsgraph) != depends["occluders"]:
-        reasons.append("an object that shadows it moved or changed")
+    for name, digest in zip(depends.get("casting_names", []), depends.get("casting_digests", [])):
+        if name == obj.name_full:
+            continue
+        other = objects_by_name.get(name)
+        if other is None or object_digest(other, depsgraph) != digest:
+            reasons.append("an object that shadows it moved or changed")
+            break
     return reasons

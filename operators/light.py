@@ -89,7 +89,7 @@ def sync_world_mapping(scene) -> None:
 def apply_light(scene) -> None:
     """Push the current light to the node groups and redraw the viewports."""
     from ..shaders import nodes
-    from .overlay import tag_redraw
+    from .redraw import tag_redraw
 
     light = current_light(scene)
     if light is not None:

@@ -22,6 +22,7 @@ from ..prt_addon import packing, sh
 from ..shaders import budgets, viewport
 from . import albedo as albedo_mod
 from .attributes import meta_problem, read_meta
+from .redraw import tag_redraw  # noqa: F401  (part of this module's interface)
 from .scene_data import MeshArrays, _corner_colors, _foreach
 
 _handle = None
@@ -50,16 +51,6 @@ def sync_handler() -> None:
         ensure_handler()
     else:
         remove_handler()
-
-
-def tag_redraw() -> None:
-    wm = getattr(bpy.context, "window_manager", None)
-    if wm is None:
-        return
-    for window in wm.windows:
-        for area in window.screen.areas:
-            if area.type == "VIEW_3D":
-                area.tag_redraw()
 
 
 def _deforms(obj, scene) -> bool:

@@ -80,7 +80,8 @@ def _light_changed(self, context):
 
 
 def _display_changed(self, context):
-    from .overlay import sync_handler, tag_redraw
+    from .overlay import sync_handler
+    from .redraw import tag_redraw
 
     sync_handler()
     tag_redraw()

@@ -166,15 +166,17 @@ def shared_mesh_message(obj, users, receivers) -> str | None:
     sharing = users.get(obj.data.as_pointer(), [obj])
     if len(sharing) < 2:
         return None
-    names = ", ".join(f"'{o.name}'" for o in sharing)
+    names = ", ".join(f"'{o.name}'" for o in [obj] + [o for o in sharing if o != obj])
     return (f"mesh '{obj.data.name}' is shared by {names} (linked duplicates): one bake in world space "
             "cannot be right for all of them. Enable 'Make Single User' (bake option, or --single-user) "
             "to give each selected object its own copy, or bake a copy")
 
 
 def make_single_user(obj) -> None:
-    """Give ``obj`` its own copy of its mesh (what Object › Relations › Make Single User does)."""
-    obj.data = obj.data.copy()
+    """Give ``obj`` its own copy of its mesh (what Object › Relations › Make Single User does);
+    the last object still using the mesh keeps it."""
+    if obj.data.users > 1:
+        obj.data = obj.data.copy()
 
 
 def apply_topology_modifiers(obj, depsgraph) -> list:
@@ -220,10 +222,8 @@ class OccluderSource:
     objects: list  # the original objects it depends on (for the stale-bake record)
 
 
-def _wanted(obj, which: str, selected: set) -> bool:
-    if obj.type not in MESH_LIKE or not casts_shadow(obj):
-        return False
-    return obj.name_full in selected if which == "SELECTED" else True
+def _chosen(obj, which: str, selected: set) -> bool:
+    return which != "SELECTED" or obj.name_full in selected
 
 
 def _local_triangles(obj_eval, cache: dict):
@@ -258,17 +258,17 @@ def occluder_sources(context, depsgraph, receivers, which: str) -> list:
     sources, cache = {}, {}
     for inst in depsgraph.object_instances:
         obj = inst.object.original
-        if inst.is_instance:
+        if obj.type not in MESH_LIKE or not casts_shadow(obj):
+            continue
+        if inst.is_instance:  # the instancer (an empty, a mesh, a particle system's object) decides
             owner = inst.parent.original if inst.parent is not None else obj
-            if owner.name_full not in visible or not _wanted(owner, which, selected) or not casts_shadow(obj):
-                continue
-            if obj.type not in MESH_LIKE:
+            if owner.name_full not in visible or not casts_shadow(owner) or not _chosen(owner, which, selected):
                 continue
             name = f"{owner.name} › {obj.name}"
             depends = [owner, obj]
         else:
             if (obj.name_full in receiver_names or obj.name_full not in visible or not inst.show_self
-                    or not _wanted(obj, which, selected)):
+                    or not _chosen(obj, which, selected)):
                 continue
             name, depends = obj.name, [obj]
         local = _local_triangles(inst.object, cache)

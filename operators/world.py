@@ -1,10 +1,17 @@
 """Read a scene's World into SH coefficients (bpy side of :mod:`prt_addon.envmap`).
 
+The World is read **as diffuse rays see it** — what lights a surface: every Light Path
+node is first replaced (in a temporary copy; the user's World is never touched) by the
+values a diffuse bounce reaching the World has (Is Camera Ray 0, Is Diffuse Ray 1, Ray
+Depth 1, …), and Mix Shaders whose factor is then exactly 0 or 1 are folded away, so the
+common *Is Camera Ray* trick (a black or blurred background to the camera, an HDRI to
+lighting) projects the lighting HDRI.
+
 Recognised exactly: World Output ← Background (unlinked Strength) ← either an unlinked
 Color, or an Environment Texture (equirect image, colour space honoured) optionally fed by
-a POINT/TEXTURE Mapping node (rotation only) and a Texture Coordinate *Generated* output.
-Anything else (sky textures, mixes, procedural worlds, emission tricks) is rendered once
-to an equirect image with a Cycles panoramic camera and projected, so every World works.
+a POINT/TEXTURE/VECTOR Mapping node (rotation only) and a Texture Coordinate *Generated*
+output. Anything else (sky textures, colour mixes, procedural worlds) is rendered once to an
+equirect image with a Cycles panoramic camera and projected, so every World works.
 """
 
 from __future__ import annotations
@@ -60,19 +67,21 @@ def _linked_node(socket):
 
 
 def _mapping_rotation(node) -> np.ndarray | None:
-    """The matrix R with lookup at ``R @ d`` for a pure-rotation Mapping node, else None."""
-    if node.vector_type not in {"POINT", "TEXTURE"}:
+    """The matrix R with lookup at ``R @ d`` for a pure-rotation Mapping node, else None.
+
+    VECTOR is POINT without the translation (a direction is not moved), so it reads alike."""
+    if node.vector_type not in {"POINT", "TEXTURE", "VECTOR"}:
         return None
     inputs = {s.name: s for s in node.inputs}
     for name in ("Location", "Rotation", "Scale"):
         if name in inputs and inputs[name].is_linked:
             return None
-    if any(abs(v) > 1e-9 for v in inputs["Location"].default_value):
+    if node.vector_type != "VECTOR" and any(abs(v) > 1e-9 for v in inputs["Location"].default_value):
         return None
     if any(abs(v - 1.0) > 1e-9 for v in inputs["Scale"].default_value):
         return None
     R = np.array(Euler(inputs["Rotation"].default_value, "XYZ").to_matrix(), dtype=np.float64)
-    return R if node.vector_type == "POINT" else R.T
+    return R.T if node.vector_type == "TEXTURE" else R
 
 
 def _parse(world) -> _EnvParts | None:
@@ -140,14 +149,92 @@ def image_pixels(image) -> np.ndarray:
     return np.ascontiguousarray(px)
 
 
+# What a diffuse bounce that reaches the World reports through a Light Path node.
+DIFFUSE_RAY = {
+    "Is Camera Ray": 0.0, "Is Shadow Ray": 0.0, "Is Diffuse Ray": 1.0, "Is Glossy Ray": 0.0,
+    "Is Singular Ray": 0.0, "Is Reflection Ray": 1.0, "Is Transmission Ray": 0.0,
+    "Is Volume Scatter Ray": 0.0, "Ray Length": 1e30, "Ray Depth": 1.0, "Diffuse Depth": 1.0,
+    "Glossy Depth": 0.0, "Transparent Depth": 0.0, "Transmission Depth": 0.0,
+}
+
+
+def _replace_light_paths(tree) -> int:
+    """Replace every Light Path output in ``tree`` by a Value node of :data:`DIFFUSE_RAY`."""
+    count = 0
+    for node in [n for n in tree.nodes if n.bl_idname == "ShaderNodeLightPath"]:
+        for out in node.outputs:
+            for link in list(out.links):
+                value = tree.nodes.new("ShaderNodeValue")
+                value.outputs[0].default_value = DIFFUSE_RAY.get(out.name, 0.0)
+                tree.links.new(value.outputs[0], link.to_socket)
+        tree.nodes.remove(node)
+        count += 1
+    return count
+
+
+def _constant_fac(mix):
+    socket = mix.inputs["Fac"]
+    if not socket.is_linked:
+        return socket.default_value
+    src = socket.links[0].from_node
+    return src.outputs[0].default_value if src.bl_idname == "ShaderNodeValue" else None
+
+
+def _fold_mix_shaders(tree) -> None:
+    """Bypass Mix Shaders whose factor is exactly 0 or 1 (and whose chosen input is linked)."""
+    changed = True
+    while changed:
+        changed = False
+        for mix in [n for n in tree.nodes if n.bl_idname == "ShaderNodeMixShader"]:
+            fac = _constant_fac(mix)
+            if fac not in (0.0, 1.0):
+                continue
+            chosen = mix.inputs[1 if fac == 0.0 else 2]
+            if not chosen.is_linked:
+                continue
+            source = chosen.links[0].from_socket
+            for link in list(mix.outputs[0].links):
+                tree.links.new(source, link.to_socket)
+            tree.nodes.remove(mix)
+            changed = True
+
+
+def diffuse_view(world):
+    """``world`` as diffuse rays see it: the World itself if it has no Light Path node, else a
+    temporary copy with Light Path replaced and Mix Shaders folded (the caller removes it)."""
+    tree = world.node_tree
+    if tree is None or not any(n.bl_idname == "ShaderNodeLightPath" for n in tree.nodes):
+        return world
+    view = world.copy()
+    view.name = f"PRT diffuse view of {world.name}"
+    _replace_light_paths(view.node_tree)
+    _fold_mix_shaders(view.node_tree)
+    return view
+
+
 def world_light(scene, L: int, render_size: int = 256, render_samples: int = 64) -> WorldLight:
-    """Project ``scene.world`` onto SH of degree ``L`` (Blender world frame)."""
+    """Project ``scene.world``, as diffuse rays see it, onto SH of degree ``L`` (Blender world frame)."""
     world = scene.world
     if world is None:
         raise WorldError("the scene has no World: add one in Properties › World")
+    view = diffuse_view(world)
+    try:
+        light = _project(scene, view, L, render_size, render_samples)
+    finally:
+        if view is not world:
+            bpy.data.worlds.remove(view)
+    if view is not world:
+        light.detail += ", Light Path read as a diffuse ray"
+    if np.max(np.abs(light.coeffs[0])) < 1e-9:
+        light.warnings.append(f"World '{world.name}' is black as diffuse rays see it: the PRT shading will be "
+                              "black (check its Strength, or a Light Path mix that gives lighting nothing)")
+    return light
+
+
+def _project(scene, world, L, render_size, render_samples) -> WorldLight:
     parts = _parse(world)
     if parts is None:
-        px = render_world_equirect(scene, render_size, render_samples)
+        px = render_world_equirect(scene, render_size, render_samples, world=world)
         return WorldLight(envmap.project_equirect(px, L), "render",
                           f"rendered {2 * render_size}×{render_size} with Cycles")
     if parts.color is not None:
@@ -159,8 +246,8 @@ def world_light(scene, L: int, render_size: int = 256, render_samples: int = 64)
     return WorldLight(coeffs, "image", f"image '{parts.image.name}'", warnings, parts.rotation)
 
 
-def render_world_equirect(scene, size: int = 256, samples: int = 64) -> np.ndarray:
-    """Render ``scene.world`` alone to a ``(size, 2·size, 3)`` equirect with Cycles.
+def render_world_equirect(scene, size: int = 256, samples: int = 64, world=None) -> np.ndarray:
+    """Render ``world`` (default ``scene.world``) alone to a ``(size, 2·size, 3)`` equirect with Cycles.
 
     A temporary scene holds a panoramic camera aligned so pixel (u, v) is the world
     direction of Blender's equirect convention; it is removed afterwards, so the
@@ -172,7 +259,7 @@ def render_world_equirect(scene, size: int = 256, samples: int = 64) -> np.ndarr
     fd, path = tempfile.mkstemp(suffix=".exr", prefix="prt_world_")
     os.close(fd)
     try:
-        tmp.world = scene.world
+        tmp.world = world or scene.world
         tmp.collection.objects.link(cam)
         tmp.camera = cam
         cam_data.type = "PANO"

@@ -162,6 +162,72 @@ def choose_degree(light, target: float, shadowed: bool, max_degree: int = 8) -> 
     return min(max_degree, L_light), tail
 
 
+@dataclass
+class _Prepared:
+    r: Receiver
+    verts: np.ndarray
+    tris: np.ndarray
+    n: np.ndarray
+    valid: np.ndarray
+    eps: np.ndarray
+    used: np.ndarray
+    offset: int
+
+
+def _prepare(r: Receiver, offset: int) -> _Prepared:
+    verts = np.asarray(r.verts, np.float64)
+    tris = np.asarray(r.tris, np.int64).reshape(-1, 3)
+    n, valid = transport.vertex_normals(verts, tris, r.normals)
+    # half the smallest origin offset the tracer ever uses: geometry lower than that
+    # cannot be hit by a ray leaving the vertex (so the proofs stay exact if it changes)
+    eps = 0.5 * raytrace.OFFSET_FRACTION * raytrace.edge_scale(verts, tris)
+    used = np.unique(tris) if tris.size else np.zeros(0, np.int64)
+    return _Prepared(r, verts, tris, n, valid, eps, used, offset)
+
+
+def _plan_object(p: _Prepared, boxes, occ_boxes, mode, bounce_tolerance):
+    """One receiver's proofs → ``(ObjectPlan, local indices still traced, occluders needed)``."""
+    reasons, needed = [], set()
+    idx = np.flatnonzero(p.valid)
+    proven = np.ones(idx.size, bool)
+    if p.used.size > SELF_PROOF_MAX_VERTICES:
+        proven[:] = False
+        reasons.append(f"{p.used.size:,} vertices: too many to prove unoccluded, every vertex traced")
+    else:
+        proven &= _below_own_geometry(p.verts, p.used, p.n[idx], p.verts[idx], p.eps[idx])
+    convex = bool(proven.all()) and idx.size > 0
+    shadowers = []
+    for name, corners in list(boxes.items()) + list(occ_boxes.items()):
+        if name == p.r.name:
+            continue
+        can = _box_heights(corners, p.verts[idx], p.n[idx]) >= p.eps[idx]
+        if can.any():
+            shadowers.append(name)
+            proven &= ~can
+            if name in occ_boxes:
+                needed.add(name)
+    n_proven = int(proven.sum())
+    if convex and not shadowers:
+        reasons.append("convex, no occluders → unshadowed transport is exact, 0 rays")
+    elif n_proven == idx.size:
+        reasons.append(f"no vertex can be occluded ({', '.join(shadowers) or 'nothing'} lies below every "
+                       "tangent plane) → exact, 0 rays")
+    else:
+        what = "self-occluding" if not convex else "no self-occlusion"
+        reasons.append(f"{what}; {n_proven:,} of {idx.size:,} vertices proven unoccluded (0 rays), "
+                       f"{idx.size - n_proven:,} traced" + (f"; shadowed by {', '.join(shadowers)}"
+                                                            if shadowers else ""))
+    if mode == "INTERREFLECTED":
+        rho = 0.0 if p.r.albedo is None else float(np.max(p.r.albedo)) if np.size(p.r.albedo) else 0.0
+        if rho <= 0:
+            reasons.append("albedo 0 → no bounces")
+        elif n_proven == idx.size:
+            reasons.append("nothing to bounce from → 0 bounces")
+        else:
+            reasons.append(f"albedo up to {rho:.2g} → bounces until a bounce adds < {100 * bounce_tolerance:.2g}%")
+    return ObjectPlan(p.r.name, p.verts.shape[0], n_proven, shadowers, reasons), idx[~proven], needed
+
+
 def make_plan(receivers, occluders=(), *, mode=DEFAULTS.mode, degree=DEFAULTS.degree, samples=DEFAULTS.samples,
               target_error=DEFAULTS.target_error,
               light=None, auto_degree=False, auto_samples=False, pilot=None, tolerance=None) -> Plan:
@@ -177,68 +243,23 @@ def make_plan(receivers, occluders=(), *, mode=DEFAULTS.mode, degree=DEFAULTS.de
         degree, tail = choose_degree(light, target_error, mode != "UNSHADOWED")
         notes.append(f"degree {degree}: the lighting's energy beyond it is {100 * tail[degree]:.2g}% of the shading "
                      f"(target {100 * target_error:.2g}%)")
-    prepared = []
-    offset = 0
+    prepared, offset = [], 0
     for r in receivers:
-        verts = np.asarray(r.verts, np.float64)
-        tris = np.asarray(r.tris, np.int64).reshape(-1, 3)
-        n, valid = transport.vertex_normals(verts, tris, r.normals)
-        # half the smallest origin offset the tracer ever uses: geometry lower than that
-        # cannot be hit by a ray leaving the vertex (so the proofs stay exact if it changes)
-        eps = 0.5 * raytrace.OFFSET_FRACTION * raytrace.edge_scale(verts, tris)
-        used = np.unique(tris) if tris.size else np.zeros(0, np.int64)
-        prepared.append((r, verts, tris, n, valid, eps, used, offset))
-        offset += verts.shape[0]
-    boxes = {r.name: _box_corners(v[u]) for r, v, _, _, _, _, u, _ in prepared if u.size}
+        prepared.append(_prepare(r, offset))
+        offset += prepared[-1].verts.shape[0]
+    boxes = {p.r.name: _box_corners(p.verts[p.used]) for p in prepared if p.used.size}
     occ_boxes = {o.name: _box_corners(np.asarray(o.triangles).reshape(-1, 3)) for o in occluders if len(o.triangles)}
     traced, plans, needed_occluders = [], [], set()
     any_occlusion = False
-    for r, verts, _tris, n, valid, eps, used, off in prepared:
-        reasons = []
+    for p in prepared:
         if mode == "UNSHADOWED":
-            plans.append(ObjectPlan(r.name, verts.shape[0], 0, [], ["unshadowed: analytic, 0 rays"]))
+            plans.append(ObjectPlan(p.r.name, p.verts.shape[0], 0, [], ["unshadowed: analytic, 0 rays"]))
             continue
-        idx = np.flatnonzero(valid)
-        proven = np.ones(idx.size, bool)
-        if used.size > SELF_PROOF_MAX_VERTICES:
-            proven[:] = False
-            reasons.append(f"{used.size:,} vertices: too many to prove unoccluded, every vertex traced")
-        else:
-            proven &= _below_own_geometry(verts, used, n[idx], verts[idx], eps[idx])
-        convex = bool(proven.all()) and idx.size > 0
-        shadowers = []
-        for name, corners in list(boxes.items()) + list(occ_boxes.items()):
-            if name == r.name:
-                continue
-            can = _box_heights(corners, verts[idx], n[idx]) >= eps[idx]
-            if can.any():
-                shadowers.append(name)
-                proven &= ~can
-                if name in occ_boxes:
-                    needed_occluders.add(name)
-        n_proven = int(proven.sum())
-        traced.append(idx[~proven] + off)
-        if n_proven < idx.size:
-            any_occlusion = True
-        if convex and not shadowers:
-            reasons.append("convex, no occluders → unshadowed transport is exact, 0 rays")
-        elif n_proven == idx.size:
-            reasons.append(f"no vertex can be occluded ({', '.join(shadowers) or 'nothing'} lies below every "
-                           "tangent plane) → exact, 0 rays")
-        else:
-            what = "self-occluding" if not convex else "no self-occlusion"
-            reasons.append(f"{what}; {n_proven:,} of {idx.size:,} vertices proven unoccluded (0 rays), "
-                           f"{idx.size - n_proven:,} traced" + (f"; shadowed by {', '.join(shadowers)}"
-                                                                 if shadowers else ""))
-        if mode == "INTERREFLECTED":
-            rho = 0.0 if r.albedo is None else float(np.max(r.albedo)) if np.size(r.albedo) else 0.0
-            if rho <= 0:
-                reasons.append("albedo 0 → no bounces")
-            elif n_proven == idx.size:
-                reasons.append("nothing to bounce from → 0 bounces")
-            else:
-                reasons.append(f"albedo up to {rho:.2g} → bounces until a bounce adds < {100 * bounce_tolerance:.2g}%")
-        plans.append(ObjectPlan(r.name, verts.shape[0], n_proven, shadowers, reasons))
+        obj_plan, unproven, needed = _plan_object(p, boxes, occ_boxes, mode, bounce_tolerance)
+        plans.append(obj_plan)
+        traced.append(unproven + p.offset)
+        needed_occluders |= needed
+        any_occlusion |= unproven.size > 0
     traced = np.concatenate(traced) if traced else np.zeros(0, np.int64)
     dropped = [o.name for o in occluders if o.name not in needed_occluders]
     bounce_possible = mode == "INTERREFLECTED" and any_occlusion and any(

@@ -101,14 +101,14 @@ class Tracer:
         for fut in pending:
             yield fut.result()
 
-    def occluded_batch(self, origins: np.ndarray, dirs: np.ndarray) -> np.ndarray:
+    def occluded_here(self, origins: np.ndarray, dirs: np.ndarray) -> np.ndarray:
         """Like :meth:`occluded` but in the calling thread (for work already on the pool)."""
         if self.n_triangles == 0 or origins.shape[0] == 0:
             return np.zeros(origins.shape[0], dtype=bool)
         return self._scene.run(np.ascontiguousarray(origins, np.float32),
                                np.ascontiguousarray(dirs, np.float32), query="OCCLUDED") != -1
 
-    def intersect_batch(self, origins: np.ndarray, dirs: np.ndarray):
+    def intersect_here(self, origins: np.ndarray, dirs: np.ndarray):
         """Like :meth:`intersect` but in the calling thread."""
         n = origins.shape[0]
         if self.n_triangles == 0 or n == 0:
@@ -125,7 +125,7 @@ class Tracer:
         return list(self._pool.map(lambda ab: fn(*ab), spans))
 
     def occluded(self, origins: np.ndarray, dirs: np.ndarray) -> np.ndarray:
-        """Bool (N,): does the ray hit anything? (directions need not be unit)."""
+        """Bool (N,): does the ray hit anything? (directions need not be unit; spread over the pool)."""
         o = np.ascontiguousarray(origins, dtype=np.float32)
         d = np.ascontiguousarray(dirs, dtype=np.float32)
         if self.n_triangles == 0 or o.shape[0] == 0:

@@ -54,7 +54,8 @@ class Setting:
                 self.kind is int and not float(value).is_integer()):
             return f"{self.name} must be {'a whole number' if self.kind is int else 'a number'}, got {value!r}"
         if not (self.min <= value <= self.max):
-            return f"{self.name} must be between {self.min:g} and {self.max:g}, got {value:g}"
+            show = (lambda v: f"{v:g}") if self.kind is float else (lambda v: str(int(v)))
+            return f"{self.name} must be between {show(self.min)} and {show(self.max)}, got {show(value)}"
         return None
 
 

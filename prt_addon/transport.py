@@ -29,10 +29,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import raytrace, rotation, sampling, sh
+from . import baselines, raytrace, rotation, sampling, sh
 from .settings import DEFAULTS
+from .tracing import TraceSetup, coalesce, face_normals, record_hits, setup_trace
 
 MODES = ("UNSHADOWED", "SHADOWED", "INTERREFLECTED")
+SAMPLERS = ("qmc", "iid", "grid")  # the product's sampler, then the accuracy study's baselines
 SPARSE_BYTES_LIMIT = 6 << 30  # refuse interreflection bakes whose operator could exceed this
 
 
@@ -53,13 +55,6 @@ class BakeResult:
     invalid_vertices: int = 0
     blocked_rays: int = 0
     bounce_operator: object = None  # kept only with keep_operator=True
-
-
-def face_normals(verts: np.ndarray, tris: np.ndarray) -> np.ndarray:
-    """Area-weighted (unnormalised) face normals (T, 3): ``cross(b − a, c − a)``."""
-    v = np.asarray(verts, dtype=np.float64)
-    a, b, c = v[tris[:, 0]], v[tris[:, 1]], v[tris[:, 2]]
-    return np.cross(b - a, c - a)
 
 
 def vertex_normals(verts, tris, normals=None):
@@ -105,19 +100,10 @@ class SparseBounce:
 
     def __init__(self, V: int):
         self.V = V
+        self.has_entries = False
         self._parts = []
 
-    has_entries = False
-
-    @staticmethod
-    def coalesce(V: int, rows, cols, vals):
-        """Sum duplicate (row, col) entries → sorted flat keys ``row·V + col`` and their values.
-
-        Called on the worker threads (each work item owns its rows), so only the cheap merge
-        runs on the main thread.
-        """
-        uniq, inv = np.unique(rows.astype(np.int64) * V + cols, return_inverse=True)
-        return uniq, np.bincount(inv, vals, minlength=uniq.size)
+    coalesce = staticmethod(coalesce)
 
     def add(self, keys, sums):
         """Merge one work item's coalesced entries (its rows appear in no other item)."""
@@ -136,6 +122,11 @@ class SparseBounce:
     def nnz(self) -> int:
         return int(self.rows.size)
 
+    @staticmethod
+    def worst_bytes(V: int, samples: int) -> int:
+        """Bytes of a fully populated operator (each row: up to 3 entries per ray)."""
+        return V * min(3 * samples, V) * 20
+
     def apply(self, X: np.ndarray, block: int = 1 << 18) -> np.ndarray:
         """``B @ X`` for X (V, ...) in bounded blocks of non-zeros."""
         flat = np.ascontiguousarray(X.reshape(self.V, -1), dtype=np.float32)
@@ -147,14 +138,17 @@ class SparseBounce:
         return out.reshape(X.shape)
 
 
-class DenseBounce(SparseBounce):
+class DenseBounce:
     """B as a dense float32 V×V matrix: for small meshes a BLAS product beats any gather."""
 
     MAX_VERTICES = 10_000  # 400 MB at the limit
 
     def __init__(self, V: int):
         self.V = V
+        self.has_entries = False
         self.matrix = np.zeros((V, V), np.float32)
+
+    coalesce = staticmethod(coalesce)
 
     def add(self, keys, sums):
         if keys.size == 0:
@@ -169,14 +163,101 @@ class DenseBounce(SparseBounce):
     def nnz(self) -> int:
         return int(np.count_nonzero(self.matrix))
 
+    @staticmethod
+    def worst_bytes(V: int, samples: int) -> int:
+        return V * V * 4
+
     def apply(self, X: np.ndarray, block: int = 0) -> np.ndarray:
         flat = np.ascontiguousarray(X.reshape(self.V, -1), dtype=np.float32)
         return (self.matrix @ flat).astype(np.float64).reshape(X.shape)
 
 
-def bounce_operator(V: int):
-    """A fresh bounce operator for V vertices: dense when small, sparse otherwise."""
-    return DenseBounce(V) if V <= DenseBounce.MAX_VERTICES else SparseBounce(V)
+def bounce_operator(V: int, samples: int = 1):
+    """A fresh bounce operator for V vertices: dense when small, sparse otherwise; refuses
+    (``ValueError``) an operator that could outgrow :data:`SPARSE_BYTES_LIMIT`."""
+    if V <= DenseBounce.MAX_VERTICES:
+        return DenseBounce(V)
+    worst = SparseBounce.worst_bytes(V, samples)
+    if worst > SPARSE_BYTES_LIMIT:
+        raise ValueError(f"interreflection of {V:,} vertices at {samples} samples could need "
+                         f"{worst / 2**30:.1f} GB for the bounce operator; use fewer samples "
+                         f"(≤ {SPARSE_BYTES_LIMIT // (20 * 3 * V)}) or bake the shadowed mode")
+    return SparseBounce(V)
+
+
+def _check_inputs(verts, tris, mode, samples, sampler):
+    mode = mode.upper()
+    if mode not in MODES:
+        raise ValueError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
+    if samples < 1:
+        raise ValueError("samples must be >= 1")
+    if sampler not in SAMPLERS:
+        raise ValueError(f"sampler must be {', '.join(SAMPLERS)}, got {sampler!r}")
+    verts = np.asarray(verts, dtype=np.float64)
+    tris = np.asarray(tris, dtype=np.int64).reshape(-1, 3)
+    if tris.size and (tris.min() < 0 or tris.max() >= verts.shape[0]):
+        raise ValueError("triangle indices out of range")
+    if not np.all(np.isfinite(verts)):
+        raise ValueError("vertex positions contain NaN/Inf")
+    return verts, tris, mode
+
+
+def _checked_albedo(albedo, V: int, warnings: list) -> np.ndarray:
+    rho = np.broadcast_to(np.asarray(1.0 if albedo is None else albedo, np.float64), (V, 3))
+    if np.any(~np.isfinite(rho)):
+        raise ValueError("albedo contains NaN/Inf")
+    if rho.max() > 1.0 or rho.min() < 0.0:
+        warnings.append("albedo outside [0, 1] clamped (energy would not converge)")
+    return np.clip(rho, 0.0, 1.0)
+
+
+def qmc_work(setup: TraceSetup):
+    """The production trace strategy (module doc): one shared cosine Fibonacci set, rotated per
+    vertex; returns the work function ``vid → (vid, T_world, blocked, hits, rays)``."""
+    S = setup.samples
+    local = sampling.cosine_fibonacci(S).astype(np.float32)
+    Y_local = sh.eval_sh(local.astype(np.float64), setup.degree)  # (S, K) float64, once
+
+    def trace(vid):
+        frames = sampling.random_frames(setup.normals[vid], setup.seed, indices=vid)
+        # Frame columns are (t, b, n): world direction = F · local.
+        dirs = (local @ frames.transpose(0, 2, 1).astype(np.float32)).reshape(-1, 3)
+        # np.repeat, not a gather: it is measurably faster on the hot path
+        origins = np.repeat(setup.origins[vid], S, axis=0)
+        hits = None
+        if setup.bounce is None:
+            blocked = setup.tracer.occluded_here(origins, dirs)
+        else:
+            prim, u, v, _ = setup.tracer.intersect_here(origins, dirs)
+            blocked = prim >= 0
+            hits = record_hits(setup, vid, None, dirs, prim, u, v, 1.0 / S)
+        vis = (~blocked).reshape(vid.size, S).astype(np.float64)  # float64 accumulation
+        # einsum, not `@`: a BLAS call here would start BLAS threads that fight the ray workers
+        t_local = np.einsum("cs,sk->ck", vis, Y_local) / S
+        return vid, rotation.rotate_batch(t_local, frames), int(np.count_nonzero(blocked)), hits, dirs.shape[0]
+
+    return trace
+
+
+def bounce_series(bounce_op, direct, rho, *, bounces, tolerance, max_bounces, result):
+    """Generator of ``(fraction, "bounces")`` adding ``T_k = ρ ⊙ (B · T_{k−1})`` to ``ρ ⊙ T_direct``;
+    returns the total (V, K, 3) float64 and records the bounce count and energies in ``result``."""
+    current = direct[:, :, None] * rho[:, None, :]
+    total = current.copy()
+    base = float(np.linalg.norm(total)) or 1.0
+    limit = bounces if bounces > 0 else max_bounces
+    if not bounce_op.has_entries or rho.max() == 0:
+        limit = 0  # no ray hit a receiver, or nothing reflects: nothing can bounce
+    for k in range(limit):
+        current = bounce_op.apply(current) * rho[:, None, :]
+        energy = float(np.linalg.norm(current)) / base
+        total += current
+        result.bounce_energy.append(energy)
+        result.bounces = k + 1
+        yield 0.9 + 0.1 * (k + 1) / limit, "bounces"
+        if bounces == 0 and energy < tolerance:
+            break
+    return total
 
 
 def bake_steps(verts, tris, normals=None, *, mode=DEFAULTS.mode, degree=DEFAULTS.degree,
@@ -193,26 +274,13 @@ def bake_steps(verts, tris, normals=None, *, mode=DEFAULTS.mode, degree=DEFAULTS
     ``max_bounces``). Stop iterating (or ``close()`` it) to cancel: nothing is returned.
 
     ``sampler``: ``"qmc"`` (default, see module doc) or the accuracy-study baselines
-    ``"iid"`` / ``"grid"`` (per-vertex i.i.d. or jittered-grid sphere sets, SH evaluated per
-    ray). ``vertices``: trace only these vertex indices (pilot estimates); the other rows keep
-    the unshadowed transport. ``rays_per_chunk`` bounds the rays of one work item.
+    ``"iid"`` / ``"grid"`` (:mod:`.baselines`). ``vertices``: trace only these vertex indices
+    (pilot estimates); the other rows keep the unshadowed transport. ``rays_per_chunk`` bounds
+    the rays of one work item.
     """
     t_start = time.perf_counter()
-    mode = mode.upper()
-    if mode not in MODES:
-        raise ValueError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
-    if samples < 1:
-        raise ValueError("samples must be >= 1")
-    if sampler not in ("qmc", "iid", "grid"):
-        raise ValueError(f"sampler must be qmc, iid or grid, got {sampler!r}")
-    verts = np.asarray(verts, dtype=np.float64)
-    tris = np.asarray(tris, dtype=np.int64).reshape(-1, 3)
-    V = verts.shape[0]
-    if tris.size and (tris.min() < 0 or tris.max() >= V):
-        raise ValueError("triangle indices out of range")
-    if not np.all(np.isfinite(verts)):
-        raise ValueError("vertex positions contain NaN/Inf")
-    K = sh.sh_count(degree)
+    verts, tris, mode = _check_inputs(verts, tris, mode, samples, sampler)
+    V, K = verts.shape[0], sh.sh_count(degree)
     n, valid = vertex_normals(verts, tris, normals)
     result = BakeResult(np.zeros((V, K), np.float32), mode, degree, samples, seed,
                         invalid_vertices=int((~valid).sum()))
@@ -220,102 +288,26 @@ def bake_steps(verts, tris, normals=None, *, mode=DEFAULTS.mode, degree=DEFAULTS
         result.warnings.append(f"{result.invalid_vertices} vertex/vertices without faces or a "
                                "usable normal get zero transport")
     yield 0.0, "normals"
-    T0 = np.zeros((V, K))
-    T0[valid] = unshadowed(n[valid], degree)
+    T = np.zeros((V, K))  # rows not traced (a pilot subset) keep the unshadowed transport
+    T[valid] = unshadowed(n[valid], degree)
     if mode == "UNSHADOWED":
-        result.transport = T0.astype(np.float32)
+        result.transport = T.astype(np.float32)
         result.seconds = time.perf_counter() - t_start
         yield 1.0, "done"
         return result
-
-    rho = None
-    if mode == "INTERREFLECTED":
-        rho = np.broadcast_to(np.asarray(1.0 if albedo is None else albedo, np.float64), (V, 3))
-        if np.any(~np.isfinite(rho)):
-            raise ValueError("albedo contains NaN/Inf")
-        if rho.max() > 1.0 or rho.min() < 0.0:
-            result.warnings.append("albedo outside [0, 1] clamped (energy would not converge)")
-        rho = np.clip(rho, 0.0, 1.0)
-
-    centre = raytrace.trace_centre(verts)  # trace in a frame centred on the receivers
-    local_verts = verts - centre
-    all_tris = local_verts[tris].astype(np.float32)
-    if occluders is not None and len(occluders):
-        occ = np.asarray(occluders, np.float64).reshape(-1, 3, 3) - centre
-        all_tris = np.concatenate([all_tris, occ.astype(np.float32)])
-    tracer = raytrace.Tracer(all_tris, workers)
-    face_n = face_normals(verts, tris)
-    local = sampling.cosine_fibonacci(samples).astype(np.float32)
-    Y_local = sh.eval_sh(local.astype(np.float64), degree)  # (S, K) float64, once
-    scale = raytrace.edge_scale(verts, tris)
-    origins_all = raytrace.offset_origins(local_verts, n, scale).astype(np.float32)
-    T = T0.copy()  # rows not traced (a pilot subset) keep the unshadowed transport
-    bounce_op = bounce_operator(V) if mode == "INTERREFLECTED" else None
-    if isinstance(bounce_op, SparseBounce) and not isinstance(bounce_op, DenseBounce):
-        worst = V * min(3 * samples, V) * 20  # bytes of a fully populated operator
-        if worst > SPARSE_BYTES_LIMIT:
-            raise ValueError(f"interreflection of {V:,} vertices at {samples} samples could need "
-                             f"{worst / 2**30:.1f} GB for the bounce operator; use fewer samples "
-                             f"(≤ {SPARSE_BYTES_LIMIT // (20 * 3 * V)}) or bake the shadowed mode")
+    rho = _checked_albedo(albedo, V, result.warnings) if mode == "INTERREFLECTED" else None
+    bounce_op = bounce_operator(V, samples) if mode == "INTERREFLECTED" else None
+    setup = setup_trace(verts, tris, n, occluders, degree=degree, samples=samples, seed=seed,
+                        workers=workers, bounce=bounce_op)
     idx = np.flatnonzero(valid)
     if vertices is not None:
         idx = np.intersect1d(idx, np.asarray(vertices, dtype=np.int64))
     per_task = max(1, min(rays_per_chunk, raytrace.BATCH) // samples)  # vertices per work item
     tasks = [idx[a:a + per_task] for a in range(0, idx.size, per_task)]
-
-    def baseline_rays(vid, frames):
-        """i.i.d./grid baselines: per-vertex sphere sets, upper hemisphere only, own weights."""
-        rng = np.random.default_rng([seed, int(vid[0]), vid.size])
-        pick = sampling.uniform_iid if sampler == "iid" else sampling.jittered_grid
-        sets = [pick(samples, rng) for _ in vid]
-        local_v = [d[w > 0] for d, w in sets]
-        weights = np.concatenate([w[w > 0] for _, w in sets])
-        counts = np.array([len(d) for d in local_v])
-        owner = np.repeat(np.arange(vid.size), counts)
-        local_all = np.concatenate(local_v)
-        dirs = np.einsum("rij,rj->ri", frames[owner], local_all).astype(np.float32)
-        return dirs, owner, weights, sh.eval_sh(local_all, degree)
-
-    def trace(vid):
-        """One work item, run on a pool thread: rays → local SH → world SH (+ hit records)."""
-        frames = sampling.random_frames(n[vid], seed, indices=vid)
-        if sampler == "qmc":
-            # Frame columns are (t, b, n): world direction = F · local.
-            dirs = (local @ frames.transpose(0, 2, 1).astype(np.float32)).reshape(-1, 3)
-            owner = None  # ray r belongs to vertex r // samples
-        else:
-            dirs, owner, weights, Y_rays = baseline_rays(vid, frames)
-        # np.repeat, not a gather through ``owner``: it is measurably faster on the hot path
-        origins = (np.repeat(origins_all[vid], samples, axis=0) if sampler == "qmc"
-                   else origins_all[vid][owner])
-        hits = None
-        if bounce_op is None:
-            blocked = tracer.occluded_batch(origins, dirs)
-        else:
-            prim, u, v, _ = tracer.intersect_batch(origins, dirs)
-            blocked = prim >= 0
-            rows = np.flatnonzero((prim >= 0) & (prim < tris.shape[0]))
-            p = prim[rows]
-            front = np.einsum("ij,ij->i", face_n[p], dirs[rows]) < 0
-            rows, p = rows[front], p[front]
-            bu, bv = u[rows].astype(np.float64), v[rows].astype(np.float64)
-            hit_weight = 1.0 / samples if sampler == "qmc" else weights[rows][:, None]
-            bary = np.stack([1.0 - bu - bv, bu, bv], axis=1) * hit_weight
-            ray_vertex = rows // samples if owner is None else owner[rows]
-            hits = SparseBounce.coalesce(V, np.repeat(vid[ray_vertex], 3), tris[p].reshape(-1), bary.reshape(-1))
-        if sampler == "qmc":
-            vis = (~blocked).reshape(vid.size, samples).astype(np.float64)  # float64 accumulation
-            # einsum, not `@`: a BLAS call here would start BLAS threads that fight the ray workers
-            t_local = np.einsum("cs,sk->ck", vis, Y_local) / samples
-        else:
-            t_local = np.zeros((vid.size, K))
-            np.add.at(t_local, owner, Y_rays * (weights * ~blocked)[:, None])
-        return (vid, rotation.rotate_batch(t_local, frames), int(np.count_nonzero(blocked)), hits,
-                dirs.shape[0])
-
+    work = qmc_work(setup) if sampler == "qmc" else baselines.work(setup, sampler)
     try:
         done = 0
-        for vid, t_world, n_blocked, hits, n_rays in tracer.map_ordered(trace, tasks):
+        for vid, t_world, n_blocked, hits, n_rays in setup.tracer.map_ordered(work, tasks):
             T[vid] = t_world
             result.rays += n_rays
             result.blocked_rays += n_blocked
@@ -324,31 +316,14 @@ def bake_steps(verts, tris, normals=None, *, mode=DEFAULTS.mode, degree=DEFAULTS
             done += vid.size
             yield 0.9 * done / max(1, idx.size), "rays"
     finally:
-        tracer.close()
-
-    if bounce_op is None:
-        result.transport = T.astype(np.float32)
-    else:
+        setup.tracer.close()
+    if bounce_op is not None:
         bounce_op.finish()
-        if keep_operator:
-            result.bounce_operator = bounce_op
+        result.bounce_operator = bounce_op if keep_operator else None
         yield 0.9, "bounces"
-        current = T[:, :, None] * rho[:, None, :]
-        total = current.copy()
-        base = float(np.linalg.norm(total)) or 1.0
-        limit = bounces if bounces > 0 else max_bounces
-        if not bounce_op.has_entries or rho.max() == 0:
-            limit = 0  # no ray hit a receiver, or nothing reflects: nothing can bounce
-        for k in range(limit):
-            current = bounce_op.apply(current) * rho[:, None, :]
-            energy = float(np.linalg.norm(current)) / base
-            total += current
-            result.bounce_energy.append(energy)
-            result.bounces = k + 1
-            yield 0.9 + 0.1 * (k + 1) / limit, "bounces"
-            if bounces == 0 and energy < tolerance:
-                break
-        result.transport = total.astype(np.float32)
+        T = yield from bounce_series(bounce_op, T, rho, bounces=bounces, tolerance=tolerance,
+                                     max_bounces=max_bounces, result=result)
+    result.transport = T.astype(np.float32)
     result.seconds = time.perf_counter() - t_start
     yield 1.0, "done"
     return result

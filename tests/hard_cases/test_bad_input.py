@@ -197,3 +197,99 @@ def test_b15_albedo_above_one_in_the_material_is_clamped_with_a_warning(baked_wo
     assert blend_state()["materials"] == materials_before
     T, _ = addon.sub("operators").read_transport(plane)
     assert T[..., 0].max() <= T[..., 1].max() * 2 + 1e-6  # red clamped to 1 = 2× green's 0.5
+
+
+def test_b16_linked_duplicate_refused_naming_every_user_then_made_single_user(scene, addon):
+    """B16: two objects share one mesh, one selected: refused, naming both users (nothing written);
+    the one-click way forward (Make Single User) bakes the selected one only, the other keeps its
+    mesh untouched, and undoing it gives back the shared mesh."""
+    uniform_world(scene)
+    a = add_mesh("uv_sphere", location=(0, 0, 1))
+    b = bpy.data.objects.new("Copy", a.data)
+    scene.collection.objects.link(b)
+    b.location = (3, 0, 1)
+    select_only(a)
+    refused(bpy.ops.prt.bake, r"mesh 'Sphere' is shared by 'Sphere', 'Copy'.*Make Single User", samples=8)
+    shared = a.data
+    assert bpy.ops.prt.bake(samples=8, single_user=True) == {"FINISHED"}
+    assert a.data is not shared and b.data is shared
+    assert "prt_bake" in a.data and "prt_bake" not in b.data
+    assert not any(n.startswith("_prt_") for n in b.data.attributes.keys())
+
+
+def test_b17_subdivision_refused_naming_it_then_applied(baked_world_scene, addon):
+    """B17: a Subdivision modifier: refused naming it and the way forward; Apply Modifiers applies
+    it (the mesh gets the subdivided vertices, the modifier is gone) and bakes that surface."""
+    scene, plane = baked_world_scene
+    plane.modifiers.new("Smooth it", "SUBSURF")
+    refused(bpy.ops.prt.bake, r"modifier 'Smooth it' \(Subsurf\).*Apply Modifiers", samples=8)
+    assert bpy.ops.prt.bake(samples=8, apply_modifiers=True) == {"FINISHED"}
+    assert len(plane.modifiers) == 0 and len(plane.data.vertices) == 81
+    T, _ = addon.sub("operators").read_transport(plane)
+    assert T.shape[0] == 81
+    assert plane.material_slots[0].material.name == "User material"  # the materials came along
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--degree", "99"], "degree must be between 0 and 8, got 99"),
+    (["--bounces", "-3"], "bounces must be between 0 and 64, got -3"),
+    (["--tolerance", "0"], "tolerance must be between 1e-06 and 0.5, got 0"),
+    (["--tolerance", "-1"], "tolerance must be between 1e-06 and 0.5, got -1"),
+    (["--target-error", "0"], "target-error must be between 0.0001 and 0.5, got 0"),
+    (["--samples", "0"], "samples must be between 1 and 1048576, got 0"),
+    (["--frobnicate"], "unrecognized arguments: --frobnicate"),
+    (["--output", "/nonexistent-folder/out.blend"], "the folder '/nonexistent-folder' does not exist"),
+])
+def test_b18_batch_checks_every_setting_before_any_work(scene, tmp_path, args, message):
+    """B18: the batch script refuses out-of-range settings, unknown options and an output folder
+    that does not exist with one line and exit 1, before opening the file — and leaves no
+    temporary folder behind."""
+    path = tmp_path / "scene.blend"
+    path.write_bytes(b"not opened: the settings are checked first")
+    tmp = Path(os.environ.get("TMPDIR", "/tmp"))
+    before = {p.name for p in tmp.glob("prt_batch_*")}
+    env = {k: v for k, v in os.environ.items() if k != "BLENDER_USER_RESOURCES"}
+    run = subprocess.run([sys.executable, str(ROOT / "operators" / "batch.py"), str(path), *args],
+                         capture_output=True, text=True, env=env, timeout=300)
+    assert run.returncode == 1
+    lines = run.stderr.strip().splitlines()
+    assert lines == [lines[-1]] and lines[-1].startswith("prt-bake: error:"), run.stderr
+    assert message in lines[-1]
+    assert {p.name for p in tmp.glob("prt_batch_*")} == before
+
+
+def test_b19_duplicate_object_names_and_no_temporary_folders(scene, tmp_path, addon):
+    """B19: --objects Ground,Ground bakes Ground once (it does not share a mesh with itself); a
+    successful run leaves no prt_batch_* folder behind."""
+    uniform_world(scene)
+    add_mesh("grid", size=2).name = "Ground"
+    path = tmp_path / "dup.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    tmp = Path(os.environ.get("TMPDIR", "/tmp"))
+    before = {p.name for p in tmp.glob("prt_batch_*")}
+    env = {k: v for k, v in os.environ.items() if k != "BLENDER_USER_RESOURCES"}
+    run = subprocess.run([sys.executable, str(ROOT / "operators" / "batch.py"), str(path), "--objects",
+                          "Ground,Ground", "--samples", "8"], capture_output=True, text=True, env=env, timeout=300)
+    assert run.returncode == 0, run.stderr
+    assert "1 object(s) (Ground)" in run.stderr
+    assert {p.name for p in tmp.glob("prt_batch_*")} == before
+
+
+def test_b20_use_in_renders_refuses_linked_data(scene, tmp_path):
+    """B20: *Use PRT in Renders* on an object linked from a library is refused with a message (no
+    local material is appended to the linked mesh, no orphan copy is left)."""
+    uniform_world(scene)
+    plane = add_mesh("grid", size=2)
+    plane.name = "Lib plane"
+    select_only(plane)
+    bpy.ops.prt.bake(mode="SHADOWED", samples=8)
+    lib = tmp_path / "library.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(lib))
+    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
+    with bpy.data.libraries.load(str(lib), link=True) as (src, dst):
+        dst.objects = ["Lib plane"]
+    obj = dst.objects[0]
+    bpy.context.scene.collection.objects.link(obj)
+    select_only(obj)
+    refused(bpy.ops.prt.assign_shading, "linked library data")
+    assert len(bpy.data.materials) == 0

@@ -47,7 +47,8 @@ def planning_light(scene, degree: int = bake_settings.MAX_BAKE_DEGREE):
 def prepare(context, objects, cfg, *, dry_run=False):
     """Check, gather and plan → ``(job, params, notes)``; raises ``ValueError`` on bad input."""
     job = bake_job.check_and_gather(context, objects, cfg, dry_run=dry_run)
-    params = bake_job.core_params(cfg, worker_threads())
+    job.workers = worker_threads()
+    params = bake_job.core_params(cfg, job.workers)
     if cfg.plan or cfg.auto_degree or cfg.auto_samples:
         light = planning_light(context.scene) if cfg.auto_degree else None
         params = bake_job.plan_job(job, cfg, params, light=light)
@@ -61,7 +62,7 @@ def prepare(context, objects, cfg, *, dry_run=False):
 
 def finish(context, job, params, result) -> tuple:
     """Measure, write and re-wire → ``(warnings, summary)`` (only after a finished bake)."""
-    error = bake_job.measure_error(job, result, job_light(context.scene, result.degree), params["workers"])
+    error = bake_job.measure_error(job, result, job_light(context.scene, result.degree))
     bake_job.commit(job, result, params, error)
     reports: list = []
     for obj in job.receivers:

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..prt_addon import estimate, packing, planning, sh, transport
+from ..prt_addon.bake_input import BakeInput
 from ..prt_addon.bake_meta import BakeMeta
 from ..prt_addon.settings import BakeSettings
 from . import albedo as albedo_mod
@@ -54,6 +55,18 @@ class BakeJob:
     depends: list  # freshness record per receiver
     notes: list = field(default_factory=list)
     plan: planning.Plan | None = None
+    workers: int | None = None  # ray-tracing threads (the preferences'; None: one per core)
+    _inputs: dict = field(default_factory=dict)
+
+    def inputs(self) -> BakeInput:
+        """The derived inputs (normals, offsets, the ray scene) with the current occluders, built
+        once: the plan, its pilot, the prediction, the bake and the estimate all share them."""
+        key = tuple(s.name for s in self.kept_sources)
+        if key not in self._inputs:
+            base = next(iter(self._inputs.values()), None)
+            self._inputs[key] = (BakeInput.build(self.verts, self.tris, self.normals, self.occluders, self.workers)
+                                 if base is None else base.with_occluders(self.occluders))
+        return self._inputs[key]
 
     @property
     def occluder_parts(self) -> list:
@@ -184,15 +197,16 @@ def _depends(meshes, sources, depsgraph) -> list:
 
 def plan_job(job: BakeJob, cfg: BakeSettings, params: dict, light=None) -> dict:
     """Decide what to compute (:mod:`prt_addon.planning`); returns the updated core parameters."""
+    inputs = job.inputs()  # every occluder: the plan has not dropped any yet
+
     def pilot(degree, traced):
-        return estimate.predict(job.verts, job.tris, job.normals, mode="SHADOWED", degree=degree,
-                                samples=params["samples"], occluders=job.occluders, traced=traced,
-                                workers=params["workers"])
+        return estimate.predict(mode="SHADOWED", degree=degree, samples=params["samples"], traced=traced,
+                                inputs=inputs)
 
     job.plan = planning.make_plan(job.parts, job.occluder_parts, mode=params["mode"], degree=params["degree"],
                                   samples=params["samples"], target_error=cfg.target_error, light=light,
                                   auto_degree=cfg.auto_degree, auto_samples=cfg.auto_samples, pilot=pilot,
-                                  tolerance=params["tolerance"])
+                                  tolerance=params["tolerance"], inputs=inputs)
     # the bounce tolerance is the one the plan states (target/4 unless the caller's is smaller)
     updated = dict(params, degree=job.plan.degree, samples=job.plan.samples, tolerance=job.plan.tolerance)
     for obj in job.receivers:
@@ -205,21 +219,18 @@ def job_steps(job: BakeJob, params: dict):
     kwargs = dict(params)
     if kwargs["mode"] == "INTERREFLECTED":
         kwargs["albedo"] = job.albedo
-    return transport.bake_steps(job.verts, job.tris, job.normals, occluders=job.occluders,
-                                vertices=job.traced, **kwargs)
+    return transport.bake_steps(inputs=job.inputs(), vertices=job.traced, **kwargs)
 
 
 def predict_job(job: BakeJob, params: dict, light=None) -> estimate.Prediction:
     albedo = job.albedo if params["mode"] == "INTERREFLECTED" and len(job.albedo) else None
-    return estimate.predict(job.verts, job.tris, job.normals, mode=params["mode"], degree=params["degree"],
-                            samples=params["samples"], light=light, occluders=job.occluders, albedo=albedo,
-                            bounces=params["bounces"], tolerance=params["tolerance"], traced=job.traced,
-                            workers=params.get("workers"))
+    return estimate.predict(mode=params["mode"], degree=params["degree"], samples=params["samples"], light=light,
+                            albedo=albedo, bounces=params["bounces"], tolerance=params["tolerance"],
+                            traced=job.traced, inputs=job.inputs())
 
 
-def measure_error(job: BakeJob, result: transport.BakeResult, light=None, workers=None) -> float:
-    return estimate.estimate_error(result, job.verts, job.tris, job.normals, light=light, occluders=job.occluders,
-                                   traced=job.traced, workers=workers)
+def measure_error(job: BakeJob, result: transport.BakeResult, light=None) -> float:
+    return estimate.estimate_error(result, light=light, traced=job.traced, inputs=job.inputs())
 
 
 def black_receivers(job: BakeJob, result: transport.BakeResult) -> list:

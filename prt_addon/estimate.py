@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import envmap, raytrace, sampling, sh, shading, transport
+from .bake_input import BakeInput
 from .settings import DEFAULTS
 from .transport import DenseBounce
 
@@ -79,16 +80,20 @@ def _light_or_white(light, degree):
     return out
 
 
+def _inputs(verts, tris, normals, occluders, workers, inputs) -> BakeInput:
+    return inputs if inputs is not None else BakeInput.build(verts, tris, normals, occluders, workers)
+
+
 def two_seed_error(verts, tris, normals, rows, *, samples, degree, light=None, occluders=None,
-                   seeds=(0, 1), sampler="qmc", workers=None):
+                   seeds=(0, 1), sampler="qmc", workers=None, inputs=None):
     """Noise of a shadowed bake at ``samples`` on vertex ``rows`` from two seeds (:class:`PilotRun`)."""
+    inp = _inputs(verts, tris, normals, occluders, workers, inputs)
     L = _light_or_white(light, degree)
     shaded, seconds, rays, blocked = [], [], 0, 0
     for seed in seeds:
         t = time.perf_counter()
-        res = transport.bake(verts, tris, normals, mode="SHADOWED", degree=degree, samples=samples,
-                             seed=seed, occluders=occluders, vertices=rows, sampler=sampler,
-                             rays_per_chunk=max(samples, 8192), workers=workers)
+        res = transport.bake(inputs=inp, mode="SHADOWED", degree=degree, samples=samples, seed=seed,
+                             vertices=rows, sampler=sampler, rays_per_chunk=max(samples, 8192))
         seconds.append(time.perf_counter() - t)
         rays, blocked = res.rays, res.blocked_rays
         shaded.append(_shade(res.transport, L, rows))
@@ -113,32 +118,20 @@ class Throughput:
     closest_hit_rate: float  # rays/s
 
 
-def measure_throughput(verts, tris, normals, occluders, rows, workers=None, rays: int | None = None) -> Throughput:
-    """Time the bake's fixed set-up and probe ray rates with ``rays`` rays from ``rows``.
-
-    The default probe is two batches per worker, so every worker traces as in a bake.
-    """
-    tracer = raytrace.Tracer(np.zeros((0, 3, 3)), workers)
-    rays = rays or 2 * tracer.workers * raytrace.BATCH
-    tracer.close()
-    t = time.perf_counter()
-    transport.bake(verts, tris, normals, mode="SHADOWED", degree=0, samples=1, vertices=[], workers=workers)
-    setup = time.perf_counter() - t
-    tri = verts[tris]
-    if occluders is not None and len(occluders):
-        tri = np.concatenate([tri, np.asarray(occluders, np.float64).reshape(-1, 3, 3)])
-    n, _ = transport.vertex_normals(verts, tris, normals)
+def measure_throughput(verts, tris, normals, occluders, rows, workers=None, rays: int | None = None,
+                       inputs=None) -> Throughput:
+    """The bake's fixed set-up (derived inputs, BVH build) and probed ray rates with ``rays``
+    rays from ``rows``. The default probe is two batches per worker, so every worker traces
+    as in a bake."""
+    inp = _inputs(verts, tris, normals, occluders, workers, inputs)
+    rays = rays or 2 * raytrace.worker_count(inp.workers) * raytrace.BATCH
+    tracer = inp.tracer()
     per_vertex = max(1, rays // max(1, rows.size))
     local = sampling.cosine_fibonacci(per_vertex)
-    frames = sampling.random_frames(n[rows], 0)
+    frames = sampling.random_frames(inp.normals[rows], 0)
     dirs = (local @ frames.transpose(0, 2, 1)).reshape(-1, 3)
-    origins = np.repeat(raytrace.offset_origins(verts[rows], n[rows], raytrace.edge_scale(verts, tris)[rows]),
-                        per_vertex, axis=0)
-    tracer = raytrace.Tracer(tri, workers)
+    origins = np.repeat(inp.origins[rows], per_vertex, axis=0)
     try:
-        t = time.perf_counter()
-        tracer.occluded(origins[:64], dirs[:64])  # the first query builds the BVH
-        build = time.perf_counter() - t
         occ = hit = 0.0
         for _ in range(2):  # the better of two probes: the first can pay for warming up threads
             t = time.perf_counter()
@@ -148,8 +141,8 @@ def measure_throughput(verts, tris, normals, occluders, rows, workers=None, rays
             tracer.intersect(origins, dirs)
             hit = max(hit, len(dirs) / max(time.perf_counter() - t, 1e-9))
     finally:
-        tracer.close()
-    return Throughput(setup, build, occ, hit)
+        inp.close()
+    return Throughput(inp.seconds, inp.bvh_seconds or 0.0, occ, hit)
 
 
 _GEMM_FLOPS = []
@@ -168,21 +161,20 @@ def _gemm_flops() -> float:
     return _GEMM_FLOPS[0]
 
 
-def predict(verts, tris, normals=None, *, mode=DEFAULTS.mode, degree=DEFAULTS.degree,
+def predict(verts=None, tris=None, normals=None, *, mode=DEFAULTS.mode, degree=DEFAULTS.degree,
             samples=DEFAULTS.samples, light=None, occluders=None, albedo=None, bounces=DEFAULTS.bounces,
             tolerance=DEFAULTS.tolerance, pilot_vertices=256,
             pilot_samples=(32, 128), workers=None, traced=None, throughput: Throughput | None = None,
-            gemm_flops: float | None = None) -> Prediction:
+            gemm_flops: float | None = None, inputs: BakeInput | None = None) -> Prediction:
     """Predicted time and noise of ``transport.bake`` with these arguments (see module doc).
 
     ``traced``: the vertices a plan traces (others are exact); the noise is then the RMS over
     all vertices, ``noise(traced) · √(traced / all)``. ``throughput`` / ``gemm_flops``: use
     these machine rates instead of probing them (tests of the cost model's arithmetic).
+    ``inputs``: the bake's :class:`BakeInput` (with its occluders), shared instead of rebuilt.
     """
-    verts = np.asarray(verts, np.float64)
-    tris = np.asarray(tris, np.int64).reshape(-1, 3)
-    V = verts.shape[0]
-    _, valid = transport.vertex_normals(verts, tris, normals)
+    inp = _inputs(verts, tris, normals, occluders, workers, inputs)
+    V, valid = inp.V, inp.valid
     n_all = int(valid.sum())
     candidates = np.flatnonzero(valid) if traced is None else np.asarray(traced, np.int64)
     n_valid = int(candidates.size)
@@ -192,8 +184,7 @@ def predict(verts, tris, normals=None, *, mode=DEFAULTS.mode, degree=DEFAULTS.de
     rows = candidates[pilot_indices(n_valid, pilot_vertices)]
     errors, points, blocked = {}, [], 0.0
     for S in pilot_samples:
-        run = two_seed_error(verts, tris, normals, rows, samples=S, degree=degree, light=light,
-                             occluders=occluders, workers=workers)
+        run = two_seed_error(None, None, None, rows, samples=S, degree=degree, light=light, inputs=inp)
         errors[S] = run.error
         points += [(run.rays, s) for s in run.seconds]
         blocked = run.blocked_fraction
@@ -205,7 +196,7 @@ def predict(verts, tris, normals=None, *, mode=DEFAULTS.mode, degree=DEFAULTS.de
         slope = 0.75
     predicted_error = e2 * (samples / s2) ** (-slope) if e2 > 0 else 0.0
     predicted_error *= math.sqrt(n_valid / max(n_all, 1))
-    tp = throughput or measure_throughput(verts, tris, normals, occluders, rows, workers)
+    tp = throughput or measure_throughput(None, None, None, None, rows, inputs=inp)
     rays = n_valid * samples
     interreflected = mode.upper() == "INTERREFLECTED"
     rate = tp.closest_hit_rate if interreflected else tp.occluded_rate
@@ -232,26 +223,28 @@ def predict(verts, tris, normals=None, *, mode=DEFAULTS.mode, degree=DEFAULTS.de
                       errors, n_bounces)
 
 
-def estimate_error(result, verts, tris, normals=None, *, light=None, occluders=None, pilot_vertices=256,
-                   workers=None, traced=None) -> float:
+def estimate_error(result, verts=None, tris=None, normals=None, *, light=None, occluders=None,
+                   pilot_vertices=256, workers=None, traced=None, inputs=None) -> float:
     """Error estimate of a finished bake: re-bake a pilot subset with another seed, compare.
 
     For interreflected bakes this measures the direct (shadowed) part, whose rays are the
-    same; the bounces average many rays per vertex and add less noise.
+    same; the bounces average many rays per vertex and add less noise. ``inputs``: the bake's
+    own :class:`BakeInput` (its tracer is reused).
     """
     if result.mode == "UNSHADOWED":
         return 0.0
-    _, valid = transport.vertex_normals(verts, tris, normals)
-    candidates = np.flatnonzero(valid) if traced is None else np.asarray(traced, np.int64)
+    inp = _inputs(verts, tris, normals, occluders, workers, inputs)
+    candidates = np.flatnonzero(inp.valid) if traced is None else np.asarray(traced, np.int64)
     if candidates.size == 0:
         return 0.0
     rows = candidates[pilot_indices(candidates.size, pilot_vertices)]
     L = _light_or_white(light, result.degree)
-    kw = dict(mode="SHADOWED", degree=result.degree, samples=result.samples, occluders=occluders,
-              vertices=rows, rays_per_chunk=max(result.samples, 8192), workers=workers)
+    kw = dict(inputs=inp, mode="SHADOWED", degree=result.degree, samples=result.samples, vertices=rows,
+              rays_per_chunk=max(result.samples, 8192))
     if result.mode == "SHADOWED":
         a = _shade(result.transport.astype(np.float64), L, rows)
     else:
-        a = _shade(transport.bake(verts, tris, normals, seed=result.seed, **kw).transport, L, rows)
-    b = _shade(transport.bake(verts, tris, normals, seed=result.seed + 1, **kw).transport, L, rows)
-    return relative_rms(a, 0.5 * (a + b)) * math.sqrt(2.0) * math.sqrt(candidates.size / max(int(valid.sum()), 1))
+        a = _shade(transport.bake(seed=result.seed, **kw).transport, L, rows)
+    b = _shade(transport.bake(seed=result.seed + 1, **kw).transport, L, rows)
+    share = math.sqrt(candidates.size / max(int(inp.valid.sum()), 1))
+    return relative_rms(a, 0.5 * (a + b)) * math.sqrt(2.0) * share

@@ -174,13 +174,18 @@ class _Prepared:
     offset: int
 
 
-def _prepare(r: Receiver, offset: int) -> _Prepared:
+def _prepare(r: Receiver, offset: int, inputs=None) -> _Prepared:
     verts = np.asarray(r.verts, np.float64)
     tris = np.asarray(r.tris, np.int64).reshape(-1, 3)
-    n, valid = transport.vertex_normals(verts, tris, r.normals)
+    if inputs is not None:  # the bake's derived inputs: this receiver's rows of them
+        rows = slice(offset, offset + verts.shape[0])
+        n, valid, scale = inputs.normals[rows], inputs.valid[rows], inputs.scale[rows]
+    else:
+        n, valid = transport.vertex_normals(verts, tris, r.normals)
+        scale = raytrace.edge_scale(verts, tris)
     # half the smallest origin offset the tracer ever uses: geometry lower than that
     # cannot be hit by a ray leaving the vertex (so the proofs stay exact if it changes)
-    eps = 0.5 * raytrace.OFFSET_FRACTION * raytrace.edge_scale(verts, tris)
+    eps = 0.5 * raytrace.OFFSET_FRACTION * scale
     used = np.unique(tris) if tris.size else np.zeros(0, np.int64)
     return _Prepared(r, verts, tris, n, valid, eps, used, offset)
 
@@ -230,11 +235,14 @@ def _plan_object(p: _Prepared, boxes, occ_boxes, mode, bounce_tolerance):
 
 def make_plan(receivers, occluders=(), *, mode=DEFAULTS.mode, degree=DEFAULTS.degree, samples=DEFAULTS.samples,
               target_error=DEFAULTS.target_error,
-              light=None, auto_degree=False, auto_samples=False, pilot=None, tolerance=None) -> Plan:
+              light=None, auto_degree=False, auto_samples=False, pilot=None, tolerance=None,
+              inputs=None) -> Plan:
     """Analyse the scene and decide what to compute (see module doc).
 
     ``light``: coefficients (K, 3) at a high degree (for ``auto_degree``); ``pilot``: an
-    optional callable ``(degree, traced) -> estimate.Prediction`` for ``auto_samples``.
+    optional callable ``(degree, traced) -> estimate.Prediction`` for ``auto_samples``;
+    ``inputs``: the bake's :class:`~.bake_input.BakeInput` of all receivers in order (their
+    normals and edge scales are read from it, not recomputed).
     """
     mode = mode.upper()
     notes = []
@@ -245,7 +253,7 @@ def make_plan(receivers, occluders=(), *, mode=DEFAULTS.mode, degree=DEFAULTS.de
                      f"(target {100 * target_error:.2g}%)")
     prepared, offset = [], 0
     for r in receivers:
-        prepared.append(_prepare(r, offset))
+        prepared.append(_prepare(r, offset, inputs))
         offset += prepared[-1].verts.shape[0]
     boxes = {p.r.name: _box_corners(p.verts[p.used]) for p in prepared if p.used.size}
     occ_boxes = {o.name: _box_corners(np.asarray(o.triangles).reshape(-1, 3)) for o in occluders if len(o.triangles)}

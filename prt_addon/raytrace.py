@@ -59,6 +59,11 @@ def offset_origins(points: np.ndarray, normals: np.ndarray, scale: np.ndarray) -
     return points + normals * eps[:, None]
 
 
+def worker_count(workers: int | None = None) -> int:
+    """The ray-tracing threads a :class:`Tracer` uses for ``workers`` (None: one per core)."""
+    return max(1, workers or os.cpu_count() or 1)
+
+
 class Tracer:
     """Occlusion and closest-hit queries against a fixed set of triangles (T, 3, 3)."""
 
@@ -70,16 +75,24 @@ class Tracer:
         if tri.ndim != 3 or tri.shape[1:] != (3, 3):
             raise ValueError(f"triangles must be (T, 3, 3), got {tri.shape}")
         self.n_triangles = tri.shape[0]
-        self.workers = max(1, workers or os.cpu_count() or 1)
+        self.workers = worker_count(workers)
         self._scene = rtcore_scene.EmbreeScene()
         if self.n_triangles:
             TriangleMesh(self._scene, tri)
-        self._pool = ThreadPoolExecutor(self.workers) if self.workers > 1 else None
+        self._pool_ = None
+
+    @property
+    def _pool(self):
+        """The worker pool, started on first use (again after :meth:`close`); None single-threaded."""
+        if self._pool_ is None and self.workers > 1:
+            self._pool_ = ThreadPoolExecutor(self.workers)
+        return self._pool_
 
     def close(self):
-        if self._pool is not None:
-            self._pool.shutdown()
-            self._pool = None
+        """Stop the worker threads (the triangles stay: the tracer can be used again)."""
+        if self._pool_ is not None:
+            self._pool_.shutdown()
+            self._pool_ = None
 
     def map_ordered(self, fn, items, inflight: int | None = None):
         """Yield ``fn(item)`` in order, running up to ``inflight`` items at once on the pool.

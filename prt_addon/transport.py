@@ -30,8 +30,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import baselines, raytrace, rotation, sampling, sh
+from .bake_input import BakeInput, face_normals, vertex_normals  # noqa: F401 (vertex_normals: public)
 from .settings import DEFAULTS
-from .tracing import TraceSetup, coalesce, face_normals, record_hits, setup_trace
+from .tracing import TraceSetup, coalesce, record_hits
 
 MODES = ("UNSHADOWED", "SHADOWED", "INTERREFLECTED")
 SAMPLERS = ("qmc", "iid", "grid")  # the product's sampler, then the accuracy study's baselines
@@ -55,38 +56,6 @@ class BakeResult:
     invalid_vertices: int = 0
     blocked_rays: int = 0
     bounce_operator: object = None  # kept only with keep_operator=True
-
-
-def vertex_normals(verts, tris, normals=None):
-    """Unit vertex normals (V, 3) and a validity mask (V,).
-
-    Given ``normals`` are used where finite and non-zero; elsewhere the area-weighted
-    average of the incident face normals, then the plain average of their unit normals
-    (a vertex of only zero-area triangles). Vertices with none of these (loose vertices)
-    are invalid and get zero transport.
-    """
-    verts = np.asarray(verts, dtype=np.float64)
-    V = verts.shape[0]
-    fn = face_normals(verts, tris)
-    area_sum = np.zeros((V, 3))
-    unit_sum = np.zeros((V, 3))
-    length = np.linalg.norm(fn, axis=1, keepdims=True)
-    unit = np.divide(fn, length, out=np.zeros_like(fn), where=length > 0)
-    for corner in range(3):
-        for axis in range(3):
-            area_sum[:, axis] += np.bincount(tris[:, corner], fn[:, axis], minlength=V)
-            unit_sum[:, axis] += np.bincount(tris[:, corner], unit[:, axis], minlength=V)
-    out = np.zeros((V, 3))
-    valid = np.zeros(V, dtype=bool)
-    candidates = [area_sum, unit_sum]
-    if normals is not None:
-        candidates.insert(0, np.asarray(normals, dtype=np.float64))
-    for cand in candidates:
-        n = np.linalg.norm(cand, axis=1)
-        ok = ~valid & np.isfinite(n) & (n > 1e-30)
-        out[ok] = cand[ok] / n[ok, None]
-        valid |= ok
-    return out, valid
 
 
 def unshadowed(normals: np.ndarray, L: int) -> np.ndarray:
@@ -185,7 +154,7 @@ def bounce_operator(V: int, samples: int = 1):
     return SparseBounce(V)
 
 
-def _check_inputs(verts, tris, mode, samples, sampler):
+def _check_settings(mode, samples, sampler) -> str:
     mode = mode.upper()
     if mode not in MODES:
         raise ValueError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
@@ -193,13 +162,7 @@ def _check_inputs(verts, tris, mode, samples, sampler):
         raise ValueError("samples must be >= 1")
     if sampler not in SAMPLERS:
         raise ValueError(f"sampler must be {', '.join(SAMPLERS)}, got {sampler!r}")
-    verts = np.asarray(verts, dtype=np.float64)
-    tris = np.asarray(tris, dtype=np.int64).reshape(-1, 3)
-    if tris.size and (tris.min() < 0 or tris.max() >= verts.shape[0]):
-        raise ValueError("triangle indices out of range")
-    if not np.all(np.isfinite(verts)):
-        raise ValueError("vertex positions contain NaN/Inf")
-    return verts, tris, mode
+    return mode
 
 
 def _checked_albedo(albedo, V: int, warnings: list) -> np.ndarray:
@@ -260,18 +223,20 @@ def bounce_series(bounce_op, direct, rho, *, bounces, tolerance, max_bounces, re
     return total
 
 
-def bake_steps(verts, tris, normals=None, *, mode=DEFAULTS.mode, degree=DEFAULTS.degree,
+def bake_steps(verts=None, tris=None, normals=None, *, mode=DEFAULTS.mode, degree=DEFAULTS.degree,
                samples=DEFAULTS.samples, seed=DEFAULTS.seed, bounces=DEFAULTS.bounces, albedo=None,
                occluders=None, tolerance=DEFAULTS.tolerance, max_bounces=32,
                rays_per_chunk=raytrace.BATCH, workers=None, keep_operator=False, sampler="qmc",
-               vertices=None):
+               vertices=None, inputs: BakeInput | None = None):
     """Generator of ``(fraction, phase)`` progress; its return value is a :class:`BakeResult`.
 
     ``verts`` (V,3) and ``tris`` (T,3) are the receivers in world space; ``normals``
-    optional (V,3); ``occluders`` extra world-space triangles (M,3,3) that cast shadows;
-    ``albedo`` (V,3) or (3,) in [0,1] (INTERREFLECTED only; values > 1 are clamped with a
-    warning); ``bounces`` = 0 means "until the added energy < ``tolerance``" (capped at
-    ``max_bounces``). Stop iterating (or ``close()`` it) to cancel: nothing is returned.
+    optional (V,3); ``occluders`` extra world-space triangles (M,3,3) that cast shadows —
+    or, instead of these four, ``inputs``: a :class:`BakeInput` already built (shared with the
+    plan and the estimates; its tracer is reused). ``albedo`` (V,3) or (3,) in [0,1]
+    (INTERREFLECTED only; values > 1 are clamped with a warning); ``bounces`` = 0 means
+    "until the added energy < ``tolerance``" (capped at ``max_bounces``). Stop iterating (or
+    ``close()`` it) to cancel: nothing is returned.
 
     ``sampler``: ``"qmc"`` (default, see module doc) or the accuracy-study baselines
     ``"iid"`` / ``"grid"`` (:mod:`.baselines`). ``vertices``: trace only these vertex indices
@@ -279,9 +244,10 @@ def bake_steps(verts, tris, normals=None, *, mode=DEFAULTS.mode, degree=DEFAULTS
     the rays of one work item.
     """
     t_start = time.perf_counter()
-    verts, tris, mode = _check_inputs(verts, tris, mode, samples, sampler)
-    V, K = verts.shape[0], sh.sh_count(degree)
-    n, valid = vertex_normals(verts, tris, normals)
+    mode = _check_settings(mode, samples, sampler)
+    if inputs is None:
+        inputs = BakeInput.build(verts, tris, normals, occluders, workers)
+    V, K, n, valid = inputs.V, sh.sh_count(degree), inputs.normals, inputs.valid
     result = BakeResult(np.zeros((V, K), np.float32), mode, degree, samples, seed,
                         invalid_vertices=int((~valid).sum()))
     if result.invalid_vertices:
@@ -297,8 +263,7 @@ def bake_steps(verts, tris, normals=None, *, mode=DEFAULTS.mode, degree=DEFAULTS
         return result
     rho = _checked_albedo(albedo, V, result.warnings) if mode == "INTERREFLECTED" else None
     bounce_op = bounce_operator(V, samples) if mode == "INTERREFLECTED" else None
-    setup = setup_trace(verts, tris, n, occluders, degree=degree, samples=samples, seed=seed,
-                        workers=workers, bounce=bounce_op)
+    setup = TraceSetup(inputs, degree, samples, seed, bounce_op)
     idx = np.flatnonzero(valid)
     if vertices is not None:
         idx = np.intersect1d(idx, np.asarray(vertices, dtype=np.int64))
@@ -316,7 +281,7 @@ def bake_steps(verts, tris, normals=None, *, mode=DEFAULTS.mode, degree=DEFAULTS
             done += vid.size
             yield 0.9 * done / max(1, idx.size), "rays"
     finally:
-        setup.tracer.close()
+        inputs.close()  # the worker threads stop; the tracer stays for the estimates
     if bounce_op is not None:
         bounce_op.finish()
         result.bounce_operator = bounce_op if keep_operator else None
@@ -338,6 +303,6 @@ def drain(steps):
             return stop.value
 
 
-def bake(verts, tris, normals=None, **kwargs) -> BakeResult:
+def bake(verts=None, tris=None, normals=None, **kwargs) -> BakeResult:
     """:func:`bake_steps` run to completion (same arguments)."""
     return drain(bake_steps(verts, tris, normals, **kwargs))

@@ -71,7 +71,9 @@ def test_shadowed_matches_cycles_direct(scene, core, bundled_hdri, tmp_path):
     ours = core.shading.shade(T, light)
     err = _rel_rms(ours, reference)
     print(f"shadowed vs Cycles DIRECT: relative RMS {err:.4f}")
-    assert err <= 0.03
+    # both estimators' noise (512 spp Cycles, 2048 rays ours: ≈ 0.2% each) and Cycles' shading
+    # terminator at subdivision 2 (≈ 0.4%, PLATFORM-NOTES); measured 0.39% (README)
+    assert err <= 0.008
 
 
 def test_interreflected_matches_cycles_direct_indirect(scene, core, bundled_hdri, tmp_path):
@@ -87,4 +89,6 @@ def test_interreflected_matches_cycles_direct_indirect(scene, core, bundled_hdri
     ours = core.shading.shade(T, light) / np.asarray(albedo)
     err = _rel_rms(ours, reference)
     print(f"interreflected (3 bounces) vs Cycles DIRECT+INDIRECT: relative RMS {err:.4f}")
+    # the above, plus per-vertex bounce nodes interpolated linearly across triangles where Cycles
+    # shades every point; measured 1.86% (README)
     assert err <= 0.03

@@ -81,7 +81,9 @@ def test_eevee_render_matches_cpu(scene, mods, bundled_hdri, tmp_path, mode):
     ref, inner = top_view_reference(verts, tris, colours, 1.6, 64, 64)
     err = np.abs(px[..., :3] - ref)[inner] / np.abs(ref[inner]).max()
     print(f"Eevee {mode}: {inner.sum()} pixels, max relative error {err.max():.2e}, mean {err.mean():.2e}")
-    assert err.max() < 3e-3  # Eevee writes half floats
+    # Eevee writes half floats: 2⁻¹¹ ≈ 4.9e-4 relative rounding of each channel, plus the rounding
+    # of its interpolated attributes; measured 7.1e-4 (README)
+    assert err.max() < 1.5e-3
 
 
 def test_cycles_render_matches_cpu(scene, mods, bundled_hdri, tmp_path):
@@ -97,4 +99,4 @@ def test_cycles_render_matches_cpu(scene, mods, bundled_hdri, tmp_path):
     ref, inner = top_view_reference(verts, tris, colours, 1.6, 64, 64)
     err = np.abs(px[..., :3] - ref)[inner] / np.abs(ref[inner]).max()
     print(f"Cycles: {inner.sum()} pixels, max relative error {err.max():.2e}")
-    assert err.max() < 1e-4
+    assert err.max() < 1e-5  # float32 evaluation of the same sum; measured 2.0e-6 (README)

@@ -25,7 +25,7 @@ def test_core_imports_without_bpy():
     run = subprocess.run([sys.executable, "-c", SCRIPT], cwd=ROOT, capture_output=True, text=True)
     assert run.returncode == 0, run.stderr
     count, l00 = run.stdout.split()
-    assert int(count) >= 2
+    assert int(count) == len([p for p in (ROOT / "prt_addon").glob("*.py") if p.stem != "__init__"])  # all
     assert abs(float(l00) - 3.544908) < 1e-5  # 2√π
 
 

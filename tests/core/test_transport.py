@@ -130,11 +130,23 @@ def test_degenerate_geometry_stays_finite():
 
 
 def test_cancel_writes_nothing():
+    """Closing the generator mid-trace (ESC) returns no result, leaves the inputs as they were
+    and shuts the tracer's worker threads down."""
+    import threading
+
     v, t = uv_sphere(16, 32)
-    steps = transport.bake_steps(v, t, mode="SHADOWED", degree=2, samples=64, rays_per_chunk=2048)
-    phases = [next(steps)[1] for _ in range(3)]
-    steps.close()  # cancelling: the generator never returns a result
-    assert "rays" in phases
+    v0, t0 = v.copy(), t.copy()
+    threads = threading.active_count()
+    steps = transport.bake_steps(v, t, mode="SHADOWED", degree=2, samples=64, rays_per_chunk=2048, workers=2)
+    progress = [next(steps) for _ in range(3)]
+    assert progress[-1][1] == "rays" and progress[-1][0] < 0.9  # really in the middle of tracing
+    steps.close()  # cancelling
+    with pytest.raises(StopIteration) as stop:
+        next(steps)
+    assert stop.value.value is None  # no result
+    np.testing.assert_array_equal(v, v0)
+    np.testing.assert_array_equal(t, t0)
+    assert threading.active_count() == threads  # the pool is gone
 
 
 def test_bad_arguments():

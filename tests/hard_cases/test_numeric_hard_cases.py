@@ -4,7 +4,6 @@ The README's hard-case table lists these by the number in their docstring.
 """
 
 import math
-import resource
 import subprocess
 import sys
 from pathlib import Path
@@ -194,7 +193,7 @@ def test_h14_duplicate_and_loose_vertices():
     t = np.vstack([t, [[len(v) - 2, 1, 4]]])  # the duplicate used by one extra triangle
     res = transport.bake(v, t, mode="SHADOWED", degree=2, samples=64)
     s = white_shading(res)
-    assert abs(s[len(v) - 2] - s[0]) <= 1e-6 + 1e-2
+    assert abs(s[len(v) - 2] - s[0]) <= 1e-6  # both unoccluded on the plane: float32 rounding only
     assert np.all(res.transport[-1] == 0) and res.invalid_vertices == 1 and res.warnings
 
 
@@ -275,7 +274,6 @@ print(len(t), (after - before) / 1024, res.transport.nbytes / 2**20)
     n_tris, grew_mb, out_mb = run.stdout.split()
     assert int(n_tris) >= 1_000_000
     assert float(grew_mb) <= float(out_mb) + 600, run.stdout
-    assert resource.getrusage(resource.RUSAGE_SELF).ru_maxrss > 0
 
 
 # ----------------------------------------------------------------------------- transport

@@ -1,0 +1,125 @@
+"""The derived inputs of one bake, computed once and shared by plan, predict, bake and estimate.
+
+:class:`BakeInput` holds, for the receivers in world space: unit vertex normals and their
+validity (:func:`vertex_normals`), face normals (winding gives the front side), the local
+edge scale, the trace frame's centre and the offset ray origins (:mod:`.raytrace`), and the
+occluders; its tracer (the embree scene of receivers + occluders in the trace frame) is built
+on first use and kept, so pilot runs, the bake and the error estimate share one BVH.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import raytrace
+
+
+def face_normals(verts: np.ndarray, tris: np.ndarray) -> np.ndarray:
+    """Area-weighted (unnormalised) face normals (T, 3): ``cross(b − a, c − a)``."""
+    v = np.asarray(verts, dtype=np.float64)
+    a, b, c = v[tris[:, 0]], v[tris[:, 1]], v[tris[:, 2]]
+    return np.cross(b - a, c - a)
+
+
+def vertex_normals(verts, tris, normals=None):
+    """Unit vertex normals (V, 3) and a validity mask (V,).
+
+    Given ``normals`` are used where finite and non-zero; elsewhere the area-weighted
+    average of the incident face normals, then the plain average of their unit normals
+    (a vertex of only zero-area triangles). Vertices with none of these (loose vertices)
+    are invalid and get zero transport.
+    """
+    verts = np.asarray(verts, dtype=np.float64)
+    V = verts.shape[0]
+    fn = face_normals(verts, tris)
+    area_sum = np.zeros((V, 3))
+    unit_sum = np.zeros((V, 3))
+    length = np.linalg.norm(fn, axis=1, keepdims=True)
+    unit = np.divide(fn, length, out=np.zeros_like(fn), where=length > 0)
+    for corner in range(3):
+        for axis in range(3):
+            area_sum[:, axis] += np.bincount(tris[:, corner], fn[:, axis], minlength=V)
+            unit_sum[:, axis] += np.bincount(tris[:, corner], unit[:, axis], minlength=V)
+    out = np.zeros((V, 3))
+    valid = np.zeros(V, dtype=bool)
+    candidates = [area_sum, unit_sum]
+    if normals is not None:
+        candidates.insert(0, np.asarray(normals, dtype=np.float64))
+    for cand in candidates:
+        n = np.linalg.norm(cand, axis=1)
+        ok = ~valid & np.isfinite(n) & (n > 1e-30)
+        out[ok] = cand[ok] / n[ok, None]
+        valid |= ok
+    return out, valid
+
+
+def check_geometry(verts, tris):
+    """``(verts float64 (V, 3), tris int64 (T, 3))``; ``ValueError`` for bad indices or NaN/Inf."""
+    verts = np.asarray(verts, dtype=np.float64).reshape(-1, 3)
+    tris = np.asarray(tris, dtype=np.int64).reshape(-1, 3)
+    if tris.size and (tris.min() < 0 or tris.max() >= verts.shape[0]):
+        raise ValueError("triangle indices out of range")
+    if not np.all(np.isfinite(verts)):
+        raise ValueError("vertex positions contain NaN/Inf")
+    return verts, tris
+
+
+@dataclass(eq=False)
+class BakeInput:
+    verts: np.ndarray  # (V, 3) float64, world space
+    tris: np.ndarray  # (T, 3) int64
+    normals: np.ndarray  # (V, 3) unit (zero where invalid)
+    valid: np.ndarray  # (V,) bool: has a usable normal
+    face_normals: np.ndarray  # (T, 3)
+    scale: np.ndarray  # (V,) mean incident edge length
+    centre: np.ndarray  # (3,) the trace frame's origin
+    origins: np.ndarray  # (V, 3) float32 offset ray origins in the trace frame
+    occluders: np.ndarray  # (M, 3, 3) float64 world-space triangles that only block light
+    workers: int | None = None
+    seconds: float = 0.0  # what building these cost (a prediction's set-up time)
+    bvh_seconds: float | None = None  # what building the tracer cost, once built
+    _tracer: object = None
+
+    @classmethod
+    def build(cls, verts, tris, normals=None, occluders=None, workers=None) -> BakeInput:
+        t = time.perf_counter()
+        verts, tris = check_geometry(verts, tris)
+        n, valid = vertex_normals(verts, tris, normals)
+        scale = raytrace.edge_scale(verts, tris)
+        centre = raytrace.trace_centre(verts)
+        origins = raytrace.offset_origins(verts - centre, n, scale).astype(np.float32)
+        occ = np.zeros((0, 3, 3)) if occluders is None else np.asarray(occluders, np.float64).reshape(-1, 3, 3)
+        return cls(verts, tris, n, valid, face_normals(verts, tris), scale, centre, origins, occ, workers,
+                   time.perf_counter() - t)
+
+    @property
+    def V(self) -> int:
+        return self.verts.shape[0]
+
+    def tracer(self) -> raytrace.Tracer:
+        """Receivers and occluders in the trace frame (built once; first query builds the BVH)."""
+        if self._tracer is None:
+            t = time.perf_counter()
+            tris = (self.verts - self.centre)[self.tris].astype(np.float32)
+            if len(self.occluders):
+                tris = np.concatenate([tris, (self.occluders - self.centre).astype(np.float32)])
+            self._tracer = raytrace.Tracer(tris, self.workers)
+            self._tracer.occluded_here(self.origins[:1], np.float32([[0, 0, 1]]))  # build the BVH now
+            self.bvh_seconds = time.perf_counter() - t
+        return self._tracer
+
+    def with_occluders(self, occluders) -> BakeInput:
+        """The same receivers with other occluders (a new tracer; every derived array shared)."""
+        occ = np.zeros((0, 3, 3)) if occluders is None else np.asarray(occluders, np.float64).reshape(-1, 3, 3)
+        if occ.shape == self.occluders.shape and np.array_equal(occ, self.occluders):
+            return self
+        return dataclasses.replace(self, occluders=occ, _tracer=None, bvh_seconds=None)
+
+    def close(self) -> None:
+        """Stop the tracer's worker threads (it can be used again)."""
+        if self._tracer is not None:
+            self._tracer.close()

@@ -40,12 +40,26 @@ def check_writable(mesh, names) -> None:
 
 
 def remove_ours(mesh) -> None:
+    roles = color_roles(mesh)
     for name in owned_names(mesh):
         attr = mesh.attributes.get(name)
         if attr is not None:
             mesh.attributes.remove(attr)
     if META_KEY in mesh:
         del mesh[META_KEY]
+    set_color_roles(mesh, tuple(r if r in mesh.color_attributes else "" for r in roles))
+
+
+def color_roles(mesh) -> tuple:
+    """Which colour attribute the user paints (active) and renders (default), "" for none."""
+    return mesh.color_attributes.active_color_name, getattr(mesh.attributes, "default_color_name", "")
+
+
+def set_color_roles(mesh, roles) -> None:
+    active, default = roles
+    mesh.color_attributes.active_color_name = active  # "" leaves none active, as before
+    if hasattr(mesh.attributes, "default_color_name"):
+        mesh.attributes.default_color_name = default
 
 
 def read_meta(mesh) -> BakeMeta | None:
@@ -83,18 +97,13 @@ def write_transport(mesh, transport: np.ndarray, meta: BakeMeta) -> list:
                          f"{len(mesh.vertices)} vertices")
     if meta.attributes != names or meta.rgb != rgb or meta.K != K:
         raise ValueError(f"metadata of '{mesh.name}' does not describe the transport written")
-    colors = mesh.color_attributes
-    active, render = colors.active_color_name, colors.render_color_index
+    roles = color_roles(mesh)
     remove_ours(mesh)
     groups = packing.pack(transport)
     for name, group in zip(names, groups):
         attr = mesh.attributes.new(name, "FLOAT_COLOR", "POINT")
         attr.data.foreach_set("color", np.ascontiguousarray(group, np.float32).ravel())
-    # adding colour attributes must not change which one the user renders or paints
-    if active:
-        colors.active_color_name = active
-    if render >= 0 and render < len(colors):
-        colors.render_color_index = render
+    set_color_roles(mesh, roles)  # adding colour attributes must not change what is painted or rendered
     mesh[META_KEY] = meta.to_dict()
     mesh.update()
     return names

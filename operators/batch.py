@@ -175,12 +175,17 @@ def _drain(steps):
 
 
 def _stale_report(bpy, module, objects) -> None:
+    """Warn about existing bakes in the file that no longer match their scene."""
     attributes = importlib.import_module(f"{module}.operators.attributes")
     freshness = importlib.import_module(f"{module}.operators.freshness")
     depsgraph = bpy.context.evaluated_depsgraph_get()
     by_name = {o.name_full: o for o in bpy.data.objects}
     for obj in objects:
-        meta = attributes.read_meta(obj.data) if obj.type == "MESH" else None
+        try:
+            meta = attributes.read_meta(obj.data) if obj.type == "MESH" else None
+        except ValueError as exc:  # metadata of another version: say so, bake on
+            _log(f"warning: {exc}")
+            continue
         if meta is not None:
             for reason in freshness.stale_reasons(obj, meta.depends, depsgraph, by_name):
                 _log(f"warning: the existing bake of '{obj.name}' is out of date: {reason}")
@@ -199,8 +204,7 @@ def run(argv, user_dir: Path) -> int:
     objects = pick_objects(bpy, args.objects)
     if bpy.context.object is not None and bpy.context.object.mode != "OBJECT":
         bpy.ops.object.mode_set(mode="OBJECT")
-    if args.dry_run:
-        _stale_report(bpy, module, objects)
+    _stale_report(bpy, module, [o for o in bpy.data.objects if args.dry_run or o not in objects])
     try:
         job, params, notes = bake.prepare(bpy.context, objects, cfg, dry_run=args.dry_run)
     except ValueError as exc:

@@ -182,6 +182,42 @@ class PRT_OT_remove_shading(bpy.types.Operator):
         return {"FINISHED"}
 
 
-classes = (PRT_OT_assign_shading, PRT_OT_remove_shading)
+def in_use() -> dict:
+    """What PRT Bake has changed in this file and can give back: objects with PRT material
+    copies, Worlds turned by *Rotate World*."""
+    from .world_sync import BACKUP_KEY
+
+    return {"objects": [o for o in bpy.data.objects if o.type == "MESH" and o.library is None
+                        and has_prt_shading(o)],
+            "worlds": [w for w in bpy.data.worlds if BACKUP_KEY in w]}
+
+
+def restore_everything() -> tuple:
+    """Every object's original materials and every World as it was → (objects, worlds) restored."""
+    from .world_sync import restore_world
+
+    used = in_use()
+    for scene in bpy.data.scenes:
+        if getattr(scene, "prt", None) is not None and scene.prt.sync_world:
+            scene.prt["sync_world"] = False  # no update callback: the World is restored below
+    n_obj = sum(1 for o in used["objects"] if remove(o))
+    n_world = sum(1 for w in used["worlds"] if restore_world(w))
+    return n_obj, n_world
+
+
+class PRT_OT_restore_all(bpy.types.Operator):
+    """Give back every object's original materials and every World turned by Rotate World (bakes stay)"""
+
+    bl_idname = "prt.restore_all"
+    bl_label = "Restore Everything"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        n_obj, n_world = restore_everything()
+        self.report({"INFO"}, f"Restored the materials of {n_obj} object(s) and {n_world} World(s)")
+        return {"FINISHED"}
+
+
+classes = (PRT_OT_assign_shading, PRT_OT_remove_shading, PRT_OT_restore_all)
 
 register, unregister = bpy.utils.register_classes_factory(classes)

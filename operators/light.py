@@ -3,8 +3,8 @@
 Rotation convention: ``env_rotation`` (Euler XYZ) = ``R`` turns the environment by ``R``, so
 the light is ``L'(ω) = L(Rᵀ ω)`` with coefficients ``D(R) c`` (:mod:`prt_addon.rotation`).
 The World's Mapping node (POINT) shows ``L_img(M d)``; to keep the visible background in
-step, the Mapping rotation becomes ``M0 · Rᵀ`` where ``M0`` is the Mapping rotation the
-environment was projected with.
+step, *Rotate World* (:mod:`.world_sync`) sets the Mapping rotation to ``M0 · Rᵀ`` where
+``M0`` is the Mapping rotation the environment was projected with.
 
 Everything that shows the light — the viewport shader and the "PRT Shading" node groups —
 reads it from here; :func:`apply_light` pushes a change to both.
@@ -15,7 +15,7 @@ from __future__ import annotations
 import bpy
 import numpy as np
 from bpy.app.handlers import persistent
-from mathutils import Euler, Matrix
+from mathutils import Euler
 
 from ..prt_addon import rotation
 
@@ -55,47 +55,20 @@ def light_degree_warning(scene, bake_degree: int) -> str | None:
     return None
 
 
-def sync_world_mapping(scene) -> None:
-    """Turn the World's Mapping node with the lighting (adds one if there is none)."""
-    env = active_environment(scene)
-    world = scene.world
-    if env is None or world is None or world.node_tree is None:
-        return
-    tree = world.node_tree
-    tex = next((n for n in tree.nodes if n.bl_idname == "ShaderNodeTexEnvironment"), None)
-    if tex is None:
-        return
-    mapping = None
-    if tex.inputs["Vector"].is_linked:
-        node = tex.inputs["Vector"].links[0].from_node
-        mapping = node if node.bl_idname == "ShaderNodeMapping" else None
-        if mapping is None:
-            return  # a custom vector set-up: leave it alone
-    if mapping is None:
-        mapping = tree.nodes.new("ShaderNodeMapping")
-        mapping.name = mapping.label = "PRT Mapping"
-        coord = tree.nodes.new("ShaderNodeTexCoord")
-        coord.name = "PRT Texture Coordinate"
-        tree.links.new(coord.outputs["Generated"], mapping.inputs["Vector"])
-        tree.links.new(mapping.outputs["Vector"], tex.inputs["Vector"])
-        mapping.location = tex.location.x - 200, tex.location.y
-        coord.location = tex.location.x - 400, tex.location.y
-    M0 = np.array(env.get("mapping_rotation", np.eye(3).ravel().tolist()), dtype=np.float64).reshape(3, 3)
-    M = M0 @ rotation_matrix(scene).T
-    mapping.vector_type = "POINT"
-    mapping.inputs["Rotation"].default_value = Matrix(M.tolist()).to_euler("XYZ")
-
-
 def apply_light(scene) -> None:
     """Push the current light to the node groups and redraw the viewports."""
     from ..shaders import nodes
     from .redraw import tag_redraw
+    from .world_sync import restore_world, sync_world_mapping
 
     light = current_light(scene)
     if light is not None:
         nodes.update_light_values(light, scene.prt.exposure)
-        if scene.prt.sync_world:
-            sync_world_mapping(scene)
+    if scene.prt.sync_world and light is not None:
+        problem = sync_world_mapping(scene, active_environment(scene), rotation_matrix(scene))
+        scene.prt["sync_problem"] = problem or ""
+    elif not scene.prt.sync_world and scene.world is not None:
+        restore_world(scene.world)  # Rotate World off: the World as it was
     tag_redraw()
 
 

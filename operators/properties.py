@@ -135,10 +135,18 @@ class PRT_AP_preferences(bpy.types.AddonPreferences):
                                  description="Bake SH degree for new scenes")
 
     def draw(self, context):
+        from .display import in_use
+
         col = self.layout.column()
         col.prop(self, "worker_threads")
         col.prop(self, "default_samples")
         col.prop(self, "default_degree")
+        used = in_use()
+        if used["objects"] or used["worlds"]:
+            box = col.box()
+            box.label(text=f"PRT shading is in use on {len(used['objects'])} object(s), {len(used['worlds'])} "
+                           "World(s). Before disabling the add-on:", icon="ERROR")
+            box.operator("prt.restore_all", icon="LOOP_BACK")
 
 
 def preferences():

@@ -3,6 +3,7 @@
 import bpy
 
 from ..operators.attributes import read_meta
+from ..operators.display import in_use
 from ..operators.freshness import stale_reasons
 from ..operators.properties import settings_of
 from ..operators.scene_data import mesh_users, shared_mesh_message, topology_modifiers
@@ -146,6 +147,11 @@ class PRT_PT_display(_PRTPanel, bpy.types.Panel):
         row = col.row(align=True)
         row.operator("prt.assign_shading", icon="NODE_MATERIAL")
         row.operator("prt.remove_shading", text="", icon="LOOP_BACK")
+        if settings.sync_world and settings.get("sync_problem"):
+            col.label(text=settings["sync_problem"], icon="ERROR")
+        used = in_use()
+        if used["objects"] or used["worlds"]:
+            col.operator("prt.restore_all", icon="LOOP_BACK")
         for name, why in viewport.problems().items():
             col.label(text=f"{name}: {why}", icon="ERROR")
 

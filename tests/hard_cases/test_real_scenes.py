@@ -353,3 +353,74 @@ def test_h38_black_bake_is_warned(scene, capsys):
     capsys.readouterr()
     bake(sphere, mode="SHADOWED", samples=16)
     assert "'Sphere' baked black under a white sky" in capsys.readouterr().out
+
+
+def test_h39_batch_summary_says_which_bakes_are_out_of_date(scene, tmp_path):
+    """H39: the batch script names the existing bakes of the file that no longer match their
+    scene (here: a baked plane moved after its bake), and bakes what it was asked to."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    uniform_world(scene)
+    plane = add_mesh("grid", size=2)
+    plane.name = "Old bake"
+    bake(plane, mode="SHADOWED", samples=8)
+    plane.location.x = 1.0
+    add_mesh("uv_sphere", location=(5, 0, 1)).name = "Ball"
+    path = tmp_path / "stale.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    env = {k: v for k, v in os.environ.items() if k != "BLENDER_USER_RESOURCES"}
+    batch = Path(__file__).resolve().parents[2] / "operators" / "batch.py"
+    run = subprocess.run([sys.executable, str(batch), str(path), "--objects", "Ball", "--samples", "8"],
+                         capture_output=True, text=True, env=env, timeout=300)
+    assert run.returncode == 0, run.stderr
+    assert "the existing bake of 'Old bake' is out of date: moved, rotated or scaled" in run.stderr
+
+
+def test_h40_viewport_shows_each_material_and_falls_back_in_degree(scene, addon):
+    """H40: the viewport shows a red/blue two-material mesh red and blue, face by face (mono bake
+    × each corner's material colour, exactly at face centres ≤ 1e-5), and draws a degree-4 RGB bake
+    at degree 3 (saying so) instead of refusing it — as the node group does."""
+    import gpu
+
+    if bpy.app.version < (5, 2, 0) or not hasattr(gpu, "init"):
+        pytest.skip("the gpu module cannot draw in background before Blender 5.2")
+    try:
+        gpu.init()
+    except Exception as exc:  # noqa: BLE001
+        pytest.skip(f"gpu.init() failed: {exc}")
+    overlay, viewport = addon.sub("operators.overlay"), addon.sub("shaders.viewport")
+    uniform_world(scene)
+    bpy.ops.prt.project_world()
+    plane = add_mesh("grid", x_subdivisions=3, y_subdivisions=2, size=2)  # 2 × 1 faces
+    for name, rgb in (("Red", (1, 0, 0, 1)), ("Blue", (0, 0, 1, 1))):
+        mat = bpy.data.materials.new(name)
+        if bpy.app.version < (5, 0, 0):
+            mat.use_nodes = True
+        mat.node_tree.nodes["Principled BSDF"].inputs["Base Color"].default_value = rgb
+        plane.data.materials.append(mat)
+    for poly in plane.data.polygons:
+        poly.material_index = 0 if poly.center.x < 0 else 1
+    bake(plane, mode="UNSHADOWED", degree=2)  # unoccluded under white: transport × light = 1
+
+    def draw(objs):
+        off = gpu.types.GPUOffScreen(64, 64, format="RGBA32F")
+        with off.bind():
+            fb = gpu.state.active_framebuffer_get()
+            fb.clear(color=(0.0, 0.0, 0.0, 0.0), depth=1.0)
+            deps = bpy.context.evaluated_depsgraph_get()
+            proj = np.array([[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, -0.05, 0], [0, 0, 0, 1.0]])
+            n = overlay.draw_objects([o.evaluated_get(deps) for o in objs], scene, proj)
+            px = np.array(fb.read_color(0, 0, 64, 64, 4, 0, "FLOAT").to_list()).reshape(64, 64, 4)
+        off.free()
+        return n, px
+
+    n, px = draw([plane])
+    assert n == 1
+    np.testing.assert_allclose(px[32, 16, :3], [1, 0, 0], atol=1e-5)  # left face: red
+    np.testing.assert_allclose(px[32, 48, :3], [0, 0, 1], atol=1e-5)  # right face: blue
+    bake(plane, mode="INTERREFLECTED", degree=4, samples=8)
+    n, _ = draw([plane])
+    assert n == 1 and "shown at degree 3 of 4" in viewport.problems()[plane.name]

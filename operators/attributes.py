@@ -50,6 +50,11 @@ def remove_ours(mesh) -> None:
     set_color_roles(mesh, tuple(r if r in mesh.color_attributes else "" for r in roles))
 
 
+def domain_size(mesh, domain: str) -> int:
+    """Rows of a bake stored in ``domain``: one per vertex (POINT) or per face corner (CORNER)."""
+    return len(mesh.loops) if domain == "CORNER" else len(mesh.vertices)
+
+
 def color_roles(mesh) -> tuple:
     """Which colour attribute the user paints (active) and renders (default), "" for none."""
     return mesh.color_attributes.active_color_name, getattr(mesh.attributes, "default_color_name", "")
@@ -92,16 +97,16 @@ def write_transport(mesh, transport: np.ndarray, meta: BakeMeta) -> list:
     K = transport.shape[1]
     names = packing.attribute_names(K, rgb)
     check_writable(mesh, names)
-    if transport.shape[0] != len(mesh.vertices):
+    if transport.shape[0] != domain_size(mesh, meta.domain):
         raise ValueError(f"transport has {transport.shape[0]} rows, mesh '{mesh.name}' has "
-                         f"{len(mesh.vertices)} vertices")
+                         f"{domain_size(mesh, meta.domain)} in the {meta.domain.lower()} domain")
     if meta.attributes != names or meta.rgb != rgb or meta.K != K:
         raise ValueError(f"metadata of '{mesh.name}' does not describe the transport written")
     roles = color_roles(mesh)
     remove_ours(mesh)
     groups = packing.pack(transport)
     for name, group in zip(names, groups):
-        attr = mesh.attributes.new(name, "FLOAT_COLOR", "POINT")
+        attr = mesh.attributes.new(name, "FLOAT_COLOR", meta.domain)
         attr.data.foreach_set("color", np.ascontiguousarray(group, np.float32).ravel())
     set_color_roles(mesh, roles)  # adding colour attributes must not change what is painted or rendered
     mesh[META_KEY] = meta.to_dict()
@@ -110,8 +115,10 @@ def write_transport(mesh, transport: np.ndarray, meta: BakeMeta) -> list:
 
 
 def read_transport(obj):
-    """Decode an object's baked attributes: ``(T, meta)`` with T (V, K) or (V, K, 3) float32
+    """Decode an object's baked attributes: ``(T, meta)`` with T (N, K) or (N, K, 3) float32
     and ``meta`` the bake's metadata as a dict (:class:`prt_addon.bake_meta.BakeMeta` fields).
+    N is the vertex count when ``meta["domain"] == "POINT"``, and the face-corner count, in
+    Blender's loop order, when it is ``"CORNER"`` (meshes with split normals).
 
     Raises ``KeyError`` if the mesh holds no PRT bake or its attributes are missing, and
     :class:`BakeMetaError` (a ``ValueError``) for metadata this version cannot read.
@@ -120,7 +127,7 @@ def read_transport(obj):
     meta = read_meta(mesh)
     if meta is None:
         raise KeyError(f"'{mesh.name}' has no PRT bake")
-    V = len(mesh.vertices)
+    V = domain_size(mesh, meta.domain)
     groups = np.empty((len(meta.attributes), V * 4), np.float32)
     for i, name in enumerate(meta.attributes):
         attr = mesh.attributes.get(name)

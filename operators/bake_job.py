@@ -32,6 +32,7 @@ from .scene_data import (
     make_single_user,
     mesh_users,
     occluder_sources,
+    shading_nodes,
     shared_mesh_message,
     subdivision_notes,
 )
@@ -54,6 +55,7 @@ class BakeJob:
     sources: list  # scene_data.OccluderSource per shadow-casting source
     depends: list  # freshness record per receiver
     notes: list = field(default_factory=list)
+    nodes: list = field(default_factory=list)  # scene_data.ShadingNodes per receiver (None: per vertex)
     plan: planning.Plan | None = None
     workers: int | None = None  # ray-tracing threads (the preferences'; None: one per core)
     _inputs: dict = field(default_factory=dict)
@@ -160,7 +162,7 @@ def check_and_gather(context, objects, cfg: BakeSettings, *, dry_run: bool = Fal
         notes.append(f"'{obj.name}': {'would be ' if dry_run else ''}{done}")
     depsgraph = context.evaluated_depsgraph_get()
     interreflected = cfg.mode == "INTERREFLECTED"
-    parts, offsets, albedos, count = [], [], [], 0
+    parts, offsets, albedos, nodes, count = [], [], [], [], 0
     for o in meshes:
         notes += subdivision_notes(o)
         sources = albedo_mod.sources_for(o) if interreflected else []
@@ -168,6 +170,13 @@ def check_and_gather(context, objects, cfg: BakeSettings, *, dry_run: bool = Fal
                                 colors=albedo_mod.needed_attributes(sources))
         if not (dry_run and cfg.apply_modifiers):
             check_topology(o, arrays)
+        split = shading_nodes(arrays)  # hard edges: one bake node per (vertex, corner normal)
+        if split is not None and split.loop_node.size != len(o.data.loops) and not dry_run:
+            raise SceneDataError(f"'{o.name}': its modifiers change the face corners ({len(o.data.loops)} → "
+                                 f"{split.loop_node.size}), where its hard edges are stored; apply or disable "
+                                 "them (e.g. Triangulate) to bake it")
+        nodes.append(split)
+        arrays = split.node_arrays(arrays) if split is not None else arrays
         parts.append(arrays)
         offsets.append(count)
         count += arrays.verts.shape[0]
@@ -180,7 +189,7 @@ def check_and_gather(context, objects, cfg: BakeSettings, *, dry_run: bool = Fal
                    np.concatenate([p.tris + off for p, off in zip(parts, offsets)]),
                    np.concatenate([p.normals for p in parts]),
                    np.concatenate(albedos) if albedos else np.zeros((0, 3)), receivers, occ,
-                   _depends(meshes, occ, depsgraph), notes)
+                   _depends(meshes, occ, depsgraph), notes, nodes=nodes)
 
 
 def _depends(meshes, sources, depsgraph) -> list:
@@ -266,8 +275,10 @@ def commit(job: BakeJob, result: transport.BakeResult, params: dict, error: floa
     """Write every receiver's slice of the result (called only after a finished bake)."""
     kept = {s.name for s in job.kept_sources}
     stamp = time.strftime("%Y-%m-%d %H:%M:%S")
-    for obj, start, depends in zip(job.receivers, job.offsets, job.depends):
-        V = len(obj.data.vertices)
+    for obj, start, depends, part, split in zip(job.receivers, job.offsets, job.depends, job.parts, job.nodes):
+        rows = result.transport[start:start + part.verts.shape[0]]
+        if split is not None:
+            rows = rows[split.loop_node]  # every face corner gets its node's transport
         rgb = result.transport.ndim == 3
         meta = BakeMeta(
             mode=result.mode, degree=result.degree, rgb=rgb,
@@ -276,8 +287,8 @@ def commit(job: BakeJob, result: transport.BakeResult, params: dict, error: floa
             tolerance=params["tolerance"], seconds=round(result.seconds, 4), rays=result.rays,
             occluders=sorted(kept), error_estimate=-1.0 if error is None else float(error),
             plan=_object_plan(job.plan, obj.name), baked_at=stamp, bake_id=uuid.uuid4().hex,
-            depends=depends)
-        write_transport(obj.data, result.transport[start:start + V], meta)
+            depends=depends, domain="POINT" if split is None else "CORNER")
+        write_transport(obj.data, rows, meta)
 
 
 def summary(job: BakeJob, result: transport.BakeResult, error: float | None = None) -> str:

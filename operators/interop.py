@@ -52,7 +52,11 @@ class PRT_OT_export_games202(bpy.types.Operator):
         if T.ndim == 3:
             self.report({"WARNING"}, "GAMES202 transport is mono: exporting the mean of the RGB transport")
         arrays = evaluated_mesh(obj, context.evaluated_depsgraph_get())
-        pos, per_corner = games202.corners(arrays.verts, arrays.tris, games202.mono_transport(T))
+        mono = games202.mono_transport(T)
+        if meta.get("domain") == "CORNER":  # stored per face corner already (hard edges)
+            pos, per_corner = arrays.verts[arrays.tris.reshape(-1)], mono[arrays.tri_loops.reshape(-1)]
+        else:
+            pos, per_corner = games202.corners(arrays.verts, arrays.tris, mono)
         games202.write_light(os.path.join(folder, "light.txt"), light)
         games202.write_transport(os.path.join(folder, "transport.txt"), per_corner)
         games202.write_obj(os.path.join(folder, "mesh.obj"), pos)

@@ -71,17 +71,24 @@ def _mesh_arrays(obj_eval, needs_uv: bool, colors) -> MeshArrays:
     return MeshArrays(obj_eval, verts, tris, np.zeros((0, 3)), mats, uv, loops, corner_colors)
 
 
-def _builder(obj_eval, names, rgb):
-    """The item's array builder: indexed per vertex, or per corner where albedo varies at a vertex."""
+def _builder(obj_eval, names, rgb, domain):
+    """The item's array builder: indexed per vertex, or per corner where albedo varies at a vertex
+    or the bake is stored per face corner (hard edges)."""
     def build():
         original = obj_eval.original
         sources = [] if rgb else albedo_mod.sources_for(original)
         arrays = _mesh_arrays(obj_eval, any(s.kind == "image" for s in sources),
                               albedo_mod.needed_attributes(sources))
         V, tris = arrays.verts.shape[0], arrays.tris
-        groups = np.empty((len(names), V, 4), np.float32)
+        rows = len(obj_eval.data.loops) if domain == "CORNER" else V
+        groups = np.empty((len(names), rows, 4), np.float32)
         for i, name in enumerate(names):
             obj_eval.data.attributes[name].data.foreach_get("color", groups[i].reshape(-1))
+        if domain == "CORNER":
+            corner = (np.ones((tris.shape[0], 3, 3), np.float32) if rgb else
+                      albedo_mod.corner_albedo(original, arrays, sources, []).astype(np.float32))
+            flat = arrays.tri_loops.ravel()
+            return (arrays.verts[tris.ravel()], np.ascontiguousarray(groups[:, flat]), corner.reshape(-1, 3), None)
         if rgb:
             return arrays.verts, groups, np.ones((V, 3), np.float32), tris.astype(np.int32)
         corner = albedo_mod.corner_albedo(original, arrays, sources, []).astype(np.float32)
@@ -119,10 +126,10 @@ def draw_item(obj_eval, scene):
     names = meta.attributes[:packing.attribute_count(sh.sh_count(degree), meta.rgb)]
     note = (f"shown at degree {degree} of {meta.degree} (viewport attribute limit)" if degree < meta.degree
             else "")
-    key = (meta.bake_id, degree, len(obj_eval.data.vertices), len(obj_eval.data.polygons),
+    key = (meta.bake_id, degree, meta.domain, len(obj_eval.data.vertices), len(obj_eval.data.polygons),
            _material_key(original), scene.frame_current if _deforms(original, scene) else None)
     return viewport.DrawItem(original.as_pointer(), original.name, key, obj_eval.matrix_world.copy(), degree,
-                             meta.rgb, _builder(obj_eval, names, meta.rgb), note)
+                             meta.rgb, _builder(obj_eval, names, meta.rgb, meta.domain), note)
 
 
 def draw_objects(objects, scene, view_projection) -> int:

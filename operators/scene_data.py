@@ -25,6 +25,41 @@ class MeshArrays:
     corner_uv: np.ndarray | None = None  # (T, 3, 2) active UV of each triangle corner
     tri_loops: np.ndarray | None = None  # (T, 3) loop index of each triangle corner
     corner_colors: dict | None = None  # attribute name → (T, 3, 3) linear RGB per corner
+    corner_normals: np.ndarray | None = None  # (L, 3) unit world-space normal of each face corner
+    loop_vertex: np.ndarray | None = None  # (L,) vertex of each face corner (Blender's loop order)
+
+
+@dataclass
+class ShadingNodes:
+    """The distinct (vertex, shading normal) pairs of a mesh with split normals (hard edges, flat
+    faces, custom normals): each is baked once and stored on every face corner that has it."""
+
+    node_vertex: np.ndarray  # (N,) vertex of each node
+    node_normal: np.ndarray  # (N, 3) its unit normal
+    loop_node: np.ndarray  # (L,) node of each face corner
+
+    def node_arrays(self, arrays: "MeshArrays") -> "MeshArrays":
+        """``arrays`` with the nodes as its vertices: positions repeated, triangles through the
+        corners' nodes (same surface; a ray hitting a face gathers from that face's corners)."""
+        return MeshArrays(arrays.obj, arrays.verts[self.node_vertex], self.loop_node[arrays.tri_loops],
+                          self.node_normal, arrays.tri_material, arrays.corner_uv, arrays.tri_loops,
+                          arrays.corner_colors, arrays.corner_normals, arrays.loop_vertex)
+
+
+NORMAL_SPLIT = 1e-5  # corner normals closer than this to their vertex normal are the same normal
+
+
+def shading_nodes(arrays: MeshArrays) -> ShadingNodes | None:
+    """The mesh's shading nodes, or None when every corner has its vertex's normal (point domain)."""
+    if arrays.corner_normals is None or arrays.loop_vertex is None or arrays.loop_vertex.size == 0:
+        return None
+    vn = arrays.normals[arrays.loop_vertex]
+    if np.abs(arrays.corner_normals - vn).max() <= NORMAL_SPLIT:
+        return None
+    key = np.column_stack([arrays.loop_vertex.astype(np.float64), np.round(arrays.corner_normals, 6)])
+    _, first, loop_node = np.unique(key, axis=0, return_index=True, return_inverse=True)
+    loop_node = loop_node.reshape(-1)
+    return ShadingNodes(arrays.loop_vertex[first], arrays.corner_normals[first], loop_node)
 
 
 def _foreach(seq, attr, dtype, width):
@@ -56,6 +91,20 @@ def world_transform(matrix) -> tuple:
     return A, M[:3, 3], np.linalg.inv(A).T, bool(np.linalg.det(A) < 0)
 
 
+def _unit(v: np.ndarray) -> np.ndarray:
+    length = np.linalg.norm(v, axis=1, keepdims=True)
+    return np.divide(v, length, out=np.zeros_like(v), where=length > 0)
+
+
+def _corner_normals(me):
+    """Blender's face-corner normals (flat faces, sharp edges, Smooth by Angle, custom normals)
+    and each corner's vertex; (None, None) where this Blender has no ``corner_normals``."""
+    if not hasattr(me, "corner_normals") or len(me.loops) == 0:
+        return None, None
+    normals = _foreach(me.corner_normals, "vector", np.float32, 3).astype(np.float64)
+    return normals, _foreach(me.loops, "vertex_index", np.int32, 1).astype(np.int64)
+
+
 def evaluated_mesh(obj, depsgraph, *, with_uv: bool = False, colors=()) -> MeshArrays:
     """The object's evaluated (modifiers applied) mesh as world-space arrays.
 
@@ -79,14 +128,15 @@ def evaluated_mesh(obj, depsgraph, *, with_uv: bool = False, colors=()) -> MeshA
             values = _corner_colors(me, name, tris, tri_loops)
             if values is not None:
                 corner_colors[name] = values
+        corner_normals, loop_vertex = _corner_normals(me)
     finally:
         obj_eval.to_mesh_clear()
     A, t, N, mirrored = world_transform(obj_eval.matrix_world)
     verts = verts @ A.T + t
-    normals = normals @ N.T
-    length = np.linalg.norm(normals, axis=1, keepdims=True)
-    normals = np.divide(normals, length, out=np.zeros_like(normals), where=length > 0)
-    arrays = MeshArrays(obj, verts, tris, normals, tri_material, corner_uv, tri_loops, corner_colors)
+    normals = _unit(normals @ N.T)
+    corner_normals = None if corner_normals is None else _unit(corner_normals @ N.T)
+    arrays = MeshArrays(obj, verts, tris, normals, tri_material, corner_uv, tri_loops, corner_colors,
+                        corner_normals, loop_vertex)
     return reverse_winding(arrays) if mirrored else arrays
 
 

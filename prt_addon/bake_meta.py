@@ -4,7 +4,8 @@ Stored by the glue as the mesh ID property ``prt_bake`` (a plain dict, :meth:`Ba
 and read back with :meth:`BakeMeta.from_dict`, which refuses a layout it cannot decode with a
 message saying what to do (an old or foreign bake never becomes a wrong picture).
 
-``depends`` records what the bake depended on, for the stale-bake check: the receiver's world
+``domain``: ``"POINT"`` (one row per vertex) or ``"CORNER"`` (one per face corner, for meshes
+with split normals). ``depends`` records what the bake depended on, for the stale-bake check: the receiver's world
 matrix (16 floats, row-major) and geometry digest, and one digest of the occluders' state.
 """
 
@@ -67,6 +68,9 @@ class BakeMeta:
         except TypeError as exc:
             raise BakeMetaError(f"{where}the PRT bake metadata is incomplete ({exc}): clear it and bake "
                                 "again") from None
+        if meta.domain not in ("POINT", "CORNER"):
+            raise BakeMetaError(f"{where}the PRT bake is stored in an unknown domain {meta.domain!r}: clear it "
+                                "and bake again")
         expected = packing.attribute_names(meta.K, meta.rgb)
         if list(meta.attributes) != expected:
             raise BakeMetaError(f"{where}the PRT bake lists attributes {list(meta.attributes)}, its layout "

@@ -238,6 +238,7 @@ def test_predict_then_bake_reports_time_and_noise(scene):
 def test_planner_in_the_operator_skips_a_convex_object_and_distant_occluders(scene, core):
     uniform_world(scene)
     sphere = add_mesh("uv_sphere", segments=32, ring_count=16, location=(0, 0, 5))
+    bpy.ops.object.shade_smooth()  # one normal per vertex: baked per vertex
     below = add_mesh("cube", location=(0, 0, -5))  # can shadow the sphere's lower half
     select_only(sphere)
     assert bpy.ops.prt.bake(mode="SHADOWED", samples=64) == {"FINISHED"}

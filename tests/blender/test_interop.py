@@ -25,20 +25,26 @@ def _write_faces(envmap, folder, faces):
         envmap.save_image(folder / f"{name}.exr", img)
 
 
-def test_export_games202_then_import_the_light(scene, mods, tmp_path):
+@pytest.mark.parametrize("smooth", [True, False])
+def test_export_games202_then_import_the_light(scene, mods, tmp_path, smooth):
+    """The exported transport is ours at every triangle corner: through the vertices of a smooth
+    (point-domain) bake, through the face corners of a flat-shaded (corner-domain) one."""
     uniform_world(scene, (0.3, 0.5, 0.9))
     bpy.ops.prt.project_world()
     plane = add_mesh("grid", x_subdivisions=3, y_subdivisions=3, size=2)
     monkey = add_mesh("monkey", location=(0, 0, 1))
+    if smooth:
+        bpy.ops.object.shade_smooth()
     select_only(plane, monkey)
     bpy.ops.prt.bake(mode="SHADOWED", samples=32)
     select_only(monkey)
     assert bpy.ops.prt.export_games202(directory=str(tmp_path)) == {"FINISHED"}
     T = mods.games202.read_transport(tmp_path / "transport.txt")
     assert T.shape == (3 * len(monkey.data.loop_triangles), 9)
-    ours = mods.ops.read_transport(monkey)[0]
-    tris = np.array([tri.vertices[:] for tri in monkey.data.loop_triangles]).reshape(-1)
-    np.testing.assert_allclose(T, ours[tris], atol=1e-6)
+    ours, meta = mods.ops.read_transport(monkey)
+    assert meta["domain"] == ("POINT" if smooth else "CORNER")
+    index = [tri.vertices[:] if smooth else tri.loops[:] for tri in monkey.data.loop_triangles]
+    np.testing.assert_allclose(T, ours[np.array(index).reshape(-1)], atol=1e-6)
     assert bpy.ops.prt.import_games202_light(filepath=str(tmp_path / "light.txt")) == {"FINISHED"}
     imported = scene.prt.environments[scene.prt.active_environment].get_coeffs()
     np.testing.assert_allclose(imported, scene.prt.environments[0].get_coeffs(), atol=1e-7)

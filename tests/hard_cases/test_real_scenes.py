@@ -338,7 +338,8 @@ def test_h37_subdivision_levels_that_differ_are_said(scene, capsys, read):
     capsys.readouterr()
     bake(cube, mode="SHADOWED", samples=8)
     assert "'Subdivision' is level 0 in the viewport and 2 in renders" in capsys.readouterr().out
-    assert read(cube)[0].shape[0] == 8
+    T, meta = read(cube)
+    assert meta["domain"] == "CORNER" and T.shape[0] == len(cube.data.loops) == 24  # the cage's corners
 
 
 def test_h38_black_bake_is_warned(scene, capsys):

@@ -7,7 +7,14 @@ _modules = (properties, light, project, bake, clear, display, interop, overlay)
 
 
 def register():
+    import bpy
+
+    from .reporting import report_errors
+
     for module in _modules:
+        for cls in getattr(module, "classes", ()):
+            if issubclass(cls, bpy.types.Operator):
+                report_errors(cls)
         module.register()
 
 

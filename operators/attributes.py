@@ -1,11 +1,18 @@
 """Baked transport ↔ mesh attributes, with metadata, following :mod:`prt_addon.packing`.
 
 Metadata lives in the mesh ID property ``prt_bake``: a :class:`prt_addon.bake_meta.BakeMeta`
-as a dict (the one schema; :func:`read_meta` checks it). Only attributes listed there are
-ours: any other attribute with one of our names is the user's and is never overwritten.
+as a dict (the one schema; :func:`read_meta` checks it).
+
+Ownership does not depend on the metadata surviving (a join keeps only the active object's
+ID properties): every bake also writes the internal point attribute ``.prt_owner`` (INT, the value
+:data:`OWNER_MARK` on every vertex). Where it exists, every ``_prt_<n>`` colour attribute is
+ours, and the vertices that do not carry the mark came from somewhere else (a join). Any other
+attribute with one of our names is the user's and is never overwritten.
 """
 
 from __future__ import annotations
+
+import re
 
 import numpy as np
 
@@ -13,6 +20,9 @@ from ..prt_addon import packing
 from ..prt_addon.bake_meta import BakeMeta, BakeMetaError
 
 META_KEY = "prt_bake"
+OWNER = ".prt_owner"  # internal (dot) name: hidden in the UI, not exported, kept by join and save
+OWNER_MARK = 0x50525442  # "PRTB"
+_OUR_NAME = re.compile(re.escape(packing.PREFIX) + r"\d+$")
 
 
 class AttributeConflict(ValueError):
@@ -24,9 +34,30 @@ def is_baked(obj) -> bool:
     return obj.type == "MESH" and META_KEY in obj.data
 
 
+def has_ours(obj) -> bool:
+    """Does ``obj`` hold anything PRT Bake wrote (a bake, or attributes left by a join)?"""
+    return obj.type == "MESH" and (META_KEY in obj.data or OWNER in obj.data.attributes)
+
+
+def owner_marks(mesh) -> np.ndarray | None:
+    """Per vertex: does it carry our ownership mark? None if the mesh has no ``.prt_owner``."""
+    attr = mesh.attributes.get(OWNER)
+    if attr is None or attr.data_type != "INT" or attr.domain != "POINT":
+        return None
+    values = np.empty(len(attr.data), np.int32)
+    attr.data.foreach_get("value", values)
+    return values == OWNER_MARK
+
+
 def owned_names(mesh) -> list:
+    """Every attribute of ours on ``mesh``: those the metadata lists and, where the ownership
+    attribute exists, every ``_prt_<n>`` colour attribute and the ownership attribute itself."""
     meta = mesh.get(META_KEY)
-    return list(meta.get("attributes", [])) if meta is not None else []
+    names = list(meta.get("attributes", [])) if meta is not None else []
+    if owner_marks(mesh) is not None:
+        names += [a.name for a in mesh.attributes if _OUR_NAME.match(a.name) and a.data_type == "FLOAT_COLOR"]
+        names.append(OWNER)
+    return list(dict.fromkeys(names))
 
 
 def check_writable(mesh, names) -> None:
@@ -78,13 +109,19 @@ def read_meta(mesh) -> BakeMeta | None:
 
 
 def meta_problem(mesh) -> str | None:
-    """Why ``mesh``'s bake cannot be used (unreadable metadata, missing attributes), or None."""
+    """Why ``mesh``'s bake cannot be used (unreadable metadata, a join, missing attributes), or None."""
     try:
         meta = read_meta(mesh)
     except BakeMetaError as exc:
         return str(exc)
+    marks = owner_marks(mesh)
     if meta is None:
-        return "not baked"
+        return ("holds PRT attributes without a bake (joined into an object that was not baked): "
+                "Clear PRT Bake removes them" if marks is not None else "not baked")
+    if meta.rows and domain_size(mesh, meta.domain) != meta.rows or (marks is not None and not marks.all()):
+        return ("its geometry was joined or edited after the bake (the bake covers "
+                f"{meta.rows:,} {'corners' if meta.domain == 'CORNER' else 'vertices'}, the mesh has "
+                f"{domain_size(mesh, meta.domain):,}): Clear PRT Bake and bake again")
     missing = [n for n in meta.attributes if n not in mesh.attributes]
     if missing:
         return f"its baked attribute(s) {', '.join(missing)} are missing: bake again"
@@ -108,6 +145,8 @@ def write_transport(mesh, transport: np.ndarray, meta: BakeMeta) -> list:
     for name, group in zip(names, groups):
         attr = mesh.attributes.new(name, "FLOAT_COLOR", meta.domain)
         attr.data.foreach_set("color", np.ascontiguousarray(group, np.float32).ravel())
+    owner = mesh.attributes.new(OWNER, "INT", "POINT")
+    owner.data.foreach_set("value", np.full(len(mesh.vertices), OWNER_MARK, np.int32))
     set_color_roles(mesh, roles)  # adding colour attributes must not change what is painted or rendered
     mesh[META_KEY] = meta.to_dict()
     mesh.update()
@@ -127,6 +166,9 @@ def read_transport(obj):
     meta = read_meta(mesh)
     if meta is None:
         raise KeyError(f"'{mesh.name}' has no PRT bake")
+    problem = meta_problem(mesh)
+    if problem and "missing" not in problem:
+        raise KeyError(f"'{mesh.name}': {problem}")
     V = domain_size(mesh, meta.domain)
     groups = np.empty((len(meta.attributes), V * 4), np.float32)
     for i, name in enumerate(meta.attributes):
@@ -135,3 +177,18 @@ def read_transport(obj):
             raise KeyError(f"'{mesh.name}': baked attribute '{name}' is missing")
         attr.data.foreach_get("color", groups[i])
     return packing.unpack(groups.reshape(-1, V, 4), meta.K, meta.rgb), meta.to_dict()
+
+
+def renew_copied_bake_ids(meshes) -> int:
+    """Give every copy of a baked mesh (Duplicate, copy-paste, append twice) its own bake id; the
+    first mesh (by name) keeps the id. Returns how many ids changed."""
+    import uuid
+
+    seen, changed = set(), 0
+    for mesh in sorted((m for m in meshes if META_KEY in m and m.library is None), key=lambda m: m.name):
+        bake_id = mesh[META_KEY].get("bake_id", "")
+        if bake_id in seen:
+            mesh[META_KEY]["bake_id"] = uuid.uuid4().hex
+            changed += 1
+        seen.add(bake_id)
+    return changed

@@ -287,7 +287,7 @@ def commit(job: BakeJob, result: transport.BakeResult, params: dict, error: floa
             tolerance=params["tolerance"], seconds=round(result.seconds, 4), rays=result.rays,
             occluders=sorted(kept), error_estimate=-1.0 if error is None else float(error),
             plan=_object_plan(job.plan, obj.name), baked_at=stamp, bake_id=uuid.uuid4().hex,
-            depends=depends, domain="POINT" if split is None else "CORNER")
+            depends=depends, domain="POINT" if split is None else "CORNER", rows=rows.shape[0])
         write_transport(obj.data, rows, meta)
 
 

@@ -21,7 +21,7 @@ from bpy.app.handlers import persistent
 from ..prt_addon import packing, sh
 from ..shaders import budgets, viewport
 from . import albedo as albedo_mod
-from .attributes import meta_problem, read_meta
+from .attributes import meta_problem, read_meta, renew_copied_bake_ids
 from .redraw import tag_redraw  # noqa: F401  (part of this module's interface)
 from .scene_data import MeshArrays, _corner_colors, _foreach
 
@@ -185,6 +185,8 @@ def _on_depsgraph(scene, depsgraph):
     for update in depsgraph.updates:
         if update.is_updated_geometry and isinstance(update.id, bpy.types.Object):
             viewport.forget(update.id.original.as_pointer())
+    if depsgraph.id_type_updated("MESH"):
+        renew_copied_bake_ids(bpy.data.meshes)  # a duplicate is its own bake (stale where it moved)
     sync_handler()
 
 

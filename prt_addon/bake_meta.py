@@ -42,6 +42,7 @@ class BakeMeta:
     baked_at: str = ""
     bake_id: str = ""
     domain: str = "POINT"
+    rows: int = 0  # vertices (POINT) or face corners (CORNER) baked; 0: not recorded (v1)
     depends: dict = field(default_factory=dict)
     layout: str = packing.LAYOUT
     version: int = VERSION

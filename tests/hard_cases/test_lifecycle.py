@@ -1,0 +1,259 @@
+"""Baked objects survive what artists do to them (H54…): join, link, empty, deform, duplicate,
+scenes, add-on reloads — each asserting the right number or message and that nothing of the
+user's changed."""
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+import addon_utils  # noqa: E402  (importable only after bpy)
+from bpy_scenes import add_mesh, blend_state, new_material, select_only, uniform_world  # noqa: E402
+
+
+@pytest.fixture
+def m(addon):
+    class M:
+        attributes = addon.sub("operators.attributes")
+        overlay = addon.sub("operators.overlay")
+        viewport = addon.sub("shaders.viewport")
+        read = addon.sub("operators").read_transport
+        panels = addon.sub("panels")
+        nodes = addon.sub("shaders.nodes")
+        light = addon.sub("operators.light")
+    return M
+
+
+def bake(*objs, **kw):
+    select_only(*objs)
+    kw.setdefault("samples", 8)
+    assert bpy.ops.prt.bake(**kw) == {"FINISHED"}
+
+
+def ours(obj):
+    return sorted(a.name for a in obj.data.attributes if a.name.startswith("_prt_"))
+
+
+def test_h54_join_never_mixes_bakes_and_everything_of_ours_stays_removable(scene, m):
+    """H54: joining a shadowed mono bake (active) with an interreflected RGB one and an unbaked
+    object gives 'joined or edited after the bake' (nothing drawn or read as a bake), Clear removes
+    every attribute of ours, and the joined object bakes again; joining into an unbaked active
+    object leaves attributes Clear can still remove (they were stuck before)."""
+    uniform_world(scene)
+    a, b = add_mesh("uv_sphere", location=(0, 0, 1)), add_mesh("cube", location=(3, 0, 1))
+    c = add_mesh("cone", location=(-3, 0, 1))
+    bake(b, mode="INTERREFLECTED", degree=2)
+    bake(a, mode="SHADOWED", degree=2)
+    select_only(a, b, c)
+    bpy.ops.object.join()
+    joined = bpy.context.active_object
+    assert "joined or edited" in m.attributes.meta_problem(joined.data)
+    with pytest.raises(KeyError, match="joined or edited"):
+        m.read(joined)
+    select_only(joined)
+    assert bpy.ops.prt.clear_bake() == {"FINISHED"}
+    assert ours(joined) == [] and "prt_bake" not in joined.data
+    bake(joined, mode="SHADOWED")
+    assert m.read(joined)[0].shape[0] in (len(joined.data.vertices), len(joined.data.loops))
+
+    d, e = add_mesh("cube", location=(0, 5, 1)), add_mesh("cube", location=(3, 5, 1))
+    bake(e, mode="INTERREFLECTED", degree=1)
+    select_only(d, e)
+    bpy.context.view_layer.objects.active = d  # the unbaked one is active
+    bpy.ops.object.join()
+    assert "prt_bake" not in d.data and ours(d)
+    assert "without a bake" in m.attributes.meta_problem(d.data)
+    select_only(d)
+    assert bpy.ops.prt.clear_bake() == {"FINISHED"}
+    assert ours(d) == []
+
+
+def test_h55_linked_object_with_a_material_is_refused_cleanly(scene, tmp_path):
+    """H55: *Use PRT in Renders* on a linked object with a material: refused with a message (it
+    raised an AttributeError and left an orphan copy before); nothing changes."""
+    uniform_world(scene)
+    plane = add_mesh("grid", size=2)
+    plane.name = "Lib plane"
+    plane.data.materials.append(new_material("Lib paint"))
+    bake(plane, mode="SHADOWED")
+    lib = tmp_path / "lib.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(lib))
+    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
+    with bpy.data.libraries.load(str(lib), link=True) as (src, dst):
+        dst.objects = ["Lib plane"]
+    bpy.context.scene.collection.objects.link(dst.objects[0])
+    select_only(dst.objects[0])
+    before = blend_state()
+    with pytest.raises(RuntimeError, match="linked library data"):
+        bpy.ops.prt.assign_shading()
+    assert blend_state() == before and len(bpy.data.materials) == 1
+
+
+def _draw(m, scene, objs):
+    import gpu
+
+    if bpy.app.version < (5, 2, 0) or not hasattr(gpu, "init"):
+        pytest.skip("the gpu module cannot draw in background before Blender 5.2")
+    gpu.init()
+    off = gpu.types.GPUOffScreen(16, 16, format="RGBA32F")
+    with off.bind():
+        deps = bpy.context.evaluated_depsgraph_get()
+        proj = np.diag([0.2, 0.2, -0.05, 1.0])
+        n = m.overlay.draw_objects([o.evaluated_get(deps) for o in objs], scene, proj)
+    off.free()
+    return n
+
+
+def test_h56_one_broken_object_never_hides_the_others(scene, m):
+    """H56: of N baked objects, one whose evaluated mesh is empty (a Mask modifier on an empty
+    vertex group) is reported in the panel and the other N − 1 are still drawn."""
+    uniform_world(scene)
+    bpy.ops.prt.project_world()
+    objs = [add_mesh("uv_sphere", location=(3 * i, 0, 0)) for i in range(4)]
+    bake(*objs, mode="UNSHADOWED")
+    broken = objs[1]
+    broken.vertex_groups.new(name="Nothing")
+    mask = broken.modifiers.new("Mask", "MASK")
+    mask.vertex_group = "Nothing"
+    assert _draw(m, scene, objs) == len(objs) - 1
+    assert broken.name in m.viewport.problems()
+
+
+def test_h57_deformation_follows_the_pose_and_makes_the_bake_stale(scene, m):
+    """H57: a keyframed shape key moves the mesh: the viewport batch is rebuilt on frame change
+    (it stayed in the first pose before) and the bake reports its geometry changed."""
+    uniform_world(scene)
+    bpy.ops.prt.project_world()
+    cube = add_mesh("cube")
+    cube.shape_key_add(name="Basis")
+    key = cube.shape_key_add(name="Lift")
+    for v in key.data:
+        v.co.z += 1.0
+    key.value = 0.0
+    key.keyframe_insert("value", frame=1)
+    key.value = 1.0
+    key.keyframe_insert("value", frame=10)
+    scene.frame_set(1)
+    bake(cube, mode="UNSHADOWED")  # in the rest pose
+    assert m.panels.stale(cube, m.attributes.read_meta(cube.data), bpy.context) == []
+    _draw(m, scene, [cube])
+    first = m.viewport._batches[cube.as_pointer()][0]
+    scene.frame_set(10)
+    _draw(m, scene, [cube])
+    assert m.viewport._batches[cube.as_pointer()][0] != first
+    meta = m.attributes.read_meta(cube.data)
+    assert "its geometry changed (edit, modifier or deformation)" in m.panels.stale(cube, meta, bpy.context)
+
+
+def test_h58_viewport_cache_is_keyed_by_identity_not_name(scene, m, tmp_path):
+    """H58: a linked 'A' next to a local 'A' are two cache entries (the same name drew the wrong
+    geometry before)."""
+    uniform_world(scene)
+    small = add_mesh("uv_sphere", radius=0.5)
+    small.name = "A"
+    bake(small, mode="UNSHADOWED")
+    lib = tmp_path / "lib.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(lib))
+    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
+    scene = bpy.context.scene
+    uniform_world(scene)
+    bpy.ops.prt.project_world()
+    big = add_mesh("cube", size=3)
+    big.name = "A"
+    bake(big, mode="UNSHADOWED")
+    with bpy.data.libraries.load(str(lib), link=True) as (src, dst):
+        dst.objects = ["A"]
+    scene.collection.objects.link(dst.objects[0])
+    m.viewport.clear_cache()
+    assert _draw(m, scene, [big, dst.objects[0]]) == 2
+    assert {big.as_pointer(), dst.objects[0].as_pointer()} <= set(m.viewport._batches)
+
+
+def test_h59_baking_never_changes_the_active_or_render_colour_attribute(scene):
+    """H59: a mesh with no colour attribute still has none active and none for rendering after a
+    bake (``_prt_0`` became both before, so Color Attribute nodes rendered PRT data)."""
+    uniform_world(scene)
+    plane = add_mesh("grid", size=2)
+    bake(plane, mode="SHADOWED")
+    assert plane.data.color_attributes.active_color_name == ""
+    assert getattr(plane.data.attributes, "default_color_name", "") == ""
+    col = plane.data.color_attributes.new("Paint", "BYTE_COLOR", "CORNER")
+    plane.data.color_attributes.active_color = col
+    plane.data.attributes.default_color_name = "Paint"
+    bake(plane, mode="SHADOWED")
+    assert plane.data.color_attributes.active_color_name == "Paint"
+    assert plane.data.attributes.default_color_name == "Paint"
+
+
+def test_h60_display_follows_the_settings_of_every_scene(scene, m, addon):
+    """H60: with *PRT Display* on, disabling and re-enabling the add-on, or switching to another
+    scene whose display is on, leaves a draw handler in place (the toggle read ON with nothing
+    drawn before)."""
+    scene.prt.display = True
+    assert m.overlay.has_handler()
+    addon_utils.disable(addon.module_name, default_set=True)
+    addon_utils.enable(addon.module_name, default_set=True)
+    overlay = addon.sub("operators.overlay")
+    assert bpy.context.scene.prt.display and overlay.has_handler()
+    other = bpy.data.scenes.new("Other")
+    other.prt.display = True
+    scene.prt.display = False
+    assert overlay.has_handler()  # the other scene still shows PRT
+    other.prt.display = False
+    assert not overlay.has_handler()
+
+
+def test_h61_property_updates_act_on_the_scene_that_owns_them(scene, m):
+    """H61: turning scene 1's environment while scene 2 is active relights with scene 1's light
+    (it updated neither before)."""
+    uniform_world(scene, (1.0, 0.2, 0.1))
+    scene.prt.degree = 1
+    bpy.ops.prt.project_world()
+    scene.prt.environments[0]["coeffs"] = (np.arange(12, dtype=float) + 1).tolist()  # a directional light
+    plane = add_mesh("grid", size=2)
+    bake(plane, mode="UNSHADOWED", degree=1)
+    select_only(plane)
+    bpy.ops.prt.assign_shading()
+    other = bpy.data.scenes.new("Other")
+    bpy.context.window.scene = other
+    scene.prt.env_rotation = (0.0, 0.0, 1.2)
+    group = m.nodes.prt_groups()[0]
+    np.testing.assert_allclose(m.nodes.read_light_values(group), m.light.current_light(scene, 4), atol=1e-6)
+
+
+def test_h62_clear_while_shading_is_assigned_restores_the_materials(scene, capsys):
+    """H62: clearing a bake whose object uses PRT shading puts the original materials back (it
+    rendered black with no word before); with Restore Materials off it says so."""
+    uniform_world(scene)
+    plane = add_mesh("grid", size=2)
+    paint = new_material("Paint")
+    plane.data.materials.append(paint)
+    bake(plane, mode="SHADOWED")
+    select_only(plane)
+    bpy.ops.prt.assign_shading()
+    assert bpy.ops.prt.clear_bake() == {"FINISHED"}
+    assert plane.material_slots[0].material == paint
+    bake(plane, mode="SHADOWED")
+    select_only(plane)
+    bpy.ops.prt.assign_shading()
+    capsys.readouterr()
+    assert bpy.ops.prt.clear_bake(restore_materials=False) == {"FINISHED"}
+    assert "now render black" in capsys.readouterr().out
+
+
+def test_h63_duplicates_get_their_own_bake_and_are_stale_where_they_moved(scene, m):
+    """H63: a duplicate carries its own bake id, and an upside-down copy is reported out of date
+    (it silently shaded 0.079 where 1.27 was right before)."""
+    uniform_world(scene)
+    monkey = add_mesh("monkey", location=(0, 0, 1))
+    bake(monkey, mode="SHADOWED")
+    copy = monkey.copy()
+    copy.data = monkey.data.copy()
+    scene.collection.objects.link(copy)
+    copy.rotation_euler = (3.14159, 0.0, 0.0)
+    copy.location = (3, 0, 1)
+    bpy.context.view_layer.update()
+    ids = {m.attributes.read_meta(o.data).bake_id for o in (monkey, copy)}
+    assert len(ids) == 2
+    meta = m.attributes.read_meta(copy.data)
+    assert "moved, rotated or scaled" in m.panels.stale(copy, meta, bpy.context)
+    assert m.panels.stale(monkey, m.attributes.read_meta(monkey.data), bpy.context) == []

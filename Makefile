@@ -2,6 +2,8 @@
 SHELL := /bin/bash
 VENV := .venv
 PY := $(VENV)/bin/python
+# scripts and benches find the core, the test helpers and the dev tools here (no sys.path edits in code)
+RUN := PYTHONPATH=.:tests:scripts $(PY)
 STAMP := $(VENV)/.installed
 
 .PHONY: test test-core test-lts demo bench study clean validate package
@@ -49,17 +51,17 @@ test-lts: $(LTS_STAMP)
 	  tests/blender/test_manifest.py tests/blender/test_smoke.py
 
 demo: $(STAMP)
-	$(PY) scripts/demo.py --out out
+	$(RUN) scripts/demo.py --out out
 
 study: $(STAMP)
-	$(PY) scripts/study.py --out out/study
+	$(RUN) scripts/study.py --out out/study
 
 bench: $(STAMP)
-	$(PY) bench/bench_sh.py
-	$(PY) bench/bench_transport.py
-	$(PY) bench/bench_memory.py
-	$(PY) bench/bench_planner.py
-	$(PY) bench/bench_prediction.py
+	$(RUN) bench/bench_sh.py
+	$(RUN) bench/bench_transport.py
+	$(RUN) bench/bench_memory.py
+	$(RUN) bench/bench_planner.py
+	$(RUN) bench/bench_prediction.py
 
 validate: $(STAMP)
 	$(PY) scripts/package.py --validate-source

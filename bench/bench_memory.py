@@ -5,9 +5,6 @@ from __future__ import annotations
 import resource
 import sys
 import time
-from pathlib import Path
-
-sys.path[:0] = [str(Path(__file__).resolve().parents[1]), str(Path(__file__).resolve().parents[1] / "tests")]
 
 import numpy as np
 from meshes import grid_plane, merge, uv_sphere

@@ -5,7 +5,6 @@ from __future__ import annotations
 import time
 
 import numpy as np
-from common import ROOT  # noqa: F401  (puts the repository on sys.path)
 from meshes import grid_plane, uv_sphere
 
 from prt_addon import envmap, planning, shading, transport

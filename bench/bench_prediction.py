@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import time
 
-import common  # noqa: F401  (sys.path for the core and the test meshes)
 from meshes import grid_plane, merge, uv_sphere
 
 from prt_addon import estimate, transport

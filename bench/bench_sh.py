@@ -3,13 +3,10 @@
 Targets: eval_sh ≥ 3 M directions/s at L = 2; build + apply a rotation for L ≤ 4 ≤ 1 ms.
 """
 
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from prt_addon import rotation, sh
 
 

@@ -15,10 +15,8 @@ import sys
 import tempfile
 from pathlib import Path
 
+import devext  # scripts/ is on the path through pyproject.toml's pythonpath
 import pytest
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
-import devext
 
 # Must happen before bpy is imported anywhere, so Blender never reads ~/.config/blender.
 _USER_DIR = devext.isolate_user_resources(Path(tempfile.gettempdir()) / f"prt_bake_tests_{os.getpid()}")

@@ -4,6 +4,7 @@ The README's hard-case table lists these by the number in their docstring.
 """
 
 import math
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -257,8 +258,7 @@ def test_h21_million_triangle_mesh_memory_is_bounded():
     """H21: a 1 M-triangle mesh (shadowed, 16 samples) bakes in a subprocess whose peak RSS grows by
     less than the output + 600 MB."""
     code = r"""
-import resource, sys
-sys.path[:0] = ['.', 'tests']
+import resource
 import numpy as np
 from meshes import grid_plane
 from prt_addon import transport
@@ -269,7 +269,8 @@ after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 assert np.all(np.isfinite(res.transport))
 print(len(t), (after - before) / 1024, res.transport.nbytes / 2**20)
 """
-    run = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), str(ROOT / "tests")])}
+    run = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=300, env=env)
     assert run.returncode == 0, run.stderr
     n_tris, grew_mb, out_mb = run.stdout.split()
     assert int(n_tris) >= 1_000_000

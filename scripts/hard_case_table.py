@@ -1,0 +1,40 @@
+"""Print the README's hard-case table from the docstrings of tests/hard_cases/ (H…, B…).
+
+    python scripts/hard_case_table.py            # the table, in number order
+A test checks that the README holds exactly this table, so the README cannot drift from the
+tests that guard it.
+"""
+
+from __future__ import annotations
+
+import ast
+import re
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+CASE = re.compile(r"^([HB])(\d+)(?: \([^)]*\))?: (.*)$", re.S)
+
+
+def cases() -> list:
+    """``(tag, text)`` for every numbered case, sorted (H before B, by number)."""
+    found = {}
+    for path in sorted((ROOT / "tests").rglob("test_*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.FunctionDef) and node.name.startswith("test_"):
+                doc = ast.get_docstring(node) or ""
+                match = CASE.match(doc)
+                if match:
+                    text = " ".join(match.group(3).split())
+                    found[(match.group(1), int(match.group(2)))] = text
+    order = sorted(found, key=lambda k: (k[0] != "H", k[1]))
+    return [(f"{k[0]}{k[1]:02d}", found[k]) for k in order]
+
+
+def table() -> str:
+    rows = ["| # | guards against — and the tolerance asserted |", "|---|---|"]
+    rows += [f"| {tag} | {text.replace('|', '/')} |" for tag, text in cases()]
+    return "\n".join(rows)
+
+
+if __name__ == "__main__":
+    print(table())

@@ -29,13 +29,9 @@ def bake_params(op) -> dict:
     return bake_job.core_params(bake_settings.check(settings_of(op)), worker_threads())
 
 
-def job_light(scene, degree: int):
-    """The light the error figures are measured under: the current one, else a white sky."""
-    return current_light(scene, sh.sh_count(degree)) if scene is not None else None
-
-
-def planning_light(scene, degree: int = bake_settings.MAX_BAKE_DEGREE):
-    """The World projected at a high degree (to judge which bands matter), else the active light."""
+def full_world_light(scene, degree: int = bake_settings.MAX_BAKE_DEGREE):
+    """The World projected at the highest bake degree — to judge which bands matter (auto
+    degree) — else the active environment's light. (What shading uses is ``current_light``.)"""
     from .world import WorldError, world_light
 
     try:
@@ -50,7 +46,7 @@ def prepare(context, objects, cfg, *, dry_run=False):
     job.workers = worker_threads()
     params = bake_job.core_params(cfg, job.workers)
     if cfg.plan or cfg.auto_degree or cfg.auto_samples:
-        light = planning_light(context.scene) if cfg.auto_degree else None
+        light = full_world_light(context.scene) if cfg.auto_degree else None
         params = bake_job.plan_job(job, cfg, params, light=light)
     notes = list(job.notes)
     for note in (light_degree_warning(context.scene, params["degree"]),
@@ -62,7 +58,8 @@ def prepare(context, objects, cfg, *, dry_run=False):
 
 def finish(context, job, params, result) -> tuple:
     """Measure, write and re-wire → ``(warnings, summary)`` (only after a finished bake)."""
-    error = bake_job.measure_error(job, result, job_light(context.scene, result.degree))
+    # noise measured under the light the bake will be seen in (None: a white sky)
+    error = bake_job.measure_error(job, result, current_light(context.scene, sh.sh_count(result.degree)))
     bake_job.commit(job, result, params, error)
     reports: list = []
     for obj in job.receivers:
@@ -183,7 +180,7 @@ class PRT_OT_predict(bpy.types.Operator):
         try:
             cfg = bake_settings.check(settings_of(self))
             job, params, notes = prepare(context, context.selected_objects, cfg, dry_run=True)
-            pred = bake_job.predict_job(job, params, job_light(context.scene, params["degree"]))
+            pred = bake_job.predict_job(job, params, current_light(context.scene, sh.sh_count(params["degree"])))
         except ValueError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}

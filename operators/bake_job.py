@@ -215,7 +215,7 @@ def plan_job(job: BakeJob, cfg: BakeSettings, params: dict, light=None) -> dict:
     job.plan = planning.make_plan(job.parts, job.occluder_parts, mode=params["mode"], degree=params["degree"],
                                   samples=params["samples"], target_error=cfg.target_error, light=light,
                                   auto_degree=cfg.auto_degree, auto_samples=cfg.auto_samples, pilot=pilot,
-                                  tolerance=params["tolerance"], inputs=inputs)
+                                  tolerance=params["tolerance"], inputs=inputs, bounces=params["bounces"])
     # the bounce tolerance is the one the plan states (target/4 unless the caller's is smaller)
     updated = dict(params, degree=job.plan.degree, samples=job.plan.samples, tolerance=job.plan.tolerance)
     for obj in job.receivers:

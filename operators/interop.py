@@ -5,10 +5,11 @@ from __future__ import annotations
 
 import os
 import tempfile
+import uuid
 
 import bpy
 import numpy as np
-from bpy.props import StringProperty
+from bpy.props import BoolProperty, EnumProperty, StringProperty
 
 from ..prt_addon import envmap, games202, sh
 from .attributes import is_baked, read_transport
@@ -17,14 +18,33 @@ from .light import apply_light, current_light
 from .properties import store_environment
 from .scene_data import evaluated_mesh
 
+NORMALISATION_ITEMS = [
+    ("games202", "GAMES202", "The assignment's normalisation: transport × π (it omits the 1/π of the irradiance), "
+     "so its viewer shows what PRT Bake shows"),
+    ("prt_bake", "PRT Bake", "PRT Bake's own normalisation (a unit white sky over an open surface shades 1)"),
+]
+
+
+def _export_arrays(obj, meta, T, depsgraph):
+    """Vertices, triangles, normals and per-corner transport rows for the GAMES202 files."""
+    arrays = evaluated_mesh(obj, depsgraph)
+    mono = games202.mono_transport(T)
+    if meta.get("domain") == "CORNER":  # hard edges: rows and normals per face corner
+        per_corner = mono[arrays.tri_loops.reshape(-1)]
+        normals = arrays.corner_normals[arrays.tri_loops.reshape(-1)]
+        return arrays.verts, arrays.tris, normals, True, per_corner
+    return arrays.verts, arrays.tris, arrays.normals, False, mono[arrays.tris.reshape(-1)]
+
 
 class PRT_OT_export_games202(bpy.types.Operator):
-    """Write light.txt, transport.txt and mesh.obj of the active baked object for the GAMES202 viewer"""
+    """Write light.txt, transport.txt and mesh.obj of the active baked object for the GAMES202 viewer \
+and precompute"""
 
     bl_idname = "prt.export_games202"
     bl_label = "Export GAMES202 Files"
 
     directory: StringProperty(name="Folder", subtype="DIR_PATH")
+    normalisation: EnumProperty(name="Normalisation", items=NORMALISATION_ITEMS, default="games202")
 
     @classmethod
     def poll(cls, context):
@@ -51,17 +71,94 @@ class PRT_OT_export_games202(bpy.types.Operator):
             return {"CANCELLED"}
         if T.ndim == 3:
             self.report({"WARNING"}, "GAMES202 transport is mono: exporting the mean of the RGB transport")
-        arrays = evaluated_mesh(obj, context.evaluated_depsgraph_get())
-        mono = games202.mono_transport(T)
-        if meta.get("domain") == "CORNER":  # stored per face corner already (hard edges)
-            pos, per_corner = arrays.verts[arrays.tris.reshape(-1)], mono[arrays.tri_loops.reshape(-1)]
-        else:
-            pos, per_corner = games202.corners(arrays.verts, arrays.tris, mono)
+        verts, tris, normals, per_corner_normals, rows = _export_arrays(obj, meta, T,
+                                                                        context.evaluated_depsgraph_get())
         games202.write_light(os.path.join(folder, "light.txt"), light)
-        games202.write_transport(os.path.join(folder, "transport.txt"), per_corner)
-        games202.write_obj(os.path.join(folder, "mesh.obj"), pos)
-        self.report({"INFO"}, f"Wrote light.txt, transport.txt ({len(per_corner)} corners) and mesh.obj to {folder}")
+        games202.write_transport(os.path.join(folder, "transport.txt"), rows, len(verts), self.normalisation)
+        games202.write_obj(os.path.join(folder, "mesh.obj"), verts, tris, normals, per_corner_normals)
+        self.report({"INFO"}, f"Wrote light.txt, transport.txt ({len(rows)} corners, {self.normalisation} "
+                              f"normalisation) and mesh.obj ({len(verts)} vertices) to {folder}")
         return {"FINISHED"}
+
+
+KIND_ITEMS = [("UNSHADOWED", "Unshadowed", ""), ("SHADOWED", "Shadowed", ""),
+              ("INTERREFLECTED", "Interreflected", "The assignment's biased one-bounce estimator: not physical")]
+
+
+def _guess_kind(path: str) -> str:
+    name = os.path.basename(path).lower()
+    return next((k for k, _, _ in KIND_ITEMS if k.lower()[:8] in name), "SHADOWED")
+
+
+class PRT_OT_import_games202_transport(bpy.types.Operator):
+    """Import a GAMES202 transport.txt onto the active mesh (its triangles in the order of the \
+assignment's mesh.obj, as Blender's OBJ importer keeps them) as a PRT bake"""
+
+    bl_idname = "prt.import_games202_transport"
+    bl_label = "Import GAMES202 Transport"
+    bl_options = {"REGISTER", "UNDO"}
+
+    filepath: StringProperty(name="File", subtype="FILE_PATH")
+    filter_glob: StringProperty(default="*.txt", options={"HIDDEN"})
+    normalisation: EnumProperty(name="Normalisation", items=NORMALISATION_ITEMS, default="games202")
+    kind: EnumProperty(name="Kind", items=KIND_ITEMS, default="SHADOWED",
+                       description="What the file holds (guessed from its name when invoked)")
+
+    @classmethod
+    def poll(cls, context):
+        obj = context.active_object
+        if obj is None or obj.type != "MESH" or obj.library is not None:
+            cls.poll_message_set("Make a local mesh the active object (e.g. the imported mesh.obj)")
+            return False
+        return True
+
+    def invoke(self, context, event):
+        context.window_manager.fileselect_add(self)
+        return {"RUNNING_MODAL"}
+
+    def execute(self, context):
+        path = bpy.path.abspath(self.filepath)
+        if not self.properties.is_property_set("kind"):
+            self.kind = _guess_kind(path)
+        obj = context.active_object
+        T_corners, header = games202.read_transport_file(path, self.normalisation)
+        faces = _triangles(obj)
+        if header not in (len(obj.data.vertices), T_corners.shape[0]):
+            raise games202.FormatError(f"{os.path.basename(path)} is for a mesh of {header} vertices; "
+                                       f"'{obj.name}' has {len(obj.data.vertices)}")
+        T, spread = games202.to_vertices(T_corners, faces, len(obj.data.vertices))
+        write_imported_bake(obj, T, self.kind, path)
+        if spread > 1e-6:
+            self.report({"INFO"}, f"corners of one vertex differed by up to {spread:.3g} and were averaged")
+        if self.kind == "INTERREFLECTED":
+            self.report({"WARNING"}, "the assignment's interreflection is biased (bounce weight 1/n instead of "
+                                     "4/n, back faces counted, direct light added again): not physical — "
+                                     "bake Interreflected in PRT Bake for the physical result")
+        self.report({"INFO"}, f"Imported {os.path.basename(path)} onto '{obj.name}' (degree "
+                              f"{sh.degree_of_count(T.shape[1])}, {self.normalisation} normalisation)")
+        return {"FINISHED"}
+
+
+def _triangles(obj):
+    polys = obj.data.polygons
+    if any(p.loop_total != 3 for p in polys):
+        raise games202.FormatError(f"'{obj.name}' has faces that are not triangles: GAMES202 transport rows follow "
+                                   "the triangles of its mesh.obj (import that file and select it)")
+    faces = np.empty(len(polys) * 3, np.int32)
+    polys.foreach_get("vertices", faces)
+    return faces.reshape(-1, 3)
+
+
+def write_imported_bake(obj, T, kind: str, path: str) -> None:
+    from ..prt_addon import packing
+    from ..prt_addon.bake_meta import BakeMeta
+    from .attributes import write_transport
+
+    degree = sh.degree_of_count(T.shape[1])
+    meta = BakeMeta(mode=kind, degree=degree, rgb=False, attributes=packing.attribute_names(T.shape[1], False),
+                    plan=f"imported from GAMES202 file {path}", rows=T.shape[0],
+                    bake_id=uuid.uuid4().hex)
+    write_transport(obj.data, T.astype(np.float32), meta)
 
 
 class PRT_OT_import_games202_light(bpy.types.Operator):
@@ -73,6 +170,9 @@ class PRT_OT_import_games202_light(bpy.types.Operator):
 
     filepath: StringProperty(name="File", subtype="FILE_PATH")
     filter_glob: StringProperty(default="*.txt", options={"HIDDEN"})
+    reproject: BoolProperty(name="Re-project Its Cubemap", default=True,
+                            description="When the cubemap faces lie next to light.txt, project them correctly "
+                                        "instead (the assignment's own projection is ~60% off)")
 
     def invoke(self, context, event):
         context.window_manager.fileselect_add(self)
@@ -85,8 +185,23 @@ class PRT_OT_import_games202_light(bpy.types.Operator):
         except (games202.FormatError, OSError) as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
-        name = os.path.basename(os.path.dirname(path)) or "GAMES202 light"
-        store_environment(context.scene, name, light, f"GAMES202 {path}")
+        folder = os.path.dirname(path)
+        name = os.path.basename(folder) or "GAMES202 light"
+        source = f"GAMES202 {path}"
+        if self.reproject:
+            try:
+                faces, _ = envmap.load_cubemap_folder(folder)
+            except ValueError:
+                faces = None
+            if faces is not None:  # the cubemap it came from: project it correctly instead
+                light = envmap.project_cubemap(faces, sh.degree_of_count(len(light)))
+                source = f"Cubemap {folder} (re-projected instead of {os.path.basename(path)})"
+                self.report({"WARNING"}, "re-projected the cubemap folder next to the light file: the assignment's "
+                                         "own projection mirrors +X (its face table) and is ~60% off")
+            else:
+                self.report({"WARNING"}, "if this light.txt was written by the assignment's own cubemap code it is "
+                                         "~60% off (its face table mirrors +X): project its cubemap folder instead")
+        store_environment(context.scene, name, light, source)
         apply_light(context.scene)
         self.report({"INFO"}, f"Imported '{name}' (degree {sh.degree_of_count(len(light))})")
         return {"FINISHED"}
@@ -140,6 +255,7 @@ file, so Eevee and Cycles see the same light; also projects it"""
         return {"FINISHED"}
 
 
-classes = (PRT_OT_export_games202, PRT_OT_import_games202_light, PRT_OT_import_cubemap_world)
+classes = (PRT_OT_export_games202, PRT_OT_import_games202_light, PRT_OT_import_games202_transport,
+           PRT_OT_import_cubemap_world)
 
 register, unregister = bpy.utils.register_classes_factory(classes)

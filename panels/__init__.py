@@ -165,6 +165,7 @@ class PRT_PT_export(_PRTPanel, bpy.types.Panel):
         col = self.layout.column()
         col.operator("prt.export_games202", icon="EXPORT")
         col.operator("prt.import_games202_light", icon="IMPORT")
+        col.operator("prt.import_games202_transport", icon="IMPORT")
         col.operator("prt.import_cubemap_world", icon="WORLD_DATA")
         op = col.operator("export_scene.gltf", text="glTF with PRT Attributes", icon="EXPORT")
         op.export_attributes = True

@@ -190,7 +190,7 @@ def _prepare(r: Receiver, offset: int, inputs=None) -> _Prepared:
     return _Prepared(r, verts, tris, n, valid, eps, used, offset)
 
 
-def _plan_object(p: _Prepared, boxes, occ_boxes, mode, bounce_tolerance):
+def _plan_object(p: _Prepared, boxes, occ_boxes, mode, bounce_tolerance, bounces=0):
     """One receiver's proofs → ``(ObjectPlan, local indices still traced, occluders needed)``."""
     reasons, needed = [], set()
     idx = np.flatnonzero(p.valid)
@@ -229,20 +229,22 @@ def _plan_object(p: _Prepared, boxes, occ_boxes, mode, bounce_tolerance):
         elif n_proven == idx.size:
             reasons.append("nothing to bounce from → 0 bounces")
         else:
-            reasons.append(f"albedo up to {rho:.2g} → bounces until a bounce adds < {100 * bounce_tolerance:.2g}%")
+            until = f"bounces until a bounce adds < {100 * bounce_tolerance:.2g}%"
+            reasons.append(f"albedo up to {rho:.2g} → " + (f"exactly {bounces} bounce(s)" if bounces else until))
     return ObjectPlan(p.r.name, p.verts.shape[0], n_proven, shadowers, reasons), idx[~proven], needed
 
 
 def make_plan(receivers, occluders=(), *, mode=DEFAULTS.mode, degree=DEFAULTS.degree, samples=DEFAULTS.samples,
               target_error=DEFAULTS.target_error,
               light=None, auto_degree=False, auto_samples=False, pilot=None, tolerance=None,
-              inputs=None) -> Plan:
+              inputs=None, bounces=0) -> Plan:
     """Analyse the scene and decide what to compute (see module doc).
 
     ``light``: coefficients (K, 3) at a high degree (for ``auto_degree``); ``pilot``: an
     optional callable ``(degree, traced) -> estimate.Prediction`` for ``auto_samples``;
     ``inputs``: the bake's :class:`~.bake_input.BakeInput` of all receivers in order (their
-    normals and edge scales are read from it, not recomputed).
+    normals and edge scales are read from it, not recomputed); ``bounces``: a fixed bounce
+    count (0: until converged), as the bake will run it.
     """
     mode = mode.upper()
     notes = []
@@ -263,7 +265,7 @@ def make_plan(receivers, occluders=(), *, mode=DEFAULTS.mode, degree=DEFAULTS.de
         if mode == "UNSHADOWED":
             plans.append(ObjectPlan(p.r.name, p.verts.shape[0], 0, [], ["unshadowed: analytic, 0 rays"]))
             continue
-        obj_plan, unproven, needed = _plan_object(p, boxes, occ_boxes, mode, bounce_tolerance)
+        obj_plan, unproven, needed = _plan_object(p, boxes, occ_boxes, mode, bounce_tolerance, bounces)
         plans.append(obj_plan)
         traced.append(unproven + p.offset)
         needed_occluders |= needed

@@ -201,8 +201,8 @@ def test_b15_albedo_above_one_in_the_material_is_clamped_with_a_warning(baked_wo
 
 def test_b16_linked_duplicate_refused_naming_every_user_then_made_single_user(scene, addon):
     """B16: two objects share one mesh, one selected: refused, naming both users (nothing written);
-    the one-click way forward (Make Single User) bakes the selected one only, the other keeps its
-    mesh untouched, and undoing it gives back the shared mesh."""
+    the one-click way forward (Make Single User) bakes the selected one only and the other keeps
+    its mesh untouched."""
     uniform_world(scene)
     a = add_mesh("uv_sphere", location=(0, 0, 1))
     b = bpy.data.objects.new("Copy", a.data)

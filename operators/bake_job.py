@@ -21,7 +21,7 @@ from ..prt_addon.bake_input import BakeInput
 from ..prt_addon.bake_meta import BakeMeta
 from ..prt_addon.settings import BakeSettings
 from . import albedo as albedo_mod
-from . import freshness
+from . import bounce_surfaces, freshness
 from .attributes import check_writable, write_transport
 from .scene_data import (
     SceneDataError,
@@ -56,6 +56,7 @@ class BakeJob:
     depends: list  # freshness record per receiver
     notes: list = field(default_factory=list)
     nodes: list = field(default_factory=list)  # scene_data.ShadingNodes per receiver (None: per vertex)
+    stored: list = field(default_factory=list)  # rows written per receiver (the parts after them only bounce)
     plan: planning.Plan | None = None
     workers: int | None = None  # ray-tracing threads (the preferences'; None: one per core)
     _inputs: dict = field(default_factory=dict)
@@ -162,7 +163,7 @@ def check_and_gather(context, objects, cfg: BakeSettings, *, dry_run: bool = Fal
         notes.append(f"'{obj.name}': {'would be ' if dry_run else ''}{done}")
     depsgraph = context.evaluated_depsgraph_get()
     interreflected = cfg.mode == "INTERREFLECTED"
-    parts, offsets, albedos, nodes, count = [], [], [], [], 0
+    parts, albedos, nodes = [], [], []
     for o in meshes:
         notes += subdivision_notes(o)
         sources = albedo_mod.sources_for(o) if interreflected else []
@@ -178,18 +179,27 @@ def check_and_gather(context, objects, cfg: BakeSettings, *, dry_run: bool = Fal
         nodes.append(split)
         arrays = split.node_arrays(arrays) if split is not None else arrays
         parts.append(arrays)
-        offsets.append(count)
-        count += arrays.verts.shape[0]
         if interreflected:
             albedos.append(albedo_mod.vertex_albedo(o, arrays, sources, notes))
     occ = occluder_sources(context, depsgraph, meshes, cfg.occluders) if cfg.mode != "UNSHADOWED" else []
-    receivers = [planning.Receiver(o.name, p.verts, p.tris, p.normals, albedos[i] if albedos else None)
-                 for i, (o, p) in enumerate(zip(meshes, parts))]
+    depends = _depends(meshes, occ, depsgraph)
+    names = [o.name for o in meshes]
+    stored = [p.verts.shape[0] for p in parts]
+    if interreflected:  # every visible surface reflects: the others join as bounce-only nodes
+        surfaces, occ = bounce_surfaces.gather(context, depsgraph, parts, occ, cfg.tolerance, notes)
+        for name, arrays, rho in surfaces:
+            names.append(name)
+            parts.append(arrays)
+            albedos.append(rho)
+        parts, albedos = bounce_surfaces.refine_parts(parts, albedos, stored, names, notes)
+    offsets = list(np.cumsum([0] + [p.verts.shape[0] for p in parts])[:-1])
+    receivers = [planning.Receiver(n, p.verts, p.tris, p.normals, albedos[i] if albedos else None)
+                 for i, (n, p) in enumerate(zip(names, parts))]
     return BakeJob(meshes, offsets, np.concatenate([p.verts for p in parts]),
                    np.concatenate([p.tris + off for p, off in zip(parts, offsets)]),
                    np.concatenate([p.normals for p in parts]),
                    np.concatenate(albedos) if albedos else np.zeros((0, 3)), receivers, occ,
-                   _depends(meshes, occ, depsgraph), notes, nodes=nodes)
+                   depends, notes, nodes=nodes, stored=stored)
 
 
 def _depends(meshes, sources, depsgraph) -> list:
@@ -248,8 +258,8 @@ def black_receivers(job: BakeJob, result: transport.BakeResult) -> list:
     if white.ndim == 2:
         white = white.mean(axis=1)
     black = []
-    for obj, start, part in zip(job.receivers, job.offsets, job.parts):
-        rows = slice(start, start + part.verts.shape[0])
+    for obj, start, part, count in zip(job.receivers, job.offsets, job.parts, job.stored):
+        rows = slice(start, start + count)
         if part.tris.size and result.mode != "UNSHADOWED" and float(np.mean(white[rows])) < BLACK:
             black.append(obj.name)
     return black
@@ -275,8 +285,8 @@ def commit(job: BakeJob, result: transport.BakeResult, params: dict, error: floa
     """Write every receiver's slice of the result (called only after a finished bake)."""
     kept = {s.name for s in job.kept_sources}
     stamp = time.strftime("%Y-%m-%d %H:%M:%S")
-    for obj, start, depends, part, split in zip(job.receivers, job.offsets, job.depends, job.parts, job.nodes):
-        rows = result.transport[start:start + part.verts.shape[0]]
+    for obj, start, depends, count, split in zip(job.receivers, job.offsets, job.depends, job.stored, job.nodes):
+        rows = result.transport[start:start + count]
         if split is not None:
             rows = rows[split.loop_node]  # every face corner gets its node's transport
         rgb = result.transport.ndim == 3

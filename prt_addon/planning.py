@@ -283,3 +283,17 @@ def make_plan(receivers, occluders=(), *, mode=DEFAULTS.mode, degree=DEFAULTS.de
             notes.append(f"{plan.samples} samples: pilot noise {100 * pred.rel_error:.2g}% at {samples}, "
                          f"error ∝ S^-{pred.slope:.2f} → {100 * target_error:.2g}% target")
     return plan
+
+
+def bounce_bound(receiver_points: np.ndarray, surface_points: np.ndarray, rho_max: float) -> float:
+    """An upper bound on the share of a unit sky's light a surface can bounce onto the receivers:
+    ``ρ_max · sin²θ``, θ the half-angle of the surface's bounding sphere seen from the nearest point
+    of the receivers' bounding box (the cosine-weighted share of a cone is at most sin²θ; the
+    surface's outgoing radiance is at most ρ_max times the sky's)."""
+    lo, hi = receiver_points.min(axis=0), receiver_points.max(axis=0)
+    s_lo, s_hi = surface_points.min(axis=0), surface_points.max(axis=0)
+    centre, radius = 0.5 * (s_lo + s_hi), 0.5 * float(np.linalg.norm(s_hi - s_lo))
+    distance = float(np.linalg.norm(centre - np.clip(centre, lo, hi)))
+    if distance <= radius:
+        return float(rho_max)
+    return float(rho_max) * (radius / distance) ** 2

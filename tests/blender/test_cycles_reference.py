@@ -92,3 +92,39 @@ def test_interreflected_matches_cycles_direct_indirect(scene, core, bundled_hdri
     # the above, plus per-vertex bounce nodes interpolated linearly across triangles where Cycles
     # shades every point; measured 1.86% (README)
     assert err <= 0.03
+
+
+def test_unselected_floor_bounces_light_like_cycles(scene, core, bundled_hdri, tmp_path):
+    """Light from every surface: Suzanne alone selected over a plane that is not selected,
+    interreflected — the plane bounces light with its own albedo (it only blocked before: 30%
+    too dark) — agrees with Cycles' DIFFUSE direct+indirect bake to ≤ 3% relative RMS."""
+    light = _band_limited_world(scene, core, bundled_hdri, tmp_path)
+    albedo = (0.8, 0.8, 0.8)
+    plane, monkey = _scene(scene, albedo)
+    reference = cycles_vertex_bake(scene, monkey, {"DIRECT", "INDIRECT"}, 512)
+    select_only(monkey)
+    assert bpy.ops.prt.bake(mode="INTERREFLECTED", degree=2, samples=1024, bounces=3) == {"FINISHED"}
+    T, _ = core.ops.read_transport(monkey)
+    err = _rel_rms(core.shading.shade(T, light) / np.asarray(albedo), reference)
+    print(f"Suzanne over an unselected plane vs Cycles: relative RMS {err:.4f}")
+    assert err <= 0.03
+
+
+def test_coarse_four_vertex_floor_gets_bounce_nodes(scene, core, bundled_hdri, tmp_path):
+    """A 4-vertex floor baked with Suzanne: its bounce nodes (refined to the receivers' detail)
+    carry the contact shadow, so Suzanne agrees with Cycles to ≤ 3% (5.6% with one value per
+    floor corner before)."""
+    light = _band_limited_world(scene, core, bundled_hdri, tmp_path)
+    albedo = (0.8, 0.8, 0.8)
+    _, monkey = _scene(scene, albedo)
+    bpy.data.objects.remove(bpy.data.objects["Grid"])
+    floor = add_mesh("plane", size=6)
+    floor.data.materials.append(monkey.data.materials[0])
+    reference = cycles_vertex_bake(scene, monkey, {"DIRECT", "INDIRECT"}, 512)
+    select_only(monkey, floor)
+    assert bpy.ops.prt.bake(mode="INTERREFLECTED", degree=2, samples=1024, bounces=3) == {"FINISHED"}
+    T, _ = core.ops.read_transport(monkey)
+    assert core.ops.read_transport(floor)[0].shape[0] == 4  # the floor stores its own 4 vertices
+    err = _rel_rms(core.shading.shade(T, light) / np.asarray(albedo), reference)
+    print(f"Suzanne with a 4-vertex floor vs Cycles: relative RMS {err:.4f}")
+    assert err <= 0.03

@@ -425,3 +425,45 @@ def test_h40_viewport_shows_each_material_and_falls_back_in_degree(scene, addon)
     bake(plane, mode="INTERREFLECTED", degree=4, samples=8)
     n, _ = draw([plane])
     assert n == 1 and "shown at degree 3 of 4" in viewport.problems()[plane.name]
+
+
+def test_h64_unselected_wall_bounces_the_closed_form(scene, read):
+    """H64: a small patch facing a large unselected floor of albedo ρ = 0.5 under a uniform white
+    sky gets the closed-form light: sky over the rest of its view plus ρ × the floor's share,
+    (1 − s) + ρ·s with s = R²/(R² + h²) the floor disc's cosine-weighted share (≤ 1%)."""
+    uniform_world(scene)
+    floor = add_mesh("circle", vertices=64, radius=50.0, fill_type="NGON")
+    paint = bpy.data.materials.new("Grey")
+    if bpy.app.version < (5, 0, 0):
+        paint.use_nodes = True
+    paint.node_tree.nodes["Principled BSDF"].inputs["Base Color"].default_value = (0.5, 0.5, 0.5, 1)
+    floor.data.materials.append(paint)
+    patch = add_mesh("grid", x_subdivisions=2, y_subdivisions=2, size=0.02, location=(0, 0, 1.0),
+                     rotation=(math.pi, 0, 0))  # facing down at the floor
+    patch.prt.use_albedo_override = True
+    patch.prt.albedo_override = (1.0, 1.0, 1.0)
+    bake(patch, mode="INTERREFLECTED", degree=2, samples=512, bounces=1)
+    s = 50.0 ** 2 / (50.0 ** 2 + 1.0)
+    expected = (1 - s) + 0.5 * s
+    np.testing.assert_allclose(white(read(patch)[0]), expected, rtol=0.01)
+
+
+def test_h65_bounce_sources_are_kept_or_dropped_by_their_bound(scene, read, capsys):
+    """H65: the planner keeps a near floor as a bounce source and drops a far tiny object,
+    saying so; dropping it changes the result by less than the tolerance it states."""
+    uniform_world(scene)
+    sphere = add_mesh("uv_sphere", location=(0, 0, 1.2))
+    bpy.ops.object.shade_smooth()
+    add_mesh("grid", x_subdivisions=8, y_subdivisions=8, size=6).name = "Ground"
+    speck = add_mesh("cube", size=0.05, location=(40, 0, 1))
+    speck.name = "Speck"
+    capsys.readouterr()
+    bake(sphere, mode="INTERREFLECTED", degree=2, samples=128, seed=1)
+    out = capsys.readouterr().out
+    assert "Ground: bounces light onto the baked objects" in out
+    assert "Speck: too small, far or dark to bounce light" in out
+    with_speck, _ = read(sphere)
+    bpy.data.objects.remove(speck)
+    bake(sphere, mode="INTERREFLECTED", degree=2, samples=128, seed=1)
+    without, _ = read(sphere)
+    assert np.abs(white(with_speck) - white(without)).max() <= 1e-3  # the bake's tolerance

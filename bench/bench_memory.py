@@ -1,36 +1,59 @@
-"""Peak memory of a 1 M-vertex shadowed bake at 256 samples (target: output + ~0.5 GB)."""
+"""Peak memory and time of 1 M-vertex bakes at 256 samples: shadowed, and interreflected with the
+bounce gather's own ray budget (bounded memory), side by side in one run, each in its own process.
+
+    python bench/bench_memory.py [grid size n (n² vertices)]
+Targets: shadowed working set ≤ ~500 MB above input + output; interreflected bounded by
+``transport.SPARSE_BYTES_LIMIT`` (6 GB) above that at any size.
+"""
 
 from __future__ import annotations
 
+import json
+import os
 import resource
+import subprocess
 import sys
 import time
 
 import numpy as np
-from meshes import grid_plane, merge, uv_sphere
-
-from prt_addon import transport
 
 
 def rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
-def main():
-    n = int(sys.argv[1]) if len(sys.argv) > 1 else 999
+def one(mode: str, n: int) -> dict:
+    from meshes import grid_plane, merge, uv_sphere
+
+    from prt_addon import transport
+
     v, t = merge(grid_plane(20.0, n), uv_sphere(64, 128, radius=2.0, center=(0, 0, 3)))
     before = rss_mb()
     start = time.perf_counter()
-    res = transport.bake(v, t, mode="SHADOWED", degree=2, samples=256)
+    res = transport.bake(v, t, mode=mode, degree=2, samples=256, albedo=0.7, bounces=2)
     dt = time.perf_counter() - start
-    out_mb = res.transport.nbytes / 2**20
-    input_mb = (v.nbytes + t.nbytes) / 2**20
-    print(f"{v.shape[0]:,} vertices, {t.shape[0]:,} triangles, {res.rays:,} rays in {dt:.1f} s "
-          f"({res.rays / dt / 1e6:.1f} M rays/s)")
-    print(f"peak RSS {rss_mb():.0f} MB (before the bake {before:.0f} MB, input {input_mb:.0f} MB); output "
-          f"{out_mb:.0f} MB; bake working set above input + output: {rss_mb() - before - out_mb:.0f} MB "
-          "(target ≤ ~500 MB)")
     assert np.all(np.isfinite(res.transport))
+    return {"mode": mode, "vertices": int(v.shape[0]), "rays": res.rays, "seconds": dt, "before": before,
+            "peak": rss_mb(), "out": res.transport.nbytes / 2**20, "warnings": res.warnings}
+
+
+def main():
+    n = int(sys.argv[1]) if len(sys.argv) > 1 and sys.argv[1] != "--one" else 999
+    if len(sys.argv) > 2 and sys.argv[1] == "--one":
+        print(json.dumps(one(sys.argv[2], int(sys.argv[3]))))
+        return
+    runs = []
+    for mode in ("SHADOWED", "INTERREFLECTED"):
+        out = subprocess.run([sys.executable, __file__, "--one", mode, str(n)], capture_output=True, text=True,
+                             env=os.environ, check=True)
+        runs.append(json.loads(out.stdout.strip().splitlines()[-1]))
+    for r in runs:
+        print(f"{r['mode']:<15} {r['vertices']:,} vertices, {r['rays']:,} rays: {r['seconds']:.1f} s; peak RSS "
+              f"{r['peak']:.0f} MB, above input + output {r['peak'] - r['before'] - r['out']:.0f} MB")
+        for w in r["warnings"]:
+            print(f"{'':<15} {w}")
+    print(f"interreflected / shadowed: time {runs[1]['seconds'] / runs[0]['seconds']:.2f}×, "
+          f"peak memory {runs[1]['peak'] / runs[0]['peak']:.2f}×")
 
 
 if __name__ == "__main__":

@@ -31,6 +31,7 @@ class TraceSetup:
     samples: int
     seed: int
     bounce: object = None  # a bounce operator when hits are recorded (INTERREFLECTED)
+    stride: int = 1  # only every stride-th ray of a vertex records bounce hits (QMC layout)
 
     @property
     def tracer(self):
@@ -51,7 +52,10 @@ def record_hits(setup: TraceSetup, vid, owner, dirs, prim, u, v, weight):
     geometry record nothing (they block light). ``owner``: the index in ``vid`` of each ray's
     vertex, or None for ``ray // samples`` (the QMC layout)."""
     inp = setup.inputs
-    rows = np.flatnonzero((prim >= 0) & (prim < inp.tris.shape[0]))
+    gathers = (prim >= 0) & (prim < inp.tris.shape[0])
+    if owner is None and setup.stride > 1:
+        gathers &= (np.arange(prim.size) % setup.samples) % setup.stride == 0
+    rows = np.flatnonzero(gathers)
     p = prim[rows]
     front = np.einsum("ij,ij->i", inp.face_normals[p], dirs[rows]) < 0
     rows, p = rows[front], p[front]

@@ -142,16 +142,26 @@ class DenseBounce:
 
 
 def bounce_operator(V: int, samples: int = 1):
-    """A fresh bounce operator for V vertices: dense when small, sparse otherwise; refuses
-    (``ValueError``) an operator that could outgrow :data:`SPARSE_BYTES_LIMIT`."""
+    """A fresh bounce operator for V vertices — dense when small, sparse otherwise — and the
+    stride of the rays that record bounce hits: every ray (1), or every k-th ray of each vertex,
+    when all of them could make the sparse operator outgrow :data:`SPARSE_BYTES_LIMIT`. Indirect
+    light is smooth, so the gather gets its own, smaller ray budget; the direct visibility keeps
+    every ray. Memory is then bounded by the limit at any mesh size."""
     if V <= DenseBounce.MAX_VERTICES:
-        return DenseBounce(V)
-    worst = SparseBounce.worst_bytes(V, samples)
-    if worst > SPARSE_BYTES_LIMIT:
-        raise ValueError(f"interreflection of {V:,} vertices at {samples} samples could need "
-                         f"{worst / 2**30:.1f} GB for the bounce operator; use fewer samples "
-                         f"(≤ {SPARSE_BYTES_LIMIT // (20 * 3 * V)}) or bake the shadowed mode")
-    return SparseBounce(V)
+        return DenseBounce(V), 1
+    stride = 1
+    while SparseBounce.worst_bytes(V, bounce_rays(samples, stride)) > SPARSE_BYTES_LIMIT and stride < samples:
+        stride += 1
+    if SparseBounce.worst_bytes(V, bounce_rays(samples, stride)) > SPARSE_BYTES_LIMIT:
+        raise ValueError(f"interreflection of {V:,} vertices needs more than "
+                         f"{SPARSE_BYTES_LIMIT / 2**30:.0f} GB for the bounce operator even with one gather "
+                         "ray per vertex: bake the shadowed mode, or in parts")
+    return SparseBounce(V), stride
+
+
+def bounce_rays(samples: int, stride: int) -> int:
+    """Rays per vertex that record bounce hits: indices 0, stride, 2·stride, … of its set."""
+    return -(-samples // stride)
 
 
 def _check_settings(mode, samples, sampler) -> str:
@@ -193,7 +203,7 @@ def qmc_work(setup: TraceSetup):
         else:
             prim, u, v, _ = setup.tracer.intersect_here(origins, dirs)
             blocked = prim >= 0
-            hits = record_hits(setup, vid, None, dirs, prim, u, v, 1.0 / S)
+            hits = record_hits(setup, vid, None, dirs, prim, u, v, 1.0 / bounce_rays(S, setup.stride))
         vis = (~blocked).reshape(vid.size, S).astype(np.float64)  # float64 accumulation
         # einsum, not `@`: a BLAS call here would start BLAS threads that fight the ray workers
         t_local = np.einsum("cs,sk->ck", vis, Y_local) / S
@@ -262,8 +272,12 @@ def bake_steps(verts=None, tris=None, normals=None, *, mode=DEFAULTS.mode, degre
         yield 1.0, "done"
         return result
     rho = _checked_albedo(albedo, V, result.warnings) if mode == "INTERREFLECTED" else None
-    bounce_op = bounce_operator(V, samples) if mode == "INTERREFLECTED" else None
-    setup = TraceSetup(inputs, degree, samples, seed, bounce_op)
+    bounce_op, stride = bounce_operator(V, samples) if mode == "INTERREFLECTED" else (None, 1)
+    if stride > 1:
+        result.warnings.append(f"bounce light gathered with {bounce_rays(samples, stride)} of the {samples} "
+                               f"rays per vertex (memory bound {SPARSE_BYTES_LIMIT / 2**30:.0f} GB); the direct "
+                               "light uses all of them")
+    setup = TraceSetup(inputs, degree, samples, seed, bounce_op, stride)
     idx = np.flatnonzero(valid)
     if vertices is not None:
         idx = np.intersect1d(idx, np.asarray(vertices, dtype=np.int64))

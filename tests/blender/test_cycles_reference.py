@@ -89,8 +89,8 @@ def test_interreflected_matches_cycles_direct_indirect(scene, core, bundled_hdri
     ours = core.shading.shade(T, light) / np.asarray(albedo)
     err = _rel_rms(ours, reference)
     print(f"interreflected (3 bounces) vs Cycles DIRECT+INDIRECT: relative RMS {err:.4f}")
-    # the above, plus per-vertex bounce nodes interpolated linearly across triangles where Cycles
-    # shades every point; measured 1.86% (README)
+    # the above, plus bounce nodes interpolated linearly across triangles where Cycles shades
+    # every point; measured 1.05% (README; 1.86% before the plane got bounce nodes)
     assert err <= 0.03
 
 
@@ -107,7 +107,7 @@ def test_unselected_floor_bounces_light_like_cycles(scene, core, bundled_hdri, t
     T, _ = core.ops.read_transport(monkey)
     err = _rel_rms(core.shading.shade(T, light) / np.asarray(albedo), reference)
     print(f"Suzanne over an unselected plane vs Cycles: relative RMS {err:.4f}")
-    assert err <= 0.03
+    assert err <= 0.03  # noise and bounce-node interpolation, as above; measured 1.50% (README)
 
 
 def test_coarse_four_vertex_floor_gets_bounce_nodes(scene, core, bundled_hdri, tmp_path):
@@ -127,4 +127,4 @@ def test_coarse_four_vertex_floor_gets_bounce_nodes(scene, core, bundled_hdri, t
     assert core.ops.read_transport(floor)[0].shape[0] == 4  # the floor stores its own 4 vertices
     err = _rel_rms(core.shading.shade(T, light) / np.asarray(albedo), reference)
     print(f"Suzanne with a 4-vertex floor vs Cycles: relative RMS {err:.4f}")
-    assert err <= 0.03
+    assert err <= 0.03  # as above; measured 1.49% (README)

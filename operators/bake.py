@@ -57,7 +57,11 @@ def prepare(context, objects, cfg, *, dry_run=False):
 
 
 def finish(context, job, params, result) -> tuple:
-    """Measure, write and re-wire → ``(warnings, summary)`` (only after a finished bake)."""
+    """Measure, write and re-wire → ``(warnings, summary)`` (only after a finished bake; raises
+    ``ValueError`` and writes nothing when a receiver changed while the bake ran)."""
+    problem = bake_job.changed_during_bake(job, context.evaluated_depsgraph_get())
+    if problem:
+        raise ValueError(problem)
     # noise measured under the light the bake will be seen in (None: a white sky)
     error = bake_job.measure_error(job, result, current_light(context.scene, sh.sh_count(result.degree)))
     bake_job.commit(job, result, params, error)
@@ -65,6 +69,17 @@ def finish(context, job, params, result) -> tuple:
     for obj in job.receivers:
         display.rewire(obj, reports)  # PRT material copies follow the new layout
     return bake_job.result_warnings(job, result) + reports, bake_job.summary(job, result, error)
+
+
+def first_bake_hint(scene) -> str:
+    """Close the loop after a bake: show it (turn PRT Display on) or say what is missing."""
+    settings = scene.prt
+    if not settings.environments:
+        return " — no environment yet: Project World (PRT › Environment) to see it lit"
+    if not settings.display:
+        settings.display = True
+        return " — PRT Display turned on (PRT › Display)"
+    return ""
 
 
 class PRT_OT_bake(bpy.types.Operator):
@@ -108,12 +123,15 @@ class PRT_OT_bake(bpy.types.Operator):
     def _finish(self, context, result):
         try:
             warnings, text = finish(context, self._job, self._params, result)
+        except ValueError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
         except Exception as exc:  # noqa: BLE001
             self.report({"ERROR"}, f"PRT bake could not be written: {type(exc).__name__}: {exc}")
             return {"CANCELLED"}
         for w in warnings:
             self.report({"WARNING"}, w)
-        self.report({"INFO"}, text)
+        self.report({"INFO"}, text + first_bake_hint(context.scene))
         return {"FINISHED"}
 
     def execute(self, context):

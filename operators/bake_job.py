@@ -281,6 +281,23 @@ def _object_plan(plan: planning.Plan | None, name: str) -> str:
     return "\n".join(lines + plan.notes)
 
 
+def changed_during_bake(job: BakeJob, depsgraph) -> str | None:
+    """Why the receivers no longer match what was baked (deleted, edited, swapped meshes while a
+    modal bake ran), or None: checked before anything is written."""
+    from .attributes import domain_size
+
+    for obj, depends, count, split in zip(job.receivers, job.depends, job.stored, job.nodes):
+        try:
+            name, mesh = obj.name, obj.data
+        except ReferenceError:
+            return "a baked object was deleted during the bake; nothing was written — bake again"
+        rows = domain_size(mesh, "CORNER" if split is not None else "POINT")
+        expected = count if split is None else split.loop_node.size
+        if rows != expected or freshness.geometry_digest(obj.evaluated_get(depsgraph)) != depends["geometry"]:
+            return f"'{name}' changed during the bake; nothing was written — bake again"
+    return None
+
+
 def commit(job: BakeJob, result: transport.BakeResult, params: dict, error: float | None = None):
     """Write every receiver's slice of the result (called only after a finished bake)."""
     kept = {s.name for s in job.kept_sources}

@@ -91,8 +91,8 @@ def _guess_kind(path: str) -> str:
 
 
 class PRT_OT_import_games202_transport(bpy.types.Operator):
-    """Import a GAMES202 transport.txt onto the active mesh (its triangles in the order of the \
-assignment's mesh.obj, as Blender's OBJ importer keeps them) as a PRT bake"""
+    """Import a GAMES202 transport.txt onto the active mesh as a PRT bake (rows follow its \
+triangles: the assignment's mesh.obj imported into Blender, or the object it was exported from)"""
 
     bl_idname = "prt.import_games202_transport"
     bl_label = "Import GAMES202 Transport"
@@ -140,12 +140,12 @@ assignment's mesh.obj, as Blender's OBJ importer keeps them) as a PRT bake"""
 
 
 def _triangles(obj):
-    polys = obj.data.polygons
-    if any(p.loop_total != 3 for p in polys):
-        raise games202.FormatError(f"'{obj.name}' has faces that are not triangles: GAMES202 transport rows follow "
-                                   "the triangles of its mesh.obj (import that file and select it)")
-    faces = np.empty(len(polys) * 3, np.int32)
-    polys.foreach_get("vertices", faces)
+    """The mesh's triangles in Blender's triangulation order — the order our export writes, and
+    the face order of a triangle mesh such as the assignment's mesh.obj imported."""
+    me = obj.data
+    me.calc_loop_triangles()
+    faces = np.empty(len(me.loop_triangles) * 3, np.int32)
+    me.loop_triangles.foreach_get("vertices", faces)
     return faces.reshape(-1, 3)
 
 

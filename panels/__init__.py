@@ -171,6 +171,36 @@ class PRT_PT_export(_PRTPanel, bpy.types.Panel):
         op.export_attributes = True
 
 
-classes = (PRT_UL_environments, PRT_PT_environment, PRT_PT_bake, PRT_PT_display, PRT_PT_export)
+class PRT_MT_object(bpy.types.Menu):
+    """PRT Bake's operators in the 3D viewport's Object menu (and so in F3 search)"""
 
-register, unregister = bpy.utils.register_classes_factory(classes)
+    bl_label = "PRT Bake"
+    bl_idname = "PRT_MT_object"
+
+    def draw(self, context):
+        layout = self.layout
+        _forward(layout.operator("prt.bake", icon="RENDER_STILL"), context.scene.prt.bake)
+        layout.operator("prt.clear_bake", icon="TRASH")
+        layout.separator()
+        layout.operator("prt.assign_shading", icon="NODE_MATERIAL")
+        layout.operator("prt.remove_shading", icon="LOOP_BACK")
+        layout.operator("prt.restore_all")
+
+
+def _object_menu(self, context):
+    self.layout.menu(PRT_MT_object.bl_idname)
+
+
+classes = (PRT_UL_environments, PRT_PT_environment, PRT_PT_bake, PRT_PT_display, PRT_PT_export, PRT_MT_object)
+
+_register_classes, _unregister_classes = bpy.utils.register_classes_factory(classes)
+
+
+def register():
+    _register_classes()
+    bpy.types.VIEW3D_MT_object.append(_object_menu)
+
+
+def unregister():
+    bpy.types.VIEW3D_MT_object.remove(_object_menu)
+    _unregister_classes()

@@ -60,7 +60,7 @@ def _op_class(idname):
     return f"{mod.upper()}_OT_{name}"
 
 
-PANELS = ("PRT_PT_environment", "PRT_PT_bake", "PRT_PT_display", "PRT_PT_export")
+PANELS = ("PRT_PT_environment", "PRT_PT_bake", "PRT_PT_display", "PRT_PT_export", "PRT_MT_object")
 
 
 @pytest.fixture
@@ -105,6 +105,7 @@ def test_every_panel_operator_runs_headless(demo, tmp_path, addon):
         "prt.remove_shading": {},
         "prt.export_games202": dict(directory=str(tmp_path)),
         "prt.import_games202_light": dict(filepath=str(tmp_path / "light.txt")),
+        "prt.import_games202_transport": dict(filepath=str(tmp_path / "transport.txt")),
         "prt.clear_bake": {},
     }
     order = ["prt.project_world", "prt.predict", "prt.bake", "prt.assign_shading", "prt.remove_shading",

@@ -293,3 +293,32 @@ def test_b20_use_in_renders_refuses_linked_data(scene, tmp_path):
     select_only(obj)
     refused(bpy.ops.prt.assign_shading, "linked library data")
     assert len(bpy.data.materials) == 0
+
+
+def test_b21_receiver_edited_during_a_modal_bake_writes_nothing(baked_world_scene, addon):
+    """B21: a receiver edited while the bake runs (its vertex count changes between steps, as the
+    live UI allows): the finish writes nothing and says which object changed."""
+    scene, plane = baked_world_scene
+    bake, bake_job = addon.sub("operators.bake"), addon.sub("operators.bake_job")
+    cfg = addon.sub("prt_addon.settings").check(dict(mode="SHADOWED", samples=64))
+    job, params, _ = bake.prepare(bpy.context, [plane], cfg)
+    steps = bake_job.job_steps(job, params)
+    next(steps)
+    plane.data.vertices.add(1)  # the user edits the mesh mid-bake
+    plane.data.update()
+    before = blend_state()
+    result = bake_job.transport.drain(steps)
+    with pytest.raises(ValueError, match="'Grid' changed during the bake; nothing was written"):
+        bake.finish(bpy.context, job, params, result)
+    assert blend_state() == before
+
+
+def test_b22_a_first_bake_shows_itself_or_says_what_is_missing(baked_world_scene, capsys):
+    """B22: after a first bake with no environment, the summary says to project the World; with
+    one, PRT Display is switched on (nothing visible changed before)."""
+    scene, plane = baked_world_scene
+    bpy.ops.prt.bake(mode="SHADOWED", samples=8)
+    assert "no environment yet: Project World" in capsys.readouterr().out and not scene.prt.display
+    bpy.ops.prt.project_world()
+    bpy.ops.prt.bake(mode="SHADOWED", samples=8)
+    assert "PRT Display turned on" in capsys.readouterr().out and scene.prt.display

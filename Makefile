@@ -62,6 +62,7 @@ bench: $(STAMP)
 	$(RUN) bench/bench_memory.py
 	$(RUN) bench/bench_planner.py
 	$(RUN) bench/bench_prediction.py
+	$(RUN) bench/bench_bounce.py
 
 validate: $(STAMP)
 	$(PY) scripts/package.py --validate-source

@@ -39,6 +39,7 @@ from .scene_data import (
 
 WHITE_SKY_L00 = 2.0 * math.sqrt(math.pi)  # ∫ Y00 over the sphere: a unit sky's first coefficient
 BLACK = 1e-3  # mean shading under a white sky below which a bake is reported as black
+FULL_RECORD = 64  # stale-bake record: every shadow-casting object up to this many, else the plan's neighbours
 
 
 @dataclass
@@ -281,6 +282,25 @@ def _object_plan(plan: planning.Plan | None, name: str) -> str:
     return "\n".join(lines + plan.notes)
 
 
+def _own_depends(job: BakeJob, obj, depends: dict) -> dict:
+    """``depends`` narrowed, in scenes of many objects, to what can shadow (or bounce onto) ``obj``
+    as the plan proved — a few neighbours, not every object, so the record stays small per
+    object. (An object then moved from far away into range is not noticed; up to
+    :data:`FULL_RECORD` objects every one is recorded.)"""
+    if job.plan is None or len(depends["casting_names"]) <= FULL_RECORD:
+        return depends
+    mine = next((p for p in job.plan.objects if p.name == obj.name), None)
+    if mine is None:
+        return depends
+    sources = {s.name: s for s in job.sources}
+    relevant = {obj.name_full}
+    for name in mine.occluders:  # receivers, bounce surfaces and occluder sources that may shadow it
+        relevant |= {o.name_full for o in sources[name].objects} if name in sources else {name}
+    keep = [i for i, n in enumerate(depends["casting_names"]) if n in relevant]
+    return dict(depends, casting_names=[depends["casting_names"][i] for i in keep],
+                casting_digests=[depends["casting_digests"][i] for i in keep])
+
+
 def changed_during_bake(job: BakeJob, depsgraph) -> str | None:
     """Why the receivers no longer match what was baked (deleted, edited, swapped meshes while a
     modal bake ran), or None: checked before anything is written."""
@@ -314,7 +334,8 @@ def commit(job: BakeJob, result: transport.BakeResult, params: dict, error: floa
             tolerance=params["tolerance"], seconds=round(result.seconds, 4), rays=result.rays,
             occluders=sorted(kept), error_estimate=-1.0 if error is None else float(error),
             plan=_object_plan(job.plan, obj.name), baked_at=stamp, bake_id=uuid.uuid4().hex,
-            depends=depends, domain="POINT" if split is None else "CORNER", rows=rows.shape[0])
+            depends=_own_depends(job, obj, depends), domain="POINT" if split is None else "CORNER",
+            rows=rows.shape[0])
         write_transport(obj.data, rows, meta)
 
 

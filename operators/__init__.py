@@ -1,9 +1,9 @@
 """Blender glue: read scene data into arrays, call the core, write results. Thin."""
 
-from . import bake, clear, display, interop, light, overlay, project, properties
+from . import bake, clear, cli, display, interop, light, overlay, project, properties
 from .attributes import read_transport  # noqa: F401  (public: decode a bake back to arrays)
 
-_modules = (properties, light, project, bake, clear, display, interop, overlay)
+_modules = (properties, light, project, bake, clear, display, interop, overlay, cli)
 
 
 def register():

@@ -41,7 +41,15 @@ def full_world_light(scene, degree: int = bake_settings.MAX_BAKE_DEGREE):
 
 
 def prepare(context, objects, cfg, *, dry_run=False):
-    """Check, gather and plan → ``(job, params, notes)``; raises ``ValueError`` on bad input."""
+    """Check, gather and plan → ``(job, params, notes)``; raises ``ValueError`` on bad input.
+
+    With ``active_only`` only the active object is baked; the other selected objects stay in
+    the scene as occluders (and bounce surfaces), as Cycles' *Selected to Active*."""
+    active = context.view_layer.objects.active
+    if cfg.active_only:
+        if active is None or active.type != "MESH":
+            raise ValueError("Bake Active Only needs an active mesh object: click the one to bake last")
+        objects = [active]
     job = bake_job.check_and_gather(context, objects, cfg, dry_run=dry_run)
     job.workers = worker_threads()
     params = bake_job.core_params(cfg, job.workers)

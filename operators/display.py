@@ -218,6 +218,32 @@ class PRT_OT_restore_all(bpy.types.Operator):
         return {"FINISHED"}
 
 
-classes = (PRT_OT_assign_shading, PRT_OT_remove_shading, PRT_OT_restore_all)
+class PRT_OT_copy_bake_log(bpy.types.Operator):
+    """Copy the active object's bake report (settings, figures and the plan) into a Text block"""
+
+    bl_idname = "prt.copy_bake_log"
+    bl_label = "Copy Log to Text"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        obj = context.active_object
+        return obj is not None and obj.type == "MESH" and obj.data.get("prt_bake") is not None
+
+    def execute(self, context):
+        obj = context.active_object
+        meta = read_meta(obj.data)
+        text = bpy.data.texts.get(f"PRT Bake log {obj.name}") or bpy.data.texts.new(f"PRT Bake log {obj.name}")
+        text.from_string("\n".join([
+            f"{obj.name}: {meta.mode.lower()} bake, degree {meta.degree}, {meta.samples} samples, {meta.bounces} "
+            f"bounce(s), stored per {'face corner' if meta.domain == 'CORNER' else 'vertex'}",
+            f"{meta.rays:,} rays in {meta.seconds:.2f} s on {meta.baked_at}; measured noise "
+            + (f"{100 * meta.error_estimate:.2g}%" if meta.error_estimate >= 0 else "not measured"),
+            "", meta.plan or "(no plan stored)"]) + "\n")
+        self.report({"INFO"}, f"Bake log in the Text block '{text.name}'")
+        return {"FINISHED"}
+
+
+classes = (PRT_OT_assign_shading, PRT_OT_remove_shading, PRT_OT_restore_all, PRT_OT_copy_bake_log)
 
 register, unregister = bpy.utils.register_classes_factory(classes)

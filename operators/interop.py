@@ -43,8 +43,10 @@ and precompute"""
     bl_idname = "prt.export_games202"
     bl_label = "Export GAMES202 Files"
 
-    directory: StringProperty(name="Folder", subtype="DIR_PATH")
-    normalisation: EnumProperty(name="Normalisation", items=NORMALISATION_ITEMS, default="games202")
+    directory: StringProperty(name="Folder", subtype="DIR_PATH", description="Where light.txt, transport.txt "
+                              "and mesh.obj are written")
+    normalisation: EnumProperty(name="Normalization", items=NORMALISATION_ITEMS, default="games202",
+                                description="The brightness scale of the written transport")
 
     @classmethod
     def poll(cls, context):
@@ -98,9 +100,10 @@ triangles: the assignment's mesh.obj imported into Blender, or the object it was
     bl_label = "Import GAMES202 Transport"
     bl_options = {"REGISTER", "UNDO"}
 
-    filepath: StringProperty(name="File", subtype="FILE_PATH")
+    filepath: StringProperty(name="File", subtype="FILE_PATH", description="The GAMES202 transport.txt")
     filter_glob: StringProperty(default="*.txt", options={"HIDDEN"})
-    normalisation: EnumProperty(name="Normalisation", items=NORMALISATION_ITEMS, default="games202")
+    normalisation: EnumProperty(name="Normalization", items=NORMALISATION_ITEMS, default="games202",
+                                description="The brightness scale the file was written in")
     kind: EnumProperty(name="Kind", items=KIND_ITEMS, default="SHADOWED",
                        description="What the file holds (guessed from its name when invoked)")
 
@@ -168,7 +171,7 @@ class PRT_OT_import_games202_light(bpy.types.Operator):
     bl_label = "Import GAMES202 Light"
     bl_options = {"REGISTER", "UNDO"}
 
-    filepath: StringProperty(name="File", subtype="FILE_PATH")
+    filepath: StringProperty(name="File", subtype="FILE_PATH", description="The GAMES202 light.txt")
     filter_glob: StringProperty(default="*.txt", options={"HIDDEN"})
     reproject: BoolProperty(name="Re-project Its Cubemap", default=True,
                             description="When the cubemap faces lie next to light.txt, project them correctly "
@@ -215,7 +218,8 @@ file, so Eevee and Cycles see the same light; also projects it"""
     bl_label = "Cubemap Folder as World"
     bl_options = {"REGISTER", "UNDO"}
 
-    directory: StringProperty(name="Folder", subtype="DIR_PATH")
+    directory: StringProperty(name="Folder", subtype="DIR_PATH",
+                              description="Folder with the six faces posx, negx, posy, negy, posz, negz")
 
     def invoke(self, context, event):
         context.window_manager.fileselect_add(self)

@@ -53,7 +53,8 @@ class PRT_OT_project_cubemap(bpy.types.Operator):
     bl_label = "Project Cubemap Folder"
     bl_options = {"REGISTER", "UNDO"}
 
-    directory: StringProperty(name="Folder", subtype="DIR_PATH")
+    directory: StringProperty(name="Folder", subtype="DIR_PATH",
+                              description="Folder with the six faces posx, negx, posy, negy, posz, negz")
 
     def invoke(self, context, event):
         if not self.directory:

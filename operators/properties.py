@@ -22,7 +22,7 @@ from ..prt_addon import sh
 WINDOWS = [
     ("none", "None", "No windowing: the plain truncated projection"),
     ("hann", "Hann", "Hann window: smooth fall-off, little ringing"),
-    ("lanczos", "Lanczos", "Lanczos σ-factors"),
+    ("lanczos", "Lanczos", "Lanczos filter: sharper than Hann, a little ringing"),
     ("nonneg", "Non-negative", "Keeps the reconstruction of any positive light ≥ 0 (blurriest)"),
 ]
 
@@ -61,7 +61,7 @@ class PRT_PG_environment(bpy.types.PropertyGroup):
     """One projected environment; coefficients live in the ID property ``coeffs``."""
 
     source: StringProperty(name="Source", description="Where the light was read from")
-    degree: IntProperty(name="Degree", min=0)
+    degree: IntProperty(name="Degree", min=0, description="Lighting detail it was projected at")
 
     def set_coeffs(self, coeffs: np.ndarray) -> None:
         c = np.asarray(coeffs, dtype=np.float64)
@@ -89,17 +89,19 @@ def _display_changed(self, context):
 
 class PRT_PG_scene(bpy.types.PropertyGroup):
     degree: IntProperty(name="Environment Degree", default=2, min=0, max=12,
-                        description="SH degree L the environment is projected at ((L+1)² coefficients)")
+                        description="Lighting detail the environment is projected at: 2 soft, 4–8 sharp "
+                                    "(the spherical-harmonic degree; project at least the bake's)")
     window: EnumProperty(name="Window", items=WINDOWS, default="none",
                          description="De-ringing window applied to the projected light")
     cubemap_folder: StringProperty(name="Cubemap Folder", subtype="DIR_PATH",
                                    description="Folder with posx/negx/posy/negy/posz/negz images")
-    environments: CollectionProperty(type=PRT_PG_environment)
+    environments: CollectionProperty(type=PRT_PG_environment,
+                                     description="Projected environments: click one to relight with it")
     active_environment: IntProperty(name="Active Environment", default=0, min=0, update=_light_changed,
                                     description="The environment that lights the PRT display")
     env_rotation: FloatVectorProperty(
         name="Environment Rotation", subtype="EULER", size=3, update=_light_changed,
-        description="Turn the environment (and its SH light, exactly); keyframe it to animate")
+        description="Turn the environment (its light turns exactly, no re-bake); keyframe it to animate")
     exposure: FloatProperty(name="Exposure", default=1.0, min=0.0, soft_max=16.0, update=_light_changed,
                             description="Multiplier on the PRT shading (viewport and node groups)")
     display: BoolProperty(name="PRT Display", default=False, update=_display_changed,
@@ -108,14 +110,14 @@ class PRT_PG_scene(bpy.types.PropertyGroup):
                              description="Turn the World's Mapping node with the lighting so the "
                                          "background matches")
     prediction: StringProperty(name="Prediction", description="The last predicted bake cost")
-    bake: PointerProperty(type=PRT_PG_bake_settings)
+    bake: PointerProperty(type=PRT_PG_bake_settings, description="The settings Bake PRT and Predict Cost use")
     show_gizmo: BoolProperty(name="Rotation Gizmo", default=True,
                              description="Show a dial in the viewport that turns the environment")
 
 
 class PRT_PG_object(bpy.types.PropertyGroup):
     use_albedo_override: BoolProperty(
-        name="Override Albedo", description="Use this colour instead of the material's base colour")
+        name="Override Albedo", description="Use this color instead of the material's base color")
     albedo_override: FloatVectorProperty(
         name="Albedo", subtype="COLOR", size=3, min=0.0, max=1.0, default=(0.8, 0.8, 0.8),
         description="Diffuse albedo for interreflection (linear)")
@@ -132,7 +134,7 @@ class PRT_AP_preferences(bpy.types.AddonPreferences):
     default_samples: bpy_property(bake_settings.BY_NAME["samples"], name="Default Samples",
                                   description="Samples per vertex for new scenes")
     default_degree: bpy_property(bake_settings.BY_NAME["degree"], name="Default Degree",
-                                 description="Bake SH degree for new scenes")
+                                 description="Lighting detail of bakes in new scenes")
 
     def draw(self, context):
         from .display import in_use

@@ -8,7 +8,6 @@ from ..operators.freshness import stale_reasons
 from ..operators.properties import settings_of
 from ..operators.scene_data import mesh_users, shared_mesh_message, topology_modifiers
 from ..prt_addon.bake_meta import BakeMetaError
-from ..prt_addon.settings import BAKE_SETTINGS
 from ..shaders import viewport
 
 
@@ -30,21 +29,31 @@ class PRT_PT_environment(_PRTPanel, bpy.types.Panel):
     bl_idname = "PRT_PT_environment"
 
     def draw(self, context):
-        layout = self.layout
         settings = context.scene.prt
-        col = layout.column()
-        row = col.row(align=True)
-        row.prop(settings, "degree")
-        row.prop(settings, "window", text="")
+        col = _split(self.layout)
+        col.prop(settings, "degree")
+        col.prop(settings, "window")
         col.operator("prt.project_world", icon="WORLD")
-        row = col.row(align=True)
-        row.prop(settings, "cubemap_folder", text="")
-        row.operator("prt.project_cubemap", text="", icon="FILE_FOLDER")
+        col.prop(settings, "cubemap_folder")
+        col.operator("prt.project_cubemap", text="Project Cubemap Folder", icon="FILE_FOLDER")
         col.template_list("PRT_UL_environments", "", settings, "environments", settings,
                           "active_environment", rows=3)
 
 
-MAIN_SETTINGS = ("mode", "degree", "samples", "bounces", "occluders", "target_error")
+MAIN_SETTINGS = ("mode", "degree", "samples", "target_error")  # the Bake panel itself
+SUB_PANELS = {  # sub-panel → the settings it shows (with MAIN_SETTINGS: every setting of the table, tested)
+    "Quality": ("bounces", "tolerance", "seed", "plan", "auto_degree", "auto_samples"),
+    "Occlusion": ("occluders", "active_only"),
+    "Fixes": ("single_user", "apply_modifiers"),
+}
+
+
+def _split(layout):
+    """Blender's property layout: labels left, values right, keyframe diamonds."""
+    col = layout.column()
+    col.use_property_split = True
+    col.use_property_decorate = True
+    return col
 
 
 def _forward(op, bake) -> None:
@@ -80,10 +89,11 @@ def _bake_info(layout, context, obj) -> None:
     if meta is None:
         return
     box = layout.box()
-    box.label(text=f"{meta.mode.title()}, L={meta.degree}, {meta.samples} samples")
+    box.label(text=f"{meta.mode.title()}, lighting detail {meta.degree}, {meta.samples} samples, "
+                   f"stored per {'face corner' if meta.domain == 'CORNER' else 'vertex'}")
     box.label(text=f"{meta.rays:,} rays, {meta.seconds:.2f} s, {meta.bounces} bounce(s)")
     if meta.error_estimate >= 0:
-        box.label(text=f"measured noise ≈ {100 * meta.error_estimate:.2g}% RMS")
+        box.label(text=f"measured noise ≈ {100 * meta.error_estimate:.2g}% of the brightness")
     for reason in stale(obj, meta, context):
         box.label(text=f"Bake is out of date: {reason}", icon="ERROR")
 
@@ -98,22 +108,10 @@ class PRT_PT_bake(_PRTPanel, bpy.types.Panel):
     bl_idname = "PRT_PT_bake"
 
     def draw(self, context):
-        layout = self.layout
-        obj = context.active_object
         bake = context.scene.prt.bake
-        col = layout.column()
-        col.use_property_split = True
-        col.use_property_decorate = False
+        col = _split(self.layout)
         for name in MAIN_SETTINGS:
-            row = col.row()
-            row.active = name != "bounces" or bake.mode == "INTERREFLECTED"
-            row.prop(bake, name)
-        header, body = col.panel("prt_bake_advanced", default_closed=True)
-        header.label(text="Advanced")
-        if body is not None:
-            for s in BAKE_SETTINGS:
-                if s.name not in MAIN_SETTINGS:
-                    body.prop(bake, s.name)
+            col.prop(bake, name)
         if not context.scene.prt.environments:
             col.label(text="No environment yet — Project World", icon="INFO")
         _forward(col.operator("prt.predict", icon="TIME"), bake)
@@ -122,12 +120,77 @@ class PRT_PT_bake(_PRTPanel, bpy.types.Panel):
         _selection_problems(col, context, bake)
         _forward(col.operator("prt.bake", icon="RENDER_STILL"), bake)
         col.operator("prt.clear_bake", icon="TRASH")
-        if obj is not None and obj.type == "MESH":
-            col.prop(obj.prt, "use_albedo_override")
-            sub = col.row()
-            sub.active = obj.prt.use_albedo_override
-            sub.prop(obj.prt, "albedo_override", text="")
-            _bake_info(col, context, obj)
+
+
+class _BakeSubPanel(_PRTPanel):
+    bl_parent_id = "PRT_PT_bake"
+    bl_options = {"DEFAULT_CLOSED"}
+    names: tuple = ()
+
+    def draw(self, context):
+        col = _split(self.layout)
+        bake = context.scene.prt.bake
+        for name in self.names:
+            row = col.row()
+            row.active = name not in ("bounces", "tolerance") or bake.mode == "INTERREFLECTED"
+            row.prop(bake, name)
+
+
+class PRT_PT_bake_quality(_BakeSubPanel, bpy.types.Panel):
+    bl_label = "Quality"
+    bl_idname = "PRT_PT_bake_quality"
+    names = SUB_PANELS["Quality"]
+
+
+class PRT_PT_bake_occlusion(_BakeSubPanel, bpy.types.Panel):
+    bl_label = "Occlusion"
+    bl_idname = "PRT_PT_bake_occlusion"
+    names = SUB_PANELS["Occlusion"]
+
+
+class PRT_PT_bake_fixes(_BakeSubPanel, bpy.types.Panel):
+    bl_label = "Fixes"
+    bl_idname = "PRT_PT_bake_fixes"
+    names = SUB_PANELS["Fixes"]
+
+
+class PRT_PT_bake_object(_PRTPanel, bpy.types.Panel):
+    bl_label = "Active Object"
+    bl_idname = "PRT_PT_bake_object"
+    bl_parent_id = "PRT_PT_bake"
+
+    def draw(self, context):
+        obj = context.active_object
+        if obj is None or obj.type != "MESH":
+            self.layout.label(text="No active mesh")
+            return
+        col = _split(self.layout)
+        col.prop(obj.prt, "use_albedo_override")
+        sub = col.row()
+        sub.active = obj.prt.use_albedo_override
+        sub.prop(obj.prt, "albedo_override")
+        _bake_info(col, context, obj)
+
+
+class PRT_PT_bake_log(_PRTPanel, bpy.types.Panel):
+    bl_label = "Last Bake"
+    bl_idname = "PRT_PT_bake_log"
+    bl_parent_id = "PRT_PT_bake"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw(self, context):
+        obj = context.active_object
+        try:
+            meta = read_meta(obj.data) if obj is not None and obj.type == "MESH" else None
+        except BakeMetaError:
+            meta = None
+        if meta is None:
+            self.layout.label(text="The active object has no bake")
+            return
+        col = self.layout.column(align=True)
+        for line in (meta.plan or "no plan stored").splitlines():
+            col.label(text=line)
+        self.layout.operator("prt.copy_bake_log", icon="TEXT")
 
 
 class PRT_PT_display(_PRTPanel, bpy.types.Panel):
@@ -135,18 +198,15 @@ class PRT_PT_display(_PRTPanel, bpy.types.Panel):
     bl_idname = "PRT_PT_display"
 
     def draw(self, context):
-        layout = self.layout
         settings = context.scene.prt
-        col = layout.column()
+        col = _split(self.layout)
         col.prop(settings, "display", toggle=True, icon="SHADING_RENDERED")
         col.prop(settings, "exposure")
         col.prop(settings, "env_rotation")
-        row = col.row(align=True)
-        row.prop(settings, "show_gizmo")
-        row.prop(settings, "sync_world")
-        row = col.row(align=True)
-        row.operator("prt.assign_shading", icon="NODE_MATERIAL")
-        row.operator("prt.remove_shading", text="", icon="LOOP_BACK")
+        col.prop(settings, "show_gizmo")
+        col.prop(settings, "sync_world")
+        col.operator("prt.assign_shading", icon="NODE_MATERIAL")
+        col.operator("prt.remove_shading", icon="LOOP_BACK")
         if settings.sync_world and settings.get("sync_problem"):
             col.label(text=settings["sync_problem"], icon="ERROR")
         used = in_use()
@@ -191,7 +251,8 @@ def _object_menu(self, context):
     self.layout.menu(PRT_MT_object.bl_idname)
 
 
-classes = (PRT_UL_environments, PRT_PT_environment, PRT_PT_bake, PRT_PT_display, PRT_PT_export, PRT_MT_object)
+classes = (PRT_UL_environments, PRT_PT_environment, PRT_PT_bake, PRT_PT_bake_quality, PRT_PT_bake_occlusion,
+           PRT_PT_bake_fixes, PRT_PT_bake_object, PRT_PT_bake_log, PRT_PT_display, PRT_PT_export, PRT_MT_object)
 
 _register_classes, _unregister_classes = bpy.utils.register_classes_factory(classes)
 

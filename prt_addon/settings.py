@@ -60,28 +60,35 @@ class Setting:
 
 
 BAKE_SETTINGS = (
-    Setting("mode", "Mode", "enum", "SHADOWED", "What the transport includes", items=MODE_ITEMS),
-    Setting("degree", "Degree", int, 2, "SH degree L: (L+1)² coefficients per vertex (and per channel "
-            "in RGB)", 0, MAX_BAKE_DEGREE, auto="auto_degree"),
-    Setting("samples", "Samples", int, 256, "Rays per vertex (cosine-weighted quasi-Monte-Carlo)",
+    Setting("mode", "Mode", "enum", "SHADOWED", "What light the bake captures: the cosine falloff only, with "
+            "shadows, or with light bounced between surfaces (in color)", items=MODE_ITEMS),
+    Setting("degree", "Degree", int, 2, "Lighting detail: 1–2 soft light, 4–8 sharp sun shadows (the "
+            "spherical-harmonic degree L: (L+1)² numbers per vertex, three times that in color)", 0,
+            MAX_BAKE_DEGREE, auto="auto_degree"),
+    Setting("samples", "Samples", int, 256, "Rays per vertex: more rays, less noise (evenly spread, "
+            "quasi-random directions)",
             1, 1 << 20, auto="auto_samples"),
     Setting("bounces", "Bounces", int, 0, "Interreflection bounces; 0 = until a bounce adds less than "
             "the tolerance", 0, 64, auto_means=0),
     Setting("tolerance", "Tolerance", float, 1e-3, "Stop bouncing when a bounce adds less than this "
             "fraction of the energy", 1e-6, 0.5),
-    Setting("seed", "Seed", int, 0, "Seed of the per-vertex sample rotation (another seed, other noise)",
+    Setting("seed", "Seed", int, 0, "Another seed gives another, equally good pattern of noise",
             0, (1 << 31) - 1),
-    Setting("occluders", "Occluders", "enum", "VISIBLE", "Which other objects block light",
+    Setting("occluders", "Occluders", "enum", "VISIBLE", "Which other objects cast shadows on the baked "
+            "ones (and, interreflected, bounce light onto them)",
             items=OCCLUDER_ITEMS),
-    Setting("plan", "Plan", bool, True, "Skip what cannot matter (exactly): unoccludable vertices get the "
-            "analytic transport with no rays, objects that cannot shadow are left out"),
+    Setting("plan", "Plan", bool, True, "Skip work that cannot change the result: parts nothing can "
+            "shadow get their exact light without rays, objects that cannot shadow are left out"),
     Setting("auto_degree", "Auto Degree", bool, False, "Pick the smallest degree the lighting needs for "
             "the target error"),
     Setting("auto_samples", "Auto Samples", bool, False, "Pick the samples the target error needs "
-            "(pilot estimate)"),
-    Setting("target_error", "Target Error", float, 0.01, "Relative RMS error the automatic choices aim "
-            "for, and the prediction reports samples for", 1e-4, 0.5),
+            "(from a quick trial bake)"),
+    Setting("target_error", "Target Error", float, 0.01, "Noise you accept, as a fraction of the "
+            "brightness (0.01 = 1%): the automatic choices aim for it and Predict Cost says which samples "
+            "reach it", 1e-4, 0.5),
     # what the bake may change in the user's data to make a selection bakeable (off: it refuses)
+    Setting("active_only", "Bake Active Only", bool, False, "Bake the active object only: the other selected "
+            "objects only cast shadows (and bounce light), as Cycles' Selected to Active"),
     Setting("single_user", "Make Single User", bool, False, "Give each selected object that shares its "
             "mesh with another object (a linked duplicate) its own copy of the mesh, then bake"),
     Setting("apply_modifiers", "Apply Modifiers", bool, False, "Apply the modifiers that change the "

@@ -78,3 +78,14 @@ def test_batch_missing_file(tmp_path):
     run = _run(tmp_path / "missing.blend")
     assert run.returncode == 1
     assert run.stderr.strip().splitlines()[-1].startswith("prt-bake: error: cannot open")
+
+
+def test_installed_extension_command_runs_a_batch_bake(blend, tmp_path, addon):
+    """``blender -c prt_bake …``: the command registered by the installed extension takes the batch
+    script's options, bakes and saves (0), or says one line and returns 1."""
+    cli = addon.sub("operators.cli")
+    out = tmp_path / "cli.blend"
+    assert cli.execute([str(blend), "--samples", "8", "--objects", "Ground", "--output", str(out)]) == 0
+    bpy.ops.wm.open_mainfile(filepath=str(out))
+    assert "prt_bake" in bpy.data.objects["Ground"].data
+    assert cli.execute([str(blend), "--degree", "99"]) == 1

@@ -10,8 +10,13 @@ class StubLayout:
     """Records what a panel's draw() asks for; every container returns another stub."""
 
     def __init__(self, log):
-        self.log = log
+        object.__setattr__(self, "log", log)
         self.active = self.enabled = True
+
+    def __setattr__(self, name, value):
+        if name == "use_property_split":
+            self.log.append(("split", value))
+        object.__setattr__(self, name, value)
 
     def _child(self, *args, **kwargs):
         return StubLayout(self.log)
@@ -60,7 +65,8 @@ def _op_class(idname):
     return f"{mod.upper()}_OT_{name}"
 
 
-PANELS = ("PRT_PT_environment", "PRT_PT_bake", "PRT_PT_display", "PRT_PT_export", "PRT_MT_object")
+PANELS = ("PRT_PT_environment", "PRT_PT_bake", "PRT_PT_bake_quality", "PRT_PT_bake_occlusion", "PRT_PT_bake_fixes",
+          "PRT_PT_bake_object", "PRT_PT_bake_log", "PRT_PT_display", "PRT_PT_export", "PRT_MT_object")
 
 
 @pytest.fixture
@@ -76,20 +82,28 @@ def _draw_all():
     log = []
     for name in PANELS:
         panel = getattr(bpy.types, name)
-        stub = type("PanelSelf", (), {"layout": StubLayout(log)})()
+        stub = type("PanelSelf", (), {"layout": StubLayout(log), "names": getattr(panel, "names", ())})()
         panel.draw(stub, bpy.context)
     return log
 
 
-def test_panels_draw_before_and_after_a_bake(demo):
+def test_panels_draw_before_and_after_a_bake(demo, addon):
     scene, monkey, plane = demo
     before = _draw_all()
     bpy.ops.prt.project_world()
     bpy.ops.prt.bake(mode="SHADOWED", samples=16)
     after = _draw_all()
     assert ("operator", "prt.bake") in before
+    assert ("label", "No environment yet — Project World") in before  # the first-run message
     assert any(kind == "label" and "measured noise" in text for kind, text in after)
     assert ("template_list", "PRT_UL_environments") in after
+    # Blender's layout: property split in every panel, settings in sub-panels
+    assert before.count(("split", True)) >= 7
+    for name in ("PRT_PT_bake_quality", "PRT_PT_bake_occlusion", "PRT_PT_bake_object", "PRT_PT_bake_log"):
+        assert getattr(bpy.types, name).bl_parent_id == "PRT_PT_bake"
+    table = addon.sub("prt_addon.settings")
+    shown = {p for kind, p in after if kind == "prop"}
+    assert {s.name for s in table.BAKE_SETTINGS} <= shown  # every bake setting is reachable
 
 
 def test_every_panel_operator_runs_headless(demo, tmp_path, addon):

@@ -322,3 +322,18 @@ def test_b22_a_first_bake_shows_itself_or_says_what_is_missing(baked_world_scene
     bpy.ops.prt.project_world()
     bpy.ops.prt.bake(mode="SHADOWED", samples=8)
     assert "PRT Display turned on" in capsys.readouterr().out and scene.prt.display
+
+
+def test_b23_bake_active_only_keeps_the_other_selected_as_shadow_casters(scene, addon):
+    """B23: *Bake Active Only* (Cycles' Selected to Active habit) bakes the active object; the
+    other selected object is not baked but still shadows it; with no active mesh it says what to do."""
+    uniform_world(scene)
+    plane = add_mesh("grid", x_subdivisions=6, y_subdivisions=6, size=4)
+    cube = add_mesh("cube", location=(0, 0, 1.5))
+    select_only(plane, cube)  # the plane is active
+    assert bpy.ops.prt.bake(mode="SHADOWED", samples=32, active_only=True, occluders="SELECTED") == {"FINISHED"}
+    assert "prt_bake" in plane.data and "prt_bake" not in cube.data
+    T, _ = addon.sub("operators").read_transport(plane)
+    assert (T[:, 0] * 2 * np.sqrt(np.pi)).min() < 0.9  # the cube's shadow
+    bpy.context.view_layer.objects.active = None
+    refused(bpy.ops.prt.bake, "needs an active mesh object", mode="SHADOWED", samples=8, active_only=True)

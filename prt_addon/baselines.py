@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import rotation, sampling, sh
-from .tracing import record_hits
+from .tracing import trace_rays
 
 
 def _rays(setup, vid, frames, sampler):
@@ -34,13 +34,7 @@ def work(setup, sampler: str):
         frames = sampling.random_frames(setup.normals[vid], setup.seed, indices=vid)
         dirs, owner, weights, Y_rays = _rays(setup, vid, frames, sampler)
         origins = setup.origins[vid][owner]
-        hits = None
-        if setup.bounce is None:
-            blocked = setup.tracer.occluded_here(origins, dirs)
-        else:
-            prim, u, v, _ = setup.tracer.intersect_here(origins, dirs)
-            blocked = prim >= 0
-            hits = record_hits(setup, vid, owner, dirs, prim, u, v, weights)
+        blocked, hits = trace_rays(setup, vid, owner, origins, dirs, weights)
         t_local = np.zeros((vid.size, K))
         np.add.at(t_local, owner, Y_rays * (weights * ~blocked)[:, None])
         return vid, rotation.rotate_batch(t_local, frames), int(np.count_nonzero(blocked)), hits, dirs.shape[0]

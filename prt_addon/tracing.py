@@ -64,3 +64,12 @@ def record_hits(setup: TraceSetup, vid, owner, dirs, prim, u, v, weight):
     bary = np.stack([1.0 - bu - bv, bu, bv], axis=1) * w
     ray_vertex = rows // setup.samples if owner is None else owner[rows]
     return coalesce(inp.V, np.repeat(vid[ray_vertex], 3), inp.tris[p].reshape(-1), bary.reshape(-1))
+
+
+def trace_rays(setup: TraceSetup, vid, owner, origins, dirs, weight):
+    """One work item's rays: ``(blocked (N,) bool, coalesced bounce hits or None)`` — occlusion
+    only, or the closest hits when a bounce operator records them (see :func:`record_hits`)."""
+    if setup.bounce is None:
+        return setup.tracer.occluded_here(origins, dirs), None
+    prim, u, v, _ = setup.tracer.intersect_here(origins, dirs)
+    return prim >= 0, record_hits(setup, vid, owner, dirs, prim, u, v, weight)

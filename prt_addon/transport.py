@@ -32,7 +32,7 @@ import numpy as np
 from . import baselines, raytrace, rotation, sampling, sh
 from .bake_input import BakeInput, face_normals, vertex_normals  # noqa: F401 (vertex_normals: public)
 from .settings import DEFAULTS
-from .tracing import TraceSetup, coalesce, record_hits
+from .tracing import TraceSetup, coalesce, trace_rays
 
 MODES = ("UNSHADOWED", "SHADOWED", "INTERREFLECTED")
 SAMPLERS = ("qmc", "iid", "grid")  # the product's sampler, then the accuracy study's baselines
@@ -197,13 +197,7 @@ def qmc_work(setup: TraceSetup):
         dirs = (local @ frames.transpose(0, 2, 1).astype(np.float32)).reshape(-1, 3)
         # np.repeat, not a gather: it is measurably faster on the hot path
         origins = np.repeat(setup.origins[vid], S, axis=0)
-        hits = None
-        if setup.bounce is None:
-            blocked = setup.tracer.occluded_here(origins, dirs)
-        else:
-            prim, u, v, _ = setup.tracer.intersect_here(origins, dirs)
-            blocked = prim >= 0
-            hits = record_hits(setup, vid, None, dirs, prim, u, v, 1.0 / bounce_rays(S, setup.stride))
+        blocked, hits = trace_rays(setup, vid, None, origins, dirs, 1.0 / bounce_rays(S, setup.stride))
         vis = (~blocked).reshape(vid.size, S).astype(np.float64)  # float64 accumulation
         # einsum, not `@`: a BLAS call here would start BLAS threads that fight the ray workers
         t_local = np.einsum("cs,sk->ck", vis, Y_local) / S

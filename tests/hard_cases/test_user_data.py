@@ -82,6 +82,17 @@ def test_h42_the_demo_sequence_restores_after_reopening(scene, tmp_path):
     assert after["slots"] == before["slots"] and after["materials"] == before["materials"]
 
 
+def _user_mapping(world, env, vector_type, rotation, scale=(1.0, 1.0, 1.0)):
+    """A user's own Mapping ← Texture Coordinate › Generated in front of the Environment Texture."""
+    nt = world.node_tree
+    node, coord = nt.nodes.new("ShaderNodeMapping"), nt.nodes.new("ShaderNodeTexCoord")
+    node.vector_type = vector_type
+    node.inputs["Rotation"].default_value = rotation
+    node.inputs["Scale"].default_value = scale
+    nt.links.new(coord.outputs["Generated"], node.inputs["Vector"])
+    nt.links.new(node.outputs["Vector"], env.inputs["Vector"])
+
+
 @pytest.mark.parametrize("mapping", [None, "TEXTURE"])
 def test_h43_rotate_world_then_restore_gives_the_world_back(scene, bundled_hdri, mapping):
     """H43: *Rotate World* on a World without a Mapping (PRT adds one) or with the user's own
@@ -89,12 +100,7 @@ def test_h43_rotate_world_then_restore_gives_the_world_back(scene, bundled_hdri,
     to before — nodes, links and values."""
     world, env = image_world(scene, bundled_hdri("sunrise"))
     if mapping:
-        nt = world.node_tree
-        node, coord = nt.nodes.new("ShaderNodeMapping"), nt.nodes.new("ShaderNodeTexCoord")
-        node.vector_type = mapping
-        node.inputs["Rotation"].default_value = (0.1, 0.2, 0.3)
-        nt.links.new(coord.outputs["Generated"], node.inputs["Vector"])
-        nt.links.new(node.outputs["Vector"], env.inputs["Vector"])
+        _user_mapping(world, env, mapping, rotation=(0.1, 0.2, 0.3))
     bpy.ops.prt.project_world()
     before = blend_state()["worlds"]
     scene.prt.sync_world = True
@@ -108,12 +114,7 @@ def test_h44_rotate_world_never_rewrites_a_mapping_that_is_not_a_rotation(scene,
     """H44: a user's Mapping with a mirror scale (−1, 1, 1) and rotation z = 1.0 is left exactly as
     it is (it was reset before), and the reason is shown in the Display panel."""
     world, env = image_world(scene, bundled_hdri("sunrise"))
-    nt = world.node_tree
-    node, coord = nt.nodes.new("ShaderNodeMapping"), nt.nodes.new("ShaderNodeTexCoord")
-    node.inputs["Scale"].default_value = (-1.0, 1.0, 1.0)
-    node.inputs["Rotation"].default_value = (0.0, 0.0, 1.0)
-    nt.links.new(coord.outputs["Generated"], node.inputs["Vector"])
-    nt.links.new(node.outputs["Vector"], env.inputs["Vector"])
+    _user_mapping(world, env, "POINT", rotation=(0.0, 0.0, 1.0), scale=(-1.0, 1.0, 1.0))
     bpy.ops.prt.project_world()
     before = blend_state()["worlds"]
     scene.prt.sync_world = True

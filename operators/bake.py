@@ -224,8 +224,26 @@ class PRT_OT_predict(bpy.types.Operator):
         return {"FINISHED"}
 
 
+class PRT_OT_bake_preset(bpy.types.Operator):
+    """Set the scene's bake settings to a preset (Preview, Production, Interreflected)"""
+
+    bl_idname = "prt.bake_preset"
+    bl_label = "Bake Preset"
+    bl_options = {"REGISTER", "UNDO"}
+
+    preset: bpy.props.EnumProperty(
+        name="Preset", description="Which preset to apply",
+        items=[(k, k, v[0]) for k, v in bake_settings.PRESETS.items()])
+
+    def execute(self, context):
+        for name, value in bake_settings.PRESETS[self.preset][1].items():
+            setattr(context.scene.prt.bake, name, value)
+        self.report({"INFO"}, f"Bake settings: {self.preset}")
+        return {"FINISHED"}
+
+
 add_settings(PRT_OT_bake)
 add_settings(PRT_OT_predict)
-classes = (PRT_OT_bake, PRT_OT_predict)
+classes = (PRT_OT_bake, PRT_OT_predict, PRT_OT_bake_preset)
 
 register, unregister = bpy.utils.register_classes_factory(classes)

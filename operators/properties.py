@@ -197,6 +197,11 @@ def register():
     bpy.types.Object.prt = PointerProperty(type=PRT_PG_object)
     if _on_load_post not in bpy.app.handlers.load_post:
         bpy.app.handlers.load_post.append(_on_load_post)
+    try:  # enabled in a running session: the preferences' defaults reach the open scenes now
+        for scene in bpy.data.scenes:
+            apply_defaults(scene)
+    except AttributeError:
+        pass  # at start-up bpy.data is not readable yet; load_post applies them
 
 
 def unregister():

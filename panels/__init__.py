@@ -8,6 +8,7 @@ from ..operators.freshness import stale_reasons
 from ..operators.properties import settings_of
 from ..operators.scene_data import mesh_users, shared_mesh_message, topology_modifiers
 from ..prt_addon.bake_meta import BakeMetaError
+from ..prt_addon.settings import PRESETS
 from ..shaders import viewport
 
 
@@ -109,6 +110,9 @@ class PRT_PT_bake(_PRTPanel, bpy.types.Panel):
 
     def draw(self, context):
         bake = context.scene.prt.bake
+        row = self.layout.row(align=True)
+        for name in PRESETS:
+            row.operator("prt.bake_preset", text=name).preset = name
         col = _split(self.layout)
         for name in MAIN_SETTINGS:
             col.prop(bake, name)

@@ -113,3 +113,14 @@ def check(values: dict) -> BakeSettings:
     if problems:
         raise ValueError("; ".join(problems))
     return BakeSettings(**{name: values.get(name, s.default) for name, s in BY_NAME.items()})
+
+
+PRESETS = {  # name → (description, the settings it sets; the others keep their values)
+    "Preview": ("Fast look: shadows at low noise cost", dict(mode="SHADOWED", degree=2, samples=64, plan=True)),
+    "Production": ("Clean shadows: 1% noise", dict(mode="SHADOWED", degree=3, samples=1024, plan=True,
+                                                   target_error=0.01)),
+    "Interreflected": ("Shadows and bounced light in color", dict(mode="INTERREFLECTED", degree=2, samples=512,
+                                                                  bounces=0, plan=True)),
+}
+for _name, (_, _values) in PRESETS.items():  # every preset is a valid set of settings
+    check(_values)

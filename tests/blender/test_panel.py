@@ -121,6 +121,7 @@ def test_every_panel_operator_runs_headless(demo, tmp_path, addon):
         "prt.import_games202_light": dict(filepath=str(tmp_path / "light.txt")),
         "prt.import_games202_transport": dict(filepath=str(tmp_path / "transport.txt")),
         "prt.clear_bake": {},
+        "prt.bake_preset": dict(preset="Preview"),
     }
     order = ["prt.project_world", "prt.predict", "prt.bake", "prt.assign_shading", "prt.remove_shading",
              "prt.export_games202", "prt.import_games202_light"]
@@ -163,3 +164,12 @@ def test_preferences_defaults_and_threads(scene, addon):
     finally:
         prefs.worker_threads = 0
         prefs.default_samples = 256
+
+
+def test_presets_set_the_scene_bake_settings(scene, addon):
+    table = addon.sub("prt_addon.settings")
+    for name, (_, values) in table.PRESETS.items():
+        assert bpy.ops.prt.bake_preset(preset=name) == {"FINISHED"}
+        for key, value in values.items():  # float settings are stored as float32
+            expected = pytest.approx(value, rel=1e-6) if isinstance(value, float) else value
+            assert getattr(scene.prt.bake, key) == expected

@@ -4,8 +4,9 @@
 *bounce-only* part: its evaluated geometry and material albedo join the bake as extra nodes —
 traced, bounced, never written — unless the planner's bound
 (:func:`prt_addon.planning.bounce_bound`) shows it cannot send the receivers a share of light
-above the bake's tolerance; then it stays a blocker and the plan says so. Instances (and
-non-mesh objects) only block light so far.
+above the bake's tolerance; then it stays a blocker and the plan says so. Instances — collection,
+geometry-nodes, particle, vertex — reflect too, each where it is placed (with its object's
+material colors), up to :data:`MAX_INSTANCE_PARTS`; non-mesh objects only block light.
 
 :func:`refine_parts` adds bounce nodes where a surface is coarser than the receivers' own
 detail (:mod:`prt_addon.refine`), within a node budget, so a 4-vertex floor passes on the
@@ -18,7 +19,7 @@ import numpy as np
 
 from ..prt_addon import planning, refine
 from . import albedo as albedo_mod
-from .scene_data import MeshArrays, evaluated_mesh, shading_nodes
+from .scene_data import MeshArrays, evaluated_mesh, shading_nodes, to_world
 
 BUDGET_FACTOR = 2  # bounce nodes added by refinement: at most this × the receivers' nodes …
 MIN_BUDGET = 20_000  # … or this many, whichever is more
@@ -39,30 +40,71 @@ def _surface(obj, depsgraph, notes) -> tuple | None:
     return arrays, albedo_mod.vertex_albedo(obj, arrays, sources, notes)
 
 
+MAX_INSTANCE_PARTS = 512  # instances beyond this many only block light (said in the plan)
+
+
+def _instance_surfaces(source, notes):
+    """One bounce part per placed instance of ``source``: its geometry where the instance is, its
+    object's material colors (textures and color attributes are read for objects, not instances)."""
+    material_obj = source.objects[-1]
+    sources = [s if s.kind == "constant" else albedo_mod.AlbedoSource("constant", s.color)
+               for s in albedo_mod.sources_for(material_obj)]
+    for i, (local, matrix, _) in enumerate(source.placed):
+        arrays = to_world(local, matrix)
+        split = shading_nodes(arrays)
+        if split is not None:
+            arrays = split.node_arrays(arrays)
+        yield f"{source.name} #{i + 1}", arrays, albedo_mod.vertex_albedo(material_obj, arrays, sources, notes)
+
+
+def _candidates(source, depsgraph, notes):
+    """The bounce parts a shadow-casting source could become: the object itself, or its instances."""
+    obj = source.objects[0]
+    if len(source.objects) == 1 and source.name == obj.name:
+        if obj.type != "MESH":
+            return []
+        found = _surface(obj, depsgraph, notes)
+        return [] if found is None else [(obj.name, *found)]
+    return list(_instance_surfaces(source, notes))
+
+
 def gather(context, depsgraph, receiver_parts, sources, tolerance: float, notes: list):
     """→ ``(bounce parts [(name, MeshArrays, albedo)], the sources that stay blockers only)``."""
     points = np.concatenate([p.verts for p in receiver_parts])
     surfaces, blockers = [], []
     for source in sources:
-        obj = source.objects[0]
-        if len(source.objects) != 1 or source.name != obj.name or obj.type != "MESH":
-            blockers.append(source)  # an instance, or not a mesh: it blocks light only
-            continue
-        found = _surface(obj, depsgraph, notes)
-        if found is None:
+        candidates = _candidates(source, depsgraph, notes)
+        if len(candidates) > 1 and len(surfaces) + len(candidates) > MAX_INSTANCE_PARTS:
+            notes.append(f"{source.name}: {len(candidates)} instances, more than the bake follows "
+                         f"({MAX_INSTANCE_PARTS}): blockers only")
+            candidates = []
+        kept = []
+        for name, arrays, rho in candidates:
+            bound = planning.bounce_bound(points, arrays.verts, float(rho.max()) if rho.size else 0.0)
+            if bound >= tolerance:
+                kept.append((name, arrays, rho, bound))
+        if not kept:
+            if candidates:
+                notes.append(f"{source.name}: too small, far or dark to bounce light onto the baked objects, "
+                             "blocker only")
             blockers.append(source)
             continue
-        arrays, rho = found
-        bound = planning.bounce_bound(points, arrays.verts, float(rho.max()) if rho.size else 0.0)
-        if bound < tolerance:
-            notes.append(f"{obj.name}: too small, far or dark to bounce light onto the baked objects "
-                         f"(≤ {100 * bound:.2g}% of the sky's), blocker only")
-            blockers.append(source)
-            continue
-        notes.append(f"{obj.name}: bounces light onto the baked objects (≤ {100 * bound:.2g}% of the sky's), "
-                     "not baked itself")
-        surfaces.append((obj.name, arrays, rho))
+        if len(kept) < len(candidates):  # the rest of its instances keep blocking light
+            blockers.append(_without(source, {n for n, *_ in kept}))
+        top = max(b for *_, b in kept)
+        notes.append(f"{source.name}: bounces light onto the baked objects (≤ {100 * top:.2g}% of the sky's), "
+                     "not baked itself" + (f" ({len(kept)} instances)" if len(candidates) > 1 else ""))
+        surfaces += [(n, a, r) for n, a, r, _ in kept]
     return surfaces, blockers
+
+
+def _without(source, kept_names):
+    """``source`` with only the instances that were not kept as bounce parts (they still block)."""
+    from .scene_data import OccluderSource
+
+    rest = [(t, p) for i, (t, p) in enumerate(zip(source.triangles, source.placed))
+            if f"{source.name} #{i + 1}" not in kept_names]
+    return OccluderSource(source.name, [t for t, _ in rest], source.objects, [p for _, p in rest])
 
 
 def refine_parts(parts, albedos, stored, names, notes: list):

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -105,6 +105,37 @@ def _corner_normals(me):
     return normals, _foreach(me.loops, "vertex_index", np.int32, 1).astype(np.int64)
 
 
+def read_local(me, *, with_uv: bool = False, colors=()) -> MeshArrays:
+    """A mesh datablock's arrays in object space (``obj`` None)."""
+    me.calc_loop_triangles()
+    verts = _foreach(me.vertices, "co", np.float32, 3).astype(np.float64)
+    normals = _foreach(me.vertex_normals, "vector", np.float32, 3).astype(np.float64)
+    tris = _foreach(me.loop_triangles, "vertices", np.int32, 3).astype(np.int64)
+    tri_material = _foreach(me.loop_triangles, "material_index", np.int32, 1).astype(np.int64)
+    tri_loops = _foreach(me.loop_triangles, "loops", np.int32, 3).astype(np.int64)
+    corner_uv = None
+    if with_uv and me.uv_layers.active is not None:
+        corner_uv = _foreach(me.uv_layers.active.uv, "vector", np.float32, 2)[tri_loops]
+    corner_colors = {}
+    for name in colors:
+        values = _corner_colors(me, name, tris, tri_loops)
+        if values is not None:
+            corner_colors[name] = values
+    corner_normals, loop_vertex = _corner_normals(me)
+    return MeshArrays(None, verts, tris, normals, tri_material, corner_uv, tri_loops, corner_colors,
+                      corner_normals, loop_vertex)
+
+
+def to_world(local: MeshArrays, matrix, obj=None) -> MeshArrays:
+    """Object-space arrays placed by a 4×4 world matrix (winding reversed where it mirrors)."""
+    A, t, N, mirrored = world_transform(matrix)
+    corner_normals = None if local.corner_normals is None else _unit(local.corner_normals @ N.T)
+    arrays = MeshArrays(obj, local.verts @ A.T + t, local.tris.copy(), _unit(local.normals @ N.T),
+                        local.tri_material, local.corner_uv, local.tri_loops.copy(), dict(local.corner_colors or {}),
+                        corner_normals, local.loop_vertex)
+    return reverse_winding(arrays) if mirrored else arrays
+
+
 def evaluated_mesh(obj, depsgraph, *, with_uv: bool = False, colors=()) -> MeshArrays:
     """The object's evaluated (modifiers applied) mesh as world-space arrays.
 
@@ -113,31 +144,10 @@ def evaluated_mesh(obj, depsgraph, *, with_uv: bool = False, colors=()) -> MeshA
     obj_eval = obj.evaluated_get(depsgraph)
     me = obj_eval.to_mesh()
     try:
-        me.calc_loop_triangles()
-        verts = _foreach(me.vertices, "co", np.float32, 3).astype(np.float64)
-        normals = _foreach(me.vertex_normals, "vector", np.float32, 3).astype(np.float64)
-        tris = _foreach(me.loop_triangles, "vertices", np.int32, 3).astype(np.int64)
-        tri_material = _foreach(me.loop_triangles, "material_index", np.int32, 1).astype(np.int64)
-        tri_loops = _foreach(me.loop_triangles, "loops", np.int32, 3).astype(np.int64)
-        corner_uv = None
-        if with_uv and me.uv_layers.active is not None:
-            uv = _foreach(me.uv_layers.active.uv, "vector", np.float32, 2)
-            corner_uv = uv[tri_loops]
-        corner_colors = {}
-        for name in colors:
-            values = _corner_colors(me, name, tris, tri_loops)
-            if values is not None:
-                corner_colors[name] = values
-        corner_normals, loop_vertex = _corner_normals(me)
+        local = read_local(me, with_uv=with_uv, colors=colors)
     finally:
         obj_eval.to_mesh_clear()
-    A, t, N, mirrored = world_transform(obj_eval.matrix_world)
-    verts = verts @ A.T + t
-    normals = _unit(normals @ N.T)
-    corner_normals = None if corner_normals is None else _unit(corner_normals @ N.T)
-    arrays = MeshArrays(obj, verts, tris, normals, tri_material, corner_uv, tri_loops, corner_colors,
-                        corner_normals, loop_vertex)
-    return reverse_winding(arrays) if mirrored else arrays
+    return to_world(local, obj_eval.matrix_world, obj)
 
 
 def reverse_winding(arrays: MeshArrays) -> MeshArrays:
@@ -270,14 +280,15 @@ class OccluderSource:
     name: str
     triangles: list  # world-space (M, 3, 3) arrays, one per instance
     objects: list  # the original objects it depends on (for the stale-bake record)
+    placed: list = field(default_factory=list)  # (object-space MeshArrays, 4×4 matrix, is_instance) each
 
 
 def _chosen(obj, which: str, selected: set) -> bool:
     return which != "SELECTED" or obj.name_full in selected
 
 
-def _local_triangles(obj_eval, cache: dict):
-    """Evaluated object-space triangles (M, 3, 3) float64, cached per evaluated geometry."""
+def _local_mesh(obj_eval, cache: dict) -> MeshArrays | None:
+    """Evaluated object-space arrays, cached per evaluated geometry (None: no geometry)."""
     key = obj_eval.data.as_pointer() if obj_eval.data is not None else obj_eval.as_pointer()
     if key not in cache:
         try:
@@ -285,12 +296,10 @@ def _local_triangles(obj_eval, cache: dict):
         except RuntimeError:
             me = None  # an object without geometry (empty text, a curve with no extrusion)
         if me is None:
-            cache[key] = np.zeros((0, 3, 3))
+            cache[key] = None
         else:
-            me.calc_loop_triangles()
-            verts = _foreach(me.vertices, "co", np.float32, 3).astype(np.float64)
-            tris = _foreach(me.loop_triangles, "vertices", np.int32, 3).astype(np.int64)
-            cache[key] = verts[tris]
+            local = read_local(me)
+            cache[key] = local if local.tris.size else None
             obj_eval.to_mesh_clear()
     return cache[key]
 
@@ -321,10 +330,12 @@ def occluder_sources(context, depsgraph, receivers, which: str) -> list:
                     or not _chosen(obj, which, selected)):
                 continue
             name, depends = obj.name, [obj]
-        local = _local_triangles(inst.object, cache)
-        if not local.size:
+        local = _local_mesh(inst.object, cache)
+        if local is None:
             continue
-        A, t, _, _ = world_transform(inst.matrix_world)
+        matrix = np.array(inst.matrix_world, dtype=np.float64)
+        A, t, _, _ = world_transform(matrix)
         src = sources.setdefault(name, OccluderSource(name, [], depends))
-        src.triangles.append(local @ A.T + t)
+        src.triangles.append(local.verts[local.tris] @ A.T + t)
+        src.placed.append((local, matrix, inst.is_instance))
     return list(sources.values())

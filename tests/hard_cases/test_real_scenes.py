@@ -467,3 +467,26 @@ def test_h65_bounce_sources_are_kept_or_dropped_by_their_bound(scene, read, caps
     bake(sphere, mode="INTERREFLECTED", degree=2, samples=128, seed=1)
     without, _ = read(sphere)
     assert np.abs(white(with_speck) - white(without)).max() <= 1e-3  # the bake's tolerance
+
+
+@pytest.mark.parametrize("mirror", [False, True])
+def test_h66_instances_reflect_like_the_real_object(scene, read, mirror):
+    """H66: interreflected, a plane under a collection-instanced cube (mirrored too) gets the same
+    bounced light as under a real cube at the same place (≤ 1e-5, same rays): instances reflect
+    with their object's material, not only block."""
+    def plane_under(make):
+        uniform_world(bpy.context.scene)
+        plane = add_mesh("grid", x_subdivisions=8, y_subdivisions=8, size=4)
+        make()
+        bpy.context.view_layer.update()
+        bake(plane, mode="INTERREFLECTED", degree=1, seed=1, samples=64, bounces=2)
+        return read(plane)[0]
+
+    def real_cube():  # the same cube as an object, mirrored the same way (same node order, same rays)
+        _real_cube()
+        bpy.context.active_object.scale = (-1.0, 1.0, 1.0) if mirror else (1.0, 1.0, 1.0)
+
+    instanced = plane_under(_instance_cube(mirror))
+    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
+    real = plane_under(real_cube)
+    np.testing.assert_allclose(instanced, real, atol=1e-5)

@@ -68,24 +68,25 @@ def test_cavity_interreflection_matches_the_closed_form():
     np.testing.assert_allclose(energy[1:] / energy[:-1], rho * (1 - f), rtol=0.05)
 
 
-def test_bounce_gather_with_its_own_ray_budget_keeps_the_closed_form(monkeypatch):
+def test_bounce_gather_with_its_own_ray_budget_matches_the_full_budget(monkeypatch):
     """When every ray's hits could outgrow the memory bound, only every k-th ray of a vertex
-    gathers bounce light (weight 1/its count) while all rays shade the direct light: the cavity
-    still matches ρf/(1−ρ(1−f)) within 2%, and the bake says what it did."""
-    rho = 0.8
-    v, t = uv_sphere(48, 96, inward=True, z_max=0.8)
-    f = (1 - v[np.unique(t), 2].max()) / 2
+    gathers bounce light (weight 1/its count) while all rays shade the direct light: in a cavity
+    (3 bounces) the result matches the full-budget bake — mean within 1%, each vertex within the
+    gather's extra noise (3% RMS) — and the bake says what it did."""
+    v, t = uv_sphere(32, 64, inward=True, z_max=0.8)
+    kw = dict(mode="INTERREFLECTED", degree=2, samples=256, albedo=0.8, seed=5, bounces=3)
+    full = transport.bake(v, t, **kw)
     monkeypatch.setattr(transport.DenseBounce, "MAX_VERTICES", 0)  # the sparse operator at any size
-    monkeypatch.setattr(transport, "SPARSE_BYTES_LIMIT", transport.SparseBounce.worst_bytes(len(v), 128))
-    op, stride = transport.bounce_operator(len(v), 512)
-    assert stride == 4 and transport.bounce_rays(512, stride) == 128
-    res = transport.bake(v, t, mode="INTERREFLECTED", degree=2, samples=512, albedo=rho, seed=5)
-    assert any("128 of the 512 rays" in w for w in res.warnings)
-    radiance = shading.shade(res.transport, WHITE_SKY)[:, 0]
-    interior = np.zeros(len(v), bool)
-    interior[np.unique(t)] = True
-    interior &= v[:, 2] < 0.2
-    assert radiance[interior].mean() == pytest.approx(rho * f / (1 - rho * (1 - f)), rel=2e-2)
+    monkeypatch.setattr(transport, "SPARSE_BYTES_LIMIT", transport.SparseBounce.worst_bytes(len(v), 64))
+    op, stride = transport.bounce_operator(len(v), 256)
+    assert stride == 4 and transport.bounce_rays(256, stride) == 64
+    res = transport.bake(v, t, **kw)
+    assert any("64 of the 256 rays" in w for w in res.warnings)
+    used = np.unique(t)
+    a = shading.shade(res.transport, WHITE_SKY)[used, 0]
+    b = shading.shade(full.transport, WHITE_SKY)[used, 0]
+    assert a.mean() == pytest.approx(b.mean(), rel=1e-2)
+    assert np.sqrt(np.mean((a - b) ** 2)) / np.sqrt(np.mean(b ** 2)) <= 0.03
 
 
 def test_closed_enclosure_bounce_operator_gives_rho_to_the_k():

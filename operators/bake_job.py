@@ -129,7 +129,7 @@ def check_receivers(context, meshes, cfg: BakeSettings) -> list:
         evaluated = len(o.evaluated_get(depsgraph).data.vertices)
         if evaluated != len(o.data.vertices):
             if not cfg.apply_modifiers:
-                check_topology(o, _Count(evaluated))
+                check_topology(o, evaluated)
             fixes.append((_applier(depsgraph), o))
         check_writable(o.data, names)
     return fixes
@@ -139,17 +139,6 @@ def _applier(depsgraph):
     def apply_modifiers(obj):
         apply_topology_modifiers(obj, depsgraph)
     return apply_modifiers
-
-
-@dataclass
-class _Count:
-    """Stands for evaluated arrays where only the vertex count is known."""
-
-    n: int
-
-    @property
-    def verts(self):
-        return np.zeros((self.n, 3))
 
 
 def check_and_gather(context, objects, cfg: BakeSettings, *, dry_run: bool = False) -> BakeJob:
@@ -171,7 +160,7 @@ def check_and_gather(context, objects, cfg: BakeSettings, *, dry_run: bool = Fal
         arrays = evaluated_mesh(o, depsgraph, with_uv=any(s.kind == "image" for s in sources),
                                 colors=albedo_mod.needed_attributes(sources))
         if not (dry_run and cfg.apply_modifiers):
-            check_topology(o, arrays)
+            check_topology(o, arrays.verts.shape[0])
         split = shading_nodes(arrays)  # hard edges: one bake node per (vertex, corner normal)
         if split is not None and split.loop_node.size != len(o.data.loops) and not dry_run:
             raise SceneDataError(f"'{o.name}': its modifiers change the face corners ({len(o.data.loops)} → "

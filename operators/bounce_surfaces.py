@@ -114,9 +114,9 @@ def refine_parts(parts, albedos, stored, names, notes: list):
     target = refine.target_edge(np.concatenate([refine.edge_lengths(p.verts, p.tris).ravel() for p in receivers]))
     budget = max(MIN_BUDGET, BUDGET_FACTOR * sum(stored))
     counts = [refine.subdivisions(p.verts, p.tris, target, budget) for p in parts]
-    total = sum(int(((n + 1) * (n + 2) // 2 - 3).sum()) for n in counts)
+    total = sum(refine.new_nodes(n) for n in counts)
     if total > budget:  # share the budget in proportion
-        counts = [refine.subdivisions(p.verts, p.tris, target, budget * 0.9 * _share(n, total))
+        counts = [refine.subdivisions(p.verts, p.tris, target, budget * 0.9 * refine.new_nodes(n) / total)
                   for p, n in zip(parts, counts)]
     out_parts, out_albedo = [], []
     for i, (part, n) in enumerate(zip(parts, counts)):
@@ -132,6 +132,3 @@ def refine_parts(parts, albedos, stored, names, notes: list):
             out_albedo.append(rho)
     return out_parts, out_albedo
 
-
-def _share(n, total) -> float:
-    return int(((n + 1) * (n + 2) // 2 - 3).sum()) / max(total, 1)

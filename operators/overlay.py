@@ -23,7 +23,7 @@ from ..shaders import budgets, viewport
 from . import albedo as albedo_mod
 from .attributes import meta_problem, read_meta, renew_copied_bake_ids
 from .redraw import tag_redraw  # noqa: F401  (part of this module's interface)
-from .scene_data import MeshArrays, _corner_colors, _foreach
+from .scene_data import read_local
 
 _handle = None
 
@@ -57,28 +57,15 @@ def _deforms(obj, scene) -> bool:
     return bool(obj.is_deform_modified(scene, "PREVIEW") or getattr(obj.data, "shape_keys", None))
 
 
-def _mesh_arrays(obj_eval, needs_uv: bool, colors) -> MeshArrays:
-    me = obj_eval.data
-    me.calc_loop_triangles()
-    verts = _foreach(me.vertices, "co", np.float32, 3)
-    tris = _foreach(me.loop_triangles, "vertices", np.int32, 3).astype(np.int64)
-    loops = _foreach(me.loop_triangles, "loops", np.int32, 3).astype(np.int64)
-    mats = _foreach(me.loop_triangles, "material_index", np.int32, 1).astype(np.int64)
-    uv = None
-    if needs_uv and me.uv_layers.active is not None:
-        uv = _foreach(me.uv_layers.active.uv, "vector", np.float32, 2)[loops]
-    corner_colors = {n: c for n in colors if (c := _corner_colors(me, n, tris, loops)) is not None}
-    return MeshArrays(obj_eval, verts, tris, np.zeros((0, 3)), mats, uv, loops, corner_colors)
-
-
 def _builder(obj_eval, names, rgb, domain):
     """The item's array builder: indexed per vertex, or per corner where albedo varies at a vertex
     or the bake is stored per face corner (hard edges)."""
     def build():
         original = obj_eval.original
         sources = [] if rgb else albedo_mod.sources_for(original)
-        arrays = _mesh_arrays(obj_eval, any(s.kind == "image" for s in sources),
-                              albedo_mod.needed_attributes(sources))
+        arrays = read_local(obj_eval.data, with_uv=any(s.kind == "image" for s in sources),
+                            colors=albedo_mod.needed_attributes(sources))
+        arrays.verts = arrays.verts.astype(np.float32)  # object space, as the shader takes it
         V, tris = arrays.verts.shape[0], arrays.tris
         rows = len(obj_eval.data.loops) if domain == "CORNER" else V
         groups = np.empty((len(names), rows, 4), np.float32)

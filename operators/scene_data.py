@@ -188,13 +188,14 @@ def topology_modifiers(obj) -> list:
     return [m for m in obj.modifiers if m.show_viewport and m.type not in DEFORM_ONLY]
 
 
-def check_topology(obj, arrays: MeshArrays) -> None:
+def check_topology(obj, evaluated_vertices: int) -> None:
+    """Refuse an object whose modifiers change the vertex count, naming them and the way forward."""
     base = len(obj.data.vertices)
-    if arrays.verts.shape[0] != base:
+    if evaluated_vertices != base:
         names = ", ".join(f"'{m.name}' ({m.type.replace('_', ' ').title()})" for m in topology_modifiers(obj))
         raise SceneDataError(
             f"'{obj.name}': modifier {names or '(a geometry-changing modifier)'} changes the vertex count "
-            f"({base} → {arrays.verts.shape[0]}); attributes live on the base mesh. Enable 'Apply "
+            f"({base} → {evaluated_vertices}); attributes live on the base mesh. Enable 'Apply "
             "Modifiers' (bake option, or --apply-modifiers) to apply them and bake the result, "
             "or disable them in the viewport")
 

@@ -38,12 +38,13 @@ def subdivisions(verts, tris, target: float, budget: int) -> np.ndarray:
     scale = 1.0
     while True:
         n = np.maximum(1, np.ceil(longest / (target * scale))).astype(np.int64)
-        if _new_nodes(n) <= budget or n.max() == 1:
+        if new_nodes(n) <= budget or n.max() == 1:
             return n
-        scale *= math.sqrt(_new_nodes(n) / max(budget, 1)) * 1.05
+        scale *= math.sqrt(new_nodes(n) / max(budget, 1)) * 1.05
 
 
-def _new_nodes(n: np.ndarray) -> int:
+def new_nodes(n: np.ndarray) -> int:
+    """Nodes that cutting triangles ``n`` times each adds (a triangle's lattice less its corners)."""
     return int(((n + 1) * (n + 2) // 2 - 3).sum())
 
 

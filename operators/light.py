@@ -7,7 +7,9 @@ step, *Rotate World* (:mod:`.world_sync`) sets the Mapping rotation to ``M0 · R
 ``M0`` is the Mapping rotation the environment was projected with.
 
 Everything that shows the light — the viewport shader and the "PRT Shading" node groups —
-reads it from here; :func:`apply_light` pushes a change to both.
+reads it from here; :func:`apply_light` pushes a change to both: the node groups read the
+scene's light properties (:func:`shaders.nodes.update_light_values`, written once per change),
+the viewport reads :func:`current_light` when it draws.
 """
 
 from __future__ import annotations
@@ -55,21 +57,23 @@ def light_degree_warning(scene, bake_degree: int) -> str | None:
     return None
 
 
-def apply_light(scene) -> None:
-    """Push the current light to the node groups and redraw the viewports."""
+def apply_light(scene) -> int:
+    """Push the current light to the node groups and redraw the viewports; returns how many
+    light values were written (the same whatever the number of PRT-shaded objects; 0 when
+    nothing changed)."""
     from ..shaders import nodes
     from .redraw import tag_redraw
     from .world_sync import restore_world, sync_world_mapping
 
     light = current_light(scene)
-    if light is not None:
-        nodes.update_light_values(light, scene.prt.exposure)
+    written = 0 if light is None else nodes.update_light_values(scene, light, scene.prt.exposure)
     if scene.prt.sync_world and light is not None:
         problem = sync_world_mapping(scene, active_environment(scene), rotation_matrix(scene))
         scene.prt["sync_problem"] = problem or ""
     elif not scene.prt.sync_world and scene.world is not None:
         restore_world(scene.world)  # Rotate World off: the World as it was
     tag_redraw()
+    return written
 
 
 @persistent
@@ -79,11 +83,37 @@ def _on_frame_change(scene, *_args):
         apply_light(scene)
 
 
+def refresh_stored_light() -> None:
+    """Files saved by older versions: rebuild their PRT groups (the light moved to the scene)
+    and write each scene's light properties."""
+    from ..shaders import nodes
+
+    nodes.upgrade_groups()
+    for scene in bpy.data.scenes:
+        light = current_light(scene) if hasattr(scene, "prt") else None
+        if light is not None:
+            nodes.update_light_values(scene, light, scene.prt.exposure)
+
+
+@persistent
+def _on_load_post(*_args):
+    refresh_stored_light()
+
+
+_HANDLERS = ((bpy.app.handlers.frame_change_post, _on_frame_change), (bpy.app.handlers.load_post, _on_load_post))
+
+
 def register():
-    if _on_frame_change not in bpy.app.handlers.frame_change_post:
-        bpy.app.handlers.frame_change_post.append(_on_frame_change)
+    for handlers, fn in _HANDLERS:
+        if fn not in handlers:
+            handlers.append(fn)
+    try:  # enabled in a running session
+        refresh_stored_light()
+    except AttributeError:
+        pass  # at start-up bpy.data is not readable yet; load_post does it
 
 
 def unregister():
-    if _on_frame_change in bpy.app.handlers.frame_change_post:
-        bpy.app.handlers.frame_change_post.remove(_on_frame_change)
+    for handlers, fn in _HANDLERS:
+        if fn in handlers:
+            handlers.remove(fn)

@@ -21,11 +21,13 @@ from bpy.app.handlers import persistent
 from ..prt_addon import packing, sh
 from ..shaders import budgets, viewport
 from . import albedo as albedo_mod
-from .attributes import meta_problem, read_meta, renew_copied_bake_ids
+from .attributes import META_KEY, meta_problem, read_meta, renew_copied_bake_ids
 from .redraw import tag_redraw  # noqa: F401  (part of this module's interface)
 from .scene_data import read_local
 
 _handle = None
+_items: dict = {}  # object identity → (fingerprint, description or problem): see draw_item
+_generation = 0  # bumped when any material, node tree or image changes (material keys re-read)
 
 
 def ensure_handler() -> None:
@@ -39,6 +41,8 @@ def remove_handler() -> None:
     if _handle is not None:
         bpy.types.SpaceView3D.draw_handler_remove(_handle, "WINDOW")
         _handle = None
+_items: dict = {}  # object identity → (fingerprint, description or problem): see draw_item
+_generation = 0  # bumped when any material, node tree or image changes (material keys re-read)
 
 
 def has_handler() -> bool:
@@ -98,25 +102,63 @@ def _material_key(obj) -> tuple:
     return tuple(key)
 
 
-def draw_item(obj_eval, scene):
-    """The :class:`shaders.viewport.DrawItem` of a baked evaluated object, or None (with the
-    reason recorded for the panel)."""
+def _fingerprint(original, obj_eval) -> tuple:
+    """What the cached description of an object depends on, read in a few property lookups:
+    its mesh and bake, evaluated sizes and the material generation (material slot changes and
+    edits reach :func:`_on_depsgraph`, which forgets the object or bumps the generation)."""
+    meta = original.data.get(META_KEY)
+    bake_id = meta.get("bake_id") if hasattr(meta, "get") else meta
+    data = obj_eval.data
+    return (original.data.as_pointer(), bake_id, len(data.vertices), len(data.polygons), _generation)
+
+
+def _describe(obj_eval, scene):
+    """The per-object part of a draw item that only a bake, an edit or a material change alters:
+    ``(degree, rgb, names, domain, note, key base, deforms)``, or why it cannot be drawn."""
     original = obj_eval.original
     problem = meta_problem(original.data)
-    if problem is None and any(n not in obj_eval.data.attributes for n in read_meta(original.data).attributes):
+    meta = read_meta(original.data) if problem is None else None
+    if meta is not None and any(n not in obj_eval.data.attributes for n in meta.attributes):
         problem = "its baked attributes are missing from the evaluated mesh (a modifier removed them)"
     if problem:
-        viewport.set_problem(original.name, problem)
-        return None
-    meta = read_meta(original.data)
+        return problem
     degree = budgets.viewport_degree(meta.degree, meta.rgb)
     names = meta.attributes[:packing.attribute_count(sh.sh_count(degree), meta.rgb)]
     note = (f"shown at degree {degree} of {meta.degree} (viewport attribute limit)" if degree < meta.degree
             else "")
     key = (meta.bake_id, degree, meta.domain, len(obj_eval.data.vertices), len(obj_eval.data.polygons),
-           _material_key(original), scene.frame_current if _deforms(original, scene) else None)
-    return viewport.DrawItem(original.as_pointer(), original.name, key, obj_eval.matrix_world.copy(), degree,
-                             meta.rgb, _builder(obj_eval, names, meta.rgb, meta.domain), note)
+           _material_key(original))
+    return degree, meta.rgb, names, meta.domain, note, key, _deforms(original, scene)
+
+
+def draw_item(obj_eval, scene):
+    """The :class:`shaders.viewport.DrawItem` of a baked evaluated object, or None (with the
+    reason recorded for the panel). Per frame only the fingerprint is read; the rest is cached."""
+    original = obj_eval.original
+    identity = original.as_pointer()
+    fingerprint = _fingerprint(original, obj_eval)
+    cached = _items.get(identity)
+    if cached is None or cached[0] != fingerprint:
+        cached = _items[identity] = (fingerprint, _describe(obj_eval, scene))
+    described = cached[1]
+    if isinstance(described, str):
+        viewport.set_problem(original.name, described)
+        return None
+    degree, rgb, names, domain, note, key, deforms = described
+    key = key + (scene.frame_current if deforms else None,)
+    return viewport.DrawItem(identity, original.name, key, obj_eval.matrix_world.copy(), degree, rgb,
+                             _builder(obj_eval, names, rgb, domain), note)
+
+
+def forget(identity: int) -> None:
+    """Drop an object's cached batch and description (its geometry or bake changed)."""
+    viewport.forget(identity)
+    _items.pop(identity, None)
+
+
+def clear_cache() -> None:
+    viewport.clear_cache()
+    _items.clear()
 
 
 def draw_objects(objects, scene, view_projection) -> int:
@@ -154,7 +196,7 @@ def _draw():
 @persistent
 def _on_load_pre(*_args):
     remove_handler()
-    viewport.clear_cache()
+    clear_cache()
 
 
 @persistent
@@ -164,14 +206,21 @@ def _on_load_post(*_args):
 
 @persistent
 def _on_undo(*_args):
-    viewport.clear_cache()
+    clear_cache()
 
 
 @persistent
 def _on_depsgraph(scene, depsgraph):
+    global _generation
     for update in depsgraph.updates:
-        if update.is_updated_geometry and isinstance(update.id, bpy.types.Object):
-            viewport.forget(update.id.original.as_pointer())
+        if not isinstance(update.id, bpy.types.Object):
+            continue
+        if update.is_updated_geometry:
+            forget(update.id.original.as_pointer())
+        elif update.is_updated_shading:  # a material slot or edit: re-read it (the batch stays if equal)
+            _items.pop(update.id.original.as_pointer(), None)
+    if any(depsgraph.id_type_updated(kind) for kind in ("MATERIAL", "NODETREE", "IMAGE")):
+        _generation += 1
     if depsgraph.id_type_updated("MESH"):
         renew_copied_bake_ids(bpy.data.meshes)  # a duplicate is its own bake (stale where it moved)
     sync_handler()
@@ -203,4 +252,5 @@ def unregister():
     if bpy.app.timers.is_registered(sync_handler):
         bpy.app.timers.unregister(sync_handler)
     remove_handler()
+    _items.clear()
     viewport.unregister()

@@ -111,6 +111,8 @@ class PRT_PG_scene(bpy.types.PropertyGroup):
                                          "background matches")
     prediction: StringProperty(name="Prediction", description="The last predicted bake cost")
     bake: PointerProperty(type=PRT_PG_bake_settings, description="The settings Bake PRT and Predict Cost use")
+    light_serial: IntProperty(name="Light Serial", options={"HIDDEN"},
+                              description="Counts light changes (writing it tags the scene once)")
     show_gizmo: BoolProperty(name="Rotation Gizmo", default=True,
                              description="Show a dial in the viewport that turns the environment")
 

@@ -2,9 +2,13 @@
 
 One group per attribute layout, named ``PRT Shading L{degree} {Mono|RGB}``. Inside:
 Attribute nodes (Geometry) read ``_prt_0 …`` (the :mod:`prt_addon.packing` float stream:
-``Vector`` = components 0–2, ``Alpha`` = component 3); the light coefficients are Combine XYZ
-nodes named ``PRT L{k}`` and the exposure a Value node ``PRT Exposure`` — the one place the
-light lives: :func:`update_light_values` sets them in every group, no tree is rebuilt.
+``Vector`` = components 0–2, ``Alpha`` = component 3). The light is not in the groups: the
+Attribute nodes ``PRT L{k}`` and ``PRT Exposure`` (type View Layer) read the rendering scene's
+custom properties ``prt_light_{k}`` (3 floats) and ``prt_exposure`` — one place per scene, written
+once per light change by :func:`update_light_values` whatever the number of materials (a socket
+write in a group re-tags every material using it: 13.9 ms per write at 300 materials). Eevee and
+Cycles read them at every render and frame; the scene is tagged through one registered property
+so the viewport's evaluated copy follows.
 
 Output ``Color`` = ``albedo · Σ_k L_k T_k`` (mono, with the group's ``Albedo`` input) or
 ``Σ_k L_k T_k`` (RGB), times the exposure — the same as :func:`prt_addon.shading.shade`.
@@ -17,8 +21,10 @@ with a warning.
 from __future__ import annotations
 
 import bpy
+import numpy as np
 
 from ..prt_addon import packing, sh
+from ..prt_addon.settings import MAX_BAKE_DEGREE
 from . import budgets
 
 GROUP_PREFIX = "PRT Shading"
@@ -40,22 +46,68 @@ def _vmath(nodes, op, x, y):
     return node
 
 
+GROUP_VERSION = 2  # 2: light read from scene properties (1: Combine XYZ nodes in the group)
+LIGHT_PROPERTY = "prt_light_{k}"
+EXPOSURE_PROPERTY = "prt_exposure"
+
+
+def light_property(k: int) -> str:
+    return LIGHT_PROPERTY.format(k=k)
+
+
 def build_group(degree: int, rgb: bool):
-    """Create (or return) the group for this layout."""
+    """Create (or return) the group for this layout; a group of an older version is rebuilt in
+    place (the materials using it keep their links)."""
     name = group_name(degree, rgb)
     existing = bpy.data.node_groups.get(name)
-    if existing is not None:
+    if existing is not None and existing.get("prt_group_version") == GROUP_VERSION:
         return existing
     K = sh.sh_count(degree)
     n_attr = packing.attribute_count(K, rgb)
     if n_attr > budgets.EEVEE_ATTRIBUTE_LIMIT:
         raise ValueError(f"degree {degree} {'RGB' if rgb else 'mono'} needs {n_attr} attributes; "
                          f"Eevee allows {budgets.EEVEE_ATTRIBUTE_LIMIT} per material")
-    tree = bpy.data.node_groups.new(name, "ShaderNodeTree")
+    tree = existing if existing is not None else bpy.data.node_groups.new(name, "ShaderNodeTree")
+    _interface(tree)
+    tree.nodes.clear()
+    _fill(tree, degree, rgb)
+    tree["prt_degree"] = degree
+    tree["prt_rgb"] = rgb
+    tree["prt_group_version"] = GROUP_VERSION
+    return tree
+
+
+def upgrade_groups() -> int:
+    """Rebuild every PRT group of an older version (files saved before the light moved to the
+    scene); returns how many."""
+    old = [g for g in prt_groups() if g.get("prt_group_version") != GROUP_VERSION]
+    for group in old:
+        build_group(int(group["prt_degree"]), bool(group["prt_rgb"]))
+    return len(old)
+
+
+def _interface(tree) -> None:
     iface = tree.interface
-    albedo = iface.new_socket("Albedo", in_out="INPUT", socket_type="NodeSocketColor")
-    albedo.default_value = (1.0, 1.0, 1.0, 1.0)
-    iface.new_socket("Color", in_out="OUTPUT", socket_type="NodeSocketColor")
+    names = {(item.name, item.in_out) for item in iface.items_tree if item.item_type == "SOCKET"}
+    if ("Albedo", "INPUT") not in names:
+        albedo = iface.new_socket("Albedo", in_out="INPUT", socket_type="NodeSocketColor")
+        albedo.default_value = (1.0, 1.0, 1.0, 1.0)
+    if ("Color", "OUTPUT") not in names:
+        iface.new_socket("Color", in_out="OUTPUT", socket_type="NodeSocketColor")
+
+
+def _scene_value(nodes, name: str, prop: str, location):
+    node = nodes.new("ShaderNodeAttribute")
+    node.attribute_type = "VIEW_LAYER"
+    node.attribute_name = prop
+    node.name = node.label = name
+    node.location = location
+    return node
+
+
+def _fill(tree, degree: int, rgb: bool) -> None:
+    K = sh.sh_count(degree)
+    n_attr = packing.attribute_count(K, rgb)
     nodes, links = tree.nodes, tree.links
     g_in = nodes.new("NodeGroupInput")
     g_in.location = (-1400, 300)
@@ -76,9 +128,7 @@ def build_group(degree: int, rgb: bool):
 
     total = None
     for k in range(K):
-        light = nodes.new("ShaderNodeCombineXYZ")
-        light.name = light.label = f"PRT L{k}"
-        light.location = (-900, -160 * k)
+        light = _scene_value(nodes, f"PRT L{k}", light_property(k), (-900, -160 * k))
         if rgb:
             t = nodes.new("ShaderNodeCombineXYZ")
             t.location = (-700, -160 * k)
@@ -98,13 +148,10 @@ def build_group(degree: int, rgb: bool):
             links.new(total.outputs["Vector"], add.inputs[0])
             links.new(term.outputs["Vector"], add.inputs[1])
             total = add
-    exposure = nodes.new("ShaderNodeValue")
-    exposure.name = exposure.label = "PRT Exposure"
-    exposure.outputs[0].default_value = 1.0
-    exposure.location = (300, 200)
+    exposure = _scene_value(nodes, "PRT Exposure", EXPOSURE_PROPERTY, (300, 200))
     scaled = _vmath(nodes, "SCALE", 500, 0)
     links.new(total.outputs["Vector"], scaled.inputs[0])
-    links.new(exposure.outputs[0], scaled.inputs["Scale"])
+    links.new(exposure.outputs["Fac"], scaled.inputs["Scale"])
     if rgb:
         links.new(scaled.outputs["Vector"], g_out.inputs["Color"])
     else:
@@ -112,34 +159,37 @@ def build_group(degree: int, rgb: bool):
         links.new(scaled.outputs["Vector"], tinted.inputs[0])
         links.new(g_in.outputs["Albedo"], tinted.inputs[1])
         links.new(tinted.outputs["Vector"], g_out.inputs["Color"])
-    tree["prt_degree"] = degree
-    tree["prt_rgb"] = rgb
-    return tree
 
 
 def prt_groups():
     return [g for g in bpy.data.node_groups if g.name.startswith(GROUP_PREFIX) and "prt_degree" in g]
 
 
-def update_light_values(light, exposure: float = 1.0) -> None:
-    """Write the light (K, 3) and exposure into every PRT group (missing bands → 0)."""
-    for group in prt_groups():
-        K = sh.sh_count(int(group["prt_degree"]))
-        for k in range(K):
-            node = group.nodes.get(f"PRT L{k}")
-            if node is None:
-                continue
-            value = light[k] if k < len(light) else (0.0, 0.0, 0.0)
-            for c, axis in enumerate("XYZ"):
-                node.inputs[axis].default_value = float(value[c])
-        node = group.nodes.get("PRT Exposure")
-        if node is not None:
-            node.outputs[0].default_value = float(exposure)
+def update_light_values(scene, light, exposure: float = 1.0) -> int:
+    """Write the light (K, 3) and exposure into ``scene``'s properties that every group reads:
+    all ``sh_count(MAX_BAKE_DEGREE)`` coefficients (missing bands → 0), each value only when it
+    changed; returns how many values were written (0: nothing changed, nothing tagged)."""
+    K = sh.sh_count(MAX_BAKE_DEGREE)
+    values = np.zeros((K, 3))
+    n = min(K, len(light))
+    values[:n] = np.asarray(light, np.float64)[:n]
+    wanted = {light_property(k): values[k].tolist() for k in range(K)}
+    wanted[EXPOSURE_PROPERTY] = float(exposure)
+    written = 0
+    for name, value in wanted.items():
+        if _stored(scene, name) != value:
+            scene[name] = value
+            written += 1
+    if written:
+        scene.prt.light_serial += 1  # an RNA write tags the scene once (its evaluated copy follows)
+    return written
 
 
-def read_light_values(group):
-    """The light (K, 3) stored in a group (for tests and the panel)."""
-    import numpy as np
+def _stored(scene, name: str):
+    value = scene.get(name)
+    return value.to_list() if hasattr(value, "to_list") else value
 
-    K = sh.sh_count(int(group["prt_degree"]))
-    return np.array([[group.nodes[f"PRT L{k}"].inputs[a].default_value for a in "XYZ"] for k in range(K)])
+
+def read_light_values(scene, K: int) -> np.ndarray:
+    """The light (K, 3) the groups read in ``scene`` (times nothing: exposure is separate)."""
+    return np.array([_stored(scene, light_property(k)) or (0.0, 0.0, 0.0) for k in range(K)], np.float64)

@@ -84,19 +84,11 @@ def _batch(item: DrawItem):
     return batch
 
 
-def _draw_one(item: DrawItem, light, exposure: float, view_projection) -> None:
+def _light_block(light, exposure: float, K: int):
     import gpu
-    from mathutils import Matrix
 
-    K = sh.sh_count(item.degree)
-    batch = _batch(item)
-    shader = _shader(K, item.rgb)
     block = glsl.light_buffer_data(_fit(light, K), exposure)
-    ubo = gpu.types.GPUUniformBuf(gpu.types.Buffer("FLOAT", block.size, block.ravel().tolist()))
-    shader.bind()
-    shader.uniform_block("light", ubo)
-    shader.uniform_float("ModelViewProjectionMatrix", Matrix(view_projection) @ item.matrix_world)
-    batch.draw(shader)
+    return gpu.types.GPUUniformBuf(gpu.types.Buffer("FLOAT", block.size, block.ravel().tolist()))
 
 
 def _fit(light, K: int) -> np.ndarray:
@@ -106,8 +98,42 @@ def _fit(light, K: int) -> np.ndarray:
     return out
 
 
+def _draw_layout(items, light, exposure: float, view_projection) -> int:
+    """All ``items`` of one layout: one shader bind and one light buffer, then per object only
+    its batch and matrix. One that fails is reported and never hides the others."""
+    from mathutils import Matrix
+
+    K, rgb = sh.sh_count(items[0].degree), items[0].rgb
+    shader = _shader(K, rgb)
+    ubo = _light_block(light, exposure, K)  # kept alive until the draws below are done
+    shader.bind()
+    shader.uniform_block("light", ubo)
+    vp = Matrix(view_projection)
+    drawn = 0
+    for item in items:
+        try:
+            batch = _batch(item)
+            shader.uniform_float("ModelViewProjectionMatrix", vp @ item.matrix_world)
+            batch.draw(shader)
+        except Exception as exc:  # noqa: BLE001 — one broken object never hides the others
+            _batches.pop(item.identity, None)
+            set_problem(item.name, f"not drawn: {exc}")
+            continue
+        set_problem(item.name, item.note or None)
+        drawn += 1
+    return drawn
+
+
+def layouts(items) -> dict:
+    """``items`` grouped by drawn layout ``(degree, rgb)``, in first-seen order."""
+    groups: dict = {}
+    for item in items:
+        groups.setdefault((item.degree, item.rgb), []).append(item)
+    return groups
+
+
 def draw_items(items, light, exposure: float, view_projection) -> int:
-    """Draw ``items`` under ``light`` (K, 3, any degree: cut or zero-padded per item); returns
+    """Draw ``items`` under ``light`` (K, 3, any degree: cut or zero-padded per layout); returns
     how many were drawn. ``view_projection``: the 4×4 projection·view matrix."""
     import gpu
 
@@ -115,15 +141,8 @@ def draw_items(items, light, exposure: float, view_projection) -> int:
     gpu.state.depth_test_set("LESS_EQUAL")
     gpu.state.depth_mask_set(True)  # our own triangles must hide each other
     try:
-        for item in items:
-            try:
-                _draw_one(item, light, exposure, view_projection)
-            except Exception as exc:  # noqa: BLE001 — one broken object never hides the others
-                _batches.pop(item.identity, None)
-                set_problem(item.name, f"not drawn: {exc}")
-                continue
-            set_problem(item.name, item.note or None)
-            drawn += 1
+        for group in layouts(items).values():
+            drawn += _draw_layout(group, light, exposure, view_projection)
     finally:
         gpu.state.depth_mask_set(False)
         gpu.state.depth_test_set("NONE")

@@ -31,6 +31,12 @@ def _group(mods):
     return groups[0]
 
 
+def _light(mods):
+    """The light the group reads (the active scene's light properties, up to its degree)."""
+    degree = int(_group(mods)["prt_degree"])
+    return mods.nodes.read_light_values(bpy.context.scene, (degree + 1) ** 2)
+
+
 def test_switching_environments_uses_the_new_coefficients(scene, mods):
     uniform_world(scene, (1.0, 0.0, 0.0))
     bpy.ops.prt.project_world()
@@ -43,9 +49,9 @@ def test_switching_environments_uses_the_new_coefficients(scene, mods):
     select_only(sphere)
     bpy.ops.prt.assign_shading()
     L00 = 2 * math.sqrt(math.pi)
-    np.testing.assert_allclose(mods.nodes.read_light_values(_group(mods))[0], [0, 0, L00], rtol=1e-6)
+    np.testing.assert_allclose(_light(mods)[0], [0, 0, L00], rtol=1e-6)
     scene.prt.active_environment = 0  # switch: no re-bake, values follow at once
-    np.testing.assert_allclose(mods.nodes.read_light_values(_group(mods))[0], [L00, 0, 0], rtol=1e-6)
+    np.testing.assert_allclose(_light(mods)[0], [L00, 0, 0], rtol=1e-6)
     np.testing.assert_allclose(mods.light.current_light(scene)[0], [L00, 0, 0], rtol=1e-12)
 
 
@@ -59,7 +65,7 @@ def test_rotation_property_rotates_the_light_exactly(scene, mods, bundled_hdri):
     R = mods.light.rotation_matrix(scene)
     expect = mods.rotation.rotate_coeffs(base, R)
     np.testing.assert_allclose(mods.light.current_light(scene), expect, atol=1e-12)
-    np.testing.assert_allclose(mods.nodes.read_light_values(_group(mods)), expect, rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(_light(mods), expect, rtol=1e-6, atol=1e-6)
 
 
 def test_keyframed_rotation_relights_on_frame_change(scene, mods):
@@ -79,9 +85,9 @@ def test_keyframed_rotation_relights_on_frame_change(scene, mods):
         for kp in fc.keyframe_points:
             kp.interpolation = "LINEAR"
     scene.frame_set(11)
-    np.testing.assert_allclose(mods.nodes.read_light_values(_group(mods))[3], -c[3], atol=1e-5)
+    np.testing.assert_allclose(_light(mods)[3], -c[3], atol=1e-5)
     scene.frame_set(1)
-    np.testing.assert_allclose(mods.nodes.read_light_values(_group(mods))[3], c[3], atol=1e-5)
+    np.testing.assert_allclose(_light(mods)[3], c[3], atol=1e-5)
 
 
 def test_sync_world_rotates_the_background_with_the_light(scene, mods, bundled_hdri):
@@ -157,8 +163,8 @@ def test_eevee_budget_falls_back_with_a_warning(scene, mods, capsys):
     assert "budget" in capsys.readouterr().out
     group = _group(mods)
     assert group["prt_degree"] == 3 and group["prt_rgb"]
-    attrs = [n for n in group.nodes if n.bl_idname == "ShaderNodeAttribute"]
-    assert len(attrs) == 12 <= 14
+    attrs = [n for n in group.nodes if n.bl_idname == "ShaderNodeAttribute" and n.attribute_type == "GEOMETRY"]
+    assert len(attrs) == 12 <= 14  # the light's View Layer attributes are uniforms, outside the budget
 
 
 def test_rotation_gizmo_is_bound_to_the_environment_rotation(scene, addon):
@@ -172,3 +178,66 @@ def test_rotation_gizmo_is_bound_to_the_environment_rotation(scene, addon):
     scene.prt.show_gizmo = False
     assert not gizmo.poll(bpy.context)
     scene.prt.display = False
+
+
+def _shaded_spheres(scene, n):
+    spheres = []
+    for i in range(n):
+        sphere = add_mesh("ico_sphere", subdivisions=1, location=(3.0 * i, 0.0, 0.0))
+        mat = bpy.data.materials.new(f"Paint {i}")  # one material per object: the costly case
+        sphere.data.materials.append(mat)
+        spheres.append(sphere)
+    select_only(*spheres)
+    bpy.ops.prt.bake(mode="UNSHADOWED", degree=2)
+    assert bpy.ops.prt.assign_shading() == {"FINISHED"}
+    return spheres
+
+
+def _group_sockets(mods) -> dict:
+    def value(socket):
+        v = socket.default_value
+        return tuple(v) if hasattr(v, "__len__") else v
+    return {g.name: [(node.name, value(i)) for node in g.nodes for i in node.inputs if hasattr(i, "default_value")]
+            for g in mods.nodes.prt_groups()}
+
+
+@pytest.mark.parametrize("n", [1, 12])
+def test_a_light_change_writes_each_value_once_whatever_the_object_count(scene, mods, n):
+    """Issue 24: the light lives in the scene, not in the groups' sockets (a socket write
+    re-tagged every material using the group). A rotation writes each of the 81 coefficients
+    that changed and nothing else; the same light again writes nothing."""
+    uniform_world(scene)
+    bpy.ops.prt.project_world()
+    env = scene.prt.environments[0]
+    c = env.get_coeffs()
+    c[1:4] = [[0.3, 0.2, 0.1], [0.5, 0.4, 0.3], [0.9, 0.6, 0.2]]  # a directional part to rotate
+    env.set_coeffs(c)
+    _shaded_spheres(scene, n)
+    assert len({slot.material.name for o in scene.objects for slot in o.material_slots}) == n
+    before = _group_sockets(mods)
+    scene.prt["env_rotation"] = (0.0, 0.0, 0.7)  # set without the update: apply by hand, count
+    written = mods.light.apply_light(scene)
+    assert written == 2  # about Z only the y and x coefficients (k = 1, 3) turn; z, the constant, zeros stay
+    assert mods.light.apply_light(scene) == 0  # nothing changed: nothing written, nothing tagged
+    assert _group_sockets(mods) == before  # no group (and so no material) was touched
+    np.testing.assert_allclose(_light(mods), mods.light.current_light(scene, 9), atol=1e-6)
+
+
+def test_groups_of_older_files_are_rebuilt_in_place_and_read_the_scene(scene, mods):
+    """A file saved before the light moved to the scene has groups with Combine XYZ light nodes
+    that nothing updates any more: on load they are rebuilt in place (materials keep them)."""
+    uniform_world(scene)
+    bpy.ops.prt.project_world()
+    sphere = _shaded_spheres(scene, 1)[0]
+    group = _group(mods)
+    del group["prt_group_version"]  # as saved by version 1
+    stale = group.nodes.new("ShaderNodeCombineXYZ")
+    stale.name = "old light"
+    mods.light.refresh_stored_light()
+    assert group.get("prt_group_version") == mods.nodes.GROUP_VERSION
+    assert group.nodes.get("old light") is None
+    users = [n for n in sphere.material_slots[0].material.node_tree.nodes if n.bl_idname == "ShaderNodeGroup"]
+    assert users and users[0].node_tree == group and users[0].outputs["Color"].is_linked
+    reads = {n.attribute_name for n in group.nodes if n.bl_idname == "ShaderNodeAttribute"
+             and n.attribute_type == "VIEW_LAYER"}
+    assert reads == {mods.nodes.light_property(k) for k in range(9)} | {mods.nodes.EXPOSURE_PROPERTY}

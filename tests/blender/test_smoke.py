@@ -23,8 +23,9 @@ def test_install_bake_and_node_group(scene, addon):
     assert np.all(s >= 0) and s.mean() > 0.1
     assert bpy.ops.prt.assign_shading() == {"FINISHED"}
     group = bpy.data.node_groups["PRT Shading L2 RGB"]
-    assert len([n for n in group.nodes if n.bl_idname == "ShaderNodeAttribute"]) == 7
-    np.testing.assert_allclose(addon.sub("shaders.nodes").read_light_values(group), light, rtol=1e-6, atol=1e-7)
+    assert len([n for n in group.nodes if n.bl_idname == "ShaderNodeAttribute"
+                and n.attribute_type == "GEOMETRY"]) == 7
+    np.testing.assert_allclose(addon.sub("shaders.nodes").read_light_values(scene, 9), light, rtol=1e-6, atol=1e-7)
     assert monkey.material_slots[0].material.name == "Paint PRT"
     assert bpy.ops.prt.remove_shading() == {"FINISHED"}
     assert monkey.material_slots[0].material == mat

@@ -216,8 +216,9 @@ def test_h61_property_updates_act_on_the_scene_that_owns_them(scene, m):
     other = bpy.data.scenes.new("Other")
     bpy.context.window.scene = other
     scene.prt.env_rotation = (0.0, 0.0, 1.2)
-    group = m.nodes.prt_groups()[0]
-    np.testing.assert_allclose(m.nodes.read_light_values(group), m.light.current_light(scene, 4), atol=1e-6)
+    assert m.nodes.prt_groups()
+    np.testing.assert_allclose(m.nodes.read_light_values(scene, 4), m.light.current_light(scene, 4), atol=1e-6)
+    assert not np.allclose(m.nodes.read_light_values(other, 4), m.light.current_light(scene, 4))  # its own
 
 
 def test_h62_clear_while_shading_is_assigned_restores_the_materials(scene, capsys):

@@ -28,10 +28,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import raytrace, sh, transport
+from . import raytrace, sh, tangent_proof, transport
 from .settings import DEFAULTS
 
-SELF_PROOF_MAX_VERTICES = 60_000  # beyond this the support-function proof is skipped (traced)
+# proof work units (box or point tests of :mod:`.tangent_proof`) that cost as much time as one
+# traced ray: bench/bench_planner.py prints the measured ratio (0.6–1.3 here)
+WORK_PER_RAY = 1.0
+PROOF_SAMPLE = 256  # vertices the proof is tried on first, to predict its cost and savings
+NAMED_SHADOWERS = 8  # names per object in the plan (the rest are counted)
 
 
 @dataclass
@@ -85,62 +89,22 @@ class Plan:
         return "\n".join(lines)
 
 
-def _morton(cell: np.ndarray) -> np.ndarray:
-    """Interleave the bits of three 10-bit cell coordinates (N, 3) → Z-order keys (N,)."""
-    key = np.zeros(cell.shape[0], np.int64)
-    for bit in range(10):
-        for axis in range(3):
-            key |= ((cell[:, axis] >> bit) & 1) << (3 * bit + axis)
-    return key
-
-
-def _below_own_geometry(verts, used, normals, points, eps, group: int = 32, chunk: int = 2048):
-    """Bool per point: is all of the object's geometry below ``eps`` over its tangent plane?
-
-    Exact, but avoids the V×V products: the object's vertices are cut into spatially coherent
-    groups of ``group`` with axis-aligned boxes (centre ``c``, half-extent ``h``). A point is
-    first tested against one vertex of every group (most occluded points fail here), then
-    only groups whose bound ``c·n + Σ|n_i| h_i`` can reach ``eps`` are checked vertex by vertex.
-    """
-    x = verts[used]
-    U = x.shape[0]
-    lo, hi = x.min(axis=0), x.max(axis=0)
-    cell = np.minimum(((x - lo) / np.maximum(hi - lo, 1e-300) * 1024).astype(np.int64), 1023)
-    order = np.argsort(_morton(cell), kind="stable")  # Z-order: consecutive points are close
-    n_groups = -(-U // group)
-    pad = np.resize(order, n_groups * group)  # wrap-around padding repeats real vertices
-    members = x[pad].reshape(n_groups, group, 3)
-    gmin, gmax = members.min(axis=1), members.max(axis=1)
-    centers, half = 0.5 * (gmin + gmax), 0.5 * (gmax - gmin)
-    reps = members[:, 0]
-    # relative to the group centre, float32 is exact to ~1e-7 of the group size (≪ eps)
-    local = (members - centers[:, None]).astype(np.float32)
-    ok = np.ones(points.shape[0], bool)
-    for a in range(0, points.shape[0], chunk):
-        n, p, e = normals[a:a + chunk], points[a:a + chunk], eps[a:a + chunk]
-        base = np.einsum("ij,ij->i", p, n)
-        rep_h = n @ reps.T - base[:, None]  # (C, groups): one real vertex per group
-        alive = ~(rep_h >= e[:, None]).any(axis=1)
-        bound = n @ centers.T + np.abs(n) @ half.T - base[:, None]
-        rows, cols = np.nonzero((bound >= e[:, None]) & alive[:, None])
-        if rows.size:
-            nr = n[rows]
-            exact = (np.einsum("pgj,pj->pg", local[cols], nr.astype(np.float32)).max(axis=1)
-                     + np.einsum("pj,pj->p", centers[cols] - p[rows], nr))
-            bad = np.unique(rows[exact >= e[rows]])
-            alive[bad] = False
-        ok[a:a + chunk] = alive
-    return ok
-
-
 def _box_corners(points):
     lo, hi = points.min(axis=0), points.max(axis=0)
     return np.array([[(lo, hi)[i >> k & 1][k] for k in range(3)] for i in range(8)])
 
 
-def _box_heights(corners, points, normals):
-    """max over the 8 corners of (c − p_v)·n_v for every vertex (V,)."""
-    return (normals @ corners.T).max(axis=1) - np.einsum("ij,ij->i", points, normals)
+def _needed_occluders(corners, points, normals, eps, chunk: int = 4096) -> np.ndarray:
+    """Bool per occluder-only object (corners (M, 8, 3)): is a box corner ≥ ``eps`` above the
+    tangent plane of some vertex? (Exact for the box; the ray scene keeps those.)"""
+    M = corners.shape[0]
+    needed = np.zeros(M, bool)
+    flat = corners.reshape(-1, 3).T
+    for a in range(0, points.shape[0], chunk):
+        n, p, e = normals[a:a + chunk], points[a:a + chunk], eps[a:a + chunk]
+        h = n @ flat - np.einsum("ij,ij->i", p, n)[:, None]
+        needed |= (h >= e[:, None]).reshape(-1, M, 8).any(axis=(0, 2))
+    return needed
 
 
 def choose_degree(light, target: float, shadowed: bool, max_degree: int = 8) -> tuple[int, list]:
@@ -190,48 +154,105 @@ def _prepare(r: Receiver, offset: int, inputs=None) -> _Prepared:
     return _Prepared(r, verts, tris, n, valid, eps, used, offset)
 
 
-def _plan_object(p: _Prepared, boxes, occ_boxes, mode, bounce_tolerance, bounces=0):
+def _own_proof(p: _Prepared, idx, samples: int):
+    """Which valid vertices (``idx``) no part of their own object can occlude → (bool mask, or
+    None when the proof was not run, and why). A closed convex mesh is proven at once (O(T log T));
+    otherwise the proof is tried on :data:`PROOF_SAMPLE` vertices first and run in full only if
+    its predicted work (in ray units) is below the rays it is predicted to save."""
+    if tangent_proof.closed_convex(p.verts, p.tris):
+        return np.ones(idx.size, bool), None
+    tree = tangent_proof.Tree.build(p.verts[p.used])
+    sample = idx[::max(1, idx.size // PROOF_SAMPLE)]
+    work = tangent_proof.Work()
+    free = ~tangent_proof.reaches(tree, p.verts[sample], p.n[sample], p.eps[sample], work=work)
+    cost = work.total / max(sample.size, 1) * idx.size / WORK_PER_RAY  # in rays
+    saved = float(free.mean()) * idx.size * samples if sample.size else 0.0
+    if cost > saved:
+        return None, (f"self-occlusion not tested: the proof would cost about {cost / max(idx.size * samples, 1):.0%} "
+                      f"of the rays and could save about {saved / max(idx.size * samples, 1):.0%}")
+    return ~tangent_proof.reaches(tree, p.verts[idx], p.n[idx], p.eps[idx]), None
+
+
+def _shadowers(p: _Prepared, idx, others, owner: int):
+    """Bool per valid vertex: another object's box reaches above its plane; and the names of the
+    objects found doing so (a witness per vertex: the nearby ones, not necessarily all)."""
+    tree, names = others
+    if tree is None:
+        return np.zeros(idx.size, bool), []
+    found = tangent_proof.witnesses(tree, p.verts[idx], p.n[idx], p.eps[idx], owner=owner)
+    ids = np.unique(found[found >= 0])
+    return found != -3, [names[i] for i in ids]
+
+
+def _plan_object(p: _Prepared, others, owner, occ, mode, bounce_tolerance, samples, bounces=0):
     """One receiver's proofs → ``(ObjectPlan, local indices still traced, occluders needed)``."""
-    reasons, needed = [], set()
     idx = np.flatnonzero(p.valid)
-    proven = np.ones(idx.size, bool)
-    if p.used.size > SELF_PROOF_MAX_VERTICES:
-        proven[:] = False
-        reasons.append(f"{p.used.size:,} vertices: too many to prove unoccluded, every vertex traced")
-    else:
-        proven &= _below_own_geometry(p.verts, p.used, p.n[idx], p.verts[idx], p.eps[idx])
-    convex = bool(proven.all()) and idx.size > 0
-    shadowers = []
-    for name, corners in list(boxes.items()) + list(occ_boxes.items()):
-        if name == p.r.name:
-            continue
-        can = _box_heights(corners, p.verts[idx], p.n[idx]) >= p.eps[idx]
-        if can.any():
-            shadowers.append(name)
-            proven &= ~can
-            if name in occ_boxes:
-                needed.add(name)
+    shadowed, shadowers = _shadowers(p, idx, others, owner)  # cheap: a few corners per object
+    own = np.zeros(idx.size, bool)
+    free, skipped = _own_proof(p, idx[~shadowed], samples)  # only where no other object reaches
+    if free is not None:
+        own[~shadowed] = free
+    needed = set()
+    if occ[0].size and idx.size:
+        mask = _needed_occluders(occ[0], p.verts[idx], p.n[idx], p.eps[idx])
+        needed = {name for name, m in zip(occ[1], mask) if m}
+    proven = own & ~shadowed
     n_proven = int(proven.sum())
-    if convex and not shadowers:
-        reasons.append("convex, no occluders → unshadowed transport is exact, 0 rays")
-    elif n_proven == idx.size:
-        reasons.append(f"no vertex can be occluded ({', '.join(shadowers) or 'nothing'} lies below every "
-                       "tangent plane) → exact, 0 rays")
-    else:
-        what = "self-occluding" if not convex else "no self-occlusion"
-        reasons.append(f"{what}; {n_proven:,} of {idx.size:,} vertices proven unoccluded (0 rays), "
-                       f"{idx.size - n_proven:,} traced" + (f"; shadowed by {', '.join(shadowers)}"
-                                                            if shadowers else ""))
+    reasons = [_proof_reason(idx.size, shadowed, free, skipped, shadowers)]
     if mode == "INTERREFLECTED":
-        rho = 0.0 if p.r.albedo is None else float(np.max(p.r.albedo)) if np.size(p.r.albedo) else 0.0
-        if rho <= 0:
-            reasons.append("albedo 0 → no bounces")
-        elif n_proven == idx.size:
-            reasons.append("nothing to bounce from → 0 bounces")
-        else:
-            until = f"bounces until a bounce adds < {100 * bounce_tolerance:.2g}%"
-            reasons.append(f"albedo up to {rho:.2g} → " + (f"exactly {bounces} bounce(s)" if bounces else until))
+        reasons.append(_bounce_reason(p, n_proven == idx.size, bounce_tolerance, bounces))
     return ObjectPlan(p.r.name, p.verts.shape[0], n_proven, shadowers, reasons), idx[~proven], needed
+
+
+def _proof_reason(count, shadowed, free, skipped, shadowers) -> str:
+    """The plan's line for one object's proofs, saying only what was tested."""
+    n_proven = count - int(shadowed.sum()) - (0 if free is None else int((~free).sum()))
+    n_proven = 0 if free is None else n_proven
+    by = ""
+    if shadowers:
+        extra = len(shadowers) - NAMED_SHADOWERS
+        by = "; shadowed by " + ", ".join(shadowers[:NAMED_SHADOWERS]) + (f" and {extra} more" if extra > 0 else "")
+    if skipped:
+        return f"{skipped}; every vertex traced{by}"
+    if count and n_proven == count:
+        return ("convex, no occluders → unshadowed transport is exact, 0 rays" if not shadowers else
+                "no vertex can be occluded (nothing rises above any tangent plane) → exact, 0 rays")
+    parts = [f"{int(shadowed.sum()):,} within reach of other objects"] if shadowed.any() else []
+    if free is not None and free.size:
+        parts.append(f"{int((~free).sum()):,} of the rest within reach of its own geometry" if (~free).any()
+                     else "no self-occlusion elsewhere")
+    return (f"{n_proven:,} of {count:,} vertices proven unoccluded (0 rays), {count - n_proven:,} traced ("
+            + ", ".join(parts) + ")" + by)
+
+
+def _bounce_reason(p: _Prepared, all_proven: bool, bounce_tolerance, bounces) -> str:
+    rho = 0.0 if p.r.albedo is None else float(np.max(p.r.albedo)) if np.size(p.r.albedo) else 0.0
+    if rho <= 0:
+        return "albedo 0 → no bounces"
+    if all_proven:
+        return "nothing to bounce from → 0 bounces"
+    until = f"bounces until a bounce adds < {100 * bounce_tolerance:.2g}%"
+    return f"albedo up to {rho:.2g} → " + (f"exactly {bounces} bounce(s)" if bounces else until)
+
+
+def _object_boxes(prepared, occluders):
+    """One tree of every object's box corners (owner = the object's index) for the shadowing
+    proofs, and the occluder-only objects' corners (M, 8, 3) with their names."""
+    names, corners = [], []
+    for p in prepared:
+        if p.used.size:
+            names.append(p.r.name)
+            corners.append(_box_corners(p.verts[p.used]))
+    occ_names, occ_corners = [], []
+    for o in occluders:
+        if len(o.triangles):
+            occ_names.append(o.name)
+            occ_corners.append(_box_corners(np.asarray(o.triangles).reshape(-1, 3)))
+    every = corners + occ_corners
+    tree = (tangent_proof.Tree.build(np.concatenate(every), np.repeat(np.arange(len(every)), 8))
+            if every else None)
+    occ = (np.array(occ_corners).reshape(-1, 8, 3), occ_names)
+    return (tree, names + occ_names), occ
 
 
 def make_plan(receivers, occluders=(), *, mode=DEFAULTS.mode, degree=DEFAULTS.degree, samples=DEFAULTS.samples,
@@ -257,15 +278,16 @@ def make_plan(receivers, occluders=(), *, mode=DEFAULTS.mode, degree=DEFAULTS.de
     for r in receivers:
         prepared.append(_prepare(r, offset, inputs))
         offset += prepared[-1].verts.shape[0]
-    boxes = {p.r.name: _box_corners(p.verts[p.used]) for p in prepared if p.used.size}
-    occ_boxes = {o.name: _box_corners(np.asarray(o.triangles).reshape(-1, 3)) for o in occluders if len(o.triangles)}
+    others, occ = _object_boxes(prepared, occluders)
+    owners = {name: i for i, name in enumerate(others[1])}
     traced, plans, needed_occluders = [], [], set()
     any_occlusion = False
     for p in prepared:
         if mode == "UNSHADOWED":
             plans.append(ObjectPlan(p.r.name, p.verts.shape[0], 0, [], ["unshadowed: analytic, 0 rays"]))
             continue
-        obj_plan, unproven, needed = _plan_object(p, boxes, occ_boxes, mode, bounce_tolerance, bounces)
+        owner = owners.get(p.r.name, -1) if p.used.size else -1
+        obj_plan, unproven, needed = _plan_object(p, others, owner, occ, mode, bounce_tolerance, samples, bounces)
         plans.append(obj_plan)
         traced.append(unproven + p.offset)
         needed_occluders |= needed

@@ -265,3 +265,27 @@ def test_auto_degree_for_a_constant_world_is_zero(scene, core):
     bpy.ops.prt.bake(mode="SHADOWED", samples=16, auto_degree=True)
     T, meta = core.ops.read_transport(plane)
     assert meta["degree"] == 0 and T.shape[1] == 1 and "degree 0" in meta["plan"]
+
+
+def _spheres_metadata_size(count):
+    """Bytes of the first sphere's stored bake record in a grid of ``count`` baked spheres."""
+    import math
+
+    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
+    uniform_world(bpy.context.scene)
+    bpy.ops.prt.project_world()
+    side = math.ceil(math.sqrt(count))
+    spheres = []
+    for i in range(count):
+        bpy.ops.mesh.primitive_ico_sphere_add(subdivisions=1, radius=0.4, location=(i % side, i // side, 0.4))
+        spheres.append(bpy.context.active_object)
+    select_only(*spheres)
+    assert bpy.ops.prt.bake(mode="SHADOWED", degree=2, samples=16) == {"FINISHED"}
+    return len(repr(spheres[0].data["prt_bake"].to_dict()))
+
+
+def test_one_objects_metadata_does_not_grow_with_the_number_of_objects(addon):
+    """Issue 23: each object stored the whole plan, naming every object that might shadow it
+    (171 MB of metadata at 300 objects). The same sphere's record among 10 and among 200."""
+    small, large = _spheres_metadata_size(10), _spheres_metadata_size(200)
+    assert large <= small + 400, (small, large)  # a few more digits in counts, no list of names

@@ -147,11 +147,13 @@ def reaches(tree: Tree, points, normals, eps, owner=-1, work: Work | None = None
     return witnesses(tree, points, normals, eps, owner, work) != -3
 
 
-def closed_convex(verts, tris, flat: float = 1e-9) -> bool:
+def closed_convex(verts, tris, flat: float = 2e-6) -> bool:
     """Is the mesh the boundary of a convex body? Then every vertex normal (a weighted mean of
     its faces' normals, so inside their normal cone) spans a supporting plane, and nothing of
-    the mesh is above any vertex's tangent plane. O(T log T), exact up to ``flat`` (a fold of
-    less than that fraction of the mesh size counts as flat).
+    the mesh is above any vertex's tangent plane. O(T log T), exact up to ``flat``: a fold of
+    less than that fraction of the mesh size counts as flat (Blender's float32 coordinates
+    leave the planar quads of its UV sphere 3e-7 of its size out of plane; the rays' smallest
+    offset is 5e-5 of an edge).
 
     Test (a closed, connected surface that is locally convex everywhere bounds a convex body —
     Hadamard, van Heijenoort): every edge shared by exactly two faces in opposite directions;

@@ -9,7 +9,6 @@ ray tracing (per object), the plan's share, the largest per-object record and th
 from __future__ import annotations
 
 import argparse
-import math
 import tempfile
 import time
 from pathlib import Path
@@ -17,34 +16,20 @@ from pathlib import Path
 import numpy as np
 
 
-def scene_of(bpy, n):
-    from bpy_scenes import select_only, uniform_world
-
-    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
-    uniform_world(bpy.context.scene)
-    bpy.ops.prt.project_world()
-    side = math.ceil(math.sqrt(n))
-    spheres = []
-    for i in range(n):
-        bpy.ops.mesh.primitive_ico_sphere_add(subdivisions=1, radius=0.4, location=(i % side, i // side, 0.4))
-        spheres.append(bpy.context.active_object)
-    select_only(*spheres)
-    return spheres
-
-
 def measure(bpy, n, folder: Path):
-    spheres = scene_of(bpy, n)
+    from bpy_scenes import sphere_grid
+
+    spheres = sphere_grid(n)
     empty = folder / f"empty_{n}.blend"
     bpy.ops.wm.save_as_mainfile(filepath=str(empty), copy=True)
     start = time.perf_counter()
     assert bpy.ops.prt.bake(mode="SHADOWED", degree=2, samples=256) == {"FINISHED"}
     whole = time.perf_counter() - start
-    log = bpy.context.scene.get("prt_last_timing", {})
     baked = folder / f"baked_{n}.blend"
     bpy.ops.wm.save_as_mainfile(filepath=str(baked), copy=True)
     record = max(len(repr(o.data["prt_bake"].to_dict())) for o in spheres)
     growth = (baked.stat().st_size - empty.stat().st_size) / n
-    return whole, log, record, growth
+    return whole, record, growth
 
 
 def main():
@@ -62,7 +47,7 @@ def main():
         print(f"{'objects':>8} {'operator s':>11} {'per object ms':>14} {'largest record B':>17} "
               f"{'.blend B/object':>16}")
         for n in args.counts:
-            whole, _, record, growth = measure(bpy, n, Path(tmp))
+            whole, record, growth = measure(bpy, n, Path(tmp))
             rows.append((n, whole))
             print(f"{n:>8} {whole:>11.2f} {1000 * whole / n:>14.2f} {record:>17,} {growth:>16,.0f}", flush=True)
     if len(rows) > 1:

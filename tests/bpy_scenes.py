@@ -178,3 +178,20 @@ def blend_state():
         "worlds": {w.name: _tree_state(w.node_tree) for w in bpy.data.worlds},
         "scene_world": bpy.context.scene.world.name if bpy.context.scene.world else None,
     }
+
+
+def sphere_grid(count: int, radius: float = 0.4):
+    """A fresh scene of ``count`` ico spheres (42 vertices) on a unit grid resting on z = 0,
+    lit by a projected uniform World, all selected (the many-objects scene)."""
+    import math
+
+    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
+    uniform_world(bpy.context.scene)
+    bpy.ops.prt.project_world()
+    side = math.ceil(math.sqrt(count))
+    spheres = []
+    for i in range(count):
+        bpy.ops.mesh.primitive_ico_sphere_add(subdivisions=1, radius=radius, location=(i % side, i // side, radius))
+        spheres.append(bpy.context.active_object)
+    select_only(*spheres)
+    return spheres

@@ -3,7 +3,7 @@
 import bpy
 import numpy as np
 import pytest
-from bpy_scenes import add_mesh, select_only, uniform_world
+from bpy_scenes import add_mesh, select_only, sphere_grid, uniform_world
 
 
 @pytest.fixture
@@ -269,17 +269,7 @@ def test_auto_degree_for_a_constant_world_is_zero(scene, core):
 
 def _spheres_metadata_size(count):
     """Bytes of the first sphere's stored bake record in a grid of ``count`` baked spheres."""
-    import math
-
-    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
-    uniform_world(bpy.context.scene)
-    bpy.ops.prt.project_world()
-    side = math.ceil(math.sqrt(count))
-    spheres = []
-    for i in range(count):
-        bpy.ops.mesh.primitive_ico_sphere_add(subdivisions=1, radius=0.4, location=(i % side, i // side, 0.4))
-        spheres.append(bpy.context.active_object)
-    select_only(*spheres)
+    spheres = sphere_grid(count)
     assert bpy.ops.prt.bake(mode="SHADOWED", degree=2, samples=16) == {"FINISHED"}
     return len(repr(spheres[0].data["prt_bake"].to_dict()))
 

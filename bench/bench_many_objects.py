@@ -1,7 +1,8 @@
 """Scenes of many objects through ``prt.bake`` (issue 23): N ico spheres (~42 vertices) on a
 grid, all selected, shadowed, 256 samples. Prints per N the whole operator, its time outside
-ray tracing (per object), the plan's share, the largest per-object record and the saved
-.blend's growth per object, and the fitted exponent of the time outside tracing vs N.
+the bake core (rays and transport, as the metadata records it), the rest per object (scene
+reading, planning, writing), the largest per-object record and the saved .blend's growth per
+object, and the fitted exponents of both times vs N.
 
     PYTHONPATH=.:tests:scripts .venv/bin/python bench/bench_many_objects.py [--counts 10 100 300 1000 3000]
 """
@@ -29,7 +30,7 @@ def measure(bpy, n, folder: Path):
     bpy.ops.wm.save_as_mainfile(filepath=str(baked), copy=True)
     record = max(len(repr(o.data["prt_bake"].to_dict())) for o in spheres)
     growth = (baked.stat().st_size - empty.stat().st_size) / n
-    return whole, record, growth
+    return whole, float(spheres[0].data["prt_bake"]["seconds"]), record, growth
 
 
 def main():
@@ -44,15 +45,17 @@ def main():
     devext.enable_checkout(user, "prt_bench")
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
-        print(f"{'objects':>8} {'operator s':>11} {'per object ms':>14} {'largest record B':>17} "
+        print(f"{'objects':>8} {'operator s':>11} {'core s':>8} {'rest ms/object':>15} {'largest record B':>17} "
               f"{'.blend B/object':>16}")
         for n in args.counts:
-            whole, record, growth = measure(bpy, n, Path(tmp))
-            rows.append((n, whole))
-            print(f"{n:>8} {whole:>11.2f} {1000 * whole / n:>14.2f} {record:>17,} {growth:>16,.0f}", flush=True)
+            whole, core, record, growth = measure(bpy, n, Path(tmp))
+            rows.append((n, whole, whole - core))
+            print(f"{n:>8} {whole:>11.2f} {core:>8.2f} {1000 * (whole - core) / n:>15.2f} {record:>17,} "
+                  f"{growth:>16,.0f}", flush=True)
     if len(rows) > 1:
-        ns, ts = np.array(rows, float).T
-        print(f"operator time ∝ N^{np.polyfit(np.log(ns), np.log(ts), 1)[0]:.2f} (rays are ∝ N)")
+        ns, ts, rest = np.array(rows, float).T
+        fit = [np.polyfit(np.log(ns), np.log(y), 1)[0] for y in (ts, rest)]
+        print(f"operator time ∝ N^{fit[0]:.2f}, time outside the bake core ∝ N^{fit[1]:.2f} (rays are ∝ N)")
 
 
 if __name__ == "__main__":

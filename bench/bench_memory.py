@@ -2,15 +2,15 @@
 bounce gather's own ray budget (bounded memory), side by side in one run, each in its own process.
 
     python bench/bench_memory.py [grid size n (n² vertices)]
-Targets: shadowed working set ≤ ~500 MB above input + output; interreflected bounded by
-``transport.SPARSE_BYTES_LIMIT`` (6 GB) above that at any size.
+The working set is measured from a peak reset after the mesh is built (:mod:`memwatch`), so
+the mesh's own building peak is not counted and does not hide the bake's. Interreflection is
+bounded by ``transport.SPARSE_BYTES_LIMIT`` (6 GB) at any size.
 """
 
 from __future__ import annotations
 
 import json
 import os
-import resource
 import subprocess
 import sys
 import time
@@ -18,23 +18,20 @@ import time
 import numpy as np
 
 
-def rss_mb() -> float:
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-
-
 def one(mode: str, n: int) -> dict:
+    import memwatch
     from meshes import grid_plane, merge, uv_sphere
 
     from prt_addon import transport
 
     v, t = merge(grid_plane(20.0, n), uv_sphere(64, 128, radius=2.0, center=(0, 0, 3)))
-    before = rss_mb()
+    base = memwatch.start()  # the peak of building the mesh is not the bake's
     start = time.perf_counter()
     res = transport.bake(v, t, mode=mode, degree=2, samples=256, albedo=0.7, bounces=2)
     dt = time.perf_counter() - start
     assert np.all(np.isfinite(res.transport))
-    return {"mode": mode, "vertices": int(v.shape[0]), "rays": res.rays, "seconds": dt, "before": before,
-            "peak": rss_mb(), "out": res.transport.nbytes / 2**20, "warnings": res.warnings}
+    return {"mode": mode, "vertices": int(v.shape[0]), "rays": res.rays, "seconds": dt, "base": base,
+            "grew": memwatch.peak_above(base), "out": res.transport.nbytes / 2**20, "warnings": res.warnings}
 
 
 def main():
@@ -48,12 +45,12 @@ def main():
                              env=os.environ, check=True)
         runs.append(json.loads(out.stdout.strip().splitlines()[-1]))
     for r in runs:
-        print(f"{r['mode']:<15} {r['vertices']:,} vertices, {r['rays']:,} rays: {r['seconds']:.1f} s; peak RSS "
-              f"{r['peak']:.0f} MB, above input + output {r['peak'] - r['before'] - r['out']:.0f} MB")
+        print(f"{r['mode']:<15} {r['vertices']:,} vertices, {r['rays']:,} rays: {r['seconds']:.1f} s; working set "
+              f"(peak since the inputs were built) {r['grew']:.0f} MB, of it output {r['out']:.0f} MB")
         for w in r["warnings"]:
             print(f"{'':<15} {w}")
     print(f"interreflected / shadowed: time {runs[1]['seconds'] / runs[0]['seconds']:.2f}×, "
-          f"peak memory {runs[1]['peak'] / runs[0]['peak']:.2f}×")
+          f"working set {runs[1]['grew'] / runs[0]['grew']:.2f}×")
 
 
 if __name__ == "__main__":

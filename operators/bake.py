@@ -18,6 +18,8 @@ from . import bake_job, display
 from .light import current_light, light_degree_warning
 from .properties import add_settings, preferences, settings_of
 
+REPORTED_OBJECTS = 10  # plan lines in the operator's report; the rest are summed up
+
 
 def worker_threads() -> int | None:
     prefs = preferences()
@@ -125,7 +127,7 @@ class PRT_OT_bake(bpy.types.Operator):
         for note in notes:
             self.report({"WARNING"}, note)
         if self._job.plan is not None:
-            self.report({"INFO"}, self._job.plan.explain())
+            self.report({"INFO"}, self._job.plan.explain(limit=REPORTED_OBJECTS))
         return True
 
     def _finish(self, context, result):

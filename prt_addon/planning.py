@@ -79,12 +79,24 @@ class Plan:
     def rays(self) -> int:
         return 0 if self.mode == "UNSHADOWED" else int(self.traced.size) * self.samples
 
-    def explain(self) -> str:
+    def explain(self, limit: int | None = None) -> str:
+        """The plan in words: one line per object — or, past ``limit`` objects, the first
+        ``limit`` lines and a summary of the rest (each object keeps its own lines in its log)."""
         lines = [f"Plan: {self.mode.lower()}, degree {self.degree}, {self.samples} samples, "
                  f"{self.rays:,} rays"]
-        lines += [f"{o.name}: " + "; ".join(o.reasons) for o in self.objects]
+        shown = self.objects if limit is None else self.objects[:limit]
+        lines += [f"{o.name}: " + "; ".join(o.reasons) for o in shown]
+        rest = self.objects[len(shown):]
+        if rest:
+            exact = sum(o.proven == o.vertices for o in rest)
+            none = sum(o.proven == 0 for o in rest)
+            lines.append(f"… and {len(rest):,} more objects: {exact:,} exact with 0 rays, {len(rest) - exact - none:,} "
+                         f"partly and {none:,} fully traced (each object's own lines: Last Bake › Copy Log to Text)")
         if self.dropped_occluders:
-            lines.append(f"left out as occluders (cannot shadow any receiver): {', '.join(self.dropped_occluders)}")
+            dropped = self.dropped_occluders if limit is None else self.dropped_occluders[:limit]
+            more = len(self.dropped_occluders) - len(dropped)
+            lines.append("left out as occluders (cannot shadow any receiver): " + ", ".join(dropped)
+                         + (f" and {more:,} more" if more else ""))
         lines += self.notes
         return "\n".join(lines)
 

@@ -65,9 +65,19 @@ def unshadowed(normals: np.ndarray, L: int) -> np.ndarray:
 
 
 class SparseBounce:
-    """The bounce operator B as coalesced COO with sorted rows (any mesh size, numpy only)."""
+    """The bounce operator B as coalesced COO with sorted rows (any mesh size, numpy only).
+
+    Memory: the work items' parts hold 12 bytes per entry (int64 key, float32 value); ``finish``
+    moves them part by part into int32 rows, int32 columns and float32 values (12 bytes) and
+    frees each part as it goes, so the peak is :data:`PEAK_BYTES_PER_ENTRY` — the figure the
+    size check (:meth:`worst_bytes`) uses.
+    """
+
+    PEAK_BYTES_PER_ENTRY = 24
 
     def __init__(self, V: int):
+        if V >= 2**31:
+            raise ValueError(f"{V:,} vertices: the bounce operator indexes rows with 32 bits")
         self.V = V
         self.has_entries = False
         self._parts = []
@@ -78,14 +88,20 @@ class SparseBounce:
         """Merge one work item's coalesced entries (its rows appear in no other item)."""
         if keys.size:
             self.has_entries = True
-        self._parts.append((keys, sums))
+        self._parts.append((keys, np.asarray(sums, np.float32)))
 
     def finish(self):
-        keys = np.concatenate([k for k, _ in self._parts]) if self._parts else np.zeros(0, np.int64)
-        self.vals = (np.concatenate([v for _, v in self._parts]) if self._parts
-                     else np.zeros(0)).astype(np.float32)
-        self.rows, self.cols = keys // self.V, keys % self.V
-        self._parts = []
+        total = sum(k.size for k, _ in self._parts)
+        self.rows, self.cols = np.empty(total, np.int32), np.empty(total, np.int32)
+        self.vals = np.empty(total, np.float32)
+        at = 0
+        self._parts.reverse()
+        while self._parts:  # oldest first; each part is freed once copied
+            keys, sums = self._parts.pop()
+            end = at + keys.size
+            self.rows[at:end], self.cols[at:end] = np.divmod(keys, self.V)
+            self.vals[at:end] = sums
+            at = end
 
     @property
     def nnz(self) -> int:
@@ -93,8 +109,8 @@ class SparseBounce:
 
     @staticmethod
     def worst_bytes(V: int, samples: int) -> int:
-        """Bytes of a fully populated operator (each row: up to 3 entries per ray)."""
-        return V * min(3 * samples, V) * 20
+        """Peak bytes of a fully populated operator (each row: up to 3 entries per ray)."""
+        return V * min(3 * samples, V) * SparseBounce.PEAK_BYTES_PER_ENTRY
 
     def apply(self, X: np.ndarray, block: int = 1 << 18) -> np.ndarray:
         """``B @ X`` for X (V, ...) in bounded blocks of non-zeros."""

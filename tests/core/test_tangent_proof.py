@@ -91,3 +91,14 @@ def test_plan_text_per_object_does_not_grow_with_the_number_of_shadowers():
     small, large = first_line(10), first_line(200)
     assert "shadowed by" in small[0] and "shadowed by" in large[0]
     assert len("; ".join(large)) <= len("; ".join(small)) + 40  # a count, not 190 more names
+
+
+def test_the_report_of_a_thousand_object_plan_is_a_summary():
+    """Issue 23: the report stays readable with many objects (it printed a line per object)."""
+    spheres = [planning.Receiver(f"Rock {i}", *uv_sphere(4, 8, 0.3, center=(i % 30, i // 30, 0.3)))
+               for i in range(300)]
+    plan = planning.make_plan(spheres, mode="SHADOWED", samples=64)
+    text = plan.explain(limit=10)
+    assert len(text.splitlines()) == 1 + 10 + 1  # header, 10 objects, one summary line
+    assert "… and 290 more objects" in text
+    assert len(plan.explain().splitlines()) == 301  # the full plan is still there for the batch log

@@ -243,3 +243,25 @@ def test_interreflection_with_a_baseline_sampler_matches_qmc():
     used = np.unique(t)
     assert abs(a[used].mean() - b[used].mean()) < 1e-2 * a[used].mean()  # same answer on average (i.i.d. noise ~0.2%)
     assert np.abs(a[used] - b[used]).mean() < 0.05 * a[used].mean()  # within i.i.d. noise per vertex
+
+
+def test_sparse_bounce_operator_peaks_where_the_size_check_says():
+    """Issue 25: the size check assumed 20 bytes per operator entry while ``finish`` peaked at
+    ~46. Now the parts (12 B per entry) move part by part into 12-byte arrays: measured from a
+    peak reset with the parts built, ``finish`` adds ≤ 12 B per entry (+ 8 MB for one part's
+    temporaries), so parts + result stay within PEAK_BYTES_PER_ENTRY."""
+    import memwatch
+
+    V, parts, per_part = 1_000_000, 40, 250_000
+    op = transport.SparseBounce(V)
+    rng = np.random.default_rng(0)
+    for i in range(parts):
+        keys = i * (V // parts) * V + 7 * np.arange(per_part, dtype=np.int64)  # this part's rows only
+        op.add(keys, rng.random(per_part))
+    base = memwatch.start()
+    op.finish()
+    grew_mb = memwatch.peak_above(base)
+    n = parts * per_part
+    assert op.nnz == n and op.rows.dtype == np.int32 and op.vals.dtype == np.float32
+    assert grew_mb * 2**20 <= 12 * n + (8 << 20), grew_mb
+    assert transport.SparseBounce.PEAK_BYTES_PER_ENTRY == 24  # 12 B of parts + 12 B of result

@@ -255,26 +255,28 @@ def test_h20_extreme_scene_scale_has_no_acne(scale):
 
 
 def test_h21_million_triangle_mesh_memory_is_bounded():
-    """H21: a 1 M-triangle mesh (shadowed, 16 samples) bakes in a subprocess whose peak RSS grows by
-    less than the output + 600 MB."""
+    """H21: a 1 M-triangle mesh (shadowed, 16 samples) bakes in a subprocess whose working set,
+    measured from a peak reset after the mesh is built, stays below the output + 450 MB
+    (measured 360 MB + 17 MB output here: the BVH, the inputs and the ray batches; the bound
+    leaves 20% for other machines and breaks if the working set grows by a third)."""
     code = r"""
-import resource
 import numpy as np
+import memwatch
 from meshes import grid_plane
 from prt_addon import transport
 v, t = grid_plane(10.0, 708)
-before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+base = memwatch.start()
 res = transport.bake(v, t, mode='SHADOWED', degree=2, samples=16)
-after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+grew = memwatch.peak_above(base)
 assert np.all(np.isfinite(res.transport))
-print(len(t), (after - before) / 1024, res.transport.nbytes / 2**20)
+print(len(t), grew, res.transport.nbytes / 2**20)
 """
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), str(ROOT / "tests")])}
     run = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=300, env=env)
     assert run.returncode == 0, run.stderr
     n_tris, grew_mb, out_mb = run.stdout.split()
     assert int(n_tris) >= 1_000_000
-    assert float(grew_mb) <= float(out_mb) + 600, run.stdout
+    assert float(grew_mb) <= float(out_mb) + 450, run.stdout
 
 
 # ----------------------------------------------------------------------------- transport

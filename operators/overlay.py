@@ -106,10 +106,10 @@ def _fingerprint(original, obj_eval) -> tuple:
     """What the cached description of an object depends on, read in a few property lookups:
     its mesh and bake, evaluated sizes and the material generation (material slot changes and
     edits reach :func:`_on_depsgraph`, which forgets the object or bumps the generation)."""
-    meta = original.data.get(META_KEY)
+    mesh = original.data
+    meta = mesh.get(META_KEY)
     bake_id = meta.get("bake_id") if hasattr(meta, "get") else meta
-    data = obj_eval.data
-    return (original.data.as_pointer(), bake_id, len(data.vertices), len(data.polygons), _generation)
+    return mesh.as_pointer(), bake_id, len(obj_eval.data.vertices), _generation
 
 
 def _describe(obj_eval, scene):
@@ -146,7 +146,7 @@ def draw_item(obj_eval, scene):
         return None
     degree, rgb, names, domain, note, key, deforms = described
     key = key + (scene.frame_current if deforms else None,)
-    return viewport.DrawItem(identity, original.name, key, obj_eval.matrix_world.copy(), degree, rgb,
+    return viewport.DrawItem(identity, original.name, key, obj_eval.matrix_world, degree, rgb,
                              _builder(obj_eval, names, rgb, domain), note)
 
 

@@ -44,25 +44,22 @@ def main():
     gain = 100 * (s_both.mean() / s_block.mean() - 1)
     print(f"    floor as blocker: {t_block:.2f} s; floor bouncing: {t_both:.2f} s ({t_both / t_block:.2f}×); "
           f"Suzanne's mean shading {s_block.mean():.4f} → {s_both.mean():.4f} (+{gain:.1f}%)")
-    saved = transport.DenseBounce.MAX_VERTICES
-    transport.DenseBounce.MAX_VERTICES = 0  # the sparse operator, where the budget applies
-    try:
-        ref = None
-        print("[2] bounce ray budget (every k-th ray gathers), sparse operator:")
-        for k in (1, 2, 4, 8):
-            limit = transport.SPARSE_BYTES_LIMIT
-            transport.SPARSE_BYTES_LIMIT = transport.SparseBounce.worst_bytes(len(verts), transport.bounce_rays(512, k))
-            try:
-                res, secs = bake(verts, tris, np.vstack([rho, fa]), normals=normals)
-            finally:
-                transport.SPARSE_BYTES_LIMIT = limit
-            s = shading.shade(res.transport[:Vm], WHITE)[:, 0]
-            ref = s if ref is None else ref
-            print(f"    k = {k}: {transport.bounce_rays(512, k):3d} gather rays/vertex, {secs:.2f} s, "
-                  f"error vs k = 1: {100 * estimate.relative_rms(s, ref):.3f}% RMS")
-    finally:
-        transport.DenseBounce.MAX_VERTICES = saved
+    print("[2] bounce ray budget (every k-th ray gathers):")
+    ref = None
+    for k, res, secs in budget_curve(verts, tris, np.vstack([rho, fa]), normals):
+        s = shading.shade(res.transport[:Vm], WHITE)[:, 0]
+        ref = s if ref is None else ref
+        print(f"    k = {k}: {transport.bounce_rays(512, k):3d} gather rays/vertex, {secs:.2f} s, "
+              f"error vs k = 1: {100 * estimate.relative_rms(s, ref):.3f}% RMS")
 
+
+def budget_curve(verts, tris, albedo, normals, strides=(1, 2, 4, 8), samples=512):
+    """``(k, result, seconds)`` of the same interreflected bake gathering with every k-th ray."""
+    for k in strides:
+        t = time.perf_counter()
+        res = transport.bake(verts, tris, mode="INTERREFLECTED", degree=2, samples=samples, bounces=3,
+                             albedo=albedo, normals=normals, seed=3, bounce_stride=k)
+        yield k, res, time.perf_counter() - t
 
 if __name__ == "__main__":
     main()

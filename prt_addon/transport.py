@@ -157,15 +157,16 @@ class DenseBounce:
         return (self.matrix @ flat).astype(np.float64).reshape(X.shape)
 
 
-def bounce_operator(V: int, samples: int = 1):
+def bounce_operator(V: int, samples: int = 1, min_stride: int = 1):
     """A fresh bounce operator for V vertices — dense when small, sparse otherwise — and the
     stride of the rays that record bounce hits: every ray (1), or every k-th ray of each vertex,
     when all of them could make the sparse operator outgrow :data:`SPARSE_BYTES_LIMIT`. Indirect
     light is smooth, so the gather gets its own, smaller ray budget; the direct visibility keeps
-    every ray. Memory is then bounded by the limit at any mesh size."""
+    every ray. Memory is then bounded by the limit at any mesh size. ``min_stride`` asks for a
+    smaller gather budget still (the study's budget curve)."""
     if V <= DenseBounce.MAX_VERTICES:
-        return DenseBounce(V), 1
-    stride = 1
+        return DenseBounce(V), min_stride
+    stride = min_stride
     while SparseBounce.worst_bytes(V, bounce_rays(samples, stride)) > SPARSE_BYTES_LIMIT and stride < samples:
         stride += 1
     if SparseBounce.worst_bytes(V, bounce_rays(samples, stride)) > SPARSE_BYTES_LIMIT:
@@ -247,7 +248,7 @@ def bake_steps(verts=None, tris=None, normals=None, *, mode=DEFAULTS.mode, degre
                samples=DEFAULTS.samples, seed=DEFAULTS.seed, bounces=DEFAULTS.bounces, albedo=None,
                occluders=None, tolerance=DEFAULTS.tolerance, max_bounces=32,
                rays_per_chunk=raytrace.BATCH, workers=None, keep_operator=False, sampler="qmc",
-               vertices=None, inputs: BakeInput | None = None):
+               vertices=None, inputs: BakeInput | None = None, bounce_stride: int = 1):
     """Generator of ``(fraction, phase)`` progress; its return value is a :class:`BakeResult`.
 
     ``verts`` (V,3) and ``tris`` (T,3) are the receivers in world space; ``normals``
@@ -261,7 +262,8 @@ def bake_steps(verts=None, tris=None, normals=None, *, mode=DEFAULTS.mode, degre
     ``sampler``: ``"qmc"`` (default, see module doc) or the accuracy-study baselines
     ``"iid"`` / ``"grid"`` (:mod:`.baselines`). ``vertices``: trace only these vertex indices
     (pilot estimates); the other rows keep the unshadowed transport. ``rays_per_chunk`` bounds
-    the rays of one work item.
+    the rays of one work item. ``bounce_stride``: gather bounce light with every k-th ray only
+    (at least; the memory bound may raise it).
     """
     t_start = time.perf_counter()
     mode = _check_settings(mode, samples, sampler)
@@ -282,7 +284,7 @@ def bake_steps(verts=None, tris=None, normals=None, *, mode=DEFAULTS.mode, degre
         yield 1.0, "done"
         return result
     rho = _checked_albedo(albedo, V, result.warnings) if mode == "INTERREFLECTED" else None
-    bounce_op, stride = bounce_operator(V, samples) if mode == "INTERREFLECTED" else (None, 1)
+    bounce_op, stride = bounce_operator(V, samples, bounce_stride) if mode == "INTERREFLECTED" else (None, 1)
     if stride > 1:
         result.warnings.append(f"bounce light gathered with {bounce_rays(samples, stride)} of the {samples} "
                                f"rays per vertex (memory bound {SPARSE_BYTES_LIMIT / 2**30:.0f} GB); the direct "

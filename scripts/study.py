@@ -175,6 +175,26 @@ def bounce_sweep(scenes, rows_out, lines):
     return out
 
 
+def budget_sweep(scenes, rows_out, lines):
+    """The bounce gather's own ray budget (every k-th ray gathers; what bounds memory on large
+    meshes): error of the interreflected shading against k = 1, and the bake time."""
+    v, t, light, albedo = scenes["cavity"]
+    lines += ["", "## Bounce ray budget (cavity, albedo 0.9, 1,024 samples, 3 bounces)", "",
+              "| every k-th ray gathers | gather rays per vertex | error vs k = 1 | bake time |", "|---|---|---|---|"]
+    ref, out = None, []
+    for k in (1, 2, 4, 8, 16):
+        secs, res = timed(lambda k=k: transport.bake(v, t, mode="INTERREFLECTED", degree=2, samples=1024, seed=1,
+                                                     bounces=3, albedo=albedo, bounce_stride=k))
+        s = shade(res.transport, light)
+        ref = s if ref is None else ref
+        err = estimate.relative_rms(s, ref)
+        out.append((k, err, secs))
+        rows_out.append(dict(study="bounce_budget", scene="cavity", stride=k, seconds=round(secs, 4), rel_error=err))
+        lines.append(f"| {k} | {transport.bounce_rays(1024, k)} | {100 * err:.2f}% | {secs:.2f} s |")
+        print(f"bounce stride {k}: err {err:.4f} time {secs:.2f}", flush=True)
+    return out
+
+
 def cycles_sweep(scene, monkey, plane, rows_out, lines, spp_list):
     """Our bake vs Cycles DIFFUSE DIRECT under the same band-limited (L = 2) world."""
     import tempfile
@@ -281,6 +301,7 @@ def main(argv=None):
     curves = sample_sweep(scenes, rows, lines)
     degrees = degree_sweep(scenes, rows, lines)
     bounces = bounce_sweep(scenes, rows, lines)
+    budget_sweep(scenes, rows, lines)
     cyc = cycles_sweep(scene, monkey, plane, rows, lines, spp)
     plots(out, curves, degrees, bounces, cyc)
     lines += ["", "![samples](samples_error_vs_time.png)", "", "![degree, bounces, Cycles](degree_bounces_cycles.png)",

@@ -265,3 +265,19 @@ def test_sparse_bounce_operator_peaks_where_the_size_check_says():
     assert op.nnz == n and op.rows.dtype == np.int32 and op.vals.dtype == np.float32
     assert grew_mb * 2**20 <= 12 * n + (8 << 20), grew_mb
     assert transport.SparseBounce.PEAK_BYTES_PER_ENTRY == 24  # 12 B of parts + 12 B of result
+
+
+def test_a_smaller_bounce_gather_budget_stays_close_and_says_so():
+    """bounce_stride k: every k-th ray of a vertex gathers bounce light (the study's budget curve;
+    the memory bound picks it for large meshes). In a cavity of albedo 0.9 at 1,024 samples,
+    k = 4 stays within 1% RMS of k = 1 (measured 0.38%: the gather's own noise) but is not the
+    same bake, and the result says how many rays gathered."""
+    from prt_addon import estimate
+
+    v, t = uv_sphere(40, 80, inward=True, z_max=0.6)
+    white = envmap.project_constant([1, 1, 1], 2)
+    full, quarter = (transport.bake(v, t, mode="INTERREFLECTED", degree=2, samples=1024, seed=1, bounces=3,
+                                    albedo=0.9, bounce_stride=k) for k in (1, 4))
+    err = estimate.relative_rms(shading.shade(quarter.transport, white), shading.shade(full.transport, white))
+    assert 1e-4 < err < 0.01, err
+    assert any("256 of the 1024" in w for w in quarter.warnings)

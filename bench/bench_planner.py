@@ -16,6 +16,7 @@ import numpy as np
 from meshes import grid_plane, uv_sphere
 
 from prt_addon import envmap, planning, raytrace, shading, tangent_proof, transport
+from prt_addon.bake_input import BakeInput
 
 WHITE = envmap.project_constant([1, 1, 1], 2)
 
@@ -29,11 +30,13 @@ def run(name, receivers, occluders, samples=1024):
     full = transport.bake(verts, tris, mode="SHADOWED", degree=2, samples=samples, occluders=occ_all)
     t_full = time.perf_counter() - t
     t = time.perf_counter()
-    plan = planning.make_plan(receivers, occluders, mode="SHADOWED", degree=2, samples=samples)
-    t_planner = time.perf_counter() - t
+    inputs = BakeInput.build(verts, tris)  # as the operator does: the plan and the bake share them
+    t_inputs = time.perf_counter() - t
+    plan = planning.make_plan(receivers, occluders, mode="SHADOWED", degree=2, samples=samples, inputs=inputs)
+    t_planner = time.perf_counter() - t - t_inputs
     kept = [o.triangles for o in occluders if o.name in plan.occluders]
-    res = transport.bake(verts, tris, mode="SHADOWED", degree=2, samples=samples, vertices=plan.traced,
-                         occluders=np.concatenate(kept) if kept else None)
+    res = transport.bake(mode="SHADOWED", degree=2, samples=samples, vertices=plan.traced,
+                         inputs=inputs.with_occluders(np.concatenate(kept) if kept else None))
     t_plan = time.perf_counter() - t
     err = np.abs(shading.shade(res.transport, WHITE) - shading.shade(full.transport, WHITE)).max()
     print(f"{name:28s} brute force {t_full:6.2f} s {full.rays:>12,} rays | planned {t_plan:6.2f} s "

@@ -113,10 +113,12 @@ def refine_parts(parts, albedos, stored, names, notes: list):
     receivers = parts[:len(stored)]
     target = refine.target_edge(np.concatenate([refine.edge_lengths(p.verts, p.tris).ravel() for p in receivers]))
     budget = max(MIN_BUDGET, BUDGET_FACTOR * sum(stored))
-    counts = [refine.subdivisions(p.verts, p.tris, target, budget) for p in parts]
+    every = np.concatenate([p.verts for p in receivers])
+    near = (every.min(axis=0), every.max(axis=0))  # spacing grows with the distance from them
+    counts = [refine.subdivisions(p.verts, p.tris, target, budget, near) for p in parts]
     total = sum(refine.new_nodes(n) for n in counts)
     if total > budget:  # share the budget in proportion
-        counts = [refine.subdivisions(p.verts, p.tris, target, budget * 0.9 * refine.new_nodes(n) / total)
+        counts = [refine.subdivisions(p.verts, p.tris, target, budget * 0.9 * refine.new_nodes(n) / total, near)
                   for p, n in zip(parts, counts)]
     out_parts, out_albedo = [], []
     for i, (part, n) in enumerate(zip(parts, counts)):
@@ -125,7 +127,7 @@ def refine_parts(parts, albedos, stored, names, notes: list):
             v, t, nrm, rho = refine.refine(part.verts, part.tris, part.normals, rho, n)
             added = v.shape[0] - part.verts.shape[0]
             notes.append(f"{names[i]}: {added:,} bounce nodes added (its triangles refined to edges ≤ "
-                         f"{target:.3g}, the baked objects' detail)")
+                         f"{target:.3g} near the baked objects, their detail; coarser with distance)")
             part = MeshArrays(part.obj, v, t, nrm, np.zeros(len(t), np.int64))
         out_parts.append(part)
         if rho is not None:

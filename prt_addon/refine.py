@@ -8,6 +8,11 @@ the same ``n`` over the whole triangle). The original vertices stay the first ro
 barycentrically from the triangle's corners. Adjacent triangles do not share their new edge
 nodes: the surface is unchanged (the sub-triangles tile each triangle exactly), only sampled
 more densely.
+
+Spacing grows with the distance from the receivers (:func:`spacing`): what the receivers change
+in a surface's light (their shadow on it, their own bounce) varies over lengths about as long as
+the distance to them — the rule irradiance caching uses (Ward's spacing ∝ distance) — so a large
+floor is fine under the object standing on it and coarse far away.
 """
 
 from __future__ import annotations
@@ -29,12 +34,27 @@ def edge_lengths(verts: np.ndarray, tris: np.ndarray) -> np.ndarray:
     return np.linalg.norm(p - np.roll(p, -1, axis=1), axis=2)  # (T, 3): edges 01, 12, 20
 
 
-def subdivisions(verts, tris, target: float, budget: int) -> np.ndarray:
-    """Per triangle, ``n`` ≥ 1 so its edges are ≤ ``target`` — scaled up together until the new
-    nodes fit ``budget``."""
+def spacing(verts, tris, target: float, near=None) -> np.ndarray:
+    """Per triangle, the node spacing: ``target`` within the receivers' box ``near = (lo, hi)``
+    and ``target · d / r`` at a distance ``d`` beyond its half-diagonal ``r`` (no ``near``: the
+    same ``target`` everywhere)."""
+    T = len(tris)
+    if near is None or T == 0:
+        return np.full(T, target)
+    lo, hi = (np.asarray(b, np.float64) for b in near)
+    centre = np.asarray(verts, np.float64)[np.asarray(tris, np.int64)].mean(axis=1)
+    distance = np.linalg.norm(centre - np.clip(centre, lo, hi), axis=1)
+    radius = max(0.5 * float(np.linalg.norm(hi - lo)), 1e-12)
+    return target * np.maximum(1.0, distance / radius)
+
+
+def subdivisions(verts, tris, target: float, budget: int, near=None) -> np.ndarray:
+    """Per triangle, ``n`` ≥ 1 so its edges are ≤ its :func:`spacing` — scaled up together until
+    the new nodes fit ``budget``."""
     longest = edge_lengths(verts, tris).max(axis=1) if len(tris) else np.zeros(0)
     if not math.isfinite(target) or target <= 0:
         return np.ones(len(tris), np.int64)
+    target = spacing(verts, tris, target, near)
     scale = 1.0
     while True:
         n = np.maximum(1, np.ceil(longest / (target * scale))).astype(np.int64)

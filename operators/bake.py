@@ -2,7 +2,11 @@
 
 Both take every setting of :mod:`prt_addon.settings` (generated from the one table), check
 them, and report every problem through ``self.report`` — nothing is written on refusal,
-failure or cancel. The modal bake (UI) steps the core generator from a timer; ESC cancels.
+failure or cancel. The modal bake (UI) steps the core generator from a timer; ESC or the
+panel's Cancel button (``prt.cancel_bake``) cancels, and the panel shows its progress
+(:func:`running_bake`). The *Adjust Last Operation* panel offers no settings (re-running a
+whole bake synchronously on every tweak, without progress or cancel, is not a redo): the
+settings live in the sidebar, which forwards them.
 """
 
 from __future__ import annotations
@@ -19,6 +23,12 @@ from .light import current_light, light_degree_warning
 from .properties import add_settings, preferences, settings_of
 
 REPORTED_OBJECTS = 10  # plan lines in the operator's report; the rest are summed up
+_RUNNING: dict = {}  # the modal bake in progress: fraction, phase, cancel (empty: none)
+
+
+def running_bake() -> dict:
+    """``{"fraction", "phase", "cancel"}`` of the modal bake in progress, or {} (for the panel)."""
+    return dict(_RUNNING)
 
 
 def worker_threads() -> int | None:
@@ -154,11 +164,18 @@ class PRT_OT_bake(bpy.types.Operator):
             return {"CANCELLED"}
         return self._finish(context, result)
 
+    def draw(self, context):
+        self.layout.label(text="Change the settings in the sidebar (PRT › Bake) and bake again", icon="INFO")
+
     def invoke(self, context, event):
         if bpy.app.background:
             return self.execute(context)
+        if _RUNNING:
+            self.report({"WARNING"}, "A PRT bake is already running: wait for it or cancel it")
+            return {"CANCELLED"}
         if not self._prepare(context):
             return {"CANCELLED"}
+        _RUNNING.update(fraction=0.0, phase="starting", cancel=False)
         self._steps = bake_job.job_steps(self._job, self._params)
         wm = context.window_manager
         self._timer = wm.event_timer_add(0.05, window=context.window)
@@ -167,13 +184,17 @@ class PRT_OT_bake(bpy.types.Operator):
         return {"RUNNING_MODAL"}
 
     def _end(self, context):
+        from .redraw import tag_redraw
+
         wm = context.window_manager
         wm.event_timer_remove(self._timer)
         wm.progress_end()
         context.workspace.status_text_set(None)
+        _RUNNING.clear()
+        tag_redraw()
 
     def modal(self, context, event):
-        if event.type == "ESC":
+        if event.type == "ESC" or _RUNNING.get("cancel"):
             self._steps.close()
             self._end(context)
             self.report({"WARNING"}, "PRT bake cancelled: nothing was written")
@@ -186,6 +207,7 @@ class PRT_OT_bake(bpy.types.Operator):
                 fraction, phase = next(self._steps)
                 context.window_manager.progress_update(int(100 * fraction))
                 context.workspace.status_text_set(f"PRT bake: {phase} {100 * fraction:.0f}%  (Esc to cancel)")
+                _RUNNING.update(fraction=float(fraction), phase=str(phase))
         except StopIteration as stop:
             self._end(context)
             return self._finish(context, stop.value)
@@ -193,7 +215,25 @@ class PRT_OT_bake(bpy.types.Operator):
             self._end(context)
             self.report({"ERROR"}, str(exc) if isinstance(exc, ValueError) else f"PRT bake failed: {exc!r}")
             return {"CANCELLED"}
+        from .redraw import tag_redraw
+
+        tag_redraw()  # the panel's progress bar
         return {"RUNNING_MODAL"}
+
+
+class PRT_OT_cancel_bake(bpy.types.Operator):
+    """Stop the running PRT bake; nothing is written"""
+
+    bl_idname = "prt.cancel_bake"
+    bl_label = "Cancel Bake"
+
+    @classmethod
+    def poll(cls, context):
+        return bool(_RUNNING)
+
+    def execute(self, context):
+        _RUNNING["cancel"] = True  # the bake's next timer step stops it and says so
+        return {"FINISHED"}
 
 
 class PRT_OT_predict(bpy.types.Operator):
@@ -246,6 +286,6 @@ class PRT_OT_bake_preset(bpy.types.Operator):
 
 add_settings(PRT_OT_bake)
 add_settings(PRT_OT_predict)
-classes = (PRT_OT_bake, PRT_OT_predict, PRT_OT_bake_preset)
+classes = (PRT_OT_bake, PRT_OT_cancel_bake, PRT_OT_predict, PRT_OT_bake_preset)
 
 register, unregister = bpy.utils.register_classes_factory(classes)

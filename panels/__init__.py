@@ -3,6 +3,7 @@
 import bpy
 
 from ..operators.attributes import read_meta
+from ..operators.bake import running_bake
 from ..operators.display import in_use
 from ..operators.freshness import stale_reasons
 from ..operators.properties import settings_of
@@ -122,7 +123,13 @@ class PRT_PT_bake(_PRTPanel, bpy.types.Panel):
         if context.scene.prt.prediction:
             col.label(text=context.scene.prt.prediction, icon="INFO")
         _selection_problems(col, context, bake)
-        _forward(col.operator("prt.bake", icon="RENDER_STILL"), bake)
+        running = running_bake()
+        if running:  # a modal bake: its progress and a way out, in place of the Bake button
+            col.progress(factor=running["fraction"], type="BAR",
+                         text=f"Baking: {running['phase']} {100 * running['fraction']:.0f}%")
+            col.operator("prt.cancel_bake", icon="CANCEL")
+        else:
+            _forward(col.operator("prt.bake", icon="RENDER_STILL"), bake)
         col.operator("prt.clear_bake", icon="TRASH")
 
 

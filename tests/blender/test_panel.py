@@ -41,6 +41,10 @@ class StubLayout:
     def template_list(self, *args, **kwargs):
         self.log.append(("template_list", args[0]))
 
+    def progress(self, **kwargs):
+        assert 0.0 <= kwargs["factor"] <= 1.0
+        self.log.append(("progress", kwargs.get("text", "")))
+
     def separator(self, **kwargs):
         pass
 
@@ -173,3 +177,34 @@ def test_presets_set_the_scene_bake_settings(scene, addon):
         for key, value in values.items():  # float settings are stored as float32
             expected = pytest.approx(value, rel=1e-6) if isinstance(value, float) else value
             assert getattr(scene.prt.bake, key) == expected
+
+
+def _draw_log(cls_name, context):
+    log = []
+    cls = getattr(bpy.types, cls_name)
+    cls.draw(type("P", (), {"layout": StubLayout(log), "bl_idname": cls_name})(), context)
+    return log
+
+
+def test_a_running_bake_shows_progress_and_cancel_in_the_panel(demo, addon):
+    """Issue 21: progress and a Cancel button in the panel itself while the modal bake runs (the
+    Bake button comes back when it ends); Cancel stops it at its next step."""
+    bake_mod = addon.sub("operators.bake")
+    assert ("operator", "prt.bake") in _draw_log("PRT_PT_bake", bpy.context)
+    assert not bpy.ops.prt.cancel_bake.poll()  # nothing to cancel
+    bake_mod._RUNNING.update(fraction=0.4, phase="tracing", cancel=False)
+    try:
+        log = _draw_log("PRT_PT_bake", bpy.context)
+        assert ("progress", "Baking: tracing 40%") in log and ("operator", "prt.cancel_bake") in log
+        assert ("operator", "prt.bake") not in log
+        assert bpy.ops.prt.cancel_bake() == {"FINISHED"} and bake_mod.running_bake()["cancel"]
+    finally:
+        bake_mod._RUNNING.clear()
+
+
+def test_adjust_last_operation_offers_no_bake_settings(demo):
+    """Issue 21: with REGISTER + UNDO every tweak in the redo panel re-ran the whole bake
+    synchronously; the redo panel now only says where the settings are."""
+    log = []
+    bpy.types.PRT_OT_bake.draw(type("Op", (), {"layout": StubLayout(log)})(), bpy.context)
+    assert [kind for kind, _ in log] == ["label"] and "sidebar" in log[0][1]

@@ -45,10 +45,11 @@ $(LTS_STAMP): requirements-lts.txt
 	$(LTS_VENV)/bin/python -m pip install --quiet -r requirements-lts.txt
 	touch $(LTS_STAMP)
 
-# Blender 4.2 LTS (the manifest's minimum): the core suite plus install, bake and node-group smoke tests.
+# Blender 4.2 LTS (the manifest's minimum): the core suite plus install, bake and node-group smoke
+# tests, and the built zip installed, baking and running its command.
 test-lts: $(LTS_STAMP)
 	$(LTS_VENV)/bin/python -m pytest -p no:cacheprovider tests/core tests/blender/test_registration.py \
-	  tests/blender/test_manifest.py tests/blender/test_smoke.py
+	  tests/blender/test_manifest.py tests/blender/test_smoke.py tests/blender/test_package.py
 
 demo: $(STAMP)
 	$(RUN) scripts/demo.py --out out

@@ -1,4 +1,5 @@
-"""`make package` builds validated zips; the linux-x64 zip installs into a fresh Blender and bakes."""
+"""`make package` builds validated zips; the linux-x64 zip installs into a fresh Blender, bakes, and
+its extension command runs a batch bake (also under 4.2 LTS: ``make test-lts`` runs this file)."""
 
 import os
 import subprocess
@@ -34,6 +35,14 @@ pkg = importlib.import_module(mod)
 T, meta = importlib.import_module(mod + ".operators").read_transport(plane)
 assert T.shape == (len(plane.data.vertices), 9) and meta["rays"] > 0
 print("MODULE", mod, pkg.__file__)
+import os, tempfile
+folder = tempfile.mkdtemp()
+source, baked = os.path.join(folder, "scene.blend"), os.path.join(folder, "baked.blend")
+bpy.ops.wm.save_as_mainfile(filepath=source)
+cli = importlib.import_module(mod + ".operators.cli")  # what `blender -c prt_bake` runs
+assert cli.execute([source, "--samples", "8", "--objects", plane.name, "--output", baked]) == 0
+assert os.path.getsize(baked) > 0
+print("COMMAND baked", baked)
 """
 
 
@@ -56,3 +65,4 @@ def test_package_builds_installs_and_bakes(tmp_path):
     assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
     line = next(ln for ln in run.stdout.splitlines() if ln.startswith("MODULE"))
     assert str(tmp_path / "user") in line  # baked by the installed copy, not the checkout
+    assert any(ln.startswith("COMMAND baked") for ln in run.stdout.splitlines())

@@ -4,11 +4,12 @@ Proofs, not guesses — everything skipped is exactly what a full bake would giv
 
 * **Unoccludable vertices.** A ray leaves vertex ``p`` (normal ``n``) from ``p + ε n`` into the
   upper hemisphere, so its height ``(x − p)·n`` only grows from ``ε``. Geometry whose height
-  above the tangent plane is below ``ε/2`` everywhere can never be hit. For the vertex's own
-  object the highest point is the support function ``h(n) = max_i x_i·n`` (exact, a chunked
-  matrix product); other objects are bounded by their box corners. A vertex below all of
-  them is *proven unoccluded*: its shadowed transport is the analytic unshadowed one, 0 rays.
-  A convex object alone is proven everywhere.
+  above the tangent plane is below ``ε/2`` everywhere can never be hit. Other objects are
+  bounded by their box corners, tested first; the vertex's own geometry point by point
+  (:mod:`.tangent_proof`: a closed convex mesh at once, otherwise a tree descent tried on a
+  sample first and skipped, saying so, when it would cost more rays than it saves). A vertex
+  below all of them is *proven unoccluded*: its shadowed transport is the analytic unshadowed
+  one, 0 rays. A convex object alone is proven everywhere.
 * **Occluders.** An object that lies below the tangent plane of every receiver vertex it
   could shadow is left out of the ray-tracing scene.
 * **Interreflection** needs albedo > 0 and occlusion to bounce from; otherwise 0 bounces.

@@ -9,8 +9,8 @@ from ..operators.freshness import stale_reasons
 from ..operators.properties import settings_of
 from ..operators.scene_data import mesh_users, shared_mesh_message, topology_modifiers
 from ..prt_addon.bake_meta import BakeMetaError
-from ..prt_addon.settings import PRESETS
 from ..shaders import viewport
+from . import presets
 
 
 class _PRTPanel:
@@ -109,11 +109,11 @@ class PRT_PT_bake(_PRTPanel, bpy.types.Panel):
     bl_label = "Bake"
     bl_idname = "PRT_PT_bake"
 
+    def draw_header_preset(self, context):
+        presets.PRT_PT_bake_presets.draw_panel_header(self.layout)  # Blender's preset button
+
     def draw(self, context):
         bake = context.scene.prt.bake
-        row = self.layout.row(align=True)
-        for name in PRESETS:
-            row.operator("prt.bake_preset", text=name).preset = name
         col = _split(self.layout)
         for name in MAIN_SETTINGS:
             col.prop(bake, name)
@@ -269,6 +269,7 @@ _register_classes, _unregister_classes = bpy.utils.register_classes_factory(clas
 
 
 def register():
+    presets.register()
     _register_classes()
     bpy.types.VIEW3D_MT_object.append(_object_menu)
 
@@ -276,3 +277,4 @@ def register():
 def unregister():
     bpy.types.VIEW3D_MT_object.remove(_object_menu)
     _unregister_classes()
+    presets.unregister()

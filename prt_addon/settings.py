@@ -124,3 +124,18 @@ PRESETS = {  # name → (description, the settings it sets; the others keep thei
 }
 for _name, (_, _values) in PRESETS.items():  # every preset is a valid set of settings
     check(_values)
+
+# Blender preset files (``presets/prt_bake/bake/<Name>.py`` in the extension, and users' own):
+# the object handling fixes are never part of a preset — they change the user's objects.
+NOT_IN_PRESETS = ("active_only", "single_user", "apply_modifiers")
+PRESET_SETTINGS = tuple(s.name for s in BAKE_SETTINGS if s.name not in NOT_IN_PRESETS)
+PRESET_DEFINE = "bake = bpy.context.scene.prt.bake"
+
+
+def preset_text(values: dict) -> str:
+    """The Blender preset file that sets ``values`` (setting name → value) on a scene's bake
+    settings (what Blender's own *Add Preset* writes, for the shipped presets)."""
+    unknown = set(values) - set(PRESET_SETTINGS)
+    if unknown:
+        raise ValueError(f"not preset settings: {sorted(unknown)}")
+    return "\n".join(["import bpy", "", PRESET_DEFINE] + [f"bake.{k} = {v!r}" for k, v in values.items()]) + "\n"

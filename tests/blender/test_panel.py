@@ -208,3 +208,27 @@ def test_adjust_last_operation_offers_no_bake_settings(demo):
     log = []
     bpy.types.PRT_OT_bake.draw(type("Op", (), {"layout": StubLayout(log)})(), bpy.context)
     assert [kind for kind, _ in log] == ["label"] and "sidebar" in log[0][1]
+
+
+def test_blender_presets_apply_the_table_and_save_the_users_own(scene, addon):
+    """Issue 21: Blender's preset machinery — the shipped presets (read-only, from the table) set
+    the scene's settings; *Add Bake Preset* saves the user's quality settings (never the object
+    fixes) to their own presets, which bring them back."""
+    import os
+
+    table = addon.sub("prt_addon.settings")
+    found = {os.path.basename(p): p for d in bpy.utils.preset_paths("prt_bake/bake")
+             for p in (os.path.join(d, f) for f in os.listdir(d))}
+    assert {"Preview.py", "Production.py", "Interreflected.py"} <= set(found)
+    bake = scene.prt.bake
+    bpy.ops.script.execute_preset(filepath=found["Production.py"], menu_idname="PRT_PT_bake_presets")
+    assert (bake.degree, bake.samples) == (3, 1024)
+    bake.samples, bake.seed, bake.apply_modifiers = 96, 7, True
+    assert bpy.ops.prt.bake_preset_add(name="My Look") == {"FINISHED"}
+    mine = bpy.utils.preset_find("My_Look", "prt_bake/bake")
+    text = open(mine).read()
+    assert "bake.samples = 96" in text and "apply_modifiers" not in text  # the fixes stay per bake
+    assert all(f"bake.{name} =" in text for name in table.PRESET_SETTINGS)
+    bake.samples, bake.seed = 16, 0
+    bpy.ops.script.execute_preset(filepath=mine, menu_idname="PRT_PT_bake_presets")
+    assert (bake.samples, bake.seed) == (96, 7)

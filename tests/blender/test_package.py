@@ -36,6 +36,7 @@ T, meta = importlib.import_module(mod + ".operators").read_transport(plane)
 assert T.shape == (len(plane.data.vertices), 9) and meta["rays"] > 0
 print("MODULE", mod, pkg.__file__)
 import os, tempfile
+assert any(os.path.isfile(os.path.join(d, "Production.py")) for d in bpy.utils.preset_paths("prt_bake/bake"))
 folder = tempfile.mkdtemp()
 source, baked = os.path.join(folder, "scene.blend"), os.path.join(folder, "baked.blend")
 bpy.ops.wm.save_as_mainfile(filepath=source)

@@ -169,6 +169,8 @@ def update_light_values(scene, light, exposure: float = 1.0) -> int:
     """Write the light (K, 3) and exposure into ``scene``'s properties that every group reads:
     all ``sh_count(MAX_BAKE_DEGREE)`` coefficients (missing bands → 0), each value only when it
     changed; returns how many values were written (0: nothing changed, nothing tagged)."""
+    if getattr(scene, "library", None) is not None:
+        return 0  # a linked scene is its own file's: its light is written there
     K = sh.sh_count(MAX_BAKE_DEGREE)
     values = np.zeros((K, 3))
     n = min(K, len(light))

@@ -29,7 +29,21 @@ def test_core_imports_without_bpy():
     assert abs(float(l00) - 3.544908) < 1e-5  # 2√π
 
 
-def test_no_bpy_in_core_sources():
+BLENDER_MODULES = {"bpy", "mathutils", "gpu", "gpu_extras", "bmesh", "bl_operators", "bl_ui", "addon_utils"}
+
+
+def test_no_blender_import_anywhere_in_core_sources():
+    """Every import statement of the core, lazy ones inside functions included (read from the
+    syntax tree, so a string that merely mentions ``import bpy`` — a preset file's text — is
+    not an import)."""
+    import ast
+
     for path in (ROOT / "prt_addon").rglob("*.py"):
-        text = path.read_text()
-        assert "import bpy" not in text and "from bpy" not in text, path
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                roots = {alias.name.split(".")[0] for alias in node.names}
+            elif isinstance(node, ast.ImportFrom):
+                roots = {(node.module or "").split(".")[0]} if node.level == 0 else set()
+            else:
+                continue
+            assert not roots & BLENDER_MODULES, f"{path}:{node.lineno} imports {roots & BLENDER_MODULES}"

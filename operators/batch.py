@@ -3,6 +3,8 @@
     blender -b scene.blend --python operators/batch.py -- --mode shadowed --degree 2 \\
         --samples 1024 [--objects A,B] [--bounces auto|N] [--output out.blend] [--dry-run]
     python operators/batch.py scene.blend --mode shadowed ...        (under the bpy module)
+    … --shard i/n --output part_i.npz     (bake part i of n; :mod:`prt_addon.shards`)
+    … --merge part_0.npz … part_n-1.npz [--output baked.blend]     (write the parts, save)
 
 Every bake setting of :mod:`prt_addon.settings` is an option (``--target-error``,
 ``--single-user``, ``--no-plan``, …; ``--degree``/``--samples`` also take ``auto``), with the
@@ -27,6 +29,8 @@ import sys
 import tempfile
 from pathlib import Path
 
+import numpy as np
+
 EXT_ID = "prt_bake"
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -40,13 +44,18 @@ class _Parser(argparse.ArgumentParser):
         raise BatchError(message)
 
 
-def _settings_table():
-    """prt_addon/settings.py of this copy, loaded by path (it imports nothing but the stdlib)."""
-    spec = importlib.util.spec_from_file_location("prt_bake_settings", ROOT / "prt_addon" / "settings.py")
+def _core_module(name: str):
+    """prt_addon/<name>.py of this copy, loaded by path before Blender opens anything (the
+    settings table and the shard format import nothing but the stdlib and numpy)."""
+    spec = importlib.util.spec_from_file_location(f"prt_bake_{name}", ROOT / "prt_addon" / f"{name}.py")
     module = importlib.util.module_from_spec(spec)
     sys.modules[spec.name] = module  # dataclasses look the module up while the class is made
     spec.loader.exec_module(module)
     return module
+
+
+def _settings_table():
+    return _core_module("settings")
 
 
 def _add_setting(p, s) -> None:
@@ -80,10 +89,14 @@ def build_parser(table) -> argparse.ArgumentParser:
     p.add_argument("--objects", default="", help="comma-separated object names")
     p.add_argument("--output", default="", help="where to save (default: over the input file)")
     p.add_argument("--dry-run", action="store_true", help="check and describe the bake, change nothing")
+    p.add_argument("--shard", default="", help="bake part i of n (i/n) of the traced vertices into --output "
+                                               "part.npz; nothing is saved to the .blend")
+    p.add_argument("--merge", nargs="+", default=[], help="part files of every shard: write them into the "
+                                                         "scene (their settings are used) and save")
     return p
 
 
-BATCH_ONLY = ("blend", "objects", "output", "dry_run")
+BATCH_ONLY = ("blend", "objects", "output", "dry_run", "shard", "merge")
 
 
 def parse(argv):
@@ -107,6 +120,18 @@ def parse(argv):
         folder = os.path.dirname(os.path.abspath(args.output))
         if not os.path.isdir(folder):
             raise BatchError(f"--output {args.output!r}: the folder {folder!r} does not exist")
+    if args.shard:
+        try:
+            _core_module("shards").parse_shard(args.shard)
+        except ValueError as exc:
+            raise BatchError(str(exc)) from None
+    if args.shard and not args.output.endswith(".npz"):
+        raise BatchError("--shard writes a part file: give --output part_i.npz")
+    if args.shard and args.merge:
+        raise BatchError("--shard and --merge are separate runs: bake the shards, then merge them")
+    for path in args.merge:
+        if not os.path.isfile(path):
+            raise BatchError(f"--merge {path!r}: no such file")
     return args, values
 
 
@@ -200,7 +225,19 @@ def run(argv, user_dir: Path) -> int:
     bake = importlib.import_module(f"{module}.operators.bake")
     bake_job = importlib.import_module(f"{module}.operators.bake_job")
     settings = importlib.import_module(f"{module}.prt_addon.settings")
+    shards = importlib.import_module(f"{module}.prt_addon.shards")
+    merged = None
+    if args.merge:
+        try:
+            merged = shards.read_parts(args.merge)
+        except ValueError as exc:
+            raise BatchError(str(exc)) from None
+        values, args.objects = merged.meta["settings"], ",".join(merged.meta["objects"])
+        _log(f"merging {len(args.merge)} part(s) of {merged.meta['count']}; their settings are used")
     cfg = settings.check(values)
+    if (args.shard or merged) and cfg.mode == "INTERREFLECTED":
+        raise BatchError("sharded interreflection is not built yet (the bounce pass must run after the merge): "
+                         "shard a shadowed bake, or bake interreflection in one run")
     objects = pick_objects(bpy, args.objects)
     if bpy.context.object is not None and bpy.context.object.mode != "OBJECT":
         bpy.ops.object.mode_set(mode="OBJECT")
@@ -223,7 +260,10 @@ def run(argv, user_dir: Path) -> int:
         _log(bake_job.predict_job(job, params).describe())
         _log("dry run, nothing baked or saved")
         return 0
-    result = _drain(bake_job.job_steps(job, params))
+    if args.shard:
+        return _bake_shard(args, job, params, values, shards, bake_job)
+    result = (_merged_result(job, params, merged, shards, bake_job) if merged
+              else _drain(bake_job.job_steps(job, params)))
     warnings, text = bake.finish(bpy.context, job, params, result)
     for w in warnings:
         _log(f"warning: {w}")
@@ -234,6 +274,47 @@ def run(argv, user_dir: Path) -> int:
         raise BatchError(f"cannot save {out!r}: {exc}") from None
     _log(f"{text}; saved {out}")
     return 0
+
+
+def _traced(job) -> np.ndarray:
+    """The vertices the bake traces: the plan's, or every vertex without a plan."""
+    return np.arange(job.verts.shape[0]) if job.traced is None else np.asarray(job.traced, np.int64)
+
+
+def _part_meta(job, values, shards) -> dict:
+    """What every part of one bake shares (checked at the merge)."""
+    inputs = job.inputs()
+    return {"settings": values, "objects": [o.name for o in job.receivers], "vertices": int(job.verts.shape[0]),
+            "traced": int(_traced(job).size), "digest": shards.digest(inputs.verts, inputs.tris,
+                                                                                 inputs.normals)}
+
+
+def _bake_shard(args, job, params, values, shards, bake_job) -> int:
+    """Bake shard i/n of the plan's traced vertices into a part file; the .blend is not saved."""
+    i, n = shards.parse_shard(args.shard)
+    rows = shards.split(_traced(job), i, n)
+    result = _drain(bake_job.transport.bake_steps(inputs=job.inputs(), vertices=rows, **params))
+    meta = dict(_part_meta(job, values, shards), shard=i, count=n, rays=int(result.rays))
+    out = os.path.abspath(args.output)
+    shards.write_part(out, rows, result.transport[rows], meta)
+    _log(f"shard {i}/{n}: {rows.size:,} of {meta['traced']:,} traced vertices, {result.rays:,} rays; wrote {out}")
+    return 0
+
+
+def _merged_result(job, params, merged, shards, bake_job):
+    """The bake result of the merged parts: the untraced rows as the plan makes them (0 rays),
+    the traced rows from the parts — after checking they are parts of this very bake."""
+    mine = _part_meta(job, merged.meta["settings"], shards)
+    wrong = sorted(k for k in mine if mine[k] != merged.meta.get(k))
+    if wrong:
+        raise BatchError(f"the parts were baked from other geometry or settings ({', '.join(wrong)} differ): "
+                         "bake the shards again from this file")
+    if not np.array_equal(np.sort(merged.rows), np.sort(_traced(job))):
+        raise BatchError("the parts do not cover the traced vertices exactly: bake the shards again")
+    result = _drain(bake_job.transport.bake_steps(inputs=job.inputs(), vertices=np.zeros(0, np.int64), **params))
+    result.transport[merged.rows] = merged.transport
+    result.rays = merged.rays
+    return result
 
 
 def main():

@@ -89,3 +89,53 @@ def test_installed_extension_command_runs_a_batch_bake(blend, tmp_path, addon):
     bpy.ops.wm.open_mainfile(filepath=str(out))
     assert "prt_bake" in bpy.data.objects["Ground"].data
     assert cli.execute([str(blend), "--degree", "99"]) == 1
+
+
+def _attributes(path):
+    bpy.ops.wm.open_mainfile(filepath=str(path))
+    return {o.name: {a.name: np.array([d.color[:] for d in a.data]) for a in o.data.attributes
+                     if a.name.startswith("_prt_")} for o in bpy.data.objects if o.type == "MESH"}
+
+
+@pytest.mark.parametrize("n", [1, 2, 7])
+def test_sharded_bake_merges_bitwise_into_the_one_process_bake(blend, tmp_path, addon, n):
+    """Issue 16: ``--shard i/n`` parts merged with ``--merge`` give exactly (bitwise) the
+    transport of the same bake run in one process, whatever n."""
+    cli = addon.sub("operators.cli")
+    common = ["--mode", "shadowed", "--degree", "2", "--samples", "32", "--objects", "Ground,Monkey"]
+    one = tmp_path / "one.blend"
+    assert cli.execute([str(blend), *common, "--output", str(one)]) == 0
+    parts = [tmp_path / f"part_{i}.npz" for i in range(n)]
+    for i, part in enumerate(parts):
+        assert cli.execute([str(blend), *common, "--shard", f"{i}/{n}", "--output", str(part)]) == 0
+    merged = tmp_path / "merged.blend"
+    assert cli.execute([str(blend), "--merge", *map(str, parts[::-1]), "--output", str(merged)]) == 0
+    want, got = _attributes(one), _attributes(merged)
+    assert want.keys() == got.keys() and all(want[o].keys() == got[o].keys() for o in want)
+    for o in want:
+        for name in want[o]:
+            assert np.array_equal(want[o][name], got[o][name]), (o, name)
+
+
+def test_a_bad_set_of_parts_is_refused_and_nothing_is_written(blend, tmp_path, addon, capsys):
+    """Issue 16: a missing shard, a part of another bake, a shard index out of range and a
+    sharded interreflection are one clear error each, and no .blend is written."""
+    cli = addon.sub("operators.cli")
+    common = ["--mode", "shadowed", "--samples", "32", "--objects", "Ground,Monkey"]
+    parts = [tmp_path / f"part_{i}.npz" for i in range(3)]
+    for i, part in enumerate(parts):
+        assert cli.execute([str(blend), *common, "--shard", f"{i}/3", "--output", str(part)]) == 0
+    other = tmp_path / "other_1.npz"
+    assert cli.execute([str(blend), *common[:2], "--samples", "64", *common[4:], "--shard", "1/3",
+                        "--output", str(other)]) == 0
+    out = tmp_path / "merged.blend"
+    capsys.readouterr()
+    assert cli.execute([str(blend), "--merge", str(parts[0]), str(parts[2]), "--output", str(out)]) == 1
+    assert "missing [1]" in capsys.readouterr().err
+    assert cli.execute([str(blend), "--merge", str(parts[0]), str(other), str(parts[2]), "--output", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert "from another bake" in err and "settings" in err  # its samples differ
+    assert not out.exists()
+    assert cli.execute([str(blend), *common, "--shard", "3/3", "--output", str(parts[0])]) == 1
+    assert cli.execute([str(blend), "--mode", "interreflected", "--shard", "0/2", "--output", str(parts[0])]) == 1
+    assert "interreflection" in capsys.readouterr().err

@@ -1,0 +1,45 @@
+"""Shards (:mod:`prt_addon.shards`): a deterministic split, exact joins, and bad parts refused."""
+
+import numpy as np
+import pytest
+from meshes import uv_sphere
+
+from prt_addon import shards, transport
+
+
+def test_split_covers_every_traced_vertex_once_whatever_n():
+    traced = np.arange(3, 1000, 3)
+    for n in (1, 2, 7, 400):
+        parts = [shards.split(traced, i, n) for i in range(n)]
+        assert np.array_equal(np.concatenate(parts), traced)
+        assert max(p.size for p in parts) - min(p.size for p in parts) <= 1
+
+
+def test_a_vertex_bakes_the_same_bits_in_any_work_item():
+    """What sharding relies on: baking a subset of the vertices gives those rows bit for bit."""
+    v, t = uv_sphere(16, 32, inward=True, z_max=0.4)
+    whole = transport.bake(v, t, mode="SHADOWED", degree=2, samples=64, seed=3)
+    rows = np.arange(5, len(v), 7)
+    part = transport.bake(v, t, mode="SHADOWED", degree=2, samples=64, seed=3, vertices=rows,
+                          rays_per_chunk=64 * 3)  # other work items, other neighbours
+    assert np.array_equal(part.transport[rows], whole.transport[rows])
+
+
+def test_parts_join_and_bad_sets_are_named(tmp_path):
+    meta = {"settings": {"samples": 32}, "objects": ["A"], "vertices": 10, "traced": 10, "digest": "x", "count": 2}
+    for i in range(2):
+        rows = np.arange(i * 5, i * 5 + 5)
+        shards.write_part(tmp_path / f"p{i}.npz", rows, np.full((5, 9), i, np.float32), dict(meta, shard=i, rays=7))
+    merged = shards.read_parts([tmp_path / "p1.npz", tmp_path / "p0.npz"])
+    assert merged.rays == 14 and sorted(merged.rows) == list(range(10)) and merged.transport.shape == (10, 9)
+    with pytest.raises(ValueError, match="missing"):
+        shards.read_parts([tmp_path / "p0.npz"])
+    shards.write_part(tmp_path / "q1.npz", np.arange(5, 10), np.zeros((5, 9)),
+                      dict(meta, settings={"samples": 64}, shard=1, rays=7))
+    with pytest.raises(ValueError, match="another bake"):
+        shards.read_parts([tmp_path / "p0.npz", tmp_path / "q1.npz"])
+    (tmp_path / "junk.npz").write_bytes(b"not a part")
+    with pytest.raises(ValueError, match="not a PRT Bake part"):
+        shards.read_parts([tmp_path / "junk.npz"])
+    with pytest.raises(ValueError):
+        shards.parse_shard("2/2")

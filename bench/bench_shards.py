@@ -1,0 +1,77 @@
+"""A sharded bake run locally (issue 16): 4 shards on 2 parallel worker processes vs one process
+on the same work, then the merge — wall times, speed-up and merge cost, side by side in one run.
+
+Each process is a full ``python operators/batch.py …`` (bpy module), as a farm worker runs it,
+so Blender's start-up and the plan are paid per task, as they are on a farm. On this 2-core
+machine the two parallel workers share the cores the single process uses alone: the speed-up
+shows the sharding overhead, not a farm's gain (which grows with the machines).
+
+    PYTHONPATH=.:tests:scripts .venv/bin/python bench/bench_shards.py [--samples 2048]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+from common import ROOT
+
+BATCH = ROOT / "operators" / "batch.py"
+
+
+def scene(folder: Path) -> Path:
+    import devext
+
+    devext.isolate_user_resources()
+    import bpy
+    from bpy_scenes import smooth_suzanne, uniform_world
+
+    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
+    uniform_world(bpy.context.scene)
+    smooth_suzanne(2).name = "Monkey"
+    bpy.ops.mesh.primitive_grid_add(x_subdivisions=60, y_subdivisions=60, size=6)
+    bpy.context.active_object.name = "Ground"
+    path = folder / "scene.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    return path
+
+
+def batch(*args) -> float:
+    env = {k: v for k, v in os.environ.items() if k != "BLENDER_USER_RESOURCES"}
+    start = time.perf_counter()
+    run = subprocess.run([sys.executable, str(BATCH), *map(str, args)], capture_output=True, text=True, env=env)
+    if run.returncode != 0:
+        raise SystemExit(run.stderr[-2000:])
+    return time.perf_counter() - start
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--samples", type=int, default=2048)
+    samples = str(ap.parse_args().samples)
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        blend = scene(folder)
+        common = ["--mode", "shadowed", "--samples", samples, "--objects", "Monkey,Ground"]
+        one = batch(blend, *common, "--output", folder / "one.blend")
+        parts = [folder / f"part_{i}.npz" for i in range(4)]
+        start = time.perf_counter()
+        with ThreadPoolExecutor(2) as workers:  # two worker processes take the 4 tasks
+            shard_times = list(workers.map(lambda i: batch(blend, *common, "--shard", f"{i}/4", "--output", parts[i]),
+                                           range(4)))
+        sharded = time.perf_counter() - start
+        merge = batch(blend, "--merge", *parts, "--output", folder / "merged.blend")
+        size = sum(p.stat().st_size for p in parts)
+    print(f"one process: {one:.1f} s; 4 shards on 2 workers: {sharded:.1f} s (tasks "
+          f"{', '.join(f'{t:.1f}' for t in shard_times)} s) + merge {merge:.1f} s = {sharded + merge:.1f} s; "
+          f"speed-up {one / (sharded + merge):.2f}×; part files {size / 2**20:.1f} MB")
+
+
+if __name__ == "__main__":
+    main()

@@ -195,3 +195,13 @@ def sphere_grid(count: int, radius: float = 0.4):
         spheres.append(bpy.context.active_object)
     select_only(*spheres)
     return spheres
+
+
+def prt_attributes(path):
+    """Open ``path`` and return every mesh's PRT attributes: object name → attribute name →
+    (rows, 4) array (for comparing bakes bit for bit)."""
+    import numpy as np
+
+    bpy.ops.wm.open_mainfile(filepath=str(path))
+    return {o.name: {a.name: np.array([d.color[:] for d in a.data]) for a in o.data.attributes
+                     if a.name.startswith("_prt_")} for o in bpy.data.objects if o.type == "MESH"}

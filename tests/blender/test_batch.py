@@ -8,7 +8,7 @@ from pathlib import Path
 import bpy
 import numpy as np
 import pytest
-from bpy_scenes import add_mesh, select_only, uniform_world
+from bpy_scenes import add_mesh, prt_attributes, select_only, uniform_world
 
 ROOT = Path(__file__).resolve().parents[2]
 BATCH = ROOT / "operators" / "batch.py"
@@ -91,12 +91,6 @@ def test_installed_extension_command_runs_a_batch_bake(blend, tmp_path, addon):
     assert cli.execute([str(blend), "--degree", "99"]) == 1
 
 
-def _attributes(path):
-    bpy.ops.wm.open_mainfile(filepath=str(path))
-    return {o.name: {a.name: np.array([d.color[:] for d in a.data]) for a in o.data.attributes
-                     if a.name.startswith("_prt_")} for o in bpy.data.objects if o.type == "MESH"}
-
-
 @pytest.mark.parametrize("n", [1, 2, 7])
 def test_sharded_bake_merges_bitwise_into_the_one_process_bake(blend, tmp_path, addon, n):
     """Issue 16: ``--shard i/n`` parts merged with ``--merge`` give exactly (bitwise) the
@@ -110,7 +104,7 @@ def test_sharded_bake_merges_bitwise_into_the_one_process_bake(blend, tmp_path, 
         assert cli.execute([str(blend), *common, "--shard", f"{i}/{n}", "--output", str(part)]) == 0
     merged = tmp_path / "merged.blend"
     assert cli.execute([str(blend), "--merge", *map(str, parts[::-1]), "--output", str(merged)]) == 0
-    want, got = _attributes(one), _attributes(merged)
+    want, got = prt_attributes(one), prt_attributes(merged)
     assert want.keys() == got.keys() and all(want[o].keys() == got[o].keys() for o in want)
     for o in want:
         for name in want[o]:

@@ -12,7 +12,7 @@ from pathlib import Path
 import bpy
 import numpy as np
 import pytest
-from bpy_scenes import add_mesh, select_only, uniform_world
+from bpy_scenes import add_mesh, prt_attributes, select_only, uniform_world
 
 ROOT = Path(__file__).resolve().parents[2]
 SCRIPT = ROOT / "farm" / "flamenco" / "prt_bake.js"
@@ -37,12 +37,6 @@ def _as_worker(command: dict) -> list:
     args = p["args"]
     assert args[:3] == ["--python", str(BATCH), "--"]
     return [sys.executable, str(BATCH), p["blendfile"], *args[3:]]
-
-
-def _attributes(path):
-    bpy.ops.wm.open_mainfile(filepath=str(path))
-    return {o.name: {a.name: np.array([d.color[:] for d in a.data]) for a in o.data.attributes
-                     if a.name.startswith("_prt_")} for o in bpy.data.objects if o.type == "MESH"}
 
 
 def test_job_type_authors_shards_and_a_merge_that_reproduce_the_one_process_bake(scene, addon, tmp_path):
@@ -71,7 +65,7 @@ def test_job_type_authors_shards_and_a_merge_that_reproduce_the_one_process_bake
     one = tmp_path / "one.blend"
     assert addon.sub("operators.cli").execute([str(blend), "--mode", "SHADOWED", "--degree", "2", "--samples", "32",
                                                "--objects", "Ground,Monkey", "--output", str(one)]) == 0
-    want, got = _attributes(one), _attributes(tmp_path / "farm.blend")
+    want, got = prt_attributes(one), prt_attributes(tmp_path / "farm.blend")
     assert want.keys() == got.keys() and all(want[o].keys() == got[o].keys() for o in want)
     assert all(np.array_equal(want[o][a], got[o][a]) for o in want for a in want[o])
 

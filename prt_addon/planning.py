@@ -172,8 +172,8 @@ def _own_proof(p: _Prepared, idx, samples: int):
     None when the proof was not run, and why). A closed convex mesh is proven at once (O(T log T));
     otherwise the proof is tried on :data:`PROOF_SAMPLE` vertices first and run in full only if
     its predicted work (in ray units) is below the rays it is predicted to save."""
-    if tangent_proof.closed_convex(p.verts, p.tris):
-        return np.ones(idx.size, bool), None
+    if idx.size == 0 or p.used.size == 0 or tangent_proof.closed_convex(p.verts, p.tris):
+        return np.ones(idx.size, bool), None  # nothing to prove, or a convex body: nothing of it above
     tree = tangent_proof.Tree.build(p.verts[p.used])
     sample = idx[::max(1, idx.size // PROOF_SAMPLE)]
     work = tangent_proof.Work()
@@ -227,7 +227,9 @@ def _proof_reason(count, shadowed, free, skipped, shadowers) -> str:
         by = "; shadowed by " + ", ".join(shadowers[:NAMED_SHADOWERS]) + (f" and {extra} more" if extra > 0 else "")
     if skipped:
         return f"{skipped}; every vertex traced{by}"
-    if count and n_proven == count:
+    if count == 0:
+        return "no vertex with faces: nothing to trace"
+    if n_proven == count:
         return ("convex, no occluders → unshadowed transport is exact, 0 rays" if not shadowers else
                 "no vertex can be occluded (nothing rises above any tangent plane) → exact, 0 rays")
     parts = [f"{int(shadowed.sum()):,} within reach of other objects"] if shadowed.any() else []

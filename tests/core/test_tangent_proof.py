@@ -102,3 +102,13 @@ def test_the_report_of_a_thousand_object_plan_is_a_summary():
     assert len(text.splitlines()) == 1 + 10 + 1  # header, 10 objects, one summary line
     assert "… and 290 more objects" in text
     assert len(plan.explain().splitlines()) == 301  # the full plan is still there for the batch log
+
+
+def test_a_receiver_without_faces_does_not_break_the_plan():
+    """A mesh of loose vertices (no faces: nothing to bake, nothing to prove) beside a sphere."""
+    points = planning.Receiver("Points", np.random.default_rng(0).random((5, 3)), np.zeros((0, 3), int))
+    plan = planning.make_plan([points, planning.Receiver("Sphere", *uv_sphere(8, 16))], mode="SHADOWED",
+                              samples=64)
+    assert [o.name for o in plan.objects] == ["Points", "Sphere"]
+    assert plan.objects[0].proven == 0 and plan.traced.size == 0  # nothing traced: the sphere is convex
+    assert "nothing to trace" in plan.objects[0].reasons[0]

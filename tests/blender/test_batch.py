@@ -91,12 +91,13 @@ def test_installed_extension_command_runs_a_batch_bake(blend, tmp_path, addon):
     assert cli.execute([str(blend), "--degree", "99"]) == 1
 
 
-@pytest.mark.parametrize("n", [1, 2, 7])
-def test_sharded_bake_merges_bitwise_into_the_one_process_bake(blend, tmp_path, addon, n):
+@pytest.mark.parametrize("n, extra", [(1, []), (2, []), (7, []), (2, ["--no-plan"])])
+def test_sharded_bake_merges_bitwise_into_the_one_process_bake(blend, tmp_path, addon, n, extra):
     """Issue 16: ``--shard i/n`` parts merged with ``--merge`` give exactly (bitwise) the
-    transport of the same bake run in one process, whatever n."""
+    transport of the same bake run in one process, whatever n (with the plan, and without:
+    then every vertex is traced)."""
     cli = addon.sub("operators.cli")
-    common = ["--mode", "shadowed", "--degree", "2", "--samples", "32", "--objects", "Ground,Monkey"]
+    common = ["--mode", "shadowed", "--degree", "2", "--samples", "32", "--objects", "Ground,Monkey", *extra]
     one = tmp_path / "one.blend"
     assert cli.execute([str(blend), *common, "--output", str(one)]) == 0
     parts = [tmp_path / f"part_{i}.npz" for i in range(n)]

@@ -21,6 +21,7 @@ from ..shaders import budgets
 from . import bake_job, display
 from .light import current_light, light_degree_warning
 from .properties import add_settings, preferences, settings_of
+from .reporting import note_level
 
 REPORTED_OBJECTS = 10  # plan lines in the operator's report; the rest are summed up
 _RUNNING: dict = {}  # the modal bake in progress: fraction, phase, cancel (empty: none)
@@ -135,7 +136,7 @@ class PRT_OT_bake(bpy.types.Operator):
             self.report({"ERROR"}, f"PRT bake failed: {type(exc).__name__}: {exc}")
             return False
         for note in notes:
-            self.report({"WARNING"}, note)
+            self.report({note_level(note)}, note)
         if self._job.plan is not None:
             self.report({"INFO"}, self._job.plan.explain(limit=REPORTED_OBJECTS))
         return True
@@ -261,7 +262,7 @@ class PRT_OT_predict(bpy.types.Operator):
             text += f"; {100 * cfg.target_error:.2g}% needs ~{need:,} samples"
         context.scene.prt.prediction = text
         for note in notes:
-            self.report({"WARNING"}, note)
+            self.report({note_level(note)}, note)
         self.report({"INFO"}, f"PRT {cfg.mode.lower()}, {params['samples']} samples: {text}")
         return {"FINISHED"}
 

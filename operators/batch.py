@@ -247,7 +247,7 @@ def run(argv, user_dir: Path) -> int:
     except ValueError as exc:
         raise BatchError(str(exc)) from None
     for note in notes:
-        _log(f"warning: {note}")
+        _log(note if getattr(note, "level", "") == "info" else f"warning: {note}")
     if job.plan is not None:
         for line in job.plan.explain().splitlines():
             _log(line)

@@ -19,6 +19,7 @@ import numpy as np
 
 from ..prt_addon import planning, refine
 from . import albedo as albedo_mod
+from .reporting import PlanNote
 from .scene_data import MeshArrays, evaluated_mesh, shading_nodes, to_world
 
 BUDGET_FACTOR = 2  # bounce nodes added by refinement: at most this × the receivers' nodes …
@@ -85,15 +86,16 @@ def gather(context, depsgraph, receiver_parts, sources, tolerance: float, notes:
                 kept.append((name, arrays, rho, bound))
         if not kept:
             if candidates:
-                notes.append(f"{source.name}: too small, far or dark to bounce light onto the baked objects, "
-                             "blocker only")
+                notes.append(PlanNote(f"{source.name}: too small, far or dark to bounce light onto the baked "
+                                      "objects, blocker only"))
             blockers.append(source)
             continue
         if len(kept) < len(candidates):  # the rest of its instances keep blocking light
             blockers.append(_without(source, {n for n, *_ in kept}))
         top = max(b for *_, b in kept)
-        notes.append(f"{source.name}: bounces light onto the baked objects (≤ {100 * top:.2g}% of the sky's), "
-                     "not baked itself" + (f" ({len(kept)} instances)" if len(candidates) > 1 else ""))
+        count = f" ({len(kept)} instances)" if len(candidates) > 1 else ""
+        notes.append(PlanNote(f"{source.name}: bounces light onto the baked objects (≤ {100 * top:.2g}% of the "
+                              f"sky's), not baked itself{count}"))
         surfaces += [(n, a, r) for n, a, r, _ in kept]
     return surfaces, blockers
 
@@ -126,8 +128,8 @@ def refine_parts(parts, albedos, stored, names, notes: list):
         if n.max() > 1:
             v, t, nrm, rho = refine.refine(part.verts, part.tris, part.normals, rho, n)
             added = v.shape[0] - part.verts.shape[0]
-            notes.append(f"{names[i]}: {added:,} bounce nodes added (its triangles refined to edges ≤ "
-                         f"{target:.3g} near the baked objects, their detail; coarser with distance)")
+            notes.append(PlanNote(f"{names[i]}: {added:,} bounce nodes added (its triangles refined to edges ≤ "
+                                  f"{target:.3g} near the baked objects, their detail; coarser with distance)"))
             part = MeshArrays(part.obj, v, t, nrm, np.zeros(len(t), np.int64))
         out_parts.append(part)
         if rho is not None:

@@ -8,6 +8,18 @@ operator is cancelled. ``operators.register`` applies it to every operator class
 import functools
 
 
+class PlanNote(str):
+    """A note on what the bake will simulate ("Ground: bounces light onto …"): reported as
+    information, where every other note is a warning (``level`` tells which)."""
+
+    level = "info"
+
+
+def note_level(note) -> str:
+    """``"INFO"`` for a :class:`PlanNote`, ``"WARNING"`` for any other note."""
+    return "INFO" if getattr(note, "level", "") == "info" else "WARNING"
+
+
 def report_errors(cls):
     execute = cls.__dict__.get("execute")
     if execute is None or getattr(execute, "_prt_reported", False):

@@ -450,7 +450,8 @@ def test_h64_unselected_wall_bounces_the_closed_form(scene, read):
 
 def test_h65_bounce_sources_are_kept_or_dropped_by_their_bound(scene, read, capsys):
     """H65: the planner keeps a near floor as a bounce source and drops a far tiny object,
-    saying so; dropping it changes the result by less than the tolerance it states."""
+    saying so (as information, not a warning); dropping it changes the result by less than the
+    tolerance it states."""
     uniform_world(scene)
     sphere = add_mesh("uv_sphere", location=(0, 0, 1.2))
     bpy.ops.object.shade_smooth()
@@ -460,8 +461,8 @@ def test_h65_bounce_sources_are_kept_or_dropped_by_their_bound(scene, read, caps
     capsys.readouterr()
     bake(sphere, mode="INTERREFLECTED", degree=2, samples=128, seed=1)
     out = capsys.readouterr().out
-    assert "Ground: bounces light onto the baked objects" in out
-    assert "Speck: too small, far or dark to bounce light" in out
+    assert "Info: Ground: bounces light onto the baked objects" in out
+    assert "Info: Speck: too small, far or dark to bounce light" in out
     with_speck, _ = read(sphere)
     bpy.data.objects.remove(speck)
     bake(sphere, mode="INTERREFLECTED", degree=2, samples=128, seed=1)

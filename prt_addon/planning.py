@@ -175,15 +175,23 @@ def _own_proof(p: _Prepared, idx, samples: int):
     if idx.size == 0 or p.used.size == 0 or tangent_proof.closed_convex(p.verts, p.tris):
         return np.ones(idx.size, bool), None  # nothing to prove, or a convex body: nothing of it above
     tree = tangent_proof.Tree.build(p.verts[p.used])
-    sample = idx[::max(1, idx.size // PROOF_SAMPLE)]
+
+    def free_of(rows, work=None):
+        v = idx[rows]
+        return ~tangent_proof.reaches(tree, p.verts[v], p.n[v], p.eps[v], work=work)
+
+    tried = np.zeros(idx.size, bool)
+    tried[::max(1, idx.size // PROOF_SAMPLE)] = True
     work = tangent_proof.Work()
-    free = ~tangent_proof.reaches(tree, p.verts[sample], p.n[sample], p.eps[sample], work=work)
-    cost = work.total / max(sample.size, 1) * idx.size / WORK_PER_RAY  # in rays
-    saved = float(free.mean()) * idx.size * samples if sample.size else 0.0
+    free = np.zeros(idx.size, bool)
+    free[tried] = free_of(tried, work)
+    cost = work.total / tried.sum() * idx.size / WORK_PER_RAY  # in rays
+    saved = float(free[tried].mean()) * idx.size * samples
     if cost > saved:
-        return None, (f"self-occlusion not tested: the proof would cost about {cost / max(idx.size * samples, 1):.0%} "
-                      f"of the rays and could save about {saved / max(idx.size * samples, 1):.0%}")
-    return ~tangent_proof.reaches(tree, p.verts[idx], p.n[idx], p.eps[idx]), None
+        return None, (f"self-occlusion not tested: the proof would cost about {cost / (idx.size * samples):.0%} "
+                      f"of the rays and could save about {saved / (idx.size * samples):.0%}")
+    free[~tried] = free_of(~tried)  # the sample's answers are kept, not proven again
+    return free, None
 
 
 def _shadowers(p: _Prepared, idx, others, owner: int):

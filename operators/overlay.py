@@ -41,8 +41,6 @@ def remove_handler() -> None:
     if _handle is not None:
         bpy.types.SpaceView3D.draw_handler_remove(_handle, "WINDOW")
         _handle = None
-_items: dict = {}  # object identity → (fingerprint, description or problem): see draw_item
-_generation = 0  # bumped when any material, node tree or image changes (material keys re-read)
 
 
 def has_handler() -> bool:

@@ -246,8 +246,9 @@ def run(argv, user_dir: Path) -> int:
         job, params, notes = bake.prepare(bpy.context, objects, cfg, dry_run=args.dry_run)
     except ValueError as exc:
         raise BatchError(str(exc)) from None
+    note_level = importlib.import_module(f"{module}.operators.reporting").note_level
     for note in notes:
-        _log(note if getattr(note, "level", "") == "info" else f"warning: {note}")
+        _log(note if note_level(note) == "INFO" else f"warning: {note}")
     if job.plan is not None:
         for line in job.plan.explain().splitlines():
             _log(line)

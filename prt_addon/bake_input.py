@@ -85,11 +85,14 @@ class BakeInput:
     _tracer: object = None
 
     @classmethod
-    def build(cls, verts, tris, normals=None, occluders=None, workers=None) -> BakeInput:
+    def build(cls, verts, tris, normals=None, occluders=None, workers=None, scale=None) -> BakeInput:
+        """``scale`` (V,): the local feature size where > 0 (texel points: a texel's side),
+        else the mean incident edge length."""
         t = time.perf_counter()
         verts, tris = check_geometry(verts, tris)
         n, valid = vertex_normals(verts, tris, normals)
-        scale = raytrace.edge_scale(verts, tris)
+        edges = raytrace.edge_scale(verts, tris)
+        scale = edges if scale is None else np.where(np.asarray(scale, np.float64) > 0, scale, edges)
         centre = raytrace.trace_centre(verts)
         origins = raytrace.offset_origins(verts - centre, n, scale).astype(np.float32)
         occ = np.zeros((0, 3, 3)) if occluders is None else np.asarray(occluders, np.float64).reshape(-1, 3, 3)

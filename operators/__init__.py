@@ -2,6 +2,7 @@
 
 from . import bake, clear, cli, display, interop, light, overlay, project, properties
 from .attributes import read_transport  # noqa: F401  (public: decode a bake back to arrays)
+from .texel_target import read_texel_transport  # noqa: F401  (public: decode a texel bake)
 
 _modules = (properties, light, project, bake, clear, display, interop, overlay, cli)
 

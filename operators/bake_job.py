@@ -9,6 +9,8 @@ after a finished bake. Failure or cancel writes nothing.
 
 from __future__ import annotations
 
+import dataclasses
+import itertools
 import math
 import time
 import uuid
@@ -16,12 +18,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..prt_addon import estimate, packing, planning, sh, transport
+from ..prt_addon import estimate, packing, planning, sh, texels, transport
 from ..prt_addon.bake_input import BakeInput
 from ..prt_addon.bake_meta import BakeMeta
 from ..prt_addon.settings import BakeSettings
 from . import albedo as albedo_mod
-from . import bounce_surfaces, freshness
+from . import bounce_surfaces, freshness, texel_target
 from .attributes import check_writable, write_transport
 from .scene_data import (
     SceneDataError,
@@ -58,6 +60,9 @@ class BakeJob:
     notes: list = field(default_factory=list)
     nodes: list = field(default_factory=list)  # scene_data.ShadingNodes per receiver (None: per vertex)
     stored: list = field(default_factory=list)  # rows written per receiver (the parts after them only bounce)
+    targets: list = field(default_factory=list)  # texel_target.TexelTarget per receiver (None: per vertex)
+    scale: np.ndarray | None = None  # (rows,) feature size where given (texel points), else 0
+    usable: dict = field(default_factory=dict)  # receiver index → its texel points not inside geometry
     plan: planning.Plan | None = None
     workers: int | None = None  # ray-tracing threads (the preferences'; None: one per core)
     _inputs: dict = field(default_factory=dict)
@@ -68,7 +73,8 @@ class BakeJob:
         key = tuple(s.name for s in self.kept_sources)
         if key not in self._inputs:
             base = next(iter(self._inputs.values()), None)
-            self._inputs[key] = (BakeInput.build(self.verts, self.tris, self.normals, self.occluders, self.workers)
+            self._inputs[key] = (BakeInput.build(self.verts, self.tris, self.normals, self.occluders, self.workers,
+                                                 self.scale)
                                  if base is None else base.with_occluders(self.occluders))
         return self._inputs[key]
 
@@ -89,7 +95,18 @@ class BakeJob:
 
     @property
     def traced(self):
-        return None if self.plan is None else self.plan.traced
+        """The rows to trace: the plan's (None: all) — of a texel receiver, only its points."""
+        planned = None if self.plan is None else self.plan.traced
+        if not any(self.targets):
+            return planned
+        skip = [np.arange(start, start + t.first) for start, t in zip(self.offsets, self.targets) if t is not None]
+        rows = np.arange(self.verts.shape[0]) if planned is None else np.asarray(planned, np.int64)
+        return np.setdiff1d(rows, np.concatenate(skip))
+
+    def texel_rows(self, i: int) -> np.ndarray:
+        """The global rows of receiver ``i``'s texel points."""
+        rows = self.targets[i].rows
+        return np.arange(self.offsets[i] + rows.start, self.offsets[i] + rows.stop)
 
 
 def core_params(cfg: BakeSettings, workers=None) -> dict:
@@ -119,6 +136,10 @@ def check_receivers(context, meshes, cfg: BakeSettings) -> list:
     depsgraph = context.evaluated_depsgraph_get()
     fixes = []
     names = packing.attribute_names(sh.sh_count(cfg.degree), cfg.mode == "INTERREFLECTED")
+    texel = cfg.target == "TEXELS"
+    if texel and cfg.mode == "INTERREFLECTED":
+        raise SceneDataError("interreflection per texel is not built yet: bake Shadowed per texel, or "
+                             "Interreflected with Store In: Vertices")
     for o in meshes:
         check_receiver(o)
         shared = shared_mesh_message(o, users, meshes)
@@ -126,6 +147,9 @@ def check_receivers(context, meshes, cfg: BakeSettings) -> list:
             raise SceneDataError(f"'{o.name}': {shared}")
         if shared:
             fixes.append((make_single_user, o))
+        if texel:  # the image follows the evaluated mesh: modifiers stay, attributes are not touched
+            texel_target.check_target(o, cfg, texel_target.stream_floats(sh.sh_count(cfg.degree), False))
+            continue
         evaluated = len(o.evaluated_get(depsgraph).data.vertices)
         if evaluated != len(o.data.vertices):
             if not cfg.apply_modifiers:
@@ -153,9 +177,19 @@ def check_and_gather(context, objects, cfg: BakeSettings, *, dry_run: bool = Fal
         notes.append(f"'{obj.name}': {'would be ' if dry_run else ''}{done}")
     depsgraph = context.evaluated_depsgraph_get()
     interreflected = cfg.mode == "INTERREFLECTED"
-    parts, albedos, nodes = [], [], []
+    parts, albedos, nodes, targets = [], [], [], []
     for o in meshes:
         notes += subdivision_notes(o)
+        if cfg.target == "TEXELS":
+            uv_map = texel_target.uv_map_name(o, cfg.uv_map)
+            arrays, target = texel_target.texel_part(evaluated_mesh(o, depsgraph, texel_uv=uv_map), uv_map,
+                                                     cfg.resolution)
+            notes += texel_target.notes_for(o, target)
+            parts.append(arrays)
+            nodes.append(None)
+            targets.append(target)
+            continue
+        targets.append(None)
         sources = albedo_mod.sources_for(o) if interreflected else []
         arrays = evaluated_mesh(o, depsgraph, with_uv=any(s.kind == "image" for s in sources),
                                 colors=albedo_mod.needed_attributes(sources))
@@ -185,11 +219,15 @@ def check_and_gather(context, objects, cfg: BakeSettings, *, dry_run: bool = Fal
     offsets = list(np.cumsum([0] + [p.verts.shape[0] for p in parts])[:-1])
     receivers = [planning.Receiver(n, p.verts, p.tris, p.normals, albedos[i] if albedos else None)
                  for i, (n, p) in enumerate(zip(names, parts))]
+    scale = None  # texel points: a texel's side; vertices: their edges (0 here); bounce parts have none
+    if any(targets):
+        scale = np.concatenate([np.zeros(p.verts.shape[0]) if t is None else np.r_[np.zeros(t.first), t.scale]
+                                for p, t in itertools.zip_longest(parts, targets)])
     return BakeJob(meshes, offsets, np.concatenate([p.verts for p in parts]),
                    np.concatenate([p.tris + off for p, off in zip(parts, offsets)]),
                    np.concatenate([p.normals for p in parts]),
                    np.concatenate(albedos) if albedos else np.zeros((0, 3)), receivers, occ,
-                   depends, notes, nodes=nodes, stored=stored)
+                   depends, notes, nodes=nodes, stored=stored, targets=targets, scale=scale)
 
 
 def _depends(meshes, sources, depsgraph) -> list:
@@ -218,17 +256,36 @@ def plan_job(job: BakeJob, cfg: BakeSettings, params: dict, light=None) -> dict:
                                   tolerance=params["tolerance"], inputs=inputs, bounces=params["bounces"])
     # the bounce tolerance is the one the plan states (target/4 unless the caller's is smaller)
     updated = dict(params, degree=job.plan.degree, samples=job.plan.samples, tolerance=job.plan.tolerance)
-    for obj in job.receivers:
-        check_writable(obj.data, packing.attribute_names(sh.sh_count(updated["degree"]),
-                                                         params["mode"] == "INTERREFLECTED"))
+    for obj, target in zip(job.receivers, job.targets):
+        if target is None:
+            check_writable(obj.data, packing.attribute_names(sh.sh_count(updated["degree"]),
+                                                             params["mode"] == "INTERREFLECTED"))
+        else:
+            texel_target.check_target(obj, cfg, texel_target.stream_floats(sh.sh_count(updated["degree"]), False))
     return updated
 
 
 def job_steps(job: BakeJob, params: dict):
+    """The core bake, then (texel targets, with rays) the probes that find points inside geometry."""
     kwargs = dict(params)
     if kwargs["mode"] == "INTERREFLECTED":
         kwargs["albedo"] = job.albedo
-    return transport.bake_steps(inputs=job.inputs(), vertices=job.traced, **kwargs)
+    result = yield from transport.bake_steps(inputs=job.inputs(), vertices=job.traced, **kwargs)
+    if params["mode"] != "UNSHADOWED" and any(job.targets):
+        yield 0.99, "texels"
+        probe_texels(job, params["seed"])
+    return result
+
+
+def probe_texels(job: BakeJob, seed: int) -> None:
+    """Mark each texel receiver's points that sit inside geometry (see :func:`texel_target.usable_points`)."""
+    inputs = job.inputs()
+    try:
+        for i, target in enumerate(job.targets):
+            if target is not None and i not in job.usable:
+                job.usable[i] = texel_target.usable_points(inputs, job.texel_rows(i), seed)
+    finally:
+        inputs.close()
 
 
 def predict_job(job: BakeJob, params: dict, light=None) -> estimate.Prediction:
@@ -295,13 +352,13 @@ def changed_during_bake(job: BakeJob, depsgraph) -> str | None:
     modal bake ran), or None: checked before anything is written."""
     from .attributes import domain_size
 
-    for obj, depends, count, split in zip(job.receivers, job.depends, job.stored, job.nodes):
+    for obj, depends, count, split, target in zip(job.receivers, job.depends, job.stored, job.nodes, job.targets):
         try:
             name, mesh = obj.name, obj.data
         except ReferenceError:
             return "a baked object was deleted during the bake; nothing was written — bake again"
         rows = domain_size(mesh, "CORNER" if split is not None else "POINT")
-        expected = count if split is None else split.loop_node.size
+        expected = rows if target is not None else count if split is None else split.loop_node.size
         if rows != expected or freshness.geometry_digest(obj.evaluated_get(depsgraph)) != depends["geometry"]:
             return f"'{name}' changed during the bake; nothing was written — bake again"
     return None
@@ -311,11 +368,15 @@ def commit(job: BakeJob, result: transport.BakeResult, params: dict, error: floa
     """Write every receiver's slice of the result (called only after a finished bake)."""
     kept = {s.name for s in job.kept_sources}
     stamp = time.strftime("%Y-%m-%d %H:%M:%S")
-    for obj, start, depends, count, split in zip(job.receivers, job.offsets, job.depends, job.stored, job.nodes):
+    if result.mode != "UNSHADOWED":
+        probe_texels(job, result.seed)  # done by job_steps; a merged sharded bake does it here
+    rgb = result.transport.ndim == 3
+    for i, (obj, start, depends, count, split) in enumerate(zip(job.receivers, job.offsets, job.depends,
+                                                                job.stored, job.nodes)):
+        target = job.targets[i] if job.targets else None
         rows = result.transport[start:start + count]
         if split is not None:
             rows = rows[split.loop_node]  # every face corner gets its node's transport
-        rgb = result.transport.ndim == 3
         meta = BakeMeta(
             mode=result.mode, degree=result.degree, rgb=rgb,
             attributes=packing.attribute_names(sh.sh_count(result.degree), rgb), samples=result.samples,
@@ -325,7 +386,13 @@ def commit(job: BakeJob, result: transport.BakeResult, params: dict, error: floa
             plan=_object_plan(job.plan, obj.name), baked_at=stamp, bake_id=uuid.uuid4().hex,
             depends=_own_depends(job, obj, depends), domain="POINT" if split is None else "CORNER",
             rows=rows.shape[0])
-        write_transport(obj.data, rows, meta)
+        if target is None:
+            write_transport(obj.data, rows, meta)
+            continue
+        meta = dataclasses.replace(meta, attributes=[], domain="TEXEL", rows=target.points.P, uv_map=target.uv_map,
+                                   resolution=target.points.H, layout=texels.TEXEL_LAYOUT)
+        image, _ = texel_target.complete_image(rows[target.rows], target, job.usable.get(i))
+        texel_target.write_image(obj, image, meta)
 
 
 def summary(job: BakeJob, result: transport.BakeResult, error: float | None = None) -> str:

@@ -64,6 +64,8 @@ def _add_setting(p, s) -> None:
     elif s.kind == "enum":
         ids = [i for i, _, _ in s.items]
         p.add_argument(s.flag, default=s.default, type=str.upper, choices=ids, help=s.description)
+    elif s.kind is str:
+        p.add_argument(s.flag, default=s.default, help=s.description)
     else:
         extra = " (or 'auto')" if s.auto or s.auto_means is not None else ""
         p.add_argument(s.flag, default=str(s.default), help=f"{s.description}; {s.min:g}…{s.max:g}{extra}")

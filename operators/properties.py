@@ -35,6 +35,8 @@ def bpy_property(setting: bake_settings.Setting, **overrides):
         return EnumProperty(items=list(setting.items), **kw)
     if setting.kind is bool:
         return BoolProperty(**kw)
+    if setting.kind is str:
+        return StringProperty(**kw)
     prop = IntProperty if setting.kind is int else FloatProperty
     return prop(min=setting.min, max=setting.max, **kw)
 

@@ -27,6 +27,7 @@ class MeshArrays:
     corner_colors: dict | None = None  # attribute name → (T, 3, 3) linear RGB per corner
     corner_normals: np.ndarray | None = None  # (L, 3) unit world-space normal of each face corner
     loop_vertex: np.ndarray | None = None  # (L,) vertex of each face corner (Blender's loop order)
+    texel_uv: np.ndarray | None = None  # (T, 3, 2) the texel bake's UV map at each triangle corner
 
 
 @dataclass
@@ -43,7 +44,7 @@ class ShadingNodes:
         corners' nodes (same surface; a ray hitting a face gathers from that face's corners)."""
         return MeshArrays(arrays.obj, arrays.verts[self.node_vertex], self.loop_node[arrays.tri_loops],
                           self.node_normal, arrays.tri_material, arrays.corner_uv, arrays.tri_loops,
-                          arrays.corner_colors, arrays.corner_normals, arrays.loop_vertex)
+                          arrays.corner_colors, arrays.corner_normals, arrays.loop_vertex, arrays.texel_uv)
 
 
 NORMAL_SPLIT = 1e-5  # corner normals closer than this to their vertex normal are the same normal
@@ -105,8 +106,9 @@ def _corner_normals(me):
     return normals, _foreach(me.loops, "vertex_index", np.int32, 1).astype(np.int64)
 
 
-def read_local(me, *, with_uv: bool = False, colors=()) -> MeshArrays:
-    """A mesh datablock's arrays in object space (``obj`` None)."""
+def read_local(me, *, with_uv: bool = False, colors=(), texel_uv: str = "") -> MeshArrays:
+    """A mesh datablock's arrays in object space (``obj`` None); ``texel_uv``: a UV map to read
+    for a texel bake."""
     me.calc_loop_triangles()
     verts = _foreach(me.vertices, "co", np.float32, 3).astype(np.float64)
     normals = _foreach(me.vertex_normals, "vector", np.float32, 3).astype(np.float64)
@@ -122,8 +124,10 @@ def read_local(me, *, with_uv: bool = False, colors=()) -> MeshArrays:
         if values is not None:
             corner_colors[name] = values
     corner_normals, loop_vertex = _corner_normals(me)
+    layer = me.uv_layers.get(texel_uv) if texel_uv else None
+    texel = None if layer is None else _foreach(layer.uv, "vector", np.float32, 2).astype(np.float64)[tri_loops]
     return MeshArrays(None, verts, tris, normals, tri_material, corner_uv, tri_loops, corner_colors,
-                      corner_normals, loop_vertex)
+                      corner_normals, loop_vertex, texel)
 
 
 def to_world(local: MeshArrays, matrix, obj=None) -> MeshArrays:
@@ -132,19 +136,20 @@ def to_world(local: MeshArrays, matrix, obj=None) -> MeshArrays:
     corner_normals = None if local.corner_normals is None else _unit(local.corner_normals @ N.T)
     arrays = MeshArrays(obj, local.verts @ A.T + t, local.tris.copy(), _unit(local.normals @ N.T),
                         local.tri_material, local.corner_uv, local.tri_loops.copy(), dict(local.corner_colors or {}),
-                        corner_normals, local.loop_vertex)
+                        corner_normals, local.loop_vertex, local.texel_uv)
     return reverse_winding(arrays) if mirrored else arrays
 
 
-def evaluated_mesh(obj, depsgraph, *, with_uv: bool = False, colors=()) -> MeshArrays:
+def evaluated_mesh(obj, depsgraph, *, with_uv: bool = False, colors=(), texel_uv: str = "") -> MeshArrays:
     """The object's evaluated (modifiers applied) mesh as world-space arrays.
 
-    ``colors``: names of colour attributes to read per triangle corner (for albedo).
+    ``colors``: names of colour attributes to read per triangle corner (for albedo); ``texel_uv``:
+    the UV map of a texel bake.
     """
     obj_eval = obj.evaluated_get(depsgraph)
     me = obj_eval.to_mesh()
     try:
-        local = read_local(me, with_uv=with_uv, colors=colors)
+        local = read_local(me, with_uv=with_uv, colors=colors, texel_uv=texel_uv)
     finally:
         obj_eval.to_mesh_clear()
     return to_world(local, obj_eval.matrix_world, obj)
@@ -157,6 +162,8 @@ def reverse_winding(arrays: MeshArrays) -> MeshArrays:
     arrays.tri_loops = arrays.tri_loops[:, order]
     if arrays.corner_uv is not None:
         arrays.corner_uv = arrays.corner_uv[:, order]
+    if arrays.texel_uv is not None:
+        arrays.texel_uv = arrays.texel_uv[:, order]
     arrays.corner_colors = {k: v[:, order] for k, v in (arrays.corner_colors or {}).items()}
     return arrays
 

@@ -46,6 +46,7 @@ MAIN_SETTINGS = ("mode", "degree", "samples", "target_error")  # the Bake panel 
 SUB_PANELS = {  # sub-panel → the settings it shows (with MAIN_SETTINGS: every setting of the table, tested)
     "Quality": ("bounces", "tolerance", "seed", "plan", "auto_degree", "auto_samples"),
     "Occlusion": ("occluders", "active_only"),
+    "Storage": ("target", "resolution", "uv_map"),
     "Fixes": ("single_user", "apply_modifiers"),
 }
 
@@ -143,8 +144,13 @@ class _BakeSubPanel(_PRTPanel):
         bake = context.scene.prt.bake
         for name in self.names:
             row = col.row()
-            row.active = name not in ("bounces", "tolerance") or bake.mode == "INTERREFLECTED"
-            row.prop(bake, name)
+            row.active = ((name not in ("bounces", "tolerance") or bake.mode == "INTERREFLECTED")
+                          and (name not in ("resolution", "uv_map") or bake.target == "TEXELS"))
+            obj = context.active_object
+            if name == "uv_map" and obj is not None and obj.type == "MESH":
+                row.prop_search(bake, name, obj.data, "uv_layers", text=bake.bl_rna.properties[name].name)
+            else:
+                row.prop(bake, name)
 
 
 class PRT_PT_bake_quality(_BakeSubPanel, bpy.types.Panel):
@@ -157,6 +163,12 @@ class PRT_PT_bake_occlusion(_BakeSubPanel, bpy.types.Panel):
     bl_label = "Occlusion"
     bl_idname = "PRT_PT_bake_occlusion"
     names = SUB_PANELS["Occlusion"]
+
+
+class PRT_PT_bake_storage(_BakeSubPanel, bpy.types.Panel):
+    bl_label = "Storage"
+    bl_idname = "PRT_PT_bake_storage"
+    names = SUB_PANELS["Storage"]
 
 
 class PRT_PT_bake_fixes(_BakeSubPanel, bpy.types.Panel):
@@ -263,7 +275,8 @@ def _object_menu(self, context):
 
 
 classes = (PRT_UL_environments, PRT_PT_environment, PRT_PT_bake, PRT_PT_bake_quality, PRT_PT_bake_occlusion,
-           PRT_PT_bake_fixes, PRT_PT_bake_object, PRT_PT_bake_log, PRT_PT_display, PRT_PT_export, PRT_MT_object)
+           PRT_PT_bake_storage, PRT_PT_bake_fixes, PRT_PT_bake_object, PRT_PT_bake_log, PRT_PT_display,
+           PRT_PT_export, PRT_MT_object)
 
 _register_classes, _unregister_classes = bpy.utils.register_classes_factory(classes)
 

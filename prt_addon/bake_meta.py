@@ -4,8 +4,10 @@ Stored by the glue as the mesh ID property ``prt_bake`` (a plain dict, :meth:`Ba
 and read back with :meth:`BakeMeta.from_dict`, which refuses a layout it cannot decode with a
 message saying what to do (an old or foreign bake never becomes a wrong picture).
 
-``domain``: ``"POINT"`` (one row per vertex) or ``"CORNER"`` (one per face corner, for meshes
-with split normals). ``depends`` records what the bake depended on, for the stale-bake check: the receiver's world
+``domain``: ``"POINT"`` (one row per vertex), ``"CORNER"`` (one per face corner, for meshes
+with split normals) or ``"TEXEL"`` (an image over ``uv_map``, ``resolution`` texels per side, in
+layout :data:`prt_addon.texels.TEXEL_LAYOUT`; ``attributes`` is empty). ``depends`` records
+what the bake depended on, for the stale-bake check: the receiver's world
 matrix (16 floats, row-major) and geometry digest, and one digest of the occluders' state.
 """
 
@@ -14,9 +16,10 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field, fields
 
 from . import packing, sh
+from .texels import TEXEL_LAYOUT
 
-VERSION = 2  # 2: domain, depends, per-object plan text
-READABLE_VERSIONS = (1, 2)  # same attribute layout; v1 lacks the stale-bake record
+VERSION = 3  # 2: domain, depends, per-object plan text; 3: texel bakes (uv_map, resolution)
+READABLE_VERSIONS = (1, 2, 3)  # same attribute layout; v1 lacks the stale-bake record
 
 
 class BakeMetaError(ValueError):
@@ -44,6 +47,8 @@ class BakeMeta:
     domain: str = "POINT"
     rows: int = 0  # vertices (POINT) or face corners (CORNER) baked; 0: not recorded (v1)
     depends: dict = field(default_factory=dict)
+    uv_map: str = ""  # TEXEL only
+    resolution: int = 0  # TEXEL only: texels per side
     layout: str = packing.LAYOUT
     version: int = VERSION
 
@@ -58,10 +63,11 @@ class BakeMeta:
     def from_dict(cls, data: dict, owner: str = "") -> BakeMeta:
         where = f"'{owner}': " if owner else ""
         version = data.get("version")
-        if version not in READABLE_VERSIONS or data.get("layout") != packing.LAYOUT:
+        layout = TEXEL_LAYOUT if data.get("domain") == "TEXEL" else packing.LAYOUT
+        if version not in READABLE_VERSIONS or data.get("layout") != layout:
             raise BakeMetaError(f"{where}the PRT bake was written by another version of PRT Bake (metadata "
                                 f"v{version}, layout {data.get('layout')!r}; this one reads layout "
-                                f"{packing.LAYOUT!r}): clear it and bake again")
+                                f"{layout!r}): clear it and bake again")
         known = {f.name for f in fields(cls)}
         values = {k: v for k, v in data.items() if k in known}
         try:
@@ -69,6 +75,9 @@ class BakeMeta:
         except TypeError as exc:
             raise BakeMetaError(f"{where}the PRT bake metadata is incomplete ({exc}): clear it and bake "
                                 "again") from None
+        if meta.domain == "TEXEL":
+            meta.version = VERSION
+            return meta
         if meta.domain not in ("POINT", "CORNER"):
             raise BakeMetaError(f"{where}the PRT bake is stored in an unknown domain {meta.domain!r}: clear it "
                                 "and bake again")

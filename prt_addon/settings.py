@@ -20,12 +20,17 @@ OCCLUDER_ITEMS = (
     ("SELECTED", "Selected Objects", "Only the selected objects block light"),
     ("NONE", "Receivers Only", "Only the baked objects block light"),
 )
+TARGET_ITEMS = (
+    ("VERTICES", "Vertices", "Store the transport on the mesh's vertices (color attributes): as fine as the mesh"),
+    ("TEXELS", "Texels", "Store the transport in a float image through a UV map (a lightmap): as fine as the "
+     "resolution, modifiers included, contact shadows on coarse meshes"),
+)
 MAX_BAKE_DEGREE = 8  # 81 coefficients (243 floats RGB): the largest layout worth storing per vertex
 
 
 @dataclass(frozen=True)
 class Setting:
-    """One bake setting. ``kind`` is ``int``, ``float``, ``bool`` or ``"enum"``."""
+    """One bake setting. ``kind`` is ``int``, ``float``, ``bool``, ``str`` or ``"enum"``."""
 
     name: str
     label: str
@@ -50,6 +55,8 @@ class Setting:
             return None if value in ids else f"{self.name} must be one of {', '.join(ids)}, got {value!r}"
         if self.kind is bool:
             return None if isinstance(value, bool) else f"{self.name} must be true or false, got {value!r}"
+        if self.kind is str:
+            return None if isinstance(value, str) else f"{self.name} must be text, got {value!r}"
         if isinstance(value, bool) or not isinstance(value, (int, float)) or (
                 self.kind is int and not float(value).is_integer()):
             return f"{self.name} must be {'a whole number' if self.kind is int else 'a number'}, got {value!r}"
@@ -77,6 +84,12 @@ BAKE_SETTINGS = (
     Setting("occluders", "Occluders", "enum", "VISIBLE", "Which other objects cast shadows on the baked "
             "ones (and, interreflected, bounce light onto them)",
             items=OCCLUDER_ITEMS),
+    Setting("target", "Store In", "enum", "VERTICES", "Where the bake is stored: per vertex, or per texel of "
+            "a float image over a UV map", items=TARGET_ITEMS),
+    Setting("resolution", "Resolution", int, 256, "Texels per side of each object's transport image "
+            "(Store In: Texels)", 8, 8192),
+    Setting("uv_map", "UV Map", str, "", "The UV map the texels follow (Store In: Texels); empty: the map "
+            "used for rendering"),
     Setting("plan", "Plan", bool, True, "Skip work that cannot change the result: parts nothing can "
             "shadow get their exact light without rays, objects that cannot shadow are left out"),
     Setting("auto_degree", "Auto Degree", bool, False, "Pick the smallest degree the lighting needs for "
@@ -126,8 +139,9 @@ for _name, (_, _values) in PRESETS.items():  # every preset is a valid set of se
     check(_values)
 
 # Blender preset files (``presets/prt_bake/bake/<Name>.py`` in the extension, and users' own):
-# the object handling fixes are never part of a preset — they change the user's objects.
-NOT_IN_PRESETS = ("active_only", "single_user", "apply_modifiers")
+# the object handling fixes are never part of a preset — they change the user's objects — nor is
+# the UV map, which names one object's data.
+NOT_IN_PRESETS = ("active_only", "single_user", "apply_modifiers", "uv_map")  # uv_map: per object
 PRESET_SETTINGS = tuple(s.name for s in BAKE_SETTINGS if s.name not in NOT_IN_PRESETS)
 PRESET_DEFINE = "bake = bpy.context.scene.prt.bake"
 

@@ -30,6 +30,10 @@ class StubLayout:
         assert prop in data.bl_rna.properties, f"{type(data).__name__} has no property {prop!r}"
         self.log.append(("prop", prop))
 
+    def prop_search(self, data, prop, search_data, search_prop, **kwargs):
+        assert prop in data.bl_rna.properties and search_prop in search_data.bl_rna.properties
+        self.log.append(("prop", prop))
+
     def operator(self, idname, **kwargs):
         assert hasattr(bpy.types, _op_class(idname)) or idname.startswith("export_scene."), idname
         self.log.append(("operator", idname))
@@ -69,8 +73,9 @@ def _op_class(idname):
     return f"{mod.upper()}_OT_{name}"
 
 
-PANELS = ("PRT_PT_environment", "PRT_PT_bake", "PRT_PT_bake_quality", "PRT_PT_bake_occlusion", "PRT_PT_bake_fixes",
-          "PRT_PT_bake_object", "PRT_PT_bake_log", "PRT_PT_display", "PRT_PT_export", "PRT_MT_object")
+PANELS = ("PRT_PT_environment", "PRT_PT_bake", "PRT_PT_bake_quality", "PRT_PT_bake_occlusion", "PRT_PT_bake_storage",
+          "PRT_PT_bake_fixes", "PRT_PT_bake_object", "PRT_PT_bake_log", "PRT_PT_display", "PRT_PT_export",
+          "PRT_MT_object")
 
 
 @pytest.fixture

@@ -42,7 +42,7 @@ def test_cli_and_operators_take_the_same_settings(addon, batch):
             if s.kind == "enum":
                 assert [i.identifier for i in prop.enum_items] == list(action.choices), (where, s.name)
                 assert prop.default == action.default == s.default
-            elif s.kind is bool:
+            elif s.kind in (bool, str):
                 assert prop.default == action.default == s.default, (where, s.name)
             else:
                 assert (prop.hard_min, prop.hard_max) == pytest.approx((s.min, s.max)), (where, s.name)

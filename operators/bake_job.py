@@ -148,7 +148,7 @@ def check_receivers(context, meshes, cfg: BakeSettings) -> list:
         if shared:
             fixes.append((make_single_user, o))
         if texel:  # the image follows the evaluated mesh: modifiers stay, attributes are not touched
-            texel_target.check_target(o, cfg, texel_target.stream_floats(sh.sh_count(cfg.degree), False))
+            texel_target.check_target(o, cfg, texels.stream_floats(sh.sh_count(cfg.degree), False))
             continue
         evaluated = len(o.evaluated_get(depsgraph).data.vertices)
         if evaluated != len(o.data.vertices):
@@ -261,7 +261,7 @@ def plan_job(job: BakeJob, cfg: BakeSettings, params: dict, light=None) -> dict:
             check_writable(obj.data, packing.attribute_names(sh.sh_count(updated["degree"]),
                                                              params["mode"] == "INTERREFLECTED"))
         else:
-            texel_target.check_target(obj, cfg, texel_target.stream_floats(sh.sh_count(updated["degree"]), False))
+            texel_target.check_target(obj, cfg, texels.stream_floats(sh.sh_count(updated["degree"]), False))
     return updated
 
 

@@ -10,14 +10,18 @@ from __future__ import annotations
 
 import bpy
 
-from ..shaders import nodes
+from ..shaders import nodes, texel_nodes
 from .albedo import surface_color_socket
 from .attributes import read_meta
 from .compat import ensure_node_tree
 from .light import apply_light
 from .originals import is_prt_copy, mark_copy, original_of
+from .texel_target import IMAGE_KEY
+from .texel_target import META_KEY as TEXEL_META_KEY
+from .texel_target import read_meta as read_texel_meta
 
 NODE_NAME = "PRT Shading"
+SOURCE_NODE_NAME = "PRT Texels"
 APPENDED_KEY = "prt_appended"
 DEFAULT_ALBEDO = (0.8, 0.8, 0.8, 1.0)
 
@@ -33,7 +37,20 @@ def _link_albedo(tree, node) -> None:
         node.inputs["Albedo"].default_value = tuple(socket.default_value)
 
 
-def _wire(material, group) -> None:
+def _link_source(tree, node, source) -> None:
+    """The texel source group's node in front of ``node`` (made once), every tile linked."""
+    src = tree.nodes.get(SOURCE_NODE_NAME)
+    if src is None:
+        src = tree.nodes.new("ShaderNodeGroup")
+        src.name = src.label = SOURCE_NODE_NAME
+        src.location = (node.location.x - 250, node.location.y - 200)
+    src.node_tree = source
+    for out in src.outputs:
+        if out.name in node.inputs:
+            tree.links.new(out, node.inputs[out.name])
+
+
+def _wire(material, group, source=None) -> None:
     tree = ensure_node_tree(material)
     outs = [n for n in tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial"]
     out = next((n for n in outs if n.is_active_output), outs[0] if outs else None)
@@ -50,6 +67,31 @@ def _wire(material, group) -> None:
     emission.location = (out.location.x - 200, out.location.y - 300)
     tree.links.new(node.outputs["Color"], emission.inputs["Color"])
     tree.links.new(emission.outputs["Emission"], out.inputs["Surface"])
+    if source is not None:
+        _link_source(tree, node, source)
+
+
+def is_baked_any(obj) -> bool:
+    """Does ``obj`` hold a vertex or a texel bake?"""
+    return obj.type == "MESH" and (obj.data.get("prt_bake") is not None or obj.data.get(TEXEL_META_KEY) is not None)
+
+
+def shows_texels(obj) -> bool:
+    """Is the bake renders show the texel one? (The newer one, when a mesh holds both.)"""
+    texel = read_texel_meta(obj.data)
+    if texel is None or obj.data.get(IMAGE_KEY) is None:
+        return False
+    vertex = read_meta(obj.data)
+    return vertex is None or texel.baked_at >= vertex.baked_at
+
+
+def _groups_for(obj, reports) -> tuple:
+    """``(layout group, texel source group or None)`` of the bake ``obj`` shows."""
+    if shows_texels(obj):
+        meta = read_texel_meta(obj.data)
+        return (texel_nodes.build_layout_group(meta.degree, meta.rgb),
+                texel_nodes.build_source_group(obj, obj.data[IMAGE_KEY], meta.uv_map, meta))
+    return _group_for(obj, reports), None
 
 
 def _group_for(obj, reports):
@@ -71,18 +113,18 @@ def linked_problem(obj) -> str | None:
 
 def assign(obj, reports: list) -> bool:
     """Give ``obj`` PRT copies of its materials (or a new PRT material); False if not baked."""
-    if read_meta(obj.data) is None:
+    if not is_baked_any(obj):
         return False
     problem = linked_problem(obj)
     if problem:
         reports.append(problem)
         return False
-    group = _group_for(obj, reports)
+    group, source = _groups_for(obj, reports)
     if not obj.material_slots:
         mat = bpy.data.materials.new(f"PRT Display {obj.name}")
         mark_copy(mat, None)
         mat[APPENDED_KEY] = True  # the object had no slot: restore removes the slot again
-        _wire(mat, group)
+        _wire(mat, group, source)
         obj.data.materials.append(mat)
         return True
     for slot in obj.material_slots:
@@ -95,7 +137,7 @@ def assign(obj, reports: list) -> bool:
             copy = original.copy()
             copy.name = f"{original.name} PRT"
         mark_copy(copy, original)
-        _wire(copy, group)
+        _wire(copy, group, source)
         slot.material = copy
     return True
 
@@ -103,14 +145,18 @@ def assign(obj, reports: list) -> bool:
 def rewire(obj, reports: list) -> int:
     """Point ``obj``'s PRT copies at the group of its current bake (after a re-bake)."""
     copies = [s.material for s in obj.material_slots if is_prt_copy(s.material)]
-    if not copies or read_meta(obj.data) is None:
+    if not copies or not is_baked_any(obj):
         return 0
-    group = _group_for(obj, reports)
+    group, source = _groups_for(obj, reports)
     for mat in copies:
         node = mat.node_tree.nodes.get(NODE_NAME) if mat.node_tree else None
         if node is not None and node.node_tree is not group:
             node.node_tree = group
             _link_albedo(mat.node_tree, node)
+        if node is not None and source is not None:
+            _link_source(mat.node_tree, node, source)
+        elif node is not None and mat.node_tree.nodes.get(SOURCE_NODE_NAME) is not None:
+            mat.node_tree.nodes.remove(mat.node_tree.nodes[SOURCE_NODE_NAME])  # now shows the vertex bake
     return len(copies)
 
 
@@ -147,7 +193,7 @@ materials wired through the PRT Shading node group (the originals are kept)"""
 
     @classmethod
     def poll(cls, context):
-        if not any(o.type == "MESH" and o.data.get("prt_bake") is not None for o in context.selected_objects):
+        if not any(is_baked_any(o) for o in context.selected_objects):
             cls.poll_message_set("Select a baked object")
             return False
         return True

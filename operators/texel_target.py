@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..prt_addon import packing, texels
+from ..prt_addon import texels
 from ..prt_addon.bake_meta import BakeMeta
 from .attributes import OWNER_MARK
 from .scene_data import MeshArrays, SceneDataError
@@ -85,11 +85,6 @@ def check_target(obj, cfg, floats: int) -> None:
     if image is not None and not is_ours(image):
         raise SceneDataError(f"an image named '{image.name}' exists that PRT Bake did not write: rename it to "
                              f"bake '{obj.name}' per texel (it is left untouched)")
-
-
-def stream_floats(K: int, rgb: bool) -> int:
-    """Floats per texel: the transport stream and the validity float."""
-    return packing.float_count(K, rgb) + 1
 
 
 def texel_part(arrays: MeshArrays, uv_map: str, resolution: int) -> tuple:
@@ -164,6 +159,9 @@ def write_image(obj, image_values: np.ndarray, meta: BakeMeta):
         image = bpy.data.images.new(name, w, h, alpha=True, float_buffer=True)
     image.colorspace_settings.is_data = True  # transport, not colour: no view transform
     image.alpha_mode = "CHANNEL_PACKED"
+    # float32 on the GPU too: half floats (Blender's default for Eevee) cost up to 1.8% of the
+    # brightest pixel under forest at degree 2, the SH sum cancelling their rounding (measured)
+    image.use_half_precision = False
     image.pixels.foreach_set(np.ascontiguousarray(pixels, np.float32).ravel())
     image.file_format = "OPEN_EXR"
     image.pack()
@@ -195,7 +193,7 @@ def read_texel_transport(obj):
         raise KeyError(f"'{mesh.name}' has no PRT texel bake")
     if image is None or not hasattr(image, "pixels"):
         raise KeyError(f"'{mesh.name}': the image of its texel bake is missing: bake again")
-    R, floats = meta.resolution, stream_floats(meta.K, meta.rgb)
+    R, floats = meta.resolution, texels.stream_floats(meta.K, meta.rgb)
     atlas = texels.Atlas(R, R, floats)
     h, w = atlas.size
     if tuple(image.size) != (w, h):

@@ -224,6 +224,31 @@ def fill(image, known, gutter: int = GUTTER):
     return _push_pull(img, known)
 
 
+def sample(image, uv, nearest: bool = False) -> np.ndarray:
+    """Bilinear lookup of ``image`` (H, W, F) at ``uv`` (N, 2) with clamped edges, as a GPU's
+    Linear/Extend texture filter and Cycles' Linear interpolation read it → (N, F) float64;
+    ``nearest``: the texel containing each ``uv`` (the Closest interpolation)."""
+    img = np.asarray(image, np.float64)
+    H, W = img.shape[:2]
+    uv = np.asarray(uv, np.float64).reshape(-1, 2)
+    if nearest:
+        row = np.clip((uv[:, 1] * H).astype(np.int64), 0, H - 1)
+        return img[row, np.clip((uv[:, 0] * W).astype(np.int64), 0, W - 1)]
+    x, y = uv[:, 0] * W - 0.5, uv[:, 1] * H - 0.5
+    x0, y0 = np.floor(x), np.floor(y)
+    fx, fy = (x - x0)[:, None], (y - y0)[:, None]
+    cx = [np.clip(x0 + d, 0, W - 1).astype(np.int64) for d in (0, 1)]
+    cy = [np.clip(y0 + d, 0, H - 1).astype(np.int64) for d in (0, 1)]
+    return ((img[cy[0], cx[0]] * (1 - fx) + img[cy[0], cx[1]] * fx) * (1 - fy)
+            + (img[cy[1], cx[0]] * (1 - fx) + img[cy[1], cx[1]] * fx) * fy)
+
+
+def stream_floats(K: int, rgb: bool) -> int:
+    """Floats per texel of a texel bake: the :mod:`.packing` stream, then one validity float (1:
+    baked from the surface, 0: gutter or filled)."""
+    return packing.float_count(K, rgb) + 1
+
+
 @dataclass(frozen=True)
 class Atlas:
     """The tile layout of one texel bake's image (module doc): ``floats`` values per texel."""

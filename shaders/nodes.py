@@ -105,7 +105,30 @@ def _scene_value(nodes, name: str, prop: str, location):
     return node
 
 
-def _fill(tree, degree: int, rgb: bool) -> None:
+def _attribute_stream(tree, n_groups: int) -> list:
+    """The packed float stream read from the geometry's ``_prt_<i>`` attributes."""
+    nodes, stream = tree.nodes, []
+    for i in range(n_groups):
+        attr = nodes.new("ShaderNodeAttribute")
+        attr.attribute_type = "GEOMETRY"
+        attr.attribute_name = f"{packing.PREFIX}{i}"
+        attr.name = attr.label = f"PRT T{i}"
+        attr.location = (-1400, -200 * i)
+        stream += _separate(tree, attr.outputs["Vector"], attr.outputs["Alpha"], -200 * i)
+    return stream
+
+
+def _separate(tree, vector, alpha, y) -> list:
+    sep = tree.nodes.new("ShaderNodeSeparateXYZ")
+    sep.location = (-1200, y)
+    tree.links.new(vector, sep.inputs["Vector"])
+    return [sep.outputs["X"], sep.outputs["Y"], sep.outputs["Z"], alpha]
+
+
+def _fill(tree, degree: int, rgb: bool, stream=None) -> None:
+    """The group's body: ``Σ_k L_k T_k`` (× albedo for mono) × exposure, the T's read from
+    ``stream`` (a function of the tree and the number of float groups returning one socket per
+    float of the :mod:`prt_addon.packing` stream; default: the geometry's attributes)."""
     K = sh.sh_count(degree)
     n_attr = packing.attribute_count(K, rgb)
     nodes, links = tree.nodes, tree.links
@@ -113,19 +136,7 @@ def _fill(tree, degree: int, rgb: bool) -> None:
     g_in.location = (-1400, 300)
     g_out = nodes.new("NodeGroupOutput")
     g_out.location = (900, 0)
-
-    stream = []  # (socket, component) for each float of the packed stream
-    for i in range(n_attr):
-        attr = nodes.new("ShaderNodeAttribute")
-        attr.attribute_type = "GEOMETRY"
-        attr.attribute_name = f"{packing.PREFIX}{i}"
-        attr.name = attr.label = f"PRT T{i}"
-        attr.location = (-1400, -200 * i)
-        sep = nodes.new("ShaderNodeSeparateXYZ")
-        sep.location = (-1200, -200 * i)
-        links.new(attr.outputs["Vector"], sep.inputs["Vector"])
-        stream += [sep.outputs["X"], sep.outputs["Y"], sep.outputs["Z"], attr.outputs["Alpha"]]
-
+    stream = (stream or _attribute_stream)(tree, n_attr)
     total = None
     for k in range(K):
         light = _scene_value(nodes, f"PRT L{k}", light_property(k), (-900, -160 * k))

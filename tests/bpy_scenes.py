@@ -138,6 +138,35 @@ def cycles_vertex_bake(scene, obj, passes, samples, bounces=3):
     return buf.reshape(-1, 4)[:, :3].astype(np.float64)
 
 
+def cycles_image_bake(scene, obj, passes, samples, resolution, bounces=3):
+    """Cycles DIFFUSE bake (no COLOR pass: irradiance/π) of ``obj`` through its active UV map into a
+    ``resolution``² float image → (H, W, 3), row 0 at the bottom (Blender's pixel order), and which
+    texels Cycles wrote (margin 0: the others keep the image's initial −1)."""
+    scene.render.engine = "CYCLES"
+    scene.cycles.device = "CPU"
+    scene.cycles.samples = samples
+    scene.cycles.use_denoising = False
+    scene.cycles.max_bounces = bounces
+    scene.cycles.diffuse_bounces = bounces
+    scene.cycles.glossy_bounces = 0
+    scene.cycles.transmission_bounces = 0
+    scene.render.bake.margin = 0
+    image = bpy.data.images.new("cycles_ref", resolution, resolution, float_buffer=True)
+    image.pixels.foreach_set(np.full(resolution * resolution * 4, -1.0, np.float32))
+    mat = obj.active_material
+    node = mat.node_tree.nodes.new("ShaderNodeTexImage")
+    node.image = image
+    mat.node_tree.nodes.active = node
+    select_only(obj)
+    bpy.ops.object.bake(type="DIFFUSE", pass_filter=passes, target="IMAGE_TEXTURES", margin=0)
+    buf = np.empty(resolution * resolution * 4, np.float32)
+    image.pixels.foreach_get(buf)
+    mat.node_tree.nodes.remove(node)
+    bpy.data.images.remove(image)
+    rgb = buf.reshape(resolution, resolution, 4)[..., :3].astype(np.float64)
+    return rgb, rgb.min(axis=2) >= 0.0
+
+
 def _tree_state(tree):
     if tree is None:
         return None

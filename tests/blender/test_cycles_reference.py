@@ -9,7 +9,7 @@ the COLOR pass is irradiance/π per vertex — the same quantity as our transpor
 import bpy
 import numpy as np
 import pytest
-from bpy_scenes import add_mesh, cycles_vertex_bake, select_only, smooth_suzanne
+from bpy_scenes import add_mesh, cycles_image_bake, cycles_vertex_bake, select_only, smooth_suzanne
 
 pytestmark = pytest.mark.slow
 
@@ -128,3 +128,26 @@ def test_coarse_four_vertex_floor_gets_bounce_nodes(scene, core, bundled_hdri, t
     err = _rel_rms(core.shading.shade(T, light) / np.asarray(albedo), reference)
     print(f"Suzanne with a 4-vertex floor vs Cycles: relative RMS {err:.4f}")
     assert err <= 0.03  # as above; measured 1.49% (README)
+
+
+def test_texel_contact_shadow_on_a_four_vertex_plane_matches_cycles(scene, core, bundled_hdri, tmp_path):
+    """Per texel, a 4-vertex plane shows Suzanne's shadow (per vertex it cannot): its 256² texels
+    agree with Cycles' DIFFUSE direct bake of the plane to an image of the same resolution."""
+    light = _band_limited_world(scene, core, bundled_hdri, tmp_path)
+    _, monkey = _scene(scene, (0.8, 0.8, 0.8))
+    bpy.data.objects.remove(bpy.data.objects["Grid"])
+    floor = add_mesh("plane", size=6)
+    floor.data.materials.append(monkey.data.materials[0])
+    R = 256
+    reference, baked = cycles_image_bake(scene, floor, {"DIRECT"}, 512, R)
+    select_only(floor)
+    assert bpy.ops.prt.bake(mode="SHADOWED", degree=2, samples=1024, target="TEXELS", resolution=R) == {"FINISHED"}
+    T, valid, _ = core.ops.read_texel_transport(floor)
+    ours = core.shading.shade(T.reshape(R * R, -1), light).reshape(R, R, 3)
+    both = valid & baked
+    assert both.mean() > 0.95
+    err = _rel_rms(ours[both], reference[both])
+    shadow = reference[both].mean(axis=1).min()
+    print(f"texel plane vs Cycles image bake: relative RMS {err:.4f} (darkest Cycles texel {shadow:.3f})")
+    assert shadow < 0.8 * reference[both].mean()  # the contact shadow is there to be compared
+    assert err <= 0.03

@@ -16,6 +16,8 @@ def mods(addon):
         ops = addon.sub("operators")
         light = addon.sub("operators.light")
         nodes = addon.sub("shaders.nodes")
+        texels = addon.sub("prt_addon.texels")
+        sh = addon.sub("prt_addon.sh")
     return M
 
 
@@ -126,3 +128,72 @@ def test_eevee_render_of_a_flat_cube_shows_its_corner_bake(scene, mods, bundled_
     err = np.abs(inner - expected[0]).max() / np.abs(expected).max()
     print(f"Eevee flat cube: max relative error {err:.2e}")
     assert err < 1.5e-3
+
+
+def _texel_scene(scene, mods, hdri, degree=2, resolution=32, nearest=False):
+    """A plane baked per texel (shadowed by a sphere), PRT shading assigned, the light turned; →
+    the plane, its CPU reference colour at world (x, y), and a mask off the sphere's footprint."""
+    image_world(scene, hdri)
+    scene.prt.degree = degree
+    bpy.ops.prt.project_world()
+    add_mesh("uv_sphere", segments=32, ring_count=16, radius=0.4, location=(0.3, -0.2, 0.6))
+    bpy.ops.object.shade_smooth()
+    plane = add_mesh("plane", size=3)
+    select_only(plane)
+    assert bpy.ops.prt.bake(mode="SHADOWED", degree=degree, samples=64, target="TEXELS",
+                            resolution=resolution) == {"FINISHED"}
+    assert bpy.ops.prt.assign_shading() == {"FINISHED"}
+    if nearest:
+        for node in bpy.data.node_groups[f"PRT Texels {plane.name}"].nodes:
+            if node.bl_idname == "ShaderNodeTexImage":
+                node.interpolation = "Closest"
+    scene.prt.env_rotation = (0.0, 0.0, 0.7)
+    scene.prt.exposure = 0.8
+    T, _, meta = mods.ops.read_texel_transport(plane)
+    light = mods.light.current_light(scene, mods.sh.sh_count(degree))
+    texels = mods.texels
+
+    def reference(x, y):
+        uv = np.column_stack([x / 3 + 0.5, y / 3 + 0.5])
+        t = texels.sample(T.reshape(resolution, resolution, -1), uv, nearest)
+        return mods.shading.shade(t, light, (0.8, 0.8, 0.8)) * 0.8
+
+    return plane, reference
+
+
+def _pixel_world(s, res):
+    """World x, y of the pixel centres of the top camera, rows top → bottom (OIIO's order)."""
+    c = (np.arange(res) + 0.5) / res * 2 * s - s
+    return np.meshgrid(c, -c, indexing="xy")
+
+
+@pytest.mark.parametrize("engine", ["EEVEE", "CYCLES"])
+def test_texel_bake_renders_match_the_cpu_texel_reference(scene, mods, bundled_hdri, tmp_path, engine):
+    """The texel node groups (atlas tiles, UV transform, the layout's sum) in final renders. Cycles
+    filters bilinearly as the CPU reference does. Eevee is compared with the tiles set to Closest:
+    the GPU's own Linear filter here (llvmpipe) departs from exact bilinear weights by up to 1.8%
+    of the brightest pixel near texel centres (mean 0.13%; measured, README), which would hide
+    a wrong tile or offset no better than this test does."""
+    _, reference = _texel_scene(scene, mods, bundled_hdri("forest"), nearest=engine == "EEVEE")
+    s, res = 1.4, 64
+    _top_camera(scene, s, res)
+    if engine == "EEVEE":
+        scene.render.engine = "BLENDER_EEVEE" if bpy.app.version >= (5, 0, 0) else "BLENDER_EEVEE_NEXT"
+        scene.eevee.taa_render_samples = 1
+        scene.render.filter_size = 0.0
+    else:
+        scene.render.engine = "CYCLES"
+        scene.cycles.device = "CPU"
+        scene.cycles.samples = 1
+        scene.cycles.use_denoising = False
+        scene.cycles.filter_width = 0.01
+        scene.cycles.max_bounces = 0
+    px = _render(scene, tmp_path / f"{engine}.exr")
+    x, y = _pixel_world(s, res)
+    off_sphere = np.hypot(x - 0.3, y + 0.2) > 0.5
+    ref = reference(x[off_sphere], y[off_sphere])
+    err = np.abs(px[..., :3][off_sphere] - ref) / np.abs(ref).max()
+    print(f"{engine} texel render: {off_sphere.sum()} pixels, max relative error {err.max():.2e}, "
+          f"mean {err.mean():.2e}")
+    # Eevee writes half floats (2⁻¹¹ of each channel; as the vertex test), Cycles float32
+    assert err.max() < (1.5e-3 if engine == "EEVEE" else 1e-5)

@@ -150,3 +150,15 @@ def test_atlas_round_trip_and_uv_transform(floats):
 def test_atlas_refuses_an_image_too_large_for_a_gpu():
     assert texels.Atlas(256, 256, 243).problem() is None
     assert "lower the resolution" in texels.Atlas(4096, 4096, 243).problem()
+
+
+def test_bilinear_sample_is_exact_on_texel_centres_and_linear_between():
+    rng = np.random.default_rng(5)
+    img = rng.random((6, 8, 2))
+    r, c = 3, 5
+    centre = np.array([[(c + 0.5) / 8, (r + 0.5) / 6]])
+    assert np.allclose(texels.sample(img, centre), img[r, c])
+    half = np.array([[(c + 1.0) / 8, (r + 0.5) / 6]])  # halfway to the right neighbour
+    assert np.allclose(texels.sample(img, half), 0.5 * (img[r, c] + img[r, c + 1]))
+    corner = np.array([[0.0, 0.0], [1.0, 1.0]])  # clamped at the edges
+    assert np.allclose(texels.sample(img, corner), [img[0, 0], img[-1, -1]])

@@ -1,0 +1,102 @@
+"""Node groups of texel bakes for Eevee and Cycles.
+
+Two groups per baked object's material:
+
+* the **layout group** ``PRT Shading L{degree} {Mono|RGB} Texels`` — the same body as the vertex
+  group (:func:`shaders.nodes._fill`: ``Σ_k L_k T_k``, light from the scene, exposure, albedo),
+  its float stream read from the inputs ``T{i}`` (vector: floats 4i…4i+2) and ``T{i} Alpha``
+  (float 4i+3) instead of attributes;
+* the object's **source group** ``PRT Texels <object>`` — a UV Map node (the bake's UV map),
+  and per tile ``i`` a Vector Math *Multiply Add* (``uv · scale + offset``,
+  :meth:`prt_addon.texels.Atlas.uv_transform`) into an Image Texture of the object's atlas
+  (Linear, Extend, Non-Color), its Color and Alpha to the outputs ``T{i}``, ``T{i} Alpha``.
+
+Every tile reads the same image with the same sampler settings, so a material costs one
+texture sampler whatever the degree.
+"""
+
+from __future__ import annotations
+
+import bpy
+
+from ..prt_addon import packing, sh, texels
+from . import nodes
+
+SOURCE_PREFIX = "PRT Texels"
+TEXEL_GROUP_VERSION = 1
+
+
+def layout_group_name(degree: int, rgb: bool) -> str:
+    return f"{nodes.group_name(degree, rgb)} Texels"
+
+
+def source_group_name(obj) -> str:
+    return f"{SOURCE_PREFIX} {obj.name}"
+
+
+def _tile_sockets(iface, n_tiles: int, in_out: str) -> None:
+    for i in range(n_tiles):
+        iface.new_socket(f"T{i}", in_out=in_out, socket_type="NodeSocketVector")
+        iface.new_socket(f"T{i} Alpha", in_out=in_out, socket_type="NodeSocketFloat")
+
+
+def build_layout_group(degree: int, rgb: bool):
+    """Create (or return) the layout group of texel bakes of this degree and colour."""
+    name = layout_group_name(degree, rgb)
+    existing = bpy.data.node_groups.get(name)
+    if existing is not None and existing.get("prt_group_version") == TEXEL_GROUP_VERSION:
+        return existing
+    tree = existing if existing is not None else bpy.data.node_groups.new(name, "ShaderNodeTree")
+    tree.interface.clear()
+    nodes._interface(tree)
+    n_tiles = packing.attribute_count(sh.sh_count(degree), rgb)
+    _tile_sockets(tree.interface, n_tiles, "INPUT")
+    tree.nodes.clear()
+
+    def stream(tree, n):
+        g_in = next(node for node in tree.nodes if node.bl_idname == "NodeGroupInput")
+        out = []
+        for i in range(n):
+            out += nodes._separate(tree, g_in.outputs[f"T{i}"], g_in.outputs[f"T{i} Alpha"], -200 * i)
+        return out
+
+    nodes._fill(tree, degree, rgb, stream)
+    tree["prt_degree"], tree["prt_rgb"], tree["prt_texels"] = degree, rgb, True
+    tree["prt_group_version"] = TEXEL_GROUP_VERSION
+    return tree
+
+
+def build_source_group(obj, image, uv_map: str, meta):
+    """(Re)build ``obj``'s source group reading ``image`` through ``uv_map`` (``meta``: the bake's
+    :class:`prt_addon.bake_meta.BakeMeta`)."""
+    name = source_group_name(obj)
+    tree = bpy.data.node_groups.get(name) or bpy.data.node_groups.new(name, "ShaderNodeTree")
+    tree.interface.clear()
+    n_tiles = packing.attribute_count(meta.K, meta.rgb)
+    _tile_sockets(tree.interface, n_tiles, "OUTPUT")
+    tree.nodes.clear()
+    atlas = texels.Atlas(meta.resolution, meta.resolution, texels.stream_floats(meta.K, meta.rgb))
+    uv = tree.nodes.new("ShaderNodeUVMap")
+    uv.uv_map = uv_map
+    uv.location = (-600, 0)
+    out = tree.nodes.new("NodeGroupOutput")
+    out.location = (400, 0)
+    for i in range(n_tiles):
+        scale, offset = atlas.uv_transform(i)
+        place = tree.nodes.new("ShaderNodeVectorMath")
+        place.operation = "MULTIPLY_ADD"
+        place.location = (-350, -250 * i)
+        tree.links.new(uv.outputs["UV"], place.inputs[0])
+        place.inputs[1].default_value = (float(scale[0]), float(scale[1]), 0.0)
+        place.inputs[2].default_value = (float(offset[0]), float(offset[1]), 0.0)
+        tex = tree.nodes.new("ShaderNodeTexImage")
+        tex.image = image
+        tex.interpolation = "Linear"
+        tex.extension = "EXTEND"
+        tex.name = tex.label = f"PRT Tile {i}"
+        tex.location = (-100, -250 * i)
+        tree.links.new(place.outputs["Vector"], tex.inputs["Vector"])
+        tree.links.new(tex.outputs["Color"], out.inputs[f"T{i}"])
+        tree.links.new(tex.outputs["Alpha"], out.inputs[f"T{i} Alpha"])
+    tree["prt_texel_source"] = True
+    return tree

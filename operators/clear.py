@@ -6,10 +6,16 @@ from bpy.props import BoolProperty
 from .attributes import has_ours, remove_ours
 from .display import has_prt_shading
 from .display import remove as restore_materials
+from .texel_target import has_texel_bake, remove_texel_bake
+
+
+def _holds_bake(obj) -> bool:
+    return has_ours(obj) or has_texel_bake(obj)
 
 
 class PRT_OT_clear_bake(bpy.types.Operator):
-    """Remove the baked PRT attributes from the selected meshes (other attributes are kept)"""
+    """Remove the baked PRT attributes and texel images from the selected meshes (other attributes and \
+images are kept)"""
 
     bl_idname = "prt.clear_bake"
     bl_label = "Clear PRT Bake"
@@ -22,7 +28,7 @@ class PRT_OT_clear_bake(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        if not any(has_ours(o) for o in context.selected_objects):
+        if not any(_holds_bake(o) for o in context.selected_objects):
             cls.poll_message_set("No selected mesh holds a PRT bake")
             return False
         return context.mode == "OBJECT"
@@ -30,13 +36,15 @@ class PRT_OT_clear_bake(bpy.types.Operator):
     def execute(self, context):
         done, shaded, restored = 0, [], 0
         for obj in context.selected_objects:
-            if has_ours(obj) and obj.data.library is None:
-                remove_ours(obj.data)
-                obj.data.update()
-                done += 1
+            if _holds_bake(obj) and obj.data.library is None:
                 if has_prt_shading(obj):
                     shaded.append(obj.name)
                     restored += bool(self.restore_materials and restore_materials(obj))
+                if has_ours(obj):
+                    remove_ours(obj.data)
+                remove_texel_bake(obj)  # after the materials: their copies used its image
+                obj.data.update()
+                done += 1
         self.report({"INFO"}, f"Cleared the PRT bake of {done} mesh(es)"
                               + (f"; restored the materials of {restored}" if restored else ""))
         if shaded and not self.restore_materials:

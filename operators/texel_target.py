@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..prt_addon import texels
+from ..prt_addon import seams, texels
 from ..prt_addon.bake_meta import BakeMeta
 from .attributes import OWNER_MARK
 from .scene_data import MeshArrays, SceneDataError
@@ -42,6 +42,7 @@ class TexelTarget:
     points: texels.TexelPoints
     first: int  # row of the first point within the receiver's part (= its vertex count)
     scale: np.ndarray  # (P,) a texel's side in world units at each point
+    seam: tuple = ()  # (uv_one, uv_two): points of the UV seams seen from each side (prt_addon.seams)
 
     @property
     def rows(self) -> slice:
@@ -101,7 +102,8 @@ def texel_part(arrays: MeshArrays, uv_map: str, resolution: int) -> tuple:
         corner = arrays.normals[arrays.tris]
     pos, normals = texels.surface(points, arrays.verts, arrays.tris, corner)
     scale = texels.texel_size(points, arrays.verts, arrays.tris, arrays.texel_uv)
-    target = TexelTarget(uv_map, points, arrays.verts.shape[0], scale)
+    seam = seams.find(arrays.tris, arrays.texel_uv, corner, resolution, resolution)
+    target = TexelTarget(uv_map, points, arrays.verts.shape[0], scale, seam)
     part = dataclasses.replace(arrays, verts=np.concatenate([arrays.verts, pos]),
                                normals=np.concatenate([arrays.normals, normals]))
     return part, target
@@ -130,12 +132,18 @@ def usable_points(inputs, rows: np.ndarray, seed: int) -> np.ndarray:
 
 
 def complete_image(values: np.ndarray, target: TexelTarget, usable=None):
-    """Point values (P, F) → the filled texel image (H, W, F + 1) with the validity float last, and
-    the validity (H, W)."""
+    """Point values (P, F) → the filled, seam-stitched texel image (H, W, F + 1) with the validity
+    float last, and the validity (H, W)."""
     pts = target.points
     flat, known = texels.resolve(values.reshape(pts.P, -1), pts, usable)
     H, W = pts.H, pts.W
-    filled = texels.fill(flat.reshape(H, W, -1), known.reshape(H, W))
+    fallback = None
+    if usable is not None:
+        every, covered = texels.resolve(values.reshape(pts.P, -1), pts)
+        fallback = (every.reshape(H, W, -1), covered.reshape(H, W))
+    filled = texels.fill(flat.reshape(H, W, -1), known.reshape(H, W), fallback=fallback)
+    if target.seam:
+        filled = seams.stitch(filled, known.reshape(H, W), *target.seam)
     return np.concatenate([filled, known.reshape(H, W, 1).astype(np.float64)], axis=2), known.reshape(H, W)
 
 
@@ -206,15 +214,27 @@ def read_texel_transport(obj):
     return np.ascontiguousarray(T), values[..., -1] > 0.5, meta.to_dict()
 
 
-def remove_texel_bake(mesh) -> bool:
-    """Remove ``mesh``'s texel bake and its image (if ours and used by nothing else)."""
+def has_texel_bake(obj) -> bool:
+    return obj.type == "MESH" and (META_KEY in obj.data or IMAGE_KEY in obj.data)
+
+
+def remove_texel_bake(obj) -> bool:
+    """Remove ``obj``'s texel bake, its source node group and its image (each if ours and used by
+    nothing else)."""
     import bpy
 
+    from ..shaders.texel_nodes import source_group_name
+
+    mesh = obj.data
+    group = bpy.data.node_groups.get(source_group_name(obj))
+    if group is not None and group.get("prt_texel_source") and group.users == 0:
+        bpy.data.node_groups.remove(group)
     image = mesh.get(IMAGE_KEY)
     found = META_KEY in mesh or image is not None
     for key in (META_KEY, IMAGE_KEY):
         if key in mesh:
             del mesh[key]
+    image = image if image is not None and image.name in bpy.data.images else None
     if image is not None and hasattr(image, "pixels") and is_ours(image) and image.users == 0:
         bpy.data.images.remove(image)
     return found

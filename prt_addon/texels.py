@@ -16,8 +16,10 @@ are averaged, not overwritten. Points get positions and normals by barycentric i
 
 Completion (:func:`fill`): texels without a usable point (outside every triangle, or whose
 points sit inside geometry: :func:`backfacing`) take the mean of their already known 8
-neighbours, ring after ring, for :data:`GUTTER` rings (what bilinear filtering reads), then a
-push–pull pyramid fills the rest, so mip levels never read an unbaked texel.
+neighbours, ring after ring, for :data:`GUTTER` rings (what bilinear filtering reads); covered
+texels the rings do not reach keep their own value (an island seen only from inside, e.g. the
+back of an eye in its socket); then a push–pull pyramid fills the rest, so mip levels never
+read an unbaked texel.
 
 Storage (:class:`Atlas`): the float stream of :mod:`.packing` (mono ``T[k]``, RGB ``T[k, c]``)
 cut into groups of 4, each group one RGBA tile of H×W texels with a border of :data:`PAD`
@@ -208,20 +210,31 @@ def _push_pull(img, known):
     return out
 
 
-def fill(image, known, gutter: int = GUTTER):
-    """``image`` (H, W, F) with every texel not ``known`` (H, W) filled (module doc)."""
+def fill(image, known, gutter: int = GUTTER, fallback=None):
+    """``image`` (H, W, F) with every texel not ``known`` (H, W) filled (module doc).
+
+    ``fallback``: ``(values (H, W, F), mask (H, W))`` for texels that the rings do not reach but
+    have a value of their own all the same (covered texels whose points were all found inside
+    geometry, on an island with no usable texel near): they keep it, rather than take a value
+    the pyramid brings from another island."""
     known = np.array(known, bool)
     img = np.where(known[..., None], np.asarray(image, np.float64), 0.0)  # unknown values never read
-    if not known.any():
+    if fallback is not None:
+        spare = np.asarray(fallback[1], bool) & ~known
+    if not known.any() and fallback is None:
         return np.zeros_like(img)
     for _ in range(gutter):
-        if known.all():
+        if known.all() or not known.any():
             break
         total, count = _neighbour_sums(img, known)
         new = ~known & (count > 0)
         img[new] = total[new] / count[new, None]
         known |= new
-    return _push_pull(img, known)
+    if fallback is not None:
+        spare &= ~known
+        img[spare] = np.asarray(fallback[0], np.float64)[spare]
+        known |= spare
+    return _push_pull(img, known) if known.any() else np.zeros_like(img)
 
 
 def sample(image, uv, nearest: bool = False) -> np.ndarray:

@@ -13,6 +13,11 @@ def ops(addon):
     return addon.sub("operators")
 
 
+@pytest.fixture
+def texels(addon):
+    return addon.sub("prt_addon.texels")
+
+
 def _white(T):
     """Shading under a uniform white sky: L_00 T_00."""
     return WHITE_L00 * T[..., 0]
@@ -95,3 +100,152 @@ def test_no_leaks_under_a_box_on_the_plane(scene, ops, sunk):
           f"{white[ring].max():.3f}")
     assert white[under].max() <= white[ring].max()
     assert white[~under].min() >= 0.45
+
+
+def test_texel_bake_owns_its_image_survives_save_and_clears_cleanly(scene, ops, tmp_path):
+    uniform_world(scene)
+    plane = add_mesh("plane", size=2.0)
+    add_mesh("cube", size=0.5, location=(0.0, 0.0, 0.6))
+    bpy.data.images.new("My Texture", 4, 4).use_fake_user = True  # the user's: kept by everything below
+    select_only(plane)
+    assert bpy.ops.prt.bake(mode="SHADOWED", degree=2, samples=32, target="TEXELS", resolution=16) == {"FINISHED"}
+    T, valid, meta = ops.read_texel_transport(plane)
+    image = bpy.data.images["PRT Plane"]
+    assert image.packed_file is not None and image.colorspace_settings.is_data
+    path = tmp_path / "texels.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    bpy.ops.wm.open_mainfile(filepath=str(path))
+    plane = bpy.data.objects["Plane"]
+    T2, valid2, meta2 = ops.read_texel_transport(plane)
+    assert np.array_equal(T, T2) and np.array_equal(valid, valid2) and meta2["bake_id"] == meta["bake_id"]
+    # a re-bake at another resolution replaces the image; renders follow it
+    select_only(plane)
+    assert bpy.ops.prt.bake(mode="SHADOWED", degree=1, samples=32, target="TEXELS", resolution=24) == {"FINISHED"}
+    assert bpy.ops.prt.assign_shading() == {"FINISHED"}
+    assert ops.read_texel_transport(plane)[0].shape == (24, 24, 4)
+    assert bpy.ops.prt.clear_bake() == {"FINISHED"}
+    assert "PRT Plane" not in bpy.data.images and "PRT Texels Plane" not in bpy.data.node_groups
+    assert "My Texture" in bpy.data.images
+    with pytest.raises(KeyError):
+        ops.read_texel_transport(plane)
+
+
+def test_a_users_image_of_the_same_name_refuses_the_bake_and_is_untouched(scene, ops):
+    plane = add_mesh("plane", size=2.0)
+    theirs = bpy.data.images.new("PRT Plane", 8, 8)
+    select_only(plane)
+    with pytest.raises(RuntimeError, match="did not write"):
+        bpy.ops.prt.bake(mode="UNSHADOWED", target="TEXELS", resolution=16)
+    assert tuple(theirs.size) == (8, 8) and "prt_texel_bake" not in plane.data
+
+
+def test_missing_or_unknown_uv_maps_are_refused_with_the_way_forward(scene):
+    plane = add_mesh("plane", size=2.0)
+    select_only(plane)
+    with pytest.raises(RuntimeError, match="no UV map 'Lightmap'.*'UVMap'"):
+        bpy.ops.prt.bake(mode="UNSHADOWED", target="TEXELS", uv_map="Lightmap")
+    plane.data.uv_layers.remove(plane.data.uv_layers[0])
+    with pytest.raises(RuntimeError, match="Lightmap Pack"):
+        bpy.ops.prt.bake(mode="UNSHADOWED", target="TEXELS")
+    assert "prt_texel_bake" not in plane.data
+
+
+def test_a_subdivision_surface_mesh_bakes_per_texel_without_applying_it(scene, ops, texels):
+    """Texels follow the evaluated mesh: the modifier stays, the base mesh keeps its vertices and
+    gets no attributes, and the texels interpolated at the evaluated vertices' UVs agree with a
+    per-vertex bake of the same mesh applied (a copy) within the noise and the texel size."""
+    uniform_world(scene)
+    monkey = add_mesh("monkey", location=(0.0, 0.0, 0.0))
+    mod = monkey.modifiers.new("Subdivision", "SUBSURF")
+    mod.levels = 2
+    bpy.ops.object.shade_smooth()
+    base = len(monkey.data.vertices)
+    select_only(monkey)
+    assert bpy.ops.prt.bake(mode="SHADOWED", degree=2, samples=256, target="TEXELS", resolution=512) == {"FINISHED"}
+    assert len(monkey.modifiers) == 1 and len(monkey.data.vertices) == base
+    assert not any(a.name.startswith("_prt_") for a in monkey.data.attributes)
+    T, valid, _ = ops.read_texel_transport(monkey)
+    applied = monkey.copy()
+    applied.data = bpy.data.meshes.new_from_object(monkey.evaluated_get(bpy.context.evaluated_depsgraph_get()))
+    applied.modifiers.clear()
+    scene.collection.objects.link(applied)
+    monkey.hide_render = True  # the copy alone (the same surface) shadows itself
+    monkey.hide_set(True)
+    select_only(applied)
+    assert bpy.ops.prt.bake(mode="SHADOWED", degree=2, samples=256) == {"FINISHED"}
+    Tv, meta = ops.read_transport(applied)
+    me = applied.data
+    uv = np.empty(len(me.loops) * 2, np.float32)
+    me.uv_layers.active.uv.foreach_get("vector", uv)
+    loop_vertex = np.empty(len(me.loops), np.int32)
+    me.loops.foreach_get("vertex_index", loop_vertex)
+    uv = uv.reshape(-1, 2)
+    texel = _white(texels.sample(T.reshape(512, 512, -1), uv))
+    rows = loop_vertex if meta["domain"] == "POINT" else np.arange(len(me.loops))
+    vertex = _white(Tv[rows])
+    # where both are fine: corners whose bilinear taps are all texels baked from the surface (not
+    # points found inside geometry — the backs of the eyes see the head's inside — nor gutter)
+    fine = texels.sample(valid[..., None].astype(float), uv)[:, 0] > 1 - 1e-9
+    assert fine.mean() > 0.9
+    texel, vertex = texel[fine], vertex[fine]
+    err = np.sqrt(np.mean((texel - vertex) ** 2)) / np.sqrt(np.mean(vertex ** 2))
+    print(f"texels at the vertices vs the per-vertex bake: relative RMS {err:.4f}")
+    # noise of both bakes (512 rays: ≈ 0.5% each) and the texel size (≈ 4 mm: creases and the
+    # eyes' contact shadows change across a few texels)
+    assert err <= 0.03
+
+
+def _seam_sides(me, smooth=0.9):
+    """For every UV seam edge on a smooth surface (two faces whose normals agree to ``smooth``,
+    different UVs at its ends): the UVs along it seen from each side → two (E·9, 2) arrays (9
+    points inside each edge). Creases (a cylinder's rim) are left out: their sides differ."""
+    uv = np.empty(len(me.loops) * 2, np.float32)
+    me.uv_layers.active.uv.foreach_get("vector", uv)
+    uv = uv.reshape(-1, 2).astype(np.float64)
+    sides = {}
+    for poly in me.polygons:
+        loops = list(poly.loop_indices)
+        for a, b in zip(loops, loops[1:] + loops[:1]):
+            va, vb = me.loops[a].vertex_index, me.loops[b].vertex_index
+            key, ends = ((va, vb), (uv[a], uv[b])) if va < vb else ((vb, va), (uv[b], uv[a]))
+            sides.setdefault(key, []).append((ends, np.array(poly.normal)))
+    t = np.linspace(0.1, 0.9, 9)[:, None]
+    one, two = [], []
+    for pair in sides.values():
+        if len(pair) != 2 or np.allclose(pair[0][0], pair[1][0], atol=1e-6) or pair[0][1] @ pair[1][1] < smooth:
+            continue
+        (a0, b0), (a1, b1) = pair[0][0], pair[1][0]
+        one.append((1 - t) * a0 + t * b0)
+        two.append((1 - t) * a1 + t * b1)
+    return np.concatenate(one), np.concatenate(two)
+
+
+@pytest.mark.parametrize("kind", ["cylinder", "cube"])
+def test_both_sides_of_every_uv_seam_agree(scene, ops, texels, addon, bundled_hdri, kind):
+    """Shading read from the two sides of each UV seam (smooth shading: one normal along the
+    edge) agrees to ≤ 1% of the mean, under the forest light and the shadow of a floor."""
+    from bpy_scenes import image_world
+
+    image_world(scene, bundled_hdri("forest"))
+    bpy.ops.prt.project_world()
+    add_mesh("plane", size=8.0)
+    if kind == "cube":  # a rounded cube: the default cube's seams, on a smooth surface
+        obj = add_mesh("cube", location=(0.0, 0.0, 1.2))
+        obj.modifiers.new("Subdivision", "SUBSURF").levels = 3
+    else:
+        obj = add_mesh("cylinder", vertices=48, location=(0.0, 0.0, 1.0))
+    bpy.ops.object.shade_smooth()
+    select_only(obj)
+    R = 128
+    assert bpy.ops.prt.bake(mode="SHADOWED", degree=2, samples=256, target="TEXELS", resolution=R) == {"FINISHED"}
+    T, valid, _ = ops.read_texel_transport(obj)
+    light = addon.sub("operators.light").current_light(scene, 9)
+    evaluated = obj.evaluated_get(bpy.context.evaluated_depsgraph_get())
+    one, two = _seam_sides(evaluated.to_mesh())
+    evaluated.to_mesh_clear()
+    shade = [texels.sample(T.reshape(R, R, -1), uv) @ light[:, 1] for uv in (one, two)]
+    mean = float(np.mean(texels.sample(T.reshape(R, R, -1), np.argwhere(valid)[:, ::-1] / R + 0.5 / R)
+                         @ light[:, 1]))
+    gap = np.abs(shade[0] - shade[1]) / mean
+    print(f"{kind}: {one.shape[0]} seam points, largest gap {gap.max():.2e} of the mean, median {np.median(gap):.2e}")
+    assert gap.max() <= 0.01

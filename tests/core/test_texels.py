@@ -89,6 +89,17 @@ def test_fill_keeps_known_texels_and_fills_the_rest_from_neighbours():
     assert np.allclose(flat, 0.25)
 
 
+def test_covered_texels_the_rings_do_not_reach_keep_their_own_value():
+    known = np.zeros((16, 16), bool)
+    known[:, :3] = True  # an island of usable texels on the left …
+    own = np.zeros((16, 16), bool)
+    own[6:10, 12:15] = True  # … and, far from it, an island whose points were all inside geometry
+    img = np.where(known[..., None], 1.0, 0.0)
+    out = texels.fill(img, known, fallback=(np.full((16, 16, 1), 0.3), own))
+    assert np.allclose(out[own], 0.3)  # not the far island's 1.0
+    assert np.allclose(out[:, 3:3 + texels.GUTTER], 1.0)
+
+
 def test_fill_of_nothing_is_zero():
     assert not texels.fill(np.ones((4, 4, 2)), np.zeros((4, 4), bool)).any()
 
@@ -162,3 +173,36 @@ def test_bilinear_sample_is_exact_on_texel_centres_and_linear_between():
     assert np.allclose(texels.sample(img, half), 0.5 * (img[r, c] + img[r, c + 1]))
     corner = np.array([[0.0, 0.0], [1.0, 1.0]])  # clamped at the edges
     assert np.allclose(texels.sample(img, corner), [img[0, 0], img[-1, -1]])
+
+
+def test_seams_are_found_and_stitched_to_read_the_same_from_both_sides():
+    """Two triangles of one flat quad, mapped to separate UV islands (the diagonal is a seam), a
+    baked image that disagrees across it: after stitching both sides read alike, and texels far
+    from the seam keep their values."""
+    from prt_addon import seams
+
+    tris = np.array([[0, 1, 2], [0, 2, 3]])
+    tri_uv = np.array([[[0.1, 0.1], [0.4, 0.1], [0.4, 0.4]], [[0.6, 0.6], [0.9, 0.9], [0.6, 0.9]]])
+    normals = np.tile([0.0, 0.0, 1.0], (2, 3, 1))
+    H = W = 32
+    one, two = seams.find(tris, tri_uv, normals, H, W)
+    assert one.shape[0] >= 3 * 0.3 * 32 * np.sqrt(2) - 1  # DENSITY points per texel along the edge
+    assert np.allclose(one, np.linspace([0.1, 0.1], [0.4, 0.4], one.shape[0] + 2)[1:-1], atol=0.02)
+    rng = np.random.default_rng(7)
+    img = rng.random((H, W, 3))
+    baked = np.ones((H, W), bool)
+    before = np.abs(texels.sample(img, one) - texels.sample(img, two)).max()
+    out = seams.stitch(img, baked, one, two)
+    after = np.abs(texels.sample(out, one) - texels.sample(out, two)).max()
+    assert after < 0.02 * before
+    far = np.ones((H, W), bool)
+    for uv in (one, two):
+        r, c = (uv[:, 1] * H).astype(int), (uv[:, 0] * W).astype(int)
+        for dr in (-1, 0, 1):
+            for dc in (-1, 0, 1):
+                far[np.clip(r + dr, 0, H - 1), np.clip(c + dc, 0, W - 1)] = False
+    assert np.array_equal(out[far], img[far])
+    # a hard edge (normals differ across it) is not a seam
+    hard = normals.copy()
+    hard[1] = [0.0, 0.6, 0.8]
+    assert seams.find(tris, tri_uv, hard, H, W)[0].shape[0] == 0

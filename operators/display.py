@@ -16,7 +16,7 @@ from .attributes import read_meta
 from .compat import ensure_node_tree
 from .light import apply_light
 from .originals import is_prt_copy, mark_copy, original_of
-from .texel_target import IMAGE_KEY
+from .texel_target import IMAGE_KEY, shows_texels
 from .texel_target import META_KEY as TEXEL_META_KEY
 from .texel_target import read_meta as read_texel_meta
 
@@ -74,15 +74,6 @@ def _wire(material, group, source=None) -> None:
 def is_baked_any(obj) -> bool:
     """Does ``obj`` hold a vertex or a texel bake?"""
     return obj.type == "MESH" and (obj.data.get("prt_bake") is not None or obj.data.get(TEXEL_META_KEY) is not None)
-
-
-def shows_texels(obj) -> bool:
-    """Is the bake renders show the texel one? (The newer one, when a mesh holds both.)"""
-    texel = read_texel_meta(obj.data)
-    if texel is None or obj.data.get(IMAGE_KEY) is None:
-        return False
-    vertex = read_meta(obj.data)
-    return vertex is None or texel.baked_at >= vertex.baked_at
 
 
 def _groups_for(obj, reports) -> tuple:

@@ -24,6 +24,9 @@ from . import albedo as albedo_mod
 from .attributes import META_KEY, meta_problem, read_meta, renew_copied_bake_ids
 from .redraw import tag_redraw  # noqa: F401  (part of this module's interface)
 from .scene_data import read_local
+from .texel_target import IMAGE_KEY, shows_texels
+from .texel_target import META_KEY as TEXEL_META_KEY
+from .texel_target import read_meta as read_texel_meta
 
 _handle = None
 _items: dict = {}  # object identity → (fingerprint, description or problem): see draw_item
@@ -90,6 +93,32 @@ def _builder(obj_eval, names, rgb, domain):
     return build
 
 
+def _texel_builder(obj_eval, uv_map, rgb):
+    """A texel bake's arrays: one vertex per face corner (UV seams split vertices), its UV and
+    albedo (mono: the material's at the corner)."""
+    def build():
+        original = obj_eval.original
+        sources = [] if rgb else albedo_mod.sources_for(original)
+        arrays = read_local(obj_eval.data, with_uv=any(s.kind == "image" for s in sources),
+                            colors=albedo_mod.needed_attributes(sources), texel_uv=uv_map)
+        if arrays.texel_uv is None:
+            raise ValueError(f"its UV map '{uv_map}' is missing from the evaluated mesh")
+        corner = (np.ones((arrays.tris.shape[0], 3, 3)) if rgb else
+                  albedo_mod.corner_albedo(original, arrays, sources, []))
+        return (arrays.verts[arrays.tris.ravel()].astype(np.float32),
+                arrays.texel_uv.reshape(-1, 2).astype(np.float32), corner.reshape(-1, 3).astype(np.float32), None)
+    return build
+
+
+def _describe_texels(obj_eval, scene):
+    """:func:`_describe` for an object whose shown bake is its texel bake."""
+    original = obj_eval.original
+    meta = read_texel_meta(original.data)
+    image = original.data.get(IMAGE_KEY)
+    key = (meta.bake_id, image.name, len(obj_eval.data.polygons), _material_key(original))
+    return meta.degree, meta.rgb, (meta.uv_map, image), "TEXEL", "", key, _deforms(original, scene)
+
+
 def _material_key(obj) -> tuple:
     from .originals import original_of
 
@@ -105,15 +134,22 @@ def _fingerprint(original, obj_eval) -> tuple:
     its mesh and bake, evaluated sizes and the material generation (material slot changes and
     edits reach :func:`_on_depsgraph`, which forgets the object or bumps the generation)."""
     mesh = original.data
-    meta = mesh.get(META_KEY)
-    bake_id = meta.get("bake_id") if hasattr(meta, "get") else meta
-    return mesh.as_pointer(), bake_id, len(obj_eval.data.vertices), _generation
+    ids = []
+    for key in (META_KEY, TEXEL_META_KEY):
+        meta = mesh.get(key)
+        ids.append(meta.get("bake_id") if hasattr(meta, "get") else meta)
+    return mesh.as_pointer(), tuple(ids), len(obj_eval.data.vertices), _generation
 
 
 def _describe(obj_eval, scene):
     """The per-object part of a draw item that only a bake, an edit or a material change alters:
     ``(degree, rgb, names, domain, note, key base, deforms)``, or why it cannot be drawn."""
     original = obj_eval.original
+    try:
+        if shows_texels(original):
+            return _describe_texels(obj_eval, scene)
+    except ValueError as exc:  # metadata of another version
+        return str(exc)
     problem = meta_problem(original.data)
     meta = read_meta(original.data) if problem is None else None
     if meta is not None and any(n not in obj_eval.data.attributes for n in meta.attributes):
@@ -144,6 +180,14 @@ def draw_item(obj_eval, scene):
         return None
     degree, rgb, names, domain, note, key, deforms = described
     key = key + (scene.frame_current if deforms else None,)
+    if domain == "TEXEL":
+        import gpu
+
+        uv_map, image = names
+        return viewport.DrawItem(identity, original.name, key, obj_eval.matrix_world, degree, rgb,
+                                 _texel_builder(obj_eval, uv_map, rgb), note,
+                                 texture=lambda: gpu.texture.from_image(image),
+                                 resolution=int(read_texel_meta(original.data).resolution))
     return viewport.DrawItem(identity, original.name, key, obj_eval.matrix_world, degree, rgb,
                              _builder(obj_eval, names, rgb, domain), note)
 
@@ -175,7 +219,8 @@ def draw_objects(objects, scene, view_projection) -> int:
 
 def baked_objects(view_layer_objects, depsgraph):
     for obj in view_layer_objects:
-        if obj.type == "MESH" and obj.data.get("prt_bake") is not None and obj.visible_get():
+        if obj.type == "MESH" and (obj.data.get("prt_bake") is not None or obj.data.get(TEXEL_META_KEY)
+                                   is not None) and obj.visible_get():
             yield obj.evaluated_get(depsgraph)
 
 

@@ -187,6 +187,17 @@ def read_meta(mesh) -> BakeMeta | None:
     return BakeMeta.from_dict(prop.to_dict() if hasattr(prop, "to_dict") else dict(prop), mesh.name)
 
 
+def shows_texels(obj) -> bool:
+    """Is the bake shown (renders, viewport) the texel one? (The newer, when a mesh holds both.)"""
+    from .attributes import read_meta as read_vertex_meta
+
+    texel = read_meta(obj.data)
+    if texel is None or obj.data.get(IMAGE_KEY) is None:
+        return False
+    vertex = read_vertex_meta(obj.data) if "prt_bake" in obj.data else None
+    return vertex is None or texel.baked_at >= vertex.baked_at
+
+
 def read_texel_transport(obj):
     """An object's texel bake: ``(T, valid, meta)`` — T (H, W, K) float32 mono or (H, W, K, 3) RGB,
     row 0 at the image's bottom (texel ``(r, c)`` at UV ``((c + 0.5)/W, (r + 0.5)/H)``); ``valid``

@@ -1,4 +1,5 @@
-"""GLSL for the viewport PRT shader, generated from :mod:`prt_addon.packing`.
+"""GLSL for the viewport PRT shaders, generated from :mod:`prt_addon.packing` (and, for texel
+bakes, :mod:`prt_addon.texels`' atlas layout).
 
 Vertex inputs: ``pos`` (vec3, object space), ``albedo`` (vec3: the material's colour at the
 corner for mono bakes, 1 for RGB ones, whose transport holds the albedo) and ``t0 … t{n−1}``
@@ -88,3 +89,79 @@ def light_buffer_data(light, exposure: float = 1.0):
     block[:-1, :3] = light
     block[-1, 0] = exposure
     return block
+
+
+def texel_fragment_source(K: int, rgb: bool) -> str:
+    """The fragment shader of texel bakes: the stream read from the atlas (``prt_addon.texels``'s
+    tile layout; the push constant ``resolution`` = texels per side) with exact bilinear weights
+    (four ``texelFetch`` per tile, as :func:`prt_addon.texels.sample`), then the same sum."""
+    from ..prt_addon import texels
+
+    n = packing.attribute_count(K, rgb)
+    _, cols = texels.Atlas(1, 1, texels.stream_floats(K, rgb)).grid
+    g = packing.GROUP
+    pad = texels.PAD
+    fetch = "\n".join(
+        f"  {{ vec4 t = tap(ivec2({i % cols} * side + {pad}, {i // cols} * side + {pad}), p);"
+        f" s[{g * i}] = t.x; s[{g * i + 1}] = t.y; s[{g * i + 2}] = t.z; s[{g * i + 3}] = t.w; }}"
+        for i in range(n))
+
+    def at(k, c):
+        return f"s[{packing.float_index(k, c, rgb)}]"
+    if rgb:
+        body = "".join(f"  c += vec3({at(k, 0)}, {at(k, 1)}, {at(k, 2)}) * light.coeffs[{k}].xyz;\n"
+                       for k in range(K))
+    else:
+        body = "".join(f"  c += {at(k, 0)} * light.coeffs[{k}].xyz;\n" for k in range(K)) + "  c *= shade;\n"
+    return (
+        "vec4 tap(ivec2 origin, vec2 p)\n{\n"
+        "  int last = int(resolution) - 1;\n"
+        "  vec2 f = p - floor(p);\n"
+        "  ivec2 a = clamp(ivec2(floor(p)), ivec2(0), ivec2(last));\n"
+        "  ivec2 b = clamp(ivec2(floor(p)) + 1, ivec2(0), ivec2(last));\n"
+        "  vec4 t00 = texelFetch(atlas, origin + a, 0), t10 = texelFetch(atlas, origin + ivec2(b.x, a.y), 0);\n"
+        "  vec4 t01 = texelFetch(atlas, origin + ivec2(a.x, b.y), 0), t11 = texelFetch(atlas, origin + b, 0);\n"
+        "  return mix(mix(t00, t10, f.x), mix(t01, t11, f.x), f.y);\n"
+        "}\n"
+        "void main()\n{\n"
+        f"  int side = int(resolution) + {2 * pad};\n"
+        "  vec2 p = texel_uv * resolution - 0.5;\n"
+        f"  float s[{g * n}];\n{fetch}\n"
+        "  vec3 c = vec3(0.0);\n"
+        f"{body}"
+        "  fragColor = vec4(c * light.exposure.x, 1.0);\n"
+        "}\n"
+    )
+
+
+TEXEL_VERTEX_SOURCE = (
+    "void main()\n{\n"
+    "  shade = albedo;\n"
+    "  texel_uv = uv;\n"
+    "  gl_Position = ModelViewProjectionMatrix * vec4(pos, 1.0);\n"
+    "  gl_Position.z -= 2e-5 * gl_Position.w;  /* win the depth tie with the object's own draw */\n"
+    "}\n"
+)
+
+
+def create_texel_shader(K: int, rgb: bool):
+    """Compile the PRT shader of texel bakes for a layout (one sampler: the object's atlas)."""
+    import gpu
+
+    iface = gpu.types.GPUStageInterfaceInfo(f"prt_texel_iface_{K}_{int(rgb)}")
+    iface.smooth("VEC3", "shade")
+    iface.smooth("VEC2", "texel_uv")
+    info = gpu.types.GPUShaderCreateInfo()
+    info.typedef_source(typedef_source(K))
+    info.uniform_buf(0, "PRTLight", "light")
+    info.push_constant("MAT4", "ModelViewProjectionMatrix")
+    info.push_constant("FLOAT", "resolution")
+    info.sampler(0, "FLOAT_2D", "atlas")
+    info.vertex_in(0, "VEC3", "pos")
+    info.vertex_in(1, "VEC3", "albedo")
+    info.vertex_in(2, "VEC2", "uv")
+    info.vertex_out(iface)
+    info.fragment_out(0, "VEC4", "fragColor")
+    info.vertex_source(TEXEL_VERTEX_SOURCE)
+    info.fragment_source(texel_fragment_source(K, rgb))
+    return gpu.shader.create_from_info(info)

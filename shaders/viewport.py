@@ -26,7 +26,9 @@ _problems: dict = {}  # object name → why it is not drawn (in full)
 @dataclass
 class DrawItem:
     """One object to draw. ``build()`` → ``(positions (N, 3), groups (n, N, 4), albedo (N, 3),
-    indices (M, 3) or None)`` in object space, float32; ``degree``/``rgb`` the drawn layout."""
+    indices (M, 3) or None)`` in object space, float32; ``degree``/``rgb`` the drawn layout.
+    A texel bake has a ``texture()`` (its atlas as a GPUTexture) and ``resolution``, and its
+    ``build()`` gives the UVs of the bake (N, 2) in place of the groups."""
 
     identity: int
     name: str
@@ -36,6 +38,12 @@ class DrawItem:
     rgb: bool
     build: Callable
     note: str = ""  # shown in the panel although the object is drawn (e.g. a lower degree)
+    texture: Callable | None = None
+    resolution: int = 0
+
+    @property
+    def layout(self) -> tuple:
+        return self.degree, self.rgb, self.texture is not None
 
 
 def clear_cache() -> None:
@@ -59,10 +67,10 @@ def set_problem(name: str, why: str | None) -> None:
         _problems.pop(name, None)
 
 
-def _shader(K: int, rgb: bool):
-    key = (K, rgb)
+def _shader(K: int, rgb: bool, texels: bool = False):
+    key = (K, rgb, texels)
     if key not in _shaders:
-        _shaders[key] = glsl.create_shader(K, rgb)
+        _shaders[key] = glsl.create_texel_shader(K, rgb) if texels else glsl.create_shader(K, rgb)
     return _shaders[key]
 
 
@@ -76,9 +84,12 @@ def _batch(item: DrawItem):
     if positions.shape[0] == 0:
         raise ValueError("its evaluated mesh is empty (a modifier or deletion removed every face)")
     content = {"pos": positions, "albedo": albedo}
-    for i, group in enumerate(groups):
-        content[f"t{i}"] = group
-    shader = _shader(sh.sh_count(item.degree), item.rgb)
+    if item.texture is not None:
+        content["uv"] = groups
+    else:
+        for i, group in enumerate(groups):
+            content[f"t{i}"] = group
+    shader = _shader(sh.sh_count(item.degree), item.rgb, item.texture is not None)
     batch = batch_for_shader(shader, "TRIS", content, indices=indices)
     _batches[item.identity] = (item.key, batch)
     return batch
@@ -103,8 +114,8 @@ def _draw_layout(items, light, exposure: float, view_projection) -> int:
     its batch and matrix. One that fails is reported and never hides the others."""
     from mathutils import Matrix
 
-    K, rgb = sh.sh_count(items[0].degree), items[0].rgb
-    shader = _shader(K, rgb)
+    K, rgb, texels = sh.sh_count(items[0].degree), items[0].rgb, items[0].texture is not None
+    shader = _shader(K, rgb, texels)
     ubo = _light_block(light, exposure, K)  # kept alive until the draws below are done
     shader.bind()
     shader.uniform_block("light", ubo)
@@ -113,6 +124,9 @@ def _draw_layout(items, light, exposure: float, view_projection) -> int:
     for item in items:
         try:
             batch = _batch(item)
+            if texels:
+                shader.uniform_sampler("atlas", item.texture())
+                shader.uniform_float("resolution", float(item.resolution))
             shader.uniform_float("ModelViewProjectionMatrix", vp @ item.matrix_world)
             batch.draw(shader)
         except Exception as exc:  # noqa: BLE001 — one broken object never hides the others
@@ -125,10 +139,10 @@ def _draw_layout(items, light, exposure: float, view_projection) -> int:
 
 
 def layouts(items) -> dict:
-    """``items`` grouped by drawn layout ``(degree, rgb)``, in first-seen order."""
+    """``items`` grouped by drawn layout ``(degree, rgb, texels)``, in first-seen order."""
     groups: dict = {}
     for item in items:
-        groups.setdefault((item.degree, item.rgb), []).append(item)
+        groups.setdefault(item.layout, []).append(item)
     return groups
 
 

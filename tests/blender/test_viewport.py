@@ -116,3 +116,29 @@ def test_rebake_invalidates_the_cached_batch(scene, gpu_mod, mods):
     bpy.ops.prt.bake(mode="UNSHADOWED", degree=1)  # same settings, same second: still a new bake
     _draw(gpu_mod, mods, scene, [plane], s=1.5, W=16, H=16)
     assert mods.viewport._batches[plane.as_pointer()][0] != first
+
+
+def test_offscreen_draw_of_a_texel_bake_matches_the_cpu_texel_reference(scene, gpu_mod, mods, addon, bundled_hdri):
+    """The texel shader (atlas read with exact bilinear weights) against the CPU reference: the
+    same texels, the same sum, the material's albedo."""
+    image_world(scene, bundled_hdri("forest"))
+    bpy.ops.prt.project_world()
+    add_mesh("uv_sphere", segments=32, ring_count=16, radius=0.4, location=(0.3, -0.2, 0.6))
+    plane = add_mesh("plane", size=3)
+    select_only(plane)
+    assert bpy.ops.prt.bake(mode="SHADOWED", degree=2, samples=64, target="TEXELS", resolution=32) == {"FINISHED"}
+    scene.prt.exposure = 0.5
+    scene.prt.env_rotation = (0.0, 0.0, 1.0)
+    W = 96
+    n, px = _draw(gpu_mod, mods, scene, [plane], s=1.4, W=W, H=W)
+    assert n == 1
+    T, _, _ = mods.ops.read_texel_transport(plane)
+    c = (np.arange(W) + 0.5) / W * 2.8 - 1.4
+    x, y = np.meshgrid(c, -c, indexing="xy")  # row 0 at the top, as _draw returns
+    uv = np.column_stack([x.ravel() / 3 + 0.5, y.ravel() / 3 + 0.5])
+    t = addon.sub("prt_addon.texels").sample(T.reshape(32, 32, -1), uv)
+    ref = (mods.shading.shade(t, mods.light.current_light(scene, 9)) * 0.8 * 0.5).reshape(W, W, 3)
+    err = np.abs(px[..., :3] - ref)
+    print(f"texel viewport: max |gpu - cpu| {err.max():.2e} of max {np.abs(ref).max():.3f}")
+    # float32 GPU arithmetic and the rasteriser's UV interpolation at pixel centres
+    assert err.max() <= 5e-5 * np.abs(ref).max()

@@ -64,12 +64,12 @@ def uv_map_name(obj, wanted: str) -> str:
         if wanted not in layers:
             names = ", ".join(f"'{u.name}'" for u in layers) or "none"
             raise SceneDataError(f"'{obj.name}' has no UV map '{wanted}' (it has {names}): pick one in "
-                                 "Bake › Storage, or leave UV Map empty for the render UV map")
+                                 "Bake › Storage, leave UV Map empty for the render UV map, or Add Lightmap UV")
         return wanted
     render = next((u for u in layers if u.active_render), None) or layers.active
     if render is None:
-        raise SceneDataError(f"'{obj.name}' has no UV map, which a texel bake needs: add one (UV Editing › "
-                             "UV › Lightmap Pack into a new UV map), or store the bake in Vertices")
+        raise SceneDataError(f"'{obj.name}' has no UV map, which a texel bake needs: Add Lightmap UV (PRT › "
+                             "Bake › Storage) makes one, or store the bake in Vertices")
     return render.name
 
 
@@ -114,8 +114,8 @@ def notes_for(obj, target: TexelTarget) -> list:
     if covered and target.points.overlapping > OVERLAP_NOTE * covered:
         share = 100.0 * target.points.overlapping / covered
         return [f"'{obj.name}': UV map '{target.uv_map}' overlaps itself ({share:.0f}% of the covered texels are "
-                "shared by several faces, which then get one averaged value): bake through a UV map without "
-                "overlaps (UV › Lightmap Pack into a new UV map)"]
+                "shared by several faces, which then get one averaged value): Add Lightmap UV (PRT › Bake › "
+                "Storage) makes a UV map without overlaps"]
     if not covered:
         return [f"'{obj.name}': UV map '{target.uv_map}' covers no texel inside the 0–1 UV square"]
     return []

@@ -170,6 +170,11 @@ class PRT_PT_bake_storage(_BakeSubPanel, bpy.types.Panel):
     bl_idname = "PRT_PT_bake_storage"
     names = SUB_PANELS["Storage"]
 
+    def draw(self, context):
+        _BakeSubPanel.draw(self, context)
+        if context.scene.prt.bake.target == "TEXELS":
+            self.layout.operator("prt.add_lightmap_uv", icon="UV")
+
 
 class PRT_PT_bake_fixes(_BakeSubPanel, bpy.types.Panel):
     bl_label = "Fixes"

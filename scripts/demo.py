@@ -151,9 +151,31 @@ def render_modes(scene, out, args):
         print(f"rendered {mode.lower()} in {time.perf_counter() - t:.1f} s")
     lines += ["", "![unshadowed](prt_unshadowed.png) ![shadowed](prt_shadowed.png) "
               "![interreflected](prt_interreflected.png)", ""]
+    lines += texel_floor(scene, out, plane, monkey)
     lines += turntable(scene, out, args.frames)
     bpy.ops.wm.save_as_mainfile(filepath=str((out / "demo.blend").resolve()))
     return lines
+
+
+def texel_floor(scene, out, ground, monkey):
+    """The ground replaced by a 4-vertex floor baked per texel: per vertex it could not show
+    Suzanne's contact shadow at all (four values); its 512² texels do."""
+    bpy.ops.mesh.primitive_plane_add(size=5)
+    floor = bpy.context.active_object
+    floor.name = "Floor"
+    floor.data.materials.append(ground.data.materials[0])
+    ground.hide_render = True
+    ground.hide_set(True)
+    select(floor)
+    bpy.ops.prt.bake(mode="SHADOWED", degree=2, samples=256, target="TEXELS", resolution=512)
+    meta = floor.data["prt_texel_bake"]
+    bpy.ops.prt.assign_shading()
+    t = time.perf_counter()
+    render_still(scene, out / "prt_texel_floor.png")
+    print(f"rendered the texel floor in {time.perf_counter() - t:.1f} s")
+    return ["## A 4-vertex floor baked per texel", "",
+            f"512×512 texels, shadowed, {meta['rays']:,} rays in {meta['seconds']:.2f} s; Suzanne keeps its "
+            "interreflected vertex bake. ![texel floor](prt_texel_floor.png)", ""]
 
 
 def turntable(scene, out, frames):

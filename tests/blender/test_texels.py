@@ -139,15 +139,49 @@ def test_a_users_image_of_the_same_name_refuses_the_bake_and_is_untouched(scene,
     assert tuple(theirs.size) == (8, 8) and "prt_texel_bake" not in plane.data
 
 
-def test_missing_or_unknown_uv_maps_are_refused_with_the_way_forward(scene):
+def test_missing_or_unknown_uv_maps_are_refused_with_the_way_forward(scene, ops):
     plane = add_mesh("plane", size=2.0)
     select_only(plane)
     with pytest.raises(RuntimeError, match="no UV map 'Lightmap'.*'UVMap'"):
         bpy.ops.prt.bake(mode="UNSHADOWED", target="TEXELS", uv_map="Lightmap")
     plane.data.uv_layers.remove(plane.data.uv_layers[0])
-    with pytest.raises(RuntimeError, match="Lightmap Pack"):
+    with pytest.raises(RuntimeError, match="Add Lightmap UV"):
         bpy.ops.prt.bake(mode="UNSHADOWED", target="TEXELS")
     assert "prt_texel_bake" not in plane.data
+    # the way forward: a packed lightmap UV map, the user's own maps left as they were
+    monkey = add_mesh("monkey")
+    select_only(monkey, plane)
+    before = [(u.name, u.active, u.active_render) for u in monkey.data.uv_layers]
+    assert bpy.ops.prt.add_lightmap_uv() == {"FINISHED"}
+    assert [(u.name, u.active, u.active_render) for u in monkey.data.uv_layers][:1] == before
+    assert scene.prt.bake.uv_map == "PRT Lightmap"
+    assert bpy.ops.prt.bake(mode="UNSHADOWED", target="TEXELS", uv_map="PRT Lightmap", resolution=64) == {"FINISHED"}
+    for obj in (monkey, plane):
+        T, valid, meta = ops.read_texel_transport(obj)
+        assert meta["uv_map"] == "PRT Lightmap" and valid.any()
+
+
+def test_an_overlapping_uv_map_is_named_with_the_way_forward(scene, addon):
+    """Two faces mapped onto the same UV square: the bake says so (they would share texels)."""
+    grid = add_mesh("grid", x_subdivisions=2, y_subdivisions=1, size=2.0)  # two quads
+    me = grid.data
+    uv = np.empty(len(me.loops) * 2, np.float32)
+    me.uv_layers.active.uv.foreach_get("vector", uv)
+    uv = uv.reshape(-1, 2)
+    for poly in me.polygons:  # each face onto the whole square
+        idx = list(poly.loop_indices)
+        lo, hi = uv[idx].min(axis=0), uv[idx].max(axis=0)
+        uv[idx] = (uv[idx] - lo) / (hi - lo)
+    me.uv_layers.active.uv.foreach_set("vector", uv.ravel())
+    cfg = addon.sub("prt_addon.settings").check({"mode": "UNSHADOWED", "target": "TEXELS", "resolution": 32})
+    job = addon.sub("operators.bake_job").check_and_gather(bpy.context, [grid], cfg, dry_run=True)
+    note = " ".join(job.notes)
+    assert "overlaps itself (100% of the covered texels" in note and "Add Lightmap UV" in note
+    select_only(grid)
+    assert bpy.ops.prt.add_lightmap_uv() == {"FINISHED"}
+    cfg = addon.sub("prt_addon.settings").check({"mode": "UNSHADOWED", "target": "TEXELS", "resolution": 32,
+                                                  "uv_map": "PRT Lightmap"})
+    assert not addon.sub("operators.bake_job").check_and_gather(bpy.context, [grid], cfg, dry_run=True).notes
 
 
 def test_a_subdivision_surface_mesh_bakes_per_texel_without_applying_it(scene, ops, texels):

@@ -1,0 +1,54 @@
+"""``prt.add_lightmap_uv``: give the selected meshes a UV map for texel bakes (Lightmap Pack into a
+new UV map; the user's UV maps, and which one is active or rendered, stay as they were)."""
+
+import bpy
+
+LIGHTMAP_UV = "PRT Lightmap"
+MARGIN = 0.2  # Lightmap Pack's margin (a division of the UV square): room for the texel gutters
+
+
+def add_lightmap_uv(obj) -> bool:
+    """Add and pack ``obj``'s ``PRT Lightmap`` UV map (repacked if it exists); False for linked data."""
+    me = obj.data
+    if me.library is not None:
+        return False
+    layer = me.uv_layers.get(LIGHTMAP_UV) or me.uv_layers.new(name=LIGHTMAP_UV, do_init=False)
+    previous = me.uv_layers.active_index
+    me.uv_layers.active = layer
+    try:
+        with bpy.context.temp_override(selected_editable_objects=[obj], active_object=obj, object=obj):
+            bpy.ops.uv.lightmap_pack(PREF_CONTEXT="ALL_FACES", PREF_PACK_IN_ONE=True, PREF_NEW_UVLAYER=False,
+                                     PREF_MARGIN_DIV=MARGIN)
+    finally:
+        me.uv_layers.active_index = previous
+    return True
+
+
+class PRT_OT_add_lightmap_uv(bpy.types.Operator):
+    """Give the selected meshes a UV map without overlaps for texel bakes ("PRT Lightmap", by \
+Lightmap Pack) and bake through it; existing UV maps are not changed"""
+
+    bl_idname = "prt.add_lightmap_uv"
+    bl_label = "Add Lightmap UV"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        if context.mode != "OBJECT" or not any(o.type == "MESH" for o in context.selected_objects):
+            cls.poll_message_set("Select mesh objects in Object Mode")
+            return False
+        return True
+
+    def execute(self, context):
+        done = [o.name for o in context.selected_objects if o.type == "MESH" and add_lightmap_uv(o)]
+        if not done:
+            self.report({"ERROR"}, "no selected mesh is local (linked data cannot get a UV map)")
+            return {"CANCELLED"}
+        context.scene.prt.bake.uv_map = LIGHTMAP_UV
+        self.report({"INFO"}, f"UV map '{LIGHTMAP_UV}' packed on {len(done)} object(s); texel bakes use it")
+        return {"FINISHED"}
+
+
+classes = (PRT_OT_add_lightmap_uv,)
+
+register, unregister = bpy.utils.register_classes_factory(classes)

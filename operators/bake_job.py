@@ -95,9 +95,10 @@ class BakeJob:
 
     @property
     def traced(self):
-        """The rows to trace: the plan's (None: all) — of a texel receiver, only its points."""
+        """The rows to trace: the plan's (None: all) — of a texel receiver, only its points (and
+        its vertices too when interreflected: they carry the bounce solution the points gather)."""
         planned = None if self.plan is None else self.plan.traced
-        if not any(self.targets):
+        if not any(self.targets) or len(self.albedo):
             return planned
         skip = [np.arange(start, start + t.first) for start, t in zip(self.offsets, self.targets) if t is not None]
         rows = np.arange(self.verts.shape[0]) if planned is None else np.asarray(planned, np.int64)
@@ -137,9 +138,6 @@ def check_receivers(context, meshes, cfg: BakeSettings) -> list:
     fixes = []
     names = packing.attribute_names(sh.sh_count(cfg.degree), cfg.mode == "INTERREFLECTED")
     texel = cfg.target == "TEXELS"
-    if texel and cfg.mode == "INTERREFLECTED":
-        raise SceneDataError("interreflection per texel is not built yet: bake Shadowed per texel, or "
-                             "Interreflected with Store In: Vertices")
     for o in meshes:
         check_receiver(o)
         shared = shared_mesh_message(o, users, meshes)
@@ -148,7 +146,8 @@ def check_receivers(context, meshes, cfg: BakeSettings) -> list:
         if shared:
             fixes.append((make_single_user, o))
         if texel:  # the image follows the evaluated mesh: modifiers stay, attributes are not touched
-            texel_target.check_target(o, cfg, texels.stream_floats(sh.sh_count(cfg.degree), False))
+            texel_target.check_target(o, cfg, texels.stream_floats(sh.sh_count(cfg.degree),
+                                                                   cfg.mode == "INTERREFLECTED"))
             continue
         evaluated = len(o.evaluated_get(depsgraph).data.vertices)
         if evaluated != len(o.data.vertices):
@@ -181,13 +180,12 @@ def check_and_gather(context, objects, cfg: BakeSettings, *, dry_run: bool = Fal
     for o in meshes:
         notes += subdivision_notes(o)
         if cfg.target == "TEXELS":
-            uv_map = texel_target.uv_map_name(o, cfg.uv_map)
-            arrays, target = texel_target.texel_part(evaluated_mesh(o, depsgraph, texel_uv=uv_map), uv_map,
-                                                     cfg.resolution)
-            notes += texel_target.notes_for(o, target)
-            parts.append(arrays)
+            part, target, rho = _texel_receiver(o, depsgraph, cfg, notes)
+            parts.append(part)
             nodes.append(None)
             targets.append(target)
+            if interreflected:
+                albedos.append(rho)
             continue
         targets.append(None)
         sources = albedo_mod.sources_for(o) if interreflected else []
@@ -230,6 +228,25 @@ def check_and_gather(context, objects, cfg: BakeSettings, *, dry_run: bool = Fal
                    depends, notes, nodes=nodes, stored=stored, targets=targets, scale=scale)
 
 
+def _texel_receiver(obj, depsgraph, cfg: BakeSettings, notes: list) -> tuple:
+    """A receiver baked per texel: ``(its part — vertices, then the texel points —, its
+    TexelTarget, the albedo of every row or None)``. Interreflected, the vertices carry the
+    bounce solution and each point gathers from it; a point's albedo is its triangle's corner
+    albedo interpolated."""
+    uv_map = texel_target.uv_map_name(obj, cfg.uv_map)
+    sources = albedo_mod.sources_for(obj) if cfg.mode == "INTERREFLECTED" else []
+    arrays = evaluated_mesh(obj, depsgraph, with_uv=any(s.kind == "image" for s in sources),
+                            colors=albedo_mod.needed_attributes(sources), texel_uv=uv_map)
+    part, target = texel_target.texel_part(arrays, uv_map, cfg.resolution)
+    notes += texel_target.notes_for(obj, target)
+    if cfg.mode != "INTERREFLECTED":
+        return part, target, None
+    corner = albedo_mod.corner_albedo(obj, arrays, sources, notes)
+    pts = target.points
+    at_points = np.clip(np.einsum("pk,pkc->pc", pts.bary, corner[pts.tri]), 0.0, 1.0)
+    return part, target, np.concatenate([albedo_mod.vertex_albedo(obj, arrays, sources, notes), at_points])
+
+
 def _depends(meshes, sources, depsgraph) -> list:
     """Each receiver's stale-bake record, taken before baking; the shadow-casting state is
     every source's objects and every receiver (one digest for the whole bake)."""
@@ -261,7 +278,8 @@ def plan_job(job: BakeJob, cfg: BakeSettings, params: dict, light=None) -> dict:
             check_writable(obj.data, packing.attribute_names(sh.sh_count(updated["degree"]),
                                                              params["mode"] == "INTERREFLECTED"))
         else:
-            texel_target.check_target(obj, cfg, texels.stream_floats(sh.sh_count(updated["degree"]), False))
+            texel_target.check_target(obj, cfg, texels.stream_floats(sh.sh_count(updated["degree"]),
+                                                                     params["mode"] == "INTERREFLECTED"))
     return updated
 
 

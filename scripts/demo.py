@@ -163,7 +163,7 @@ def texel_floor(scene, out, ground, monkey):
     bpy.ops.mesh.primitive_plane_add(size=5)
     floor = bpy.context.active_object
     floor.name = "Floor"
-    floor.data.materials.append(ground.data.materials[0])
+    floor.data.materials.append(bpy.data.materials["Ground paint"])  # the original, not its PRT copy
     ground.hide_render = True
     ground.hide_set(True)
     select(floor)

@@ -130,24 +130,34 @@ def test_coarse_four_vertex_floor_gets_bounce_nodes(scene, core, bundled_hdri, t
     assert err <= 0.03  # as above; measured 1.49% (README)
 
 
-def test_texel_contact_shadow_on_a_four_vertex_plane_matches_cycles(scene, core, bundled_hdri, tmp_path):
-    """Per texel, a 4-vertex plane shows Suzanne's shadow (per vertex it cannot): its 256² texels
-    agree with Cycles' DIFFUSE direct bake of the plane to an image of the same resolution."""
+@pytest.mark.parametrize("mode, R, samples", [("SHADOWED", 256, 1024), ("INTERREFLECTED", 128, 512)])
+def test_texel_contact_shadow_on_a_four_vertex_plane_matches_cycles(scene, core, bundled_hdri, tmp_path, mode, R,
+                                                                     samples):
+    """Per texel, a 4-vertex plane shows Suzanne's shadow (per vertex it cannot): its texels agree
+    with Cycles' DIFFUSE bake of the plane to an image of the same resolution — direct light, or
+    direct and indirect (the plane's texels gather the light Suzanne bounces, 3 bounces)."""
     light = _band_limited_world(scene, core, bundled_hdri, tmp_path)
-    _, monkey = _scene(scene, (0.8, 0.8, 0.8))
+    albedo = (0.8, 0.8, 0.8)
+    _, monkey = _scene(scene, albedo)
     bpy.data.objects.remove(bpy.data.objects["Grid"])
     floor = add_mesh("plane", size=6)
     floor.data.materials.append(monkey.data.materials[0])
-    R = 256
-    reference, baked = cycles_image_bake(scene, floor, {"DIRECT"}, 512, R)
+    passes = {"DIRECT"} if mode == "SHADOWED" else {"DIRECT", "INDIRECT"}
+    reference, baked = cycles_image_bake(scene, floor, passes, 512, R)
     select_only(floor)
-    assert bpy.ops.prt.bake(mode="SHADOWED", degree=2, samples=1024, target="TEXELS", resolution=R) == {"FINISHED"}
+    assert bpy.ops.prt.bake(mode=mode, degree=2, samples=samples, bounces=3, target="TEXELS",
+                            resolution=R) == {"FINISHED"}
     T, valid, _ = core.ops.read_texel_transport(floor)
-    ours = core.shading.shade(T.reshape(R * R, -1), light).reshape(R, R, 3)
+    ours = core.shading.shade(T.reshape(R * R, *T.shape[2:]), light).reshape(R, R, 3)
+    if mode == "INTERREFLECTED":
+        ours = ours / np.asarray(albedo)  # our RGB transport includes the albedo; Cycles without COLOR not
     both = valid & baked
     assert both.mean() > 0.95
     err = _rel_rms(ours[both], reference[both])
     shadow = reference[both].mean(axis=1).min()
-    print(f"texel plane vs Cycles image bake: relative RMS {err:.4f} (darkest Cycles texel {shadow:.3f})")
+    print(f"texel plane ({mode.lower()}) vs Cycles image bake: relative RMS {err:.4f} "
+          f"(darkest Cycles texel {shadow:.3f})")
     assert shadow < 0.8 * reference[both].mean()  # the contact shadow is there to be compared
+    # both estimators' noise (Cycles 512 spp ≈ 1.3% per texel, ours ≈ 0.3%) and, interreflected,
+    # Suzanne's bounce light interpolated across her bounce nodes; measured 0.77% / see README
     assert err <= 0.03

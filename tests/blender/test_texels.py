@@ -283,3 +283,32 @@ def test_both_sides_of_every_uv_seam_agree(scene, ops, texels, addon, bundled_hd
     gap = np.abs(shade[0] - shade[1]) / mean
     print(f"{kind}: {one.shape[0]} seam points, largest gap {gap.max():.2e} of the mean, median {np.median(gap):.2e}")
     assert gap.max() <= 0.01
+
+
+def test_an_interreflected_texel_floor_gathers_light_bounced_by_the_object_on_it(scene, ops):
+    """Interreflected per texel: each texel point gathers from the bounce solution at the
+    vertices. A red box on a white floor under a uniform white sky: the floor next to the box
+    gets red light (its red channel exceeds blue there), far from it the floor is grey, and a
+    point of the open floor stays within its albedo."""
+    uniform_world(scene)
+    plane = add_mesh("plane", size=6.0)
+    box = add_mesh("cube", size=1.0, location=(0.0, 0.0, 0.5))
+    for obj, colour in ((plane, (0.8, 0.8, 0.8)), (box, (0.9, 0.1, 0.1))):
+        mat = bpy.data.materials.new(obj.name)
+        mat.node_tree.nodes["Principled BSDF"].inputs["Base Color"].default_value = (*colour, 1.0)
+        obj.data.materials.append(mat)
+    select_only(plane)
+    R = 48
+    assert bpy.ops.prt.bake(mode="INTERREFLECTED", degree=2, samples=256, bounces=2, target="TEXELS",
+                            resolution=R) == {"FINISHED"}
+    T, valid, meta = ops.read_texel_transport(plane)
+    assert T.shape == (R, R, 9, 3) and meta["rgb"]
+    white = WHITE_L00 * T[..., 0, :]  # (R, R, 3) shading under the white sky
+    x, y = _plane_xy(R, 6.0)
+    near = valid & (np.maximum(np.abs(x), np.abs(y)) > 0.55) & (np.maximum(np.abs(x), np.abs(y)) < 0.8)
+    far = valid & (np.maximum(np.abs(x), np.abs(y)) > 2.5)
+    red_excess = white[..., 0] - white[..., 2]
+    print(f"red - blue next to the box {red_excess[near].mean():.4f}, far {red_excess[far].mean():.4f}")
+    assert red_excess[near].mean() > 0.01
+    assert abs(red_excess[far].mean()) < 0.3 * red_excess[near].mean()
+    assert white.max() <= 0.8 + 1e-3  # nothing above the sky's albedo-weighted light

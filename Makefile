@@ -64,6 +64,7 @@ bench: $(STAMP)
 	$(RUN) bench/bench_planner.py
 	$(RUN) bench/bench_prediction.py
 	$(RUN) bench/bench_bounce.py
+	$(RUN) bench/bench_texels.py
 
 validate: $(STAMP)
 	$(PY) scripts/package.py --validate-source

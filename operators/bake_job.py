@@ -104,6 +104,12 @@ class BakeJob:
         rows = np.arange(self.verts.shape[0]) if planned is None else np.asarray(planned, np.int64)
         return np.setdiff1d(rows, np.concatenate(skip))
 
+    def rows_text(self) -> str:
+        """What the bake's rows are, for reports: "8,583 vertices", "4 vertices and 65,536 texel points"."""
+        points = sum(t.points.P for t in self.targets if t is not None)
+        text = f"{self.verts.shape[0] - points:,} vertices"
+        return text + (f" and {points:,} texel points" if points else "")
+
     def texel_rows(self, i: int) -> np.ndarray:
         """The global rows of receiver ``i``'s texel points."""
         rows = self.targets[i].rows
@@ -415,7 +421,7 @@ def commit(job: BakeJob, result: transport.BakeResult, params: dict, error: floa
 
 def summary(job: BakeJob, result: transport.BakeResult, error: float | None = None) -> str:
     text = (f"PRT {result.mode.lower()} bake of {len(job.receivers)} object(s), "
-            f"{job.verts.shape[0]} vertices, degree {result.degree}: {result.rays:,} rays in "
+            f"{job.rows_text()}, degree {result.degree}: {result.rays:,} rays in "
             f"{result.seconds:.2f} s")
     if result.mode == "INTERREFLECTED":
         text += f", {result.bounces} bounce(s)"

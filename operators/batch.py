@@ -257,7 +257,7 @@ def run(argv, user_dir: Path) -> int:
     rays = job.plan.rays if job.plan is not None else (0 if cfg.mode == "UNSHADOWED"
                                                         else job.verts.shape[0] * params["samples"])
     _log(f"{len(job.receivers)} object(s) ({', '.join(o.name for o in job.receivers)}), "
-         f"{job.verts.shape[0]} vertices, {len(job.occluders)} occluder triangles, mode {cfg.mode.lower()}, "
+         f"{job.rows_text()}, {len(job.occluders)} occluder triangles, mode {cfg.mode.lower()}, "
          f"degree {params['degree']}, {rays:,} rays")
     if args.dry_run:
         _log(bake_job.predict_job(job, params).describe())

@@ -167,8 +167,8 @@ def write_image(obj, image_values: np.ndarray, meta: BakeMeta):
         image = bpy.data.images.new(name, w, h, alpha=True, float_buffer=True)
     image.colorspace_settings.is_data = True  # transport, not colour: no view transform
     image.alpha_mode = "CHANNEL_PACKED"
-    # float32 on the GPU too: half floats (Blender's default for Eevee) cost up to 1.8% of the
-    # brightest pixel under forest at degree 2, the SH sum cancelling their rounding (measured)
+    # float32 on the GPU too (Blender's default for Eevee is half floats, which add up to 3e-4 of
+    # the brightest pixel here: forest, degree 2, the SH sum partly cancelling their rounding)
     image.use_half_precision = False
     image.pixels.foreach_set(np.ascontiguousarray(pixels, np.float32).ravel())
     image.file_format = "OPEN_EXR"

@@ -134,3 +134,29 @@ def test_a_bad_set_of_parts_is_refused_and_nothing_is_written(blend, tmp_path, a
     assert cli.execute([str(blend), *common, "--shard", "3/3", "--output", str(parts[0])]) == 1
     assert cli.execute([str(blend), "--mode", "interreflected", "--shard", "0/2", "--output", str(parts[0])]) == 1
     assert "interreflection" in capsys.readouterr().err
+
+
+def test_batch_texel_bake_and_its_shards(blend, tmp_path, addon):
+    """``--target texels --resolution R``: the Ground's image is saved in the output, and a bake
+    sharded in 3 and merged gives the same texels bit for bit (the probes and the completion
+    run once, at the merge)."""
+    cli = addon.sub("operators.cli")
+    common = ["--mode", "shadowed", "--samples", "32", "--objects", "Ground", "--target", "texels",
+              "--resolution", "24"]
+    one = tmp_path / "one.blend"
+    assert cli.execute([str(blend), *common, "--output", str(one)]) == 0
+    parts = [tmp_path / f"texel_{i}.npz" for i in range(3)]
+    for i, part in enumerate(parts):
+        assert cli.execute([str(blend), *common, "--shard", f"{i}/3", "--output", str(part)]) == 0
+    merged = tmp_path / "merged.blend"
+    assert cli.execute([str(blend), "--merge", *map(str, parts), "--output", str(merged)]) == 0
+    read = addon.sub("operators").read_texel_transport
+    got = []
+    for path in (one, merged):
+        bpy.ops.wm.open_mainfile(filepath=str(path))
+        T, valid, meta = read(bpy.data.objects["Ground"])
+        assert meta["resolution"] == 24 and "_prt_0" not in bpy.data.objects["Ground"].data.attributes
+        got.append((T, valid))
+    assert np.array_equal(got[0][0], got[1][0]) and np.array_equal(got[0][1], got[1][1])
+    white = 2.0 * np.sqrt(np.pi) * got[0][0][..., 0]
+    assert white.min() < 0.8  # Suzanne's shadow

@@ -29,3 +29,25 @@ def test_install_bake_and_node_group(scene, addon):
     assert monkey.material_slots[0].material.name == "Paint PRT"
     assert bpy.ops.prt.remove_shading() == {"FINISHED"}
     assert monkey.material_slots[0].material == mat
+
+
+def test_texel_bake_and_its_node_groups(scene, addon):
+    """Per texel (also under 4.2 LTS): the image, its atlas layout and the render wiring."""
+    uniform_world(scene)
+    assert bpy.ops.prt.project_world() == {"FINISHED"}
+    plane = add_mesh("plane", size=2.0)
+    add_mesh("cube", size=0.5, location=(0, 0, 0.6))
+    select_only(plane)
+    assert bpy.ops.prt.bake(mode="SHADOWED", degree=2, samples=32, target="TEXELS", resolution=16) == {"FINISHED"}
+    T, valid, meta = addon.sub("operators").read_texel_transport(plane)
+    assert T.shape == (16, 16, 9) and valid.all() and meta["domain"] == "TEXEL"
+    white = 2.0 * np.sqrt(np.pi) * T[..., 0]
+    assert white.min() < 0.9 < white.max() <= 1.0 + 1e-4  # the cube's shadow, and open floor
+    assert bpy.ops.prt.assign_shading() == {"FINISHED"}
+    tree = plane.material_slots[0].material.node_tree
+    source = tree.nodes["PRT Texels"]
+    assert source.node_tree.name == "PRT Texels Plane"
+    tiles = [n for n in source.node_tree.nodes if n.bl_idname == "ShaderNodeTexImage"]
+    assert len(tiles) == 3 and {n.image.name for n in tiles} == {"PRT Plane"}  # one image: one sampler
+    assert all(link.to_node.name == "PRT Shading" for out in source.outputs for link in out.links)
+    assert bpy.ops.prt.remove_shading() == {"FINISHED"}

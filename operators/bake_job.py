@@ -184,7 +184,7 @@ def check_and_gather(context, objects, cfg: BakeSettings, *, dry_run: bool = Fal
     interreflected = cfg.mode == "INTERREFLECTED"
     parts, albedos, nodes, targets = [], [], [], []
     for o in meshes:
-        notes += subdivision_notes(o)
+        notes += subdivision_notes(o, texels=cfg.target == "TEXELS")
         if cfg.target == "TEXELS":
             part, target, rho = _texel_receiver(o, depsgraph, cfg, notes)
             parts.append(part)
@@ -241,8 +241,9 @@ def _texel_receiver(obj, depsgraph, cfg: BakeSettings, notes: list) -> tuple:
     albedo interpolated."""
     uv_map = texel_target.uv_map_name(obj, cfg.uv_map)
     sources = albedo_mod.sources_for(obj) if cfg.mode == "INTERREFLECTED" else []
-    arrays = evaluated_mesh(obj, depsgraph, with_uv=any(s.kind == "image" for s in sources),
-                            colors=albedo_mod.needed_attributes(sources), texel_uv=uv_map)
+    with texel_target.render_levels(obj, depsgraph):
+        arrays = evaluated_mesh(obj, depsgraph, with_uv=any(s.kind == "image" for s in sources),
+                                colors=albedo_mod.needed_attributes(sources), texel_uv=uv_map)
     part, target = texel_target.texel_part(arrays, uv_map, cfg.resolution)
     notes += texel_target.notes_for(obj, target)
     if cfg.mode != "INTERREFLECTED":

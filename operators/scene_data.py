@@ -207,14 +207,19 @@ def check_topology(obj, evaluated_vertices: int) -> None:
             "or disable them in the viewport")
 
 
-def subdivision_notes(obj) -> list:
-    """Warnings for subdivision modifiers whose viewport and render levels differ."""
+def subdivision_notes(obj, texels: bool = False) -> list:
+    """Warnings for subdivision modifiers whose viewport and render levels differ (a vertex bake
+    follows the viewport level; a texel bake the render level, whose UVs renders read)."""
     notes = []
     for m in obj.modifiers:
         if m.type in {"SUBSURF", "MULTIRES"} and m.show_viewport:
             view = m.levels
             render = m.render_levels
-            if view != render:
+            if view != render and texels:
+                notes.append(f"'{obj.name}': '{m.name}' is level {view} in the viewport and {render} in "
+                             f"renders; the texels follow level {render}, as renders show it (the viewport "
+                             f"shows them on level {view}, slightly shifted)")
+            elif view != render:
                 notes.append(f"'{obj.name}': '{m.name}' is level {view} in the viewport and {render} in "
                              f"renders; the bake uses the viewport level {view}, renders show level {render}")
     return notes

@@ -17,6 +17,7 @@ mesh live side by side.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 from dataclasses import dataclass
 
@@ -86,6 +87,25 @@ def check_target(obj, cfg, floats: int) -> None:
     if image is not None and not is_ours(image):
         raise SceneDataError(f"an image named '{image.name}' exists that PRT Bake did not write: rename it to "
                              f"bake '{obj.name}' per texel (it is left untouched)")
+
+
+@contextlib.contextmanager
+def render_levels(obj, depsgraph):
+    """Evaluate ``obj`` with its subdivision modifiers at their render levels (renders read the
+    texels through the render level's UVs), then put its viewport levels back."""
+    changed = [(m, m.levels) for m in obj.modifiers
+               if m.type in {"SUBSURF", "MULTIRES"} and m.show_viewport and m.levels != m.render_levels]
+    try:
+        for m, _ in changed:
+            m.levels = m.render_levels
+        if changed:
+            depsgraph.update()
+        yield
+    finally:
+        for m, level in changed:
+            m.levels = level
+        if changed:
+            depsgraph.update()
 
 
 def texel_part(arrays: MeshArrays, uv_map: str, resolution: int) -> tuple:

@@ -197,3 +197,55 @@ def test_texel_bake_renders_match_the_cpu_texel_reference(scene, mods, bundled_h
           f"mean {err.mean():.2e}")
     # Eevee writes half floats (2⁻¹¹ of each channel; as the vertex test), Cycles float32
     assert err.max() < (1.5e-3 if engine == "EEVEE" else 1e-5)
+
+
+def test_eevee_render_of_a_subdivided_texel_bake_matches_the_cpu_reference(scene, mods, bundled_hdri, tmp_path):
+    """A 4-vertex plane with a Subdivision Surface modifier (not applied: Catmull–Clark rounds it
+    and smooths its UVs), baked per texel: the Eevee render (tiles set to Closest) shows at every
+    pixel the texel of the evaluated mesh's interpolated UV there."""
+    from bpy_scenes import top_view_reference
+
+    image_world(scene, bundled_hdri("forest"))
+    bpy.ops.prt.project_world()
+    add_mesh("uv_sphere", segments=32, ring_count=16, radius=0.4, location=(0.3, -0.2, 0.6))
+    plane = add_mesh("plane", size=3)
+    mod = plane.modifiers.new("Subdivision", "SUBSURF")
+    mod.levels, mod.render_levels = 1, 3  # texels follow the render level (the UVs move with it)
+    select_only(plane)
+    R = 32
+    assert bpy.ops.prt.bake(mode="SHADOWED", degree=2, samples=64, target="TEXELS", resolution=R) == {"FINISHED"}
+    assert len(plane.data.vertices) == 4 and len(plane.modifiers) == 1 and mod.levels == 1
+    mod.levels = 3  # the reference below reads the evaluated mesh as the render sees it
+    assert bpy.ops.prt.assign_shading() == {"FINISHED"}
+    for node in bpy.data.node_groups["PRT Texels Plane"].nodes:
+        if node.bl_idname == "ShaderNodeTexImage":
+            node.interpolation = "Closest"
+    T, _, _ = mods.ops.read_texel_transport(plane)
+    evaluated = plane.evaluated_get(bpy.context.evaluated_depsgraph_get())
+    me = evaluated.to_mesh()
+    me.calc_loop_triangles()
+    co = np.empty(len(me.vertices) * 3, np.float32)
+    me.vertices.foreach_get("co", co)
+    loops = np.empty(len(me.loop_triangles) * 3, np.int32)
+    me.loop_triangles.foreach_get("loops", loops)
+    corner_vertex = np.empty(len(me.loops), np.int32)
+    me.loops.foreach_get("vertex_index", corner_vertex)
+    uv = np.empty(len(me.loops) * 2, np.float32)
+    me.uv_layers.active.uv.foreach_get("vector", uv)
+    evaluated.to_mesh_clear()
+    verts = co.reshape(-1, 3).astype(np.float64)[corner_vertex[loops]]  # one vertex per triangle corner
+    uv3 = np.column_stack([uv.reshape(-1, 2)[loops], np.zeros(loops.size)])
+    s, res = 1.2, 64
+    uv_at, inner = top_view_reference(verts, np.arange(loops.size).reshape(-1, 3), uv3, s, res, res)
+    x, y = _pixel_world(s, res)
+    inner &= np.hypot(x - 0.3, y + 0.2) > 0.5
+    t = mods.texels.sample(T.reshape(R, R, -1), uv_at[..., :2][inner], nearest=True)
+    ref = mods.shading.shade(t, mods.light.current_light(scene, 9), (0.8, 0.8, 0.8))
+    _top_camera(scene, s, res)
+    scene.render.engine = "BLENDER_EEVEE" if bpy.app.version >= (5, 0, 0) else "BLENDER_EEVEE_NEXT"
+    scene.eevee.taa_render_samples = 1
+    scene.render.filter_size = 0.0
+    px = _render(scene, tmp_path / "subdivided.exr")
+    err = np.abs(px[..., :3][inner] - ref) / np.abs(ref).max()
+    print(f"Eevee subdivided texel plane: {inner.sum()} pixels, max relative error {err.max():.2e}")
+    assert err.max() < 1.5e-3  # half-float output, as above

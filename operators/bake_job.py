@@ -18,13 +18,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..prt_addon import estimate, packing, planning, sh, texels, transport
+from ..prt_addon import estimate, packing, planning, sh, target_choice, texels, transport
 from ..prt_addon.bake_input import BakeInput
 from ..prt_addon.bake_meta import BakeMeta
 from ..prt_addon.settings import BakeSettings
 from . import albedo as albedo_mod
 from . import bounce_surfaces, freshness, texel_target
 from .attributes import check_writable, write_transport
+from .reporting import PlanNote
 from .scene_data import (
     SceneDataError,
     apply_topology_modifiers,
@@ -135,15 +136,17 @@ def _receivers(objects, notes) -> list:
     return meshes
 
 
-def check_receivers(context, meshes, cfg: BakeSettings) -> list:
-    """Refuse what cannot be baked as it is (nothing changed); returns the fixes to apply."""
+def check_receivers(context, meshes, cfg: BakeSettings, texel_names=None) -> list:
+    """Refuse what cannot be baked as it is (nothing changed); returns the fixes to apply.
+    ``texel_names``: the receivers stored per texel (default: all when Store In is Texels)."""
     import bpy
 
     users = mesh_users(bpy.data.objects)
     depsgraph = context.evaluated_depsgraph_get()
     fixes = []
     names = packing.attribute_names(sh.sh_count(cfg.degree), cfg.mode == "INTERREFLECTED")
-    texel = cfg.target == "TEXELS"
+    if texel_names is None:
+        texel_names = {o.name for o in meshes} if cfg.target == "TEXELS" else set()
     for o in meshes:
         check_receiver(o)
         shared = shared_mesh_message(o, users, meshes)
@@ -151,7 +154,7 @@ def check_receivers(context, meshes, cfg: BakeSettings) -> list:
             raise SceneDataError(f"'{o.name}': {shared}")
         if shared:
             fixes.append((make_single_user, o))
-        if texel:  # the image follows the evaluated mesh: modifiers stay, attributes are not touched
+        if o.name in texel_names:  # the image follows the evaluated mesh: modifiers stay, attributes untouched
             texel_target.check_target(o, cfg, texels.stream_floats(sh.sh_count(cfg.degree),
                                                                    cfg.mode == "INTERREFLECTED"))
             continue
@@ -175,7 +178,8 @@ def check_and_gather(context, objects, cfg: BakeSettings, *, dry_run: bool = Fal
     which changes nothing and reads what would be baked), read the evaluated scene."""
     notes: list = []
     meshes = _receivers(objects, notes)
-    for fix, obj in check_receivers(context, meshes, cfg):
+    texel_names = _texel_receivers(context, meshes, cfg, notes)
+    for fix, obj in check_receivers(context, meshes, cfg, texel_names):
         if not dry_run:
             fix(obj)
         done = "made single-user" if fix is make_single_user else "modifiers applied"
@@ -184,8 +188,8 @@ def check_and_gather(context, objects, cfg: BakeSettings, *, dry_run: bool = Fal
     interreflected = cfg.mode == "INTERREFLECTED"
     parts, albedos, nodes, targets = [], [], [], []
     for o in meshes:
-        notes += subdivision_notes(o, texels=cfg.target == "TEXELS")
-        if cfg.target == "TEXELS":
+        notes += subdivision_notes(o, texels=o.name in texel_names)
+        if o.name in texel_names:
             part, target, rho = _texel_receiver(o, depsgraph, cfg, notes)
             parts.append(part)
             nodes.append(None)
@@ -232,6 +236,34 @@ def check_and_gather(context, objects, cfg: BakeSettings, *, dry_run: bool = Fal
                    np.concatenate([p.normals for p in parts]),
                    np.concatenate(albedos) if albedos else np.zeros((0, 3)), receivers, occ,
                    depends, notes, nodes=nodes, stored=stored, targets=targets, scale=scale)
+
+
+def _texel_receivers(context, meshes, cfg: BakeSettings, notes: list) -> set:
+    """The names of the receivers stored per texel: all, none, or (Store In: Auto) those whose
+    faces are too large for the shadow detail the other objects cast on them
+    (:mod:`prt_addon.target_choice`; each choice is said in the plan)."""
+    if cfg.target != "AUTO":
+        return {o.name for o in meshes} if cfg.target == "TEXELS" else set()
+    if cfg.mode == "UNSHADOWED":
+        notes.append(PlanNote("Store In Auto: an unshadowed bake has no shadows to resolve: vertices"))
+        return set()
+    depsgraph = context.evaluated_depsgraph_get()
+    arrays = {o.name: evaluated_mesh(o, depsgraph) for o in meshes}
+    sources = occluder_sources(context, depsgraph, meshes, cfg.occluders)
+    chosen = set()
+    for o in meshes:
+        mine = arrays[o.name]
+        others = [t.reshape(-1, 3) for s in sources for t in s.triangles if len(t)]
+        others += [a.verts for n, a in arrays.items() if n != o.name]
+        points = target_choice.thinned(np.concatenate(others)) if others else np.zeros((0, 3))
+        choice = target_choice.choose(mine.verts, mine.tris, points)
+        note = choice.reason(f"'{o.name}'")
+        if choice.texels and not o.data.uv_layers:
+            note += "; it has no UV map, so vertices (Add Lightmap UV makes one)"
+        elif choice.texels:
+            chosen.add(o.name)
+        notes.append(PlanNote(note))
+    return chosen
 
 
 def _texel_receiver(obj, depsgraph, cfg: BakeSettings, notes: list) -> tuple:

@@ -24,6 +24,8 @@ TARGET_ITEMS = (
     ("VERTICES", "Vertices", "Store the transport on the mesh's vertices (color attributes): as fine as the mesh"),
     ("TEXELS", "Texels", "Store the transport in a float image through a UV map (a lightmap): as fine as the "
      "resolution, modifiers included, contact shadows on coarse meshes"),
+    ("AUTO", "Auto", "Texels for objects whose faces are too large for the shadows the others cast on them "
+     "(a 4-vertex floor under a character), vertices for the rest; the plan says why"),
 )
 MAX_BAKE_DEGREE = 8  # 81 coefficients (243 floats RGB): the largest layout worth storing per vertex
 

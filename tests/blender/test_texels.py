@@ -312,3 +312,24 @@ def test_an_interreflected_texel_floor_gathers_light_bounced_by_the_object_on_it
     assert red_excess[near].mean() > 0.01
     assert abs(red_excess[far].mean()) < 0.3 * red_excess[near].mean()
     assert white.max() <= 0.8 + 1e-3  # nothing above the sky's albedo-weighted light
+
+
+def test_store_in_auto_gives_the_coarse_floor_texels_and_suzanne_vertices(scene, ops, addon):
+    """Store In: Auto — Suzanne over a 4-vertex floor: the floor's faces (8.5 m) are far larger
+    than Suzanne's distance to it, so it is baked per texel; Suzanne's own faces are small:
+    vertices. The plan says why for each."""
+    uniform_world(scene)
+    plane = add_mesh("plane", size=6.0)
+    monkey = add_mesh("monkey", location=(0.0, 0.0, 1.0))
+    select_only(plane, monkey)
+    cfg = addon.sub("prt_addon.settings").check({"mode": "SHADOWED", "target": "AUTO", "resolution": 32,
+                                                  "samples": 32})
+    job = addon.sub("operators.bake_job").check_and_gather(bpy.context, [plane, monkey], cfg, dry_run=True)
+    said = "\n".join(job.notes)
+    assert "'Plane': faces" in said and "texels (its vertices are too far apart" in said
+    assert "'Suzanne': faces" in said and "vertices (they are close enough" in said
+    assert bpy.ops.prt.bake(mode="SHADOWED", degree=2, samples=32, target="AUTO", resolution=32) == {"FINISHED"}
+    T, valid, _ = ops.read_texel_transport(plane)
+    assert _white(T).min() < 0.8  # Suzanne's shadow on the floor's texels
+    assert ops.read_transport(monkey)[1]["domain"] == "CORNER"  # flat Suzanne: per face corner
+    assert "prt_bake" not in plane.data and "prt_texel_bake" not in monkey.data

@@ -28,18 +28,22 @@ def typedef_source(K: int) -> str:
     return f"struct PRTLight {{ vec4 coeffs[{K}]; vec4 exposure; }};\n"
 
 
+def _sum_source(K: int, rgb: bool, albedo: str) -> str:
+    """``c += Σ_k L_k T_k`` over the float stream ``s`` (the layout), times ``albedo`` for mono."""
+    def at(k, c):
+        return f"s[{packing.float_index(k, c, rgb)}]"
+    if rgb:
+        return "".join(f"  c += vec3({at(k, 0)}, {at(k, 1)}, {at(k, 2)}) * light.coeffs[{k}].xyz;\n"
+                       for k in range(K))
+    return "".join(f"  c += {at(k, 0)} * light.coeffs[{k}].xyz;\n" for k in range(K)) + f"  c *= {albedo};\n"
+
+
 def vertex_source(K: int, rgb: bool) -> str:
     n = packing.attribute_count(K, rgb)
     g = packing.GROUP  # float 4·i + j of the stream is component j of attribute i
     fill = "\n".join(f"  s[{g * i}] = t{i}.x; s[{g * i + 1}] = t{i}.y; s[{g * i + 2}] = t{i}.z; "
                      f"s[{g * i + 3}] = t{i}.w;" for i in range(n))
-    def at(k, c):
-        return f"s[{packing.float_index(k, c, rgb)}]"
-    if rgb:
-        body = "".join(f"  c += vec3({at(k, 0)}, {at(k, 1)}, {at(k, 2)}) * light.coeffs[{k}].xyz;\n"
-                       for k in range(K))
-    else:
-        body = "".join(f"  c += {at(k, 0)} * light.coeffs[{k}].xyz;\n" for k in range(K)) + "  c *= albedo;\n"
+    body = _sum_source(K, rgb, "albedo")
     return (
         "void main()\n{\n"
         f"  float s[{g * n}];\n{fill}\n"
@@ -105,14 +109,7 @@ def texel_fragment_source(K: int, rgb: bool) -> str:
         f"  {{ vec4 t = tap(ivec2({i % cols} * side + {pad}, {i // cols} * side + {pad}), p);"
         f" s[{g * i}] = t.x; s[{g * i + 1}] = t.y; s[{g * i + 2}] = t.z; s[{g * i + 3}] = t.w; }}"
         for i in range(n))
-
-    def at(k, c):
-        return f"s[{packing.float_index(k, c, rgb)}]"
-    if rgb:
-        body = "".join(f"  c += vec3({at(k, 0)}, {at(k, 1)}, {at(k, 2)}) * light.coeffs[{k}].xyz;\n"
-                       for k in range(K))
-    else:
-        body = "".join(f"  c += {at(k, 0)} * light.coeffs[{k}].xyz;\n" for k in range(K)) + "  c *= shade;\n"
+    body = _sum_source(K, rgb, "shade")
     return (
         "vec4 tap(ivec2 origin, vec2 p)\n{\n"
         "  int last = int(resolution) - 1;\n"

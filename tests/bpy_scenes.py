@@ -118,8 +118,7 @@ def top_view_reference(verts, tris, vertex_colors, half_size, W, H, rows_top_dow
     return c.reshape(H, W, 3), inner
 
 
-def cycles_vertex_bake(scene, obj, passes, samples, bounces=3):
-    """Cycles DIFFUSE bake (no COLOR pass: irradiance/π) of ``obj``'s vertices → (V, 3)."""
+def _cycles_for_baking(scene, samples, bounces):
     scene.render.engine = "CYCLES"
     scene.cycles.device = "CPU"
     scene.cycles.samples = samples
@@ -128,6 +127,11 @@ def cycles_vertex_bake(scene, obj, passes, samples, bounces=3):
     scene.cycles.diffuse_bounces = bounces
     scene.cycles.glossy_bounces = 0
     scene.cycles.transmission_bounces = 0
+
+
+def cycles_vertex_bake(scene, obj, passes, samples, bounces=3):
+    """Cycles DIFFUSE bake (no COLOR pass: irradiance/π) of ``obj``'s vertices → (V, 3)."""
+    _cycles_for_baking(scene, samples, bounces)
     attr = obj.data.color_attributes.new("cycles_ref", "FLOAT_COLOR", "POINT")
     obj.data.color_attributes.active_color = attr
     select_only(obj)
@@ -142,14 +146,7 @@ def cycles_image_bake(scene, obj, passes, samples, resolution, bounces=3):
     """Cycles DIFFUSE bake (no COLOR pass: irradiance/π) of ``obj`` through its active UV map into a
     ``resolution``² float image → (H, W, 3), row 0 at the bottom (Blender's pixel order), and which
     texels Cycles wrote (margin 0: the others keep the image's initial −1)."""
-    scene.render.engine = "CYCLES"
-    scene.cycles.device = "CPU"
-    scene.cycles.samples = samples
-    scene.cycles.use_denoising = False
-    scene.cycles.max_bounces = bounces
-    scene.cycles.diffuse_bounces = bounces
-    scene.cycles.glossy_bounces = 0
-    scene.cycles.transmission_bounces = 0
+    _cycles_for_baking(scene, samples, bounces)
     scene.render.bake.margin = 0
     image = bpy.data.images.new("cycles_ref", resolution, resolution, float_buffer=True)
     image.pixels.foreach_set(np.full(resolution * resolution * 4, -1.0, np.float32))

@@ -57,6 +57,14 @@ def _scene(scene, albedo):
     return plane, monkey
 
 
+def _suzanne_over_a_four_vertex_floor(scene, albedo):
+    _, monkey = _scene(scene, albedo)
+    bpy.data.objects.remove(bpy.data.objects["Grid"])
+    floor = add_mesh("plane", size=6)
+    floor.data.materials.append(monkey.data.materials[0])
+    return monkey, floor
+
+
 def _rel_rms(a, b):
     return float(np.sqrt(np.mean((a - b) ** 2)) / np.sqrt(np.mean(b ** 2)))
 
@@ -116,10 +124,7 @@ def test_coarse_four_vertex_floor_gets_bounce_nodes(scene, core, bundled_hdri, t
     floor corner before)."""
     light = _band_limited_world(scene, core, bundled_hdri, tmp_path)
     albedo = (0.8, 0.8, 0.8)
-    _, monkey = _scene(scene, albedo)
-    bpy.data.objects.remove(bpy.data.objects["Grid"])
-    floor = add_mesh("plane", size=6)
-    floor.data.materials.append(monkey.data.materials[0])
+    monkey, floor = _suzanne_over_a_four_vertex_floor(scene, albedo)
     reference = cycles_vertex_bake(scene, monkey, {"DIRECT", "INDIRECT"}, 512)
     select_only(monkey, floor)
     assert bpy.ops.prt.bake(mode="INTERREFLECTED", degree=2, samples=1024, bounces=3) == {"FINISHED"}
@@ -138,10 +143,7 @@ def test_texel_contact_shadow_on_a_four_vertex_plane_matches_cycles(scene, core,
     direct and indirect (the plane's texels gather the light Suzanne bounces, 3 bounces)."""
     light = _band_limited_world(scene, core, bundled_hdri, tmp_path)
     albedo = (0.8, 0.8, 0.8)
-    _, monkey = _scene(scene, albedo)
-    bpy.data.objects.remove(bpy.data.objects["Grid"])
-    floor = add_mesh("plane", size=6)
-    floor.data.materials.append(monkey.data.materials[0])
+    monkey, floor = _suzanne_over_a_four_vertex_floor(scene, albedo)
     passes = {"DIRECT"} if mode == "SHADOWED" else {"DIRECT", "INDIRECT"}
     reference, baked = cycles_image_bake(scene, floor, passes, 512, R)
     select_only(floor)

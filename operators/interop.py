@@ -25,6 +25,14 @@ NORMALISATION_ITEMS = [
 ]
 
 
+class OpensFileBrowser:
+    """Mixin for operators whose first step is Blender's file browser (their path properties)."""
+
+    def invoke(self, context, event):
+        context.window_manager.fileselect_add(self)
+        return {"RUNNING_MODAL"}
+
+
 def _export_arrays(obj, meta, T, depsgraph):
     """Vertices, triangles, normals and per-corner transport rows for the GAMES202 files."""
     arrays = evaluated_mesh(obj, depsgraph)
@@ -36,7 +44,7 @@ def _export_arrays(obj, meta, T, depsgraph):
     return arrays.verts, arrays.tris, arrays.normals, False, mono[arrays.tris.reshape(-1)]
 
 
-class PRT_OT_export_games202(bpy.types.Operator):
+class PRT_OT_export_games202(OpensFileBrowser, bpy.types.Operator):
     """Write light.txt, transport.txt and mesh.obj of the active baked object for the GAMES202 viewer \
 and precompute"""
 
@@ -55,10 +63,6 @@ and precompute"""
             cls.poll_message_set("Make a baked mesh the active object")
             return False
         return True
-
-    def invoke(self, context, event):
-        context.window_manager.fileselect_add(self)
-        return {"RUNNING_MODAL"}
 
     def execute(self, context):
         obj = context.active_object
@@ -92,7 +96,7 @@ def _guess_kind(path: str) -> str:
     return next((k for k, _, _ in KIND_ITEMS if k.lower()[:8] in name), "SHADOWED")
 
 
-class PRT_OT_import_games202_transport(bpy.types.Operator):
+class PRT_OT_import_games202_transport(OpensFileBrowser, bpy.types.Operator):
     """Import a GAMES202 transport.txt onto the active mesh as a PRT bake (rows follow its \
 triangles: the assignment's mesh.obj imported into Blender, or the object it was exported from)"""
 
@@ -114,10 +118,6 @@ triangles: the assignment's mesh.obj imported into Blender, or the object it was
             cls.poll_message_set("Make a local mesh the active object (e.g. the imported mesh.obj)")
             return False
         return True
-
-    def invoke(self, context, event):
-        context.window_manager.fileselect_add(self)
-        return {"RUNNING_MODAL"}
 
     def execute(self, context):
         path = bpy.path.abspath(self.filepath)
@@ -164,7 +164,7 @@ def write_imported_bake(obj, T, kind: str, path: str) -> None:
     write_transport(obj.data, T.astype(np.float32), meta)
 
 
-class PRT_OT_import_games202_light(bpy.types.Operator):
+class PRT_OT_import_games202_light(OpensFileBrowser, bpy.types.Operator):
     """Add a GAMES202 light.txt to the environment list"""
 
     bl_idname = "prt.import_games202_light"
@@ -176,10 +176,6 @@ class PRT_OT_import_games202_light(bpy.types.Operator):
     reproject: BoolProperty(name="Re-project Its Cubemap", default=True,
                             description="When the cubemap faces lie next to light.txt, project them correctly "
                                         "instead (the assignment's own projection is ~60% off)")
-
-    def invoke(self, context, event):
-        context.window_manager.fileselect_add(self)
-        return {"RUNNING_MODAL"}
 
     def execute(self, context):
         path = bpy.path.abspath(self.filepath)
@@ -210,7 +206,7 @@ class PRT_OT_import_games202_light(bpy.types.Operator):
         return {"FINISHED"}
 
 
-class PRT_OT_import_cubemap_world(bpy.types.Operator):
+class PRT_OT_import_cubemap_world(OpensFileBrowser, bpy.types.Operator):
     """Make a World from a cubemap folder (posx … negz): resampled to an equirect image packed in the \
 file, so Eevee and Cycles see the same light; also projects it"""
 
@@ -220,10 +216,6 @@ file, so Eevee and Cycles see the same light; also projects it"""
 
     directory: StringProperty(name="Folder", subtype="DIR_PATH",
                               description="Folder with the six faces posx, negx, posy, negy, posz, negz")
-
-    def invoke(self, context, event):
-        context.window_manager.fileselect_add(self)
-        return {"RUNNING_MODAL"}
 
     def execute(self, context):
         folder = bpy.path.abspath(self.directory)

@@ -252,6 +252,7 @@ class PRT_PT_export(_PRTPanel, bpy.types.Panel):
     def draw(self, context):
         col = self.layout.column()
         col.operator("prt.export_games202", icon="EXPORT")
+        col.operator("prt.export_texels", icon="EXPORT")
         col.operator("prt.import_games202_light", icon="IMPORT")
         col.operator("prt.import_games202_transport", icon="IMPORT")
         col.operator("prt.import_cubemap_world", icon="WORLD_DATA")

@@ -3,7 +3,8 @@
 Scenes (built in bpy, baked with the core on world-space arrays):
   convex  — a UV sphere alone (white sky): no occlusion, every sampler is exact;
   suzanne — Suzanne (subdivision 1) on a plane, lit by Blender's bundled forest.exr (L = 2);
-  cavity  — a spherical bowl, albedo 0.9 (white sky): deep occlusion and many bounces.
+  cavity  — a spherical bowl, albedo 0.9 (white sky): deep occlusion and many bounces;
+  floor   — a 4-vertex floor baked per texel under Suzanne (scripts/study_texels.py).
 
 Error = relative RMS of the per-vertex shading against a converged reference: the QMC
 bake at 65,536 samples (its own noise, from two seeds, is printed in the table).
@@ -25,6 +26,7 @@ USER_DIR = devext.isolate_user_resources()
 
 import bpy  # noqa: E402
 import numpy as np  # noqa: E402
+import study_texels  # noqa: E402
 from bpy_scenes import add_mesh, cycles_vertex_bake, image_world, smooth_suzanne, world_triangles  # noqa: E402
 from meshes import uv_sphere  # noqa: E402
 
@@ -304,6 +306,10 @@ def main(argv=None):
     budget_sweep(scenes, rows, lines)
     cyc = cycles_sweep(scene, monkey, plane, rows, lines, spp)
     plots(out, curves, degrees, bounces, cyc)
+    mv, mt, _ = world_triangles([monkey])
+    texel_curves = study_texels.texel_sweep(mv[mt], scenes["suzanne"][2][:9], rows, lines, args.quick)
+    study_texels.plot(out, texel_curves)
+    lines += ["", "![texels](texels_error_vs_time.png)"]
     lines += ["", "![samples](samples_error_vs_time.png)", "", "![degree, bounces, Cycles](degree_bounces_cycles.png)",
               "", f"Study time: {time.perf_counter() - t0:.0f} s."]
     (out / "study.md").write_text("\n".join(lines) + "\n")

@@ -130,7 +130,7 @@ def test_eevee_render_of_a_flat_cube_shows_its_corner_bake(scene, mods, bundled_
     assert err < 1.5e-3
 
 
-def _texel_scene(scene, mods, hdri, degree=2, resolution=32, nearest=False):
+def _texel_scene(scene, mods, hdri, degree=2, resolution=32, nearest=False, mode="SHADOWED"):
     """A plane baked per texel (shadowed by a sphere), PRT shading assigned, the light turned; →
     the plane, its CPU reference colour at world (x, y), and a mask off the sphere's footprint."""
     image_world(scene, hdri)
@@ -140,7 +140,7 @@ def _texel_scene(scene, mods, hdri, degree=2, resolution=32, nearest=False):
     bpy.ops.object.shade_smooth()
     plane = add_mesh("plane", size=3)
     select_only(plane)
-    assert bpy.ops.prt.bake(mode="SHADOWED", degree=degree, samples=64, target="TEXELS",
+    assert bpy.ops.prt.bake(mode=mode, degree=degree, samples=64, target="TEXELS",
                             resolution=resolution) == {"FINISHED"}
     assert bpy.ops.prt.assign_shading() == {"FINISHED"}
     if nearest:
@@ -155,10 +155,32 @@ def _texel_scene(scene, mods, hdri, degree=2, resolution=32, nearest=False):
 
     def reference(x, y):
         uv = np.column_stack([x / 3 + 0.5, y / 3 + 0.5])
-        t = texels.sample(T.reshape(resolution, resolution, -1), uv, nearest)
-        return mods.shading.shade(t, light, (0.8, 0.8, 0.8)) * 0.8
+        t = texels.sample(T.reshape(resolution, resolution, -1), uv, nearest).reshape(-1, *T.shape[2:])
+        return mods.shading.shade(t, light, None if meta["rgb"] else (0.8, 0.8, 0.8)) * 0.8
 
     return plane, reference
+
+
+def test_texel_bake_of_degree_4_rgb_renders_in_eevee_with_one_sampler(scene, mods, bundled_hdri, tmp_path):
+    """Degree 4 RGB (interreflected) is 75 floats + validity: 19 atlas tiles, 19 Image Texture
+    nodes of one image — one texture sampler, within Eevee's budget — and the render matches the
+    CPU reference (tiles set to Closest, as above)."""
+    _, reference = _texel_scene(scene, mods, bundled_hdri("forest"), degree=4, nearest=True, mode="INTERREFLECTED")
+    source = bpy.data.node_groups["PRT Texels Plane"]
+    tiles = [n for n in source.nodes if n.bl_idname == "ShaderNodeTexImage"]
+    assert len(tiles) == 19 and len({n.image.name for n in tiles}) == 1
+    s, res = 1.4, 48
+    _top_camera(scene, s, res)
+    scene.render.engine = "BLENDER_EEVEE" if bpy.app.version >= (5, 0, 0) else "BLENDER_EEVEE_NEXT"
+    scene.eevee.taa_render_samples = 1
+    scene.render.filter_size = 0.0
+    px = _render(scene, tmp_path / "rgb4.exr")
+    x, y = _pixel_world(s, res)
+    off_sphere = np.hypot(x - 0.3, y + 0.2) > 0.5
+    ref = reference(x[off_sphere], y[off_sphere])
+    err = np.abs(px[..., :3][off_sphere] - ref) / np.abs(ref).max()
+    print(f"Eevee degree 4 RGB texels: max relative error {err.max():.2e}")
+    assert err.max() < 1.5e-3  # half-float output
 
 
 def _pixel_world(s, res):

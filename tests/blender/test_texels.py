@@ -333,3 +333,27 @@ def test_store_in_auto_gives_the_coarse_floor_texels_and_suzanne_vertices(scene,
     assert _white(T).min() < 0.8  # Suzanne's shadow on the floor's texels
     assert ops.read_transport(monkey)[1]["domain"] == "CORNER"  # flat Suzanne: per face corner
     assert "prt_bake" not in plane.data and "prt_texel_bake" not in monkey.data
+
+
+def test_texel_bakes_export_as_exr_with_their_layout(scene, ops, texels, tmp_path):
+    import json
+
+    import OpenImageIO as oiio
+
+    uniform_world(scene)
+    plane = add_mesh("plane", size=2.0)
+    add_mesh("cube", size=0.5, location=(0, 0, 0.6))
+    select_only(plane)
+    assert bpy.ops.prt.bake(mode="SHADOWED", degree=3, samples=32, target="TEXELS", resolution=20) == {"FINISHED"}
+    assert bpy.ops.prt.export_texels(directory=str(tmp_path)) == {"FINISHED"}
+    inp = oiio.ImageInput.open(str(tmp_path / "Plane.exr"))
+    spec = inp.spec()
+    data = np.asarray(inp.read_image(0, 0, 0, 4, oiio.FLOAT))[::-1]  # back to Blender's bottom-up rows
+    inp.close()
+    meta = json.loads(spec.getattribute("prt:meta"))
+    assert spec.getattribute("prt:layout") == "float4-atlas-v1" and spec.getattribute("prt:resolution") == 20
+    atlas = texels.Atlas(20, 20, texels.stream_floats(16, False))
+    assert spec.getattribute("prt:tiles") == "{}x{}".format(*atlas.grid) and meta["degree"] == 3
+    values = atlas.unpack(data)  # a reader with the documented layout gets the bake back
+    T, valid, _ = ops.read_texel_transport(plane)
+    assert np.array_equal(values[..., :-1].reshape(20, 20, 16), T) and np.array_equal(values[..., -1] > 0.5, valid)

@@ -52,7 +52,7 @@ def texel_sweep(occluders, light, rows_out, lines, quick: bool = False):
     lines += ["", "## Per texel: resolution × samples (a 4-vertex floor under Suzanne, forest, shadowed, L = 2)", "",
               f"Reference: {R_ref}² texels at {S_ref:,} samples. Error at the reference's texel centres "
               "(noise and resolution together); time includes placement and completion.", "",
-              "| resolution | samples | points | seconds | error |", "|---|---|---|---|---|"]
+              "| resolution | samples | texels | seconds | error |", "|---|---|---|---|---|"]
     curves = {}
     for R in resolutions:
         for S in samples:

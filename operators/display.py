@@ -121,7 +121,9 @@ def assign(obj, reports: list) -> bool:
     for slot in obj.material_slots:
         original = slot.material
         if is_prt_copy(original):
-            continue  # already a PRT copy
+            if not _shows(original, group, source):  # a copy of another object's bake, assigned here
+                _repoint(slot, group, source)
+            continue
         if original is None:
             copy = bpy.data.materials.new(f"PRT Display {obj.name}")
         else:
@@ -140,15 +142,48 @@ def rewire(obj, reports: list) -> int:
         return 0
     group, source = _groups_for(obj, reports)
     for mat in copies:
-        node = mat.node_tree.nodes.get(NODE_NAME) if mat.node_tree else None
-        if node is not None and node.node_tree is not group:
-            node.node_tree = group
-            _link_albedo(mat.node_tree, node)
-        if node is not None and source is not None:
-            _link_source(mat.node_tree, node, source)
-        elif node is not None and mat.node_tree.nodes.get(SOURCE_NODE_NAME) is not None:
-            mat.node_tree.nodes.remove(mat.node_tree.nodes[SOURCE_NODE_NAME])  # now shows the vertex bake
+        _point(mat, group, source)
     return len(copies)
+
+
+def _shows(mat, group, source) -> bool:
+    """Is PRT copy ``mat`` wired to this layout group and texel source (None: a vertex bake)?"""
+    nodes = mat.node_tree.nodes if mat.node_tree else {}
+    node, src = nodes.get(NODE_NAME), nodes.get(SOURCE_NODE_NAME)
+    return (node is not None and node.node_tree is group
+            and (src.node_tree is source if src is not None else source is None))
+
+
+def _point(mat, group, source) -> None:
+    """Re-point PRT copy ``mat`` at ``group`` and ``source`` in place."""
+    node = mat.node_tree.nodes.get(NODE_NAME) if mat.node_tree else None
+    if node is None:
+        return
+    if node.node_tree is not group:
+        node.node_tree = group
+        _link_albedo(mat.node_tree, node)
+    if source is not None:
+        _link_source(mat.node_tree, node, source)
+    elif mat.node_tree.nodes.get(SOURCE_NODE_NAME) is not None:
+        mat.node_tree.nodes.remove(mat.node_tree.nodes[SOURCE_NODE_NAME])  # now shows a vertex bake
+
+
+def _repoint(slot, group, source) -> None:
+    """A PRT copy that shows another bake: re-pointed when only this slot uses it, else this slot
+    gets its own copy of the user's original (the other objects keep theirs)."""
+    mat = slot.material
+    if mat.users <= 1:
+        _point(mat, group, source)
+        return
+    original = original_of(mat)
+    copy = original.copy() if original is not None else bpy.data.materials.new("PRT Display")
+    copy.name = f"{original.name} PRT" if original is not None else copy.name
+    mark_copy(copy, original)
+    for key in (APPENDED_KEY,):
+        if key in mat:
+            copy[key] = mat[key]
+    _wire(copy, group, source)
+    slot.material = copy
 
 
 def remove(obj) -> bool:

@@ -8,6 +8,7 @@ from ..operators.display import in_use
 from ..operators.freshness import stale_reasons
 from ..operators.properties import settings_of
 from ..operators.scene_data import mesh_users, shared_mesh_message, topology_modifiers
+from ..operators.texel_target import read_meta as read_texel_meta
 from ..prt_addon.bake_meta import BakeMetaError
 from ..shaders import viewport
 from . import presets
@@ -85,20 +86,20 @@ def _selection_problems(layout, context, bake) -> None:
 
 def _bake_info(layout, context, obj) -> None:
     try:
-        meta = read_meta(obj.data)
+        metas = [m for m in (read_meta(obj.data), read_texel_meta(obj.data)) if m is not None]
     except BakeMetaError as exc:
         layout.label(text=str(exc), icon="ERROR")
         return
-    if meta is None:
-        return
-    box = layout.box()
-    box.label(text=f"{meta.mode.title()}, lighting detail {meta.degree}, {meta.samples} samples, "
-                   f"stored per {'face corner' if meta.domain == 'CORNER' else 'vertex'}")
-    box.label(text=f"{meta.rays:,} rays, {meta.seconds:.2f} s, {meta.bounces} bounce(s)")
-    if meta.error_estimate >= 0:
-        box.label(text=f"measured noise ≈ {100 * meta.error_estimate:.2g}% of the brightness")
-    for reason in stale(obj, meta, context):
-        box.label(text=f"Bake is out of date: {reason}", icon="ERROR")
+    for meta in metas:
+        box = layout.box()
+        where = {"CORNER": "per face corner", "POINT": "per vertex"}.get(
+            meta.domain, f"in {meta.resolution}² texels (UV map '{meta.uv_map}')")
+        box.label(text=f"{meta.mode.title()}, lighting detail {meta.degree}, {meta.samples} samples, stored {where}")
+        box.label(text=f"{meta.rays:,} rays, {meta.seconds:.2f} s, {meta.bounces} bounce(s)")
+        if meta.error_estimate >= 0:
+            box.label(text=f"measured noise ≈ {100 * meta.error_estimate:.2g}% of the brightness")
+        for reason in stale(obj, meta, context):
+            box.label(text=f"Bake is out of date: {reason}", icon="ERROR")
 
 
 def stale(obj, meta, context) -> list:

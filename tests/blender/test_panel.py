@@ -127,6 +127,7 @@ def test_every_panel_operator_runs_headless(demo, tmp_path, addon):
         "prt.assign_shading": {},
         "prt.remove_shading": {},
         "prt.export_games202": dict(directory=str(tmp_path)),
+        "prt.export_texels": dict(directory=str(tmp_path)),
         "prt.import_games202_light": dict(filepath=str(tmp_path / "light.txt")),
         "prt.import_games202_transport": dict(filepath=str(tmp_path / "transport.txt")),
         "prt.clear_bake": {},
@@ -134,9 +135,14 @@ def test_every_panel_operator_runs_headless(demo, tmp_path, addon):
     }
     order = ["prt.project_world", "prt.predict", "prt.bake", "prt.assign_shading", "prt.remove_shading",
              "prt.export_games202", "prt.import_games202_light"]
+    first = {  # what an operator needs done before it can run
+        "prt.export_texels": lambda: bpy.ops.prt.bake(mode="SHADOWED", samples=8, target="TEXELS", resolution=8),
+    }
     for idname in order + [o for o in ops if o not in order and o not in ("prt.clear_bake",)]:
         mod, name = idname.split(".")
         op = getattr(getattr(bpy.ops, mod), name)
+        if idname in first:
+            assert first[idname]() == {"FINISHED"}
         kwargs = calls.get(idname)
         if kwargs is None:
             if idname == "prt.project_cubemap" or idname == "prt.import_cubemap_world":

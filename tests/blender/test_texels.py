@@ -357,3 +357,59 @@ def test_texel_bakes_export_as_exr_with_their_layout(scene, ops, texels, tmp_pat
     values = atlas.unpack(data)  # a reader with the documented layout gets the bake back
     T, valid, _ = ops.read_texel_transport(plane)
     assert np.array_equal(values[..., :-1].reshape(20, 20, 16), T) and np.array_equal(values[..., -1] > 0.5, valid)
+
+
+def test_the_active_object_panel_describes_a_texel_bake_and_when_it_is_out_of_date(scene, addon):
+    class Layout:
+        def __init__(self, log):
+            self.log = log
+
+        def box(self):
+            return self
+
+        def label(self, text="", icon="NONE"):
+            self.log.append(text)
+
+    uniform_world(scene)
+    plane = add_mesh("plane", size=2.0)
+    cube = add_mesh("cube", size=0.5, location=(0, 0, 0.6))
+    select_only(plane)
+    assert bpy.ops.prt.bake(mode="SHADOWED", degree=2, samples=16, target="TEXELS", resolution=16) == {"FINISHED"}
+    panels = addon.sub("panels")
+    log = []
+    panels._bake_info(Layout(log), bpy.context, plane)
+    assert any("stored in 16² texels (UV map 'UVMap')" in t for t in log)
+    assert not any("out of date" in t for t in log)
+    cube.location.z += 0.3  # what shadows it moved
+    bpy.context.view_layer.update()
+    log.clear()
+    panels._bake_info(Layout(log), bpy.context, plane)
+    assert any("out of date" in t for t in log)
+
+
+def test_a_prt_copy_assigned_to_another_object_is_repointed_at_that_objects_bake(scene):
+    """The demo's bug: a floor given another object's PRT material copy stayed on that object's
+    bake (black, or the wrong image). Now Use PRT in Renders gives it its own copy (the first
+    object keeps its own), or re-points a copy only it uses."""
+    uniform_world(scene)
+    a = add_mesh("plane", size=2.0, location=(-3, 0, 0))
+    b = add_mesh("plane", size=2.0, location=(3, 0, 0))
+    paint = bpy.data.materials.new("Paint")
+    a.data.materials.append(paint)
+    for obj in (a, b):
+        select_only(obj)
+        assert bpy.ops.prt.bake(mode="UNSHADOWED", target="TEXELS", resolution=8) == {"FINISHED"}
+    select_only(a)
+    assert bpy.ops.prt.assign_shading() == {"FINISHED"}
+    copy = a.material_slots[0].material
+    b.data.materials.append(copy)  # the user drags A's PRT copy onto B
+    select_only(b)
+    assert bpy.ops.prt.assign_shading() == {"FINISHED"}
+    mine = b.material_slots[0].material
+    assert mine is not copy and mine.node_tree.nodes["PRT Texels"].node_tree.name == "PRT Texels Plane.001"
+    assert copy.node_tree.nodes["PRT Texels"].node_tree.name == "PRT Texels Plane"  # A's is untouched
+    b.material_slots[0].material = copy  # now only B uses A's old copy
+    a.material_slots[0].material = paint
+    assert bpy.ops.prt.assign_shading() == {"FINISHED"}
+    assert b.material_slots[0].material is copy
+    assert copy.node_tree.nodes["PRT Texels"].node_tree.name == "PRT Texels Plane.001"

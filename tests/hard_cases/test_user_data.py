@@ -148,10 +148,11 @@ def test_h45_file_opened_without_the_addon_still_holds_the_originals(scene, tmp_
 
 def test_h46_every_operator_that_changes_user_data_is_undoable(addon):
     """H46: every PRT operator that changes the user's data registers an undo step (``'UNDO'``);
-    the ones that do not change it (prediction, GAMES202 export, cancelling a running bake, which
+    the ones that do not change it (prediction, GAMES202 and texel exports, cancelling a running bake, which
     only asks the bake to stop, saving a bake preset, which writes a preset file) need none.
     (Undo itself cannot be driven headless here: ``ed.undo`` has no undo stack in background.)"""
-    read_only = {"PRT_OT_predict", "PRT_OT_export_games202", "PRT_OT_cancel_bake", "PRT_OT_bake_preset_add"}
+    read_only = {"PRT_OT_predict", "PRT_OT_export_games202", "PRT_OT_export_texels", "PRT_OT_cancel_bake",
+                 "PRT_OT_bake_preset_add"}
     ops = [c for name in dir(bpy.types) if name.startswith("PRT_OT_") for c in [getattr(bpy.types, name)]]
     assert len(ops) >= 11  # bake, predict, clear, assign, restore ×2, project ×2, interop ×3
     for cls in ops:

@@ -135,9 +135,9 @@ def test_coarse_four_vertex_floor_gets_bounce_nodes(scene, core, bundled_hdri, t
     assert err <= 0.03  # as above; measured 1.49% (README)
 
 
-@pytest.mark.parametrize("mode, R, samples", [("SHADOWED", 256, 1024), ("INTERREFLECTED", 128, 512)])
+@pytest.mark.parametrize("mode, R, samples, spp", [("SHADOWED", 256, 512, 256), ("INTERREFLECTED", 128, 512, 512)])
 def test_texel_contact_shadow_on_a_four_vertex_plane_matches_cycles(scene, core, bundled_hdri, tmp_path, mode, R,
-                                                                     samples):
+                                                                     samples, spp):
     """Per texel, a 4-vertex plane shows Suzanne's shadow (per vertex it cannot): its texels agree
     with Cycles' DIFFUSE bake of the plane to an image of the same resolution — direct light, or
     direct and indirect (the plane's texels gather the light Suzanne bounces, 3 bounces)."""
@@ -145,7 +145,7 @@ def test_texel_contact_shadow_on_a_four_vertex_plane_matches_cycles(scene, core,
     albedo = (0.8, 0.8, 0.8)
     monkey, floor = _suzanne_over_a_four_vertex_floor(scene, albedo)
     passes = {"DIRECT"} if mode == "SHADOWED" else {"DIRECT", "INDIRECT"}
-    reference, baked = cycles_image_bake(scene, floor, passes, 512, R)
+    reference, baked = cycles_image_bake(scene, floor, passes, spp, R)
     select_only(floor)
     assert bpy.ops.prt.bake(mode=mode, degree=2, samples=samples, bounces=3, target="TEXELS",
                             resolution=R) == {"FINISHED"}
@@ -160,6 +160,6 @@ def test_texel_contact_shadow_on_a_four_vertex_plane_matches_cycles(scene, core,
     print(f"texel plane ({mode.lower()}) vs Cycles image bake: relative RMS {err:.4f} "
           f"(darkest Cycles texel {shadow:.3f})")
     assert shadow < 0.8 * reference[both].mean()  # the contact shadow is there to be compared
-    # both estimators' noise (Cycles 512 spp ≈ 1.3% per texel, ours ≈ 0.3%) and, interreflected,
-    # Suzanne's bounce light interpolated across her bounce nodes; measured 0.77% / see README
+    # both estimators' noise (Cycles at 256–512 spp, ≈ 1–2% per texel; ours ≈ 0.4%) and,
+    # interreflected, Suzanne's bounce light interpolated across her bounce nodes (README)
     assert err <= 0.03

@@ -195,7 +195,7 @@ def test_a_subdivision_surface_mesh_bakes_per_texel_without_applying_it(scene, o
     bpy.ops.object.shade_smooth()
     base = len(monkey.data.vertices)
     select_only(monkey)
-    assert bpy.ops.prt.bake(mode="SHADOWED", degree=2, samples=256, target="TEXELS", resolution=512) == {"FINISHED"}
+    assert bpy.ops.prt.bake(mode="SHADOWED", degree=2, samples=128, target="TEXELS", resolution=512) == {"FINISHED"}
     assert len(monkey.modifiers) == 1 and len(monkey.data.vertices) == base
     assert not any(a.name.startswith("_prt_") for a in monkey.data.attributes)
     T, valid, _ = ops.read_texel_transport(monkey)
@@ -206,7 +206,7 @@ def test_a_subdivision_surface_mesh_bakes_per_texel_without_applying_it(scene, o
     monkey.hide_render = True  # the copy alone (the same surface) shadows itself
     monkey.hide_set(True)
     select_only(applied)
-    assert bpy.ops.prt.bake(mode="SHADOWED", degree=2, samples=256) == {"FINISHED"}
+    assert bpy.ops.prt.bake(mode="SHADOWED", degree=2, samples=512) == {"FINISHED"}
     Tv, meta = ops.read_transport(applied)
     me = applied.data
     uv = np.empty(len(me.loops) * 2, np.float32)
@@ -224,7 +224,7 @@ def test_a_subdivision_surface_mesh_bakes_per_texel_without_applying_it(scene, o
     texel, vertex = texel[fine], vertex[fine]
     err = np.sqrt(np.mean((texel - vertex) ** 2)) / np.sqrt(np.mean(vertex ** 2))
     print(f"texels at the vertices vs the per-vertex bake: relative RMS {err:.4f}")
-    # noise of both bakes (512 rays: ≈ 0.5% each) and the texel size (≈ 4 mm: creases and the
+    # noise of both bakes (128 and 512 rays: ≈ 0.9% and 0.5%) and the texel size (≈ 4 mm: creases and the
     # eyes' contact shadows change across a few texels)
     assert err <= 0.03
 

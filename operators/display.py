@@ -16,7 +16,7 @@ from .attributes import read_meta
 from .compat import ensure_node_tree
 from .light import apply_light
 from .originals import is_prt_copy, mark_copy, original_of
-from .texel_target import IMAGE_KEY, shows_texels
+from .texel_target import IMAGE_KEY, shown_meta, shows_texels, storage_text
 from .texel_target import META_KEY as TEXEL_META_KEY
 from .texel_target import read_meta as read_texel_meta
 
@@ -299,16 +299,15 @@ class PRT_OT_copy_bake_log(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        obj = context.active_object
-        return obj is not None and obj.type == "MESH" and obj.data.get("prt_bake") is not None
+        return context.active_object is not None and is_baked_any(context.active_object)
 
     def execute(self, context):
         obj = context.active_object
-        meta = read_meta(obj.data)
+        meta = shown_meta(obj)
         text = bpy.data.texts.get(f"PRT Bake log {obj.name}") or bpy.data.texts.new(f"PRT Bake log {obj.name}")
         text.from_string("\n".join([
             f"{obj.name}: {meta.mode.lower()} bake, degree {meta.degree}, {meta.samples} samples, {meta.bounces} "
-            f"bounce(s), stored per {'face corner' if meta.domain == 'CORNER' else 'vertex'}",
+            f"bounce(s), stored {storage_text(meta)}",
             f"{meta.rays:,} rays in {meta.seconds:.2f} s on {meta.baked_at}; measured noise "
             + (f"{100 * meta.error_estimate:.2g}%" if meta.error_estimate >= 0 else "not measured"),
             "", meta.plan or "(no plan stored)"]) + "\n")

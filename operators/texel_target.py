@@ -218,6 +218,21 @@ def shows_texels(obj) -> bool:
     return vertex is None or texel.baked_at >= vertex.baked_at
 
 
+def shown_meta(obj):
+    """The metadata of the bake ``obj`` shows (its texel bake when that is the newer), or None."""
+    from .attributes import read_meta as read_vertex_meta
+
+    if obj is None or obj.type != "MESH":
+        return None
+    return read_meta(obj.data) if shows_texels(obj) else read_vertex_meta(obj.data)
+
+
+def storage_text(meta) -> str:
+    """Where a bake is stored, in words: "per vertex", "in 256² texels (UV map 'UVMap')"."""
+    return {"CORNER": "per face corner", "POINT": "per vertex"}.get(
+        meta.domain, f"in {meta.resolution}² texels (UV map '{meta.uv_map}')")
+
+
 def read_texel_transport(obj):
     """An object's texel bake: ``(T, valid, meta)`` — T (H, W, K) float32 mono or (H, W, K, 3) RGB,
     row 0 at the image's bottom (texel ``(r, c)`` at UV ``((c + 0.5)/W, (r + 0.5)/H)``); ``valid``

@@ -9,6 +9,7 @@ from ..operators.freshness import stale_reasons
 from ..operators.properties import settings_of
 from ..operators.scene_data import mesh_users, shared_mesh_message, topology_modifiers
 from ..operators.texel_target import read_meta as read_texel_meta
+from ..operators.texel_target import shown_meta, storage_text
 from ..prt_addon.bake_meta import BakeMetaError
 from ..shaders import viewport
 from . import presets
@@ -92,9 +93,8 @@ def _bake_info(layout, context, obj) -> None:
         return
     for meta in metas:
         box = layout.box()
-        where = {"CORNER": "per face corner", "POINT": "per vertex"}.get(
-            meta.domain, f"in {meta.resolution}² texels (UV map '{meta.uv_map}')")
-        box.label(text=f"{meta.mode.title()}, lighting detail {meta.degree}, {meta.samples} samples, stored {where}")
+        box.label(text=f"{meta.mode.title()}, lighting detail {meta.degree}, {meta.samples} samples, "
+                       f"stored {storage_text(meta)}")
         box.label(text=f"{meta.rays:,} rays, {meta.seconds:.2f} s, {meta.bounces} bounce(s)")
         if meta.error_estimate >= 0:
             box.label(text=f"measured noise ≈ {100 * meta.error_estimate:.2g}% of the brightness")
@@ -208,9 +208,8 @@ class PRT_PT_bake_log(_PRTPanel, bpy.types.Panel):
     bl_options = {"DEFAULT_CLOSED"}
 
     def draw(self, context):
-        obj = context.active_object
         try:
-            meta = read_meta(obj.data) if obj is not None and obj.type == "MESH" else None
+            meta = shown_meta(context.active_object)
         except BakeMetaError:
             meta = None
         if meta is None:

@@ -413,3 +413,14 @@ def test_a_prt_copy_assigned_to_another_object_is_repointed_at_that_objects_bake
     assert bpy.ops.prt.assign_shading() == {"FINISHED"}
     assert b.material_slots[0].material is copy
     assert copy.node_tree.nodes["PRT Texels"].node_tree.name == "PRT Texels Plane.001"
+
+
+def test_the_last_bake_log_shows_the_texel_bake_and_copies_it_to_text(scene):
+    uniform_world(scene)
+    plane = add_mesh("plane", size=2.0)
+    add_mesh("cube", size=0.5, location=(0, 0, 0.6))
+    select_only(plane)
+    assert bpy.ops.prt.bake(mode="SHADOWED", degree=2, samples=16, target="TEXELS", resolution=16) == {"FINISHED"}
+    assert bpy.ops.prt.copy_bake_log() == {"FINISHED"}
+    text = bpy.data.texts["PRT Bake log Plane"].as_string()
+    assert "stored in 16² texels (UV map 'UVMap')" in text and "Plane:" in text

@@ -68,8 +68,8 @@ def main():
     raw_rate, bake_rate = len(dirs) / t_raw, res.rays / t_bake
     print(f"[1] {len(dirs):,} rays: raw embreex {raw_rate / 1e6:.2f} M rays/s, texel bake {bake_rate / 1e6:.2f} "
           f"M rays/s, ratio {bake_rate / raw_rate:.3f} (target ≥ 0.85)")
-    faces = np.concatenate([inputs.face_normals, np.cross(mv[mt][:, 1] - mv[mt][:, 0], mv[mt][:, 2] - mv[mt][:, 0])])
-    t_probe, _ = timed(lambda: texels.backfacing(inputs.tracer(), faces, inputs.origins[rows], inputs.normals[rows]))
+    t_probe, _ = timed(lambda: texels.backfacing(inputs.tracer(), inputs.scene_face_normals(), inputs.origins[rows],
+                                                 inputs.normals[rows]))
 
     def complete():
         flat, known = texels.resolve(res.transport[rows], pts)

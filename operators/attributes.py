@@ -98,10 +98,11 @@ def set_color_roles(mesh, roles) -> None:
         mesh.attributes.default_color_name = default
 
 
-def read_meta(mesh) -> BakeMeta | None:
-    """The checked metadata of ``mesh``'s bake, None if it has none; raises
-    :class:`BakeMetaError` for metadata this version cannot read."""
-    prop = mesh.get(META_KEY)
+def read_meta(mesh, key: str = META_KEY) -> BakeMeta | None:
+    """The checked metadata of ``mesh``'s bake (its vertex bake; ``key``: another ID property of
+    the same schema, e.g. the texel bake's), None if it has none; raises :class:`BakeMetaError`
+    for metadata this version cannot read."""
+    prop = mesh.get(key)
     if prop is None:
         return None
     data = prop.to_dict() if hasattr(prop, "to_dict") else dict(prop)

@@ -155,8 +155,7 @@ def check_receivers(context, meshes, cfg: BakeSettings, texel_names=None) -> lis
         if shared:
             fixes.append((make_single_user, o))
         if o.name in texel_names:  # the image follows the evaluated mesh: modifiers stay, attributes untouched
-            texel_target.check_target(o, cfg, texels.stream_floats(sh.sh_count(cfg.degree),
-                                                                   cfg.mode == "INTERREFLECTED"))
+            texel_target.check_target(o, cfg, cfg.degree)
             continue
         evaluated = len(o.evaluated_get(depsgraph).data.vertices)
         if evaluated != len(o.data.vertices):
@@ -317,8 +316,7 @@ def plan_job(job: BakeJob, cfg: BakeSettings, params: dict, light=None) -> dict:
             check_writable(obj.data, packing.attribute_names(sh.sh_count(updated["degree"]),
                                                              params["mode"] == "INTERREFLECTED"))
         else:
-            texel_target.check_target(obj, cfg, texels.stream_floats(sh.sh_count(updated["degree"]),
-                                                                     params["mode"] == "INTERREFLECTED"))
+            texel_target.check_target(obj, cfg, updated["degree"])
     return updated
 
 

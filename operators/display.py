@@ -16,8 +16,7 @@ from .attributes import read_meta
 from .compat import ensure_node_tree
 from .light import apply_light
 from .originals import is_prt_copy, mark_copy, original_of
-from .texel_target import IMAGE_KEY, shown_meta, shows_texels, storage_text
-from .texel_target import META_KEY as TEXEL_META_KEY
+from .texel_target import IMAGE_KEY, is_baked_any, shown_meta, shows_texels, storage_text
 from .texel_target import read_meta as read_texel_meta
 
 NODE_NAME = "PRT Shading"
@@ -71,11 +70,6 @@ def _wire(material, group, source=None) -> None:
         _link_source(tree, node, source)
 
 
-def is_baked_any(obj) -> bool:
-    """Does ``obj`` hold a vertex or a texel bake?"""
-    return obj.type == "MESH" and (obj.data.get("prt_bake") is not None or obj.data.get(TEXEL_META_KEY) is not None)
-
-
 def _groups_for(obj, reports) -> tuple:
     """``(layout group, texel source group or None)`` of the bake ``obj`` shows."""
     if shows_texels(obj):
@@ -122,17 +116,22 @@ def assign(obj, reports: list) -> bool:
         original = slot.material
         if is_prt_copy(original):
             if not _shows(original, group, source):  # a copy of another object's bake, assigned here
-                _repoint(slot, group, source)
+                _repoint(obj, slot, group, source)
             continue
-        if original is None:
-            copy = bpy.data.materials.new(f"PRT Display {obj.name}")
-        else:
-            copy = original.copy()
-            copy.name = f"{original.name} PRT"
-        mark_copy(copy, original)
-        _wire(copy, group, source)
-        slot.material = copy
+        slot.material = _wired_copy(obj, original, group, source)
     return True
+
+
+def _wired_copy(obj, original, group, source):
+    """A PRT copy of the user's ``original`` (a new material for an empty slot), wired."""
+    if original is None:
+        copy = bpy.data.materials.new(f"PRT Display {obj.name}")
+    else:
+        copy = original.copy()
+        copy.name = f"{original.name} PRT"
+    mark_copy(copy, original)
+    _wire(copy, group, source)
+    return copy
 
 
 def rewire(obj, reports: list) -> int:
@@ -168,21 +167,16 @@ def _point(mat, group, source) -> None:
         mat.node_tree.nodes.remove(mat.node_tree.nodes[SOURCE_NODE_NAME])  # now shows a vertex bake
 
 
-def _repoint(slot, group, source) -> None:
+def _repoint(obj, slot, group, source) -> None:
     """A PRT copy that shows another bake: re-pointed when only this slot uses it, else this slot
     gets its own copy of the user's original (the other objects keep theirs)."""
     mat = slot.material
     if mat.users <= 1:
         _point(mat, group, source)
         return
-    original = original_of(mat)
-    copy = original.copy() if original is not None else bpy.data.materials.new("PRT Display")
-    copy.name = f"{original.name} PRT" if original is not None else copy.name
-    mark_copy(copy, original)
-    for key in (APPENDED_KEY,):
-        if key in mat:
-            copy[key] = mat[key]
-    _wire(copy, group, source)
+    copy = _wired_copy(obj, original_of(mat), group, source)
+    if APPENDED_KEY in mat:
+        copy[APPENDED_KEY] = mat[APPENDED_KEY]
     slot.material = copy
 
 

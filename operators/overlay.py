@@ -24,7 +24,7 @@ from . import albedo as albedo_mod
 from .attributes import META_KEY, meta_problem, read_meta, renew_copied_bake_ids
 from .redraw import tag_redraw  # noqa: F401  (part of this module's interface)
 from .scene_data import read_local
-from .texel_target import IMAGE_KEY, shows_texels
+from .texel_target import IMAGE_KEY, is_baked_any, shows_texels
 from .texel_target import META_KEY as TEXEL_META_KEY
 from .texel_target import read_meta as read_texel_meta
 
@@ -116,7 +116,7 @@ def _describe_texels(obj_eval, scene):
     meta = read_texel_meta(original.data)
     image = original.data.get(IMAGE_KEY)
     key = (meta.bake_id, image.name, len(obj_eval.data.polygons), _material_key(original))
-    return meta.degree, meta.rgb, (meta.uv_map, image), "TEXEL", "", key, _deforms(original, scene)
+    return meta.degree, meta.rgb, (meta.uv_map, image, meta.resolution), "TEXEL", "", key, _deforms(original, scene)
 
 
 def _material_key(obj) -> tuple:
@@ -183,11 +183,10 @@ def draw_item(obj_eval, scene):
     if domain == "TEXEL":
         import gpu
 
-        uv_map, image = names
+        uv_map, image, resolution = names
         return viewport.DrawItem(identity, original.name, key, obj_eval.matrix_world, degree, rgb,
                                  _texel_builder(obj_eval, uv_map, rgb), note,
-                                 texture=lambda: gpu.texture.from_image(image),
-                                 resolution=int(read_texel_meta(original.data).resolution))
+                                 texture=lambda: gpu.texture.from_image(image), resolution=int(resolution))
     return viewport.DrawItem(identity, original.name, key, obj_eval.matrix_world, degree, rgb,
                              _builder(obj_eval, names, rgb, domain), note)
 
@@ -219,8 +218,7 @@ def draw_objects(objects, scene, view_projection) -> int:
 
 def baked_objects(view_layer_objects, depsgraph):
     for obj in view_layer_objects:
-        if obj.type == "MESH" and (obj.data.get("prt_bake") is not None or obj.data.get(TEXEL_META_KEY)
-                                   is not None) and obj.visible_get():
+        if is_baked_any(obj) and obj.visible_get():
             yield obj.evaluated_get(depsgraph)
 
 

@@ -23,9 +23,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..prt_addon import seams, texels
+from ..prt_addon import seams, sh, texels
 from ..prt_addon.bake_meta import BakeMeta
+from .attributes import META_KEY as VERTEX_META_KEY
 from .attributes import OWNER_MARK
+from .attributes import read_meta as read_any_meta
 from .scene_data import MeshArrays, SceneDataError
 
 META_KEY = "prt_texel_bake"
@@ -74,11 +76,12 @@ def uv_map_name(obj, wanted: str) -> str:
     return render.name
 
 
-def check_target(obj, cfg, floats: int) -> None:
-    """Refuse what would stop a texel bake of ``obj`` before anything is done."""
+def check_target(obj, cfg, degree: int) -> None:
+    """Refuse what would stop a texel bake of ``obj`` at ``degree`` before anything is done."""
     import bpy
 
     uv_map_name(obj, cfg.uv_map)
+    floats = texels.stream_floats(sh.sh_count(degree), cfg.mode == "INTERREFLECTED")
     atlas = texels.Atlas(cfg.resolution, cfg.resolution, floats)
     problem = atlas.problem()
     if problem:
@@ -144,10 +147,8 @@ def notes_for(obj, target: TexelTarget) -> list:
 def usable_points(inputs, rows: np.ndarray, seed: int) -> np.ndarray:
     """Per point of ``rows`` (global rows of the bake input): False where its probes see mostly
     back faces (it sits inside a wall or under an object sunk into the surface)."""
-    tracer = inputs.tracer()
-    occ = inputs.occluders
-    faces = np.concatenate([inputs.face_normals, np.cross(occ[:, 1] - occ[:, 0], occ[:, 2] - occ[:, 0])])
-    fraction = texels.backfacing(tracer, faces, inputs.origins[rows], inputs.normals[rows], seed)
+    fraction = texels.backfacing(inputs.tracer(), inputs.scene_face_normals(), inputs.origins[rows],
+                                 inputs.normals[rows], seed)
     return fraction <= texels.BACKFACE_LIMIT
 
 
@@ -201,30 +202,29 @@ def write_image(obj, image_values: np.ndarray, meta: BakeMeta):
 
 
 def read_meta(mesh) -> BakeMeta | None:
-    prop = mesh.get(META_KEY)
-    if prop is None:
-        return None
-    return BakeMeta.from_dict(prop.to_dict() if hasattr(prop, "to_dict") else dict(prop), mesh.name)
+    """The checked metadata of ``mesh``'s texel bake, or None."""
+    return read_any_meta(mesh, META_KEY)
+
+
+def is_baked_any(obj) -> bool:
+    """Does ``obj`` hold a vertex or a texel bake?"""
+    return obj.type == "MESH" and (obj.data.get(VERTEX_META_KEY) is not None or obj.data.get(META_KEY) is not None)
 
 
 def shows_texels(obj) -> bool:
     """Is the bake shown (renders, viewport) the texel one? (The newer, when a mesh holds both.)"""
-    from .attributes import read_meta as read_vertex_meta
-
     texel = read_meta(obj.data)
     if texel is None or obj.data.get(IMAGE_KEY) is None:
         return False
-    vertex = read_vertex_meta(obj.data) if "prt_bake" in obj.data else None
+    vertex = read_any_meta(obj.data)
     return vertex is None or texel.baked_at >= vertex.baked_at
 
 
 def shown_meta(obj):
     """The metadata of the bake ``obj`` shows (its texel bake when that is the newer), or None."""
-    from .attributes import read_meta as read_vertex_meta
-
     if obj is None or obj.type != "MESH":
         return None
-    return read_meta(obj.data) if shows_texels(obj) else read_vertex_meta(obj.data)
+    return read_meta(obj.data) if shows_texels(obj) else read_any_meta(obj.data)
 
 
 def storage_text(meta) -> str:

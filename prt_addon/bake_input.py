@@ -83,6 +83,7 @@ class BakeInput:
     seconds: float = 0.0  # what building these cost (a prediction's set-up time)
     bvh_seconds: float | None = None  # what building the tracer cost, once built
     _tracer: object = None
+    _scene_normals: np.ndarray | None = None
 
     @classmethod
     def build(cls, verts, tris, normals=None, occluders=None, workers=None, scale=None) -> BakeInput:
@@ -115,12 +116,21 @@ class BakeInput:
             self.bvh_seconds = time.perf_counter() - t
         return self._tracer
 
+    def scene_face_normals(self) -> np.ndarray:
+        """Face normals (T + M, 3) of every triangle of the tracer, in its order (receivers, then
+        occluders), computed once."""
+        if self._scene_normals is None:
+            occ = self.occluders
+            self._scene_normals = np.concatenate([self.face_normals,
+                                                  np.cross(occ[:, 1] - occ[:, 0], occ[:, 2] - occ[:, 0])])
+        return self._scene_normals
+
     def with_occluders(self, occluders) -> BakeInput:
         """The same receivers with other occluders (a new tracer; every derived array shared)."""
         occ = np.zeros((0, 3, 3)) if occluders is None else np.asarray(occluders, np.float64).reshape(-1, 3, 3)
         if occ.shape == self.occluders.shape and np.array_equal(occ, self.occluders):
             return self
-        return dataclasses.replace(self, occluders=occ, _tracer=None, bvh_seconds=None)
+        return dataclasses.replace(self, occluders=occ, _tracer=None, bvh_seconds=None, _scene_normals=None)
 
     def close(self) -> None:
         """Stop the tracer's worker threads (it can be used again)."""

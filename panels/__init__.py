@@ -146,7 +146,7 @@ class _BakeSubPanel(_PRTPanel):
         for name in self.names:
             row = col.row()
             row.active = ((name not in ("bounces", "tolerance") or bake.mode == "INTERREFLECTED")
-                          and (name not in ("resolution", "uv_map") or bake.target == "TEXELS"))
+                          and (name not in ("resolution", "uv_map") or bake.target != "VERTICES"))
             obj = context.active_object
             if name == "uv_map" and obj is not None and obj.type == "MESH":
                 row.prop_search(bake, name, obj.data, "uv_layers", text=bake.bl_rna.properties[name].name)
@@ -173,7 +173,7 @@ class PRT_PT_bake_storage(_BakeSubPanel, bpy.types.Panel):
 
     def draw(self, context):
         _BakeSubPanel.draw(self, context)
-        if context.scene.prt.bake.target == "TEXELS":
+        if context.scene.prt.bake.target != "VERTICES":  # Texels, or Auto (which may pick texels)
             self.layout.operator("prt.add_lightmap_uv", icon="UV")
 
 

@@ -424,3 +424,37 @@ def test_the_last_bake_log_shows_the_texel_bake_and_copies_it_to_text(scene):
     assert bpy.ops.prt.copy_bake_log() == {"FINISHED"}
     text = bpy.data.texts["PRT Bake log Plane"].as_string()
     assert "stored in 16² texels (UV map 'UVMap')" in text and "Plane:" in text
+
+
+def test_a_mirrored_texel_receiver_under_an_instanced_occluder_bakes_like_its_mirror_image(scene, ops):
+    """Built as artists build scenes: the floor mirrored (scale −1 on x), the occluder a collection
+    instance. Every texel stays valid and at most 1, the floor mostly open (a wrong winding or
+    normal would turn texels black or invalid), the instance casts its shadow, and the texels equal those of the
+    unmirrored floor under the mirrored occluder, within the sampling noise."""
+    uniform_world(scene)
+    box = add_mesh("cube", size=0.6, location=(0.0, 0.0, 0.0))
+    holder = bpy.data.collections.new("Box")
+    holder.objects.link(box)
+    scene.collection.objects.unlink(box)
+    floors = []
+    for mirrored, x in ((True, 0.4), (False, -0.4)):
+        plane = add_mesh("plane", size=3.0)
+        plane.scale.x = -1.0 if mirrored else 1.0
+        inst = bpy.data.objects.new("Box instance", None)
+        inst.instance_type, inst.instance_collection = "COLLECTION", holder
+        inst.location = (x, 0.2, 0.7)
+        scene.collection.objects.link(inst)
+        select_only(plane)
+        assert bpy.ops.prt.bake(mode="SHADOWED", degree=2, samples=256, target="TEXELS", resolution=32,
+                                occluders="VISIBLE") == {"FINISHED"}
+        T, valid, _ = ops.read_texel_transport(plane)
+        assert valid.all()  # no texel mistaken for one inside geometry
+        floors.append(_white(T))
+        bpy.data.objects.remove(inst)
+        plane.hide_set(True)
+        plane.hide_render = True
+    mirrored, plain = floors
+    assert mirrored.max() <= 1.0 + 1e-4 and mirrored.mean() > 0.9 and mirrored.min() < 0.8
+    diff = np.sqrt(np.mean((mirrored - plain) ** 2)) / np.sqrt(np.mean(plain ** 2))
+    print(f"mirrored vs plain floor: relative RMS {diff:.4f}")
+    assert diff <= 0.02  # two independent 256-ray estimates of the same texels (≈ 0.5% each)

@@ -7,6 +7,7 @@ Writes into ``--out`` (default ``out/``):
     reconstructions below, tone-mapped the same way;
   * ``prt_unshadowed.png``, ``prt_shadowed.png``, ``prt_interreflected.png`` — Eevee renders of
     Suzanne on a plane shaded by the PRT node group, one per bake mode;
+  * ``prt_texel_floor.png`` — the plane replaced by a 4-vertex floor baked per texel (512²);
   * ``turntable.gif`` — the environment turning (no re-bake: only the SH light rotates);
   * ``demo.blend`` — the baked scene; ``report.md`` — what was done and how long it took.
 """

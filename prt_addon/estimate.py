@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import envmap, raytrace, sampling, sh, shading, transport
+from . import adaptive, envmap, raytrace, sampling, sh, shading, transport
 from .bake_input import BakeInput
 from .settings import DEFAULTS
 from .transport import DenseBounce
@@ -89,17 +89,26 @@ def two_seed_error(verts, tris, normals, rows, *, samples, degree, light=None, o
     """Noise of a shadowed bake at ``samples`` on vertex ``rows`` from two seeds (:class:`PilotRun`)."""
     inp = _inputs(verts, tris, normals, occluders, workers, inputs)
     L = _light_or_white(light, degree)
-    shaded, seconds, rays, blocked = [], [], 0, 0
+    shaded, seconds, rays = [], [], 0
     for seed in seeds:
         t = time.perf_counter()
         res = transport.bake(inputs=inp, mode="SHADOWED", degree=degree, samples=samples, seed=seed,
                              vertices=rows, sampler=sampler, rays_per_chunk=max(samples, 8192))
         seconds.append(time.perf_counter() - t)
-        rays, blocked = res.rays, res.blocked_rays
+        rays = res.rays
         shaded.append(_shade(res.transport, L, rows))
     # RMS(a − b)/√2 relative to the level: a − mean(a, b) = (a − b)/2, hence the ×√2.
     err = relative_rms(shaded[0], 0.5 * (shaded[0] + shaded[1])) * math.sqrt(2.0)
-    return PilotRun(err, seconds, rays, blocked / max(rays, 1))
+    return PilotRun(err, seconds, rays, _blocked_share(res.transport, inp.normals, rows))
+
+
+def _blocked_share(T, normals, rows) -> float:
+    """The cosine-weighted share of the hemisphere that hits the scene, from the transport's
+    constant term (``T_00`` over its unoccluded value): whatever rays the sampler chose."""
+    n = normals[rows]
+    usable = np.linalg.norm(n, axis=1) > 0.5  # loose vertices: no normal, no transport
+    open_00 = transport.unshadowed(n[usable], 0)[:, 0]
+    return float(np.clip(1.0 - np.sum(T[rows[usable], 0]) / max(float(np.sum(open_00)), 1e-12), 0.0, 1.0))
 
 
 @dataclass
@@ -107,7 +116,7 @@ class PilotRun:
     error: float  # relative RMS noise of one bake
     seconds: list  # wall time of each seeded run
     rays: int  # rays of one run
-    blocked_fraction: float
+    blocked_fraction: float  # cosine-weighted share of the rows' hemispheres that the scene blocks
 
 
 @dataclass
@@ -145,6 +154,16 @@ def measure_throughput(verts, tris, normals, occluders, rows, workers=None, rays
     return Throughput(inp.seconds, inp.bvh_seconds or 0.0, occ, hit)
 
 
+def pilot_budgets(samples: int) -> tuple:
+    """The two budgets the prediction's pilots bake at: uniform QMC at (32, 128); for an adaptive
+    bake, adaptive at ``samples/4`` and a quarter of that (at least its minimum), since the
+    adaptive error law (slope ~1) only holds once the pilot can see edges."""
+    if not adaptive.uses_adaptive(samples):
+        return (32, 128)
+    high = max(2 * adaptive.MIN_SAMPLES, samples // 4)
+    return (max(adaptive.MIN_SAMPLES, high // 4), high)
+
+
 _GEMM_FLOPS = []
 
 
@@ -164,7 +183,7 @@ def _gemm_flops() -> float:
 def predict(verts=None, tris=None, normals=None, *, mode=DEFAULTS.mode, degree=DEFAULTS.degree,
             samples=DEFAULTS.samples, light=None, occluders=None, albedo=None, bounces=DEFAULTS.bounces,
             tolerance=DEFAULTS.tolerance, pilot_vertices=256,
-            pilot_samples=(32, 128), workers=None, traced=None, throughput: Throughput | None = None,
+            pilot_samples=None, workers=None, traced=None, throughput: Throughput | None = None,
             gemm_flops: float | None = None, inputs: BakeInput | None = None) -> Prediction:
     """Predicted time and noise of ``transport.bake`` with these arguments (see module doc).
 
@@ -172,9 +191,12 @@ def predict(verts=None, tris=None, normals=None, *, mode=DEFAULTS.mode, degree=D
     all vertices, ``noise(traced) · √(traced / all)``. ``throughput`` / ``gemm_flops``: use
     these machine rates instead of probing them (tests of the cost model's arithmetic).
     ``inputs``: the bake's :class:`BakeInput` (with its occluders), shared instead of rebuilt.
+    ``pilot_samples``: the two pilot budgets (default :func:`pilot_budgets`).
     """
     inp = _inputs(verts, tris, normals, occluders, workers, inputs)
     V, valid = inp.V, inp.valid
+    adaptive_bake = adaptive.uses_adaptive(samples)
+    pilot_samples = pilot_samples or pilot_budgets(samples)
     n_all = int(valid.sum())
     candidates = np.flatnonzero(valid) if traced is None else np.asarray(traced, np.int64)
     n_valid = int(candidates.size)
@@ -182,25 +204,32 @@ def predict(verts=None, tris=None, normals=None, *, mode=DEFAULTS.mode, degree=D
         return Prediction(1e-6 * V, 0.0, 0, 1.0, 0, 0.0, {})
     t0 = time.perf_counter()
     rows = candidates[pilot_indices(n_valid, pilot_vertices)]
-    errors, points, blocked = {}, [], 0.0
+    errors, blocked, ray_share = {}, 0.0, 1.0
     for S in pilot_samples:
-        run = two_seed_error(None, None, None, rows, samples=S, degree=degree, light=light, inputs=inp)
+        run = two_seed_error(None, None, None, rows, samples=S, degree=degree, light=light, inputs=inp,
+                             sampler="adaptive" if adaptive_bake else "qmc")
         errors[S] = run.error
-        points += [(run.rays, s) for s in run.seconds]
         blocked = run.blocked_fraction
+        ray_share = run.rays / max(rows.size * S, 1)  # adaptive bakes trace up to their budget
     s1, s2 = pilot_samples[0], pilot_samples[-1]
     e1, e2 = errors[s1], errors[s2]
     if e1 > 0 and e2 > 0 and s2 > s1:
-        slope = float(np.clip(math.log(e1 / e2) / math.log(s2 / s1), 0.5, 1.0))
+        slope = float(np.clip(math.log(e1 / e2) / math.log(s2 / s1), 0.5, 1.5 if adaptive_bake else 1.0))
     else:
         slope = 0.75
     predicted_error = e2 * (samples / s2) ** (-slope) if e2 > 0 else 0.0
     predicted_error *= math.sqrt(n_valid / max(n_all, 1))
     tp = throughput or measure_throughput(None, None, None, None, rows, inputs=inp)
-    rays = n_valid * samples
     interreflected = mode.upper() == "INTERREFLECTED"
     rate = tp.closest_hit_rate if interreflected else tp.occluded_rate
-    seconds = tp.setup + tp.build + rays / rate
+    if adaptive_bake:  # the pilot rays at the mode's rate, the edge rays at the adaptive cost
+        rays = int(round(n_valid * samples * min(1.0, ray_share)))
+        pilot_rays = n_valid * adaptive.pilot_size(samples)
+        seconds = tp.setup + tp.build + pilot_rays / rate
+        seconds += max(rays - pilot_rays, 0) * adaptive.RAY_COST / tp.occluded_rate
+    else:
+        rays = n_valid * samples
+        seconds = tp.setup + tp.build + rays / rate
     n_bounces = 0
     if interreflected:
         rho = float(np.mean(np.clip(1.0 if albedo is None else albedo, 0, 1)))
@@ -240,7 +269,7 @@ def estimate_error(result, verts=None, tris=None, normals=None, *, light=None, o
     rows = candidates[pilot_indices(candidates.size, pilot_vertices)]
     L = _light_or_white(light, result.degree)
     kw = dict(inputs=inp, mode="SHADOWED", degree=result.degree, samples=result.samples, vertices=rows,
-              rays_per_chunk=max(result.samples, 8192))
+              rays_per_chunk=max(result.samples, 8192), sampler=result.sampler)
     if result.mode == "SHADOWED":
         a = _shade(result.transport.astype(np.float64), L, rows)
     else:

@@ -73,3 +73,9 @@ def trace_rays(setup: TraceSetup, vid, owner, origins, dirs, weight):
         return setup.tracer.occluded_here(origins, dirs), None
     prim, u, v, _ = setup.tracer.intersect_here(origins, dirs)
     return prim >= 0, record_hits(setup, vid, owner, dirs, prim, u, v, weight)
+
+
+def scale_rows(hits, V: int, vid, factor):
+    """Coalesced bounce entries ``(keys, sums)`` with the row of ``vid[i]`` scaled by ``factor[i]``."""
+    keys, sums = hits
+    return keys, sums * factor[np.searchsorted(vid, keys // V)]

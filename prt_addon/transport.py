@@ -25,17 +25,17 @@ geometry and on back faces block light and add nothing (they are not baked).
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from . import baselines, raytrace, rotation, sampling, sh
+from . import adaptive, baselines, raytrace, rotation, sampling, sh
 from .bake_input import BakeInput, face_normals, vertex_normals  # noqa: F401 (vertex_normals: public)
 from .settings import DEFAULTS
-from .tracing import TraceSetup, coalesce, trace_rays
+from .tracing import TraceSetup, coalesce, scale_rows, trace_rays
 
 MODES = ("UNSHADOWED", "SHADOWED", "INTERREFLECTED")
-SAMPLERS = ("qmc", "iid", "grid")  # the product's sampler, then the accuracy study's baselines
+SAMPLERS = ("adaptive", "qmc", "iid", "grid")  # the product's samplers, then the accuracy study's baselines
 SPARSE_BYTES_LIMIT = 6 << 30  # refuse interreflection bakes whose operator could exceed this
 
 
@@ -56,6 +56,7 @@ class BakeResult:
     invalid_vertices: int = 0
     blocked_rays: int = 0
     bounce_operator: object = None  # kept only with keep_operator=True
+    sampler: str = "adaptive"  # the direction sampler (see :func:`bake_steps`)
 
 
 def unshadowed(normals: np.ndarray, L: int) -> np.ndarray:
@@ -223,6 +224,32 @@ def qmc_work(setup: TraceSetup):
     return trace
 
 
+def adaptive_work(setup: TraceSetup):
+    """The product's trace strategy (:mod:`.adaptive`); its pilot rays gather the bounce light."""
+    N0 = adaptive.pilot_size(setup.samples)
+    pilot_setup = replace(setup, samples=N0)
+
+    def trace_pilot(vid, origins, dirs):
+        return trace_rays(pilot_setup, vid, None, origins, dirs, 1.0 / bounce_rays(N0, setup.stride))
+
+    return adaptive.work(setup, trace_pilot, lambda hits, vid, factor: scale_rows(hits, setup.inputs.V, vid, factor))
+
+
+def _work(setup: TraceSetup, sampler: str):
+    if sampler == "adaptive" and adaptive.uses_adaptive(setup.samples):
+        return adaptive_work(setup)
+    if sampler in ("adaptive", "qmc"):
+        return qmc_work(setup)
+    return baselines.work(setup, sampler)
+
+
+def gather_rays(samples: int, sampler: str) -> int:
+    """Rays per vertex that may gather bounce light: the adaptive sampler's pilot, else all."""
+    if sampler == "adaptive" and adaptive.uses_adaptive(samples):
+        return adaptive.pilot_size(samples)
+    return samples
+
+
 def bounce_series(bounce_op, direct, rho, *, bounces, tolerance, max_bounces, result):
     """Generator of ``(fraction, "bounces")`` adding ``T_k = ρ ⊙ (B · T_{k−1})`` to ``ρ ⊙ T_direct``;
     returns the total (V, K, 3) float64 and records the bounce count and energies in ``result``."""
@@ -247,7 +274,7 @@ def bounce_series(bounce_op, direct, rho, *, bounces, tolerance, max_bounces, re
 def bake_steps(verts=None, tris=None, normals=None, *, mode=DEFAULTS.mode, degree=DEFAULTS.degree,
                samples=DEFAULTS.samples, seed=DEFAULTS.seed, bounces=DEFAULTS.bounces, albedo=None,
                occluders=None, tolerance=DEFAULTS.tolerance, max_bounces=32,
-               rays_per_chunk=raytrace.BATCH, workers=None, keep_operator=False, sampler="qmc",
+               rays_per_chunk=raytrace.BATCH, workers=None, keep_operator=False, sampler="adaptive",
                vertices=None, inputs: BakeInput | None = None, bounce_stride: int = 1):
     """Generator of ``(fraction, phase)`` progress; its return value is a :class:`BakeResult`.
 
@@ -259,7 +286,8 @@ def bake_steps(verts=None, tris=None, normals=None, *, mode=DEFAULTS.mode, degre
     "until the added energy < ``tolerance``" (capped at ``max_bounces``). Stop iterating (or
     ``close()`` it) to cancel: nothing is returned.
 
-    ``sampler``: ``"qmc"`` (default, see module doc) or the accuracy-study baselines
+    ``sampler``: ``"adaptive"`` (default: :mod:`.adaptive`, uniform QMC below its minimum
+    budget), ``"qmc"`` (uniform QMC, see module doc) or the accuracy-study baselines
     ``"iid"`` / ``"grid"`` (:mod:`.baselines`). ``vertices``: trace only these vertex indices
     (pilot estimates); the other rows keep the unshadowed transport. ``rays_per_chunk`` bounds
     the rays of one work item. ``bounce_stride``: gather bounce light with every k-th ray only
@@ -271,7 +299,7 @@ def bake_steps(verts=None, tris=None, normals=None, *, mode=DEFAULTS.mode, degre
         inputs = BakeInput.build(verts, tris, normals, occluders, workers)
     V, K, n, valid = inputs.V, sh.sh_count(degree), inputs.normals, inputs.valid
     result = BakeResult(np.zeros((V, K), np.float32), mode, degree, samples, seed,
-                        invalid_vertices=int((~valid).sum()))
+                        invalid_vertices=int((~valid).sum()), sampler=sampler)
     if result.invalid_vertices:
         result.warnings.append(f"{result.invalid_vertices} vertex/vertices without faces or a "
                                "usable normal get zero transport")
@@ -284,10 +312,12 @@ def bake_steps(verts=None, tris=None, normals=None, *, mode=DEFAULTS.mode, degre
         yield 1.0, "done"
         return result
     rho = _checked_albedo(albedo, V, result.warnings) if mode == "INTERREFLECTED" else None
-    bounce_op, stride = bounce_operator(V, samples, bounce_stride) if mode == "INTERREFLECTED" else (None, 1)
+    gather = gather_rays(samples, sampler)
+    bounce_op, stride = bounce_operator(V, gather, bounce_stride) if mode == "INTERREFLECTED" else (None, 1)
     if stride > 1:
-        result.warnings.append(f"bounce light gathered with {bounce_rays(samples, stride)} of the {samples} "
-                               f"rays per vertex (memory bound {SPARSE_BYTES_LIMIT / 2**30:.0f} GB); the direct "
+        which = "pilot rays" if gather < samples else "rays per vertex"
+        result.warnings.append(f"bounce light gathered with {bounce_rays(gather, stride)} of the {gather} "
+                               f"{which} (memory bound {SPARSE_BYTES_LIMIT / 2**30:.0f} GB); the direct "
                                "light uses all of them")
     setup = TraceSetup(inputs, degree, samples, seed, bounce_op, stride)
     idx = np.flatnonzero(valid)
@@ -295,7 +325,7 @@ def bake_steps(verts=None, tris=None, normals=None, *, mode=DEFAULTS.mode, degre
         idx = np.intersect1d(idx, np.asarray(vertices, dtype=np.int64))
     per_task = max(1, min(rays_per_chunk, raytrace.BATCH) // samples)  # vertices per work item
     tasks = [idx[a:a + per_task] for a in range(0, idx.size, per_task)]
-    work = qmc_work(setup) if sampler == "qmc" else baselines.work(setup, sampler)
+    work = _work(setup, sampler)
     try:
         done = 0
         for vid, t_world, n_blocked, hits, n_rays in setup.tracer.map_ordered(work, tasks):

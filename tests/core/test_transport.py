@@ -74,7 +74,7 @@ def test_bounce_gather_with_its_own_ray_budget_matches_the_full_budget(monkeypat
     (3 bounces) the result matches the full-budget bake — mean within 1%, each vertex within the
     gather's extra noise (3% RMS) — and the bake says what it did."""
     v, t = uv_sphere(32, 64, inward=True, z_max=0.8)
-    kw = dict(mode="INTERREFLECTED", degree=2, samples=256, albedo=0.8, seed=5, bounces=3)
+    kw = dict(mode="INTERREFLECTED", degree=2, samples=256, albedo=0.8, seed=5, bounces=3, sampler="qmc")
     full = transport.bake(v, t, **kw)
     monkeypatch.setattr(transport.DenseBounce, "MAX_VERTICES", 0)  # the sparse operator at any size
     monkeypatch.setattr(transport, "SPARSE_BYTES_LIMIT", transport.SparseBounce.worst_bytes(len(v), 64))
@@ -277,7 +277,7 @@ def test_a_smaller_bounce_gather_budget_stays_close_and_says_so():
     v, t = uv_sphere(40, 80, inward=True, z_max=0.6)
     white = envmap.project_constant([1, 1, 1], 2)
     full, quarter = (transport.bake(v, t, mode="INTERREFLECTED", degree=2, samples=1024, seed=1, bounces=3,
-                                    albedo=0.9, bounce_stride=k) for k in (1, 4))
+                                    albedo=0.9, bounce_stride=k, sampler="qmc") for k in (1, 4))
     err = estimate.relative_rms(shading.shade(quarter.transport, white), shading.shade(full.transport, white))
     assert 1e-4 < err < 0.01, err
     assert any("256 of the 1024" in w for w in quarter.warnings)

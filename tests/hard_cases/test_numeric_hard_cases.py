@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 from meshes import grid_plane, merge, uv_sphere
 from quadrature import exact_sphere_quadrature, random_dirs
 
-from prt_addon import envmap, rotation, sh, shading, transport
+from prt_addon import adaptive, envmap, rotation, sh, shading, transport
 
 WHITE = envmap.project_constant([1.0, 1.0, 1.0], 2)
 ROOT = Path(__file__).resolve().parents[2]
@@ -241,17 +241,21 @@ def test_h19_coplanar_overlapping_faces():
     np.testing.assert_allclose(white_shading(res), 1.0, rtol=1e-2)
 
 
+@pytest.mark.parametrize("sampler", ["adaptive", "qmc"])
 @pytest.mark.parametrize("scale", [1e-4, 1e4])
-def test_h20_extreme_scene_scale_has_no_acne(scale):
+def test_h20_extreme_scene_scale_has_no_acne(scale, sampler):
     """H20: sphere over plane at scale 1e-4 and 1e4 shades like scale 1 with the same rays: no
     systematic darkening (|mean Δ| ≤ 1e-4, mean |Δ| ≤ 2e-4); ≤ 2% of vertices differ, each by at
-    most 2 of 128 grazing rays (float32 rounding of edges), where acne would darken most vertices."""
+    most 2 of 128 grazing rays (float32 rounding of edges) — for the adaptive sampler, by at most
+    1.5 of its 52 pilot rays (a flipped pilot ray moves the inferred visibility of its fine
+    directions: measured one) — where acne would darken most vertices."""
     v, t = merge(grid_plane(10.0, 20), uv_sphere(16, 32, radius=1.0, center=(0, 0, 2)))
-    ref = white_shading(transport.bake(v, t, mode="SHADOWED", degree=2, samples=128))
-    got = white_shading(transport.bake(v * scale, t, mode="SHADOWED", degree=2, samples=128))
+    ref = white_shading(transport.bake(v, t, mode="SHADOWED", degree=2, samples=128, sampler=sampler))
+    got = white_shading(transport.bake(v * scale, t, mode="SHADOWED", degree=2, samples=128, sampler=sampler))
     d = got - ref
+    unit = 1.5 / adaptive.pilot_size(128) if sampler == "adaptive" else 2 / 128
     assert abs(d.mean()) <= 1e-4 and np.abs(d).mean() <= 2e-4
-    assert (np.abs(d) > 1e-6).mean() <= 0.02 and np.abs(d).max() <= 2 / 128 + 1e-6
+    assert (np.abs(d) > 1e-6).mean() <= 0.02 and np.abs(d).max() <= unit + 1e-6
 
 
 def test_h21_million_triangle_mesh_memory_is_bounded():

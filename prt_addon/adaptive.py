@@ -1,0 +1,241 @@
+"""Boundary-adaptive visibility sampling: trace a fine direction set only where visibility changes.
+
+The shadowed transport integrates the visibility ``V(ω)`` (0 or 1) against smooth functions
+(cosine × SH). With uniform QMC the error comes almost entirely from the visibility's edges:
+the hemisphere's open sky and solid walls are integrated nearly exactly by the Fibonacci set
+(:mod:`.sampling`), the cells an edge crosses are not. So, per vertex and in its own frame:
+
+1. **Pilot**: trace the cosine Fibonacci set of ``N0 = ⌈PILOT_SHARE · samples⌉`` directions.
+2. **Fine set**: a cosine Fibonacci set of ``N1 = N0 · 2^j`` directions (``j`` from
+   :data:`LEVELS`). Each fine direction has its ``NEIGHBOURS`` nearest pilot directions (on the
+   hemisphere). Where those all agree, the fine
+   direction's visibility is *inferred* from its nearest pilot ray — it lies inside a region the
+   pilot saw open (or closed) all round it. Where they disagree it lies near an edge and is
+   *traced*.
+3. **Level per vertex**: the finest ``N1`` whose traced directions fit the vertex's budget
+   ``samples − N0`` (a vertex whose hemisphere is all edges keeps its pilot estimate). So
+   every vertex traces at most ``samples`` rays; :attr:`~.transport.BakeResult.rays` counts
+   the rays actually traced (their mean per vertex is at most ``samples``).
+4. **Estimate**: the fine set's QMC estimate ``(1/N1) Σ_j V_j Y(ω_j)`` with inferred and traced
+   visibilities. The inferred part is one product with the pilot (``Y`` summed over each pilot
+   direction's nearest fine directions, tabulated once), the traced part a correction on the
+   traced directions only.
+
+Every vertex depends only on its own rays (its frame is turned by its own hashed angle, as
+for uniform QMC), so bakes are deterministic and independent of chunking, subsets and shards.
+What inference can miss — an occluder smaller than the pilot's spacing that no pilot ray
+hits — makes the estimate depend on the vertex's random turn, so it shows up in the two-seed
+error estimate like noise (:mod:`.estimate`). Interreflection gathers bounce light with the
+pilot rays (weight ``1/N0`` each, scaled per vertex by :func:`gather_scale` so that the gather
+covers exactly the hemisphere the direct light misses): indirect light is smooth, its gather
+needs fewer rays.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from . import rotation, sampling, sh
+
+PILOT_SHARE = 0.4  # of the per-vertex budget spent on the pilot (tuned: scripts/study.py)
+LEVELS = (1, 2, 3, 4, 5)  # fine set = pilot × 2^j
+NEIGHBOURS = 6  # pilot directions that must agree before a fine direction is inferred
+MIN_SAMPLES = 64  # below this the pilot is too coarse to infer anything: uniform QMC
+MAX_FINE = 1 << 18  # directions of the finest set (its tables: ~20 MB at degree 2)
+RAY_COST = 2.0  # time of an adaptive bake's edge ray over a uniform occlusion ray (bench_transport.py)
+BLOCK = 256  # fine directions per tile of the neighbour search
+
+
+@dataclass(frozen=True)
+class Level:
+    """One fine set ``N1`` and its tables (all in the shared local frame)."""
+
+    size: int  # N1
+    dirs: np.ndarray  # (N1, 3) float32 local directions
+    Y: np.ndarray  # (N1, K) float64
+    nearest: np.ndarray  # (N1,) the nearest pilot direction
+    groups: np.ndarray  # (G, NEIGHBOURS) distinct neighbour sets of the fine directions
+    group_size: np.ndarray  # (G,) fine directions per neighbour set
+    members: np.ndarray  # (N1,) fine directions ordered by neighbour set …
+    offsets: np.ndarray  # (G + 1,) … set g holding members[offsets[g]:offsets[g + 1]]
+    Y_inferred: np.ndarray  # (N0, K): Σ Y over the fine directions nearest each pilot direction
+
+
+@dataclass(frozen=True)
+class Tables:
+    pilot: int  # N0
+    pilot_dirs: np.ndarray  # (N0, 3) float32
+    pilot_Y: np.ndarray  # (N0, K) float64
+    levels: tuple  # of Level, coarse to fine
+
+
+def pilot_size(samples: int) -> int:
+    return max(1, math.ceil(PILOT_SHARE * samples))
+
+
+def uses_adaptive(samples: int) -> bool:
+    return samples >= MIN_SAMPLES
+
+
+def _neighbours(fine: np.ndarray, pilot: np.ndarray, k: int) -> np.ndarray:
+    """(N1, k) indices of the k nearest pilot directions to each fine direction (chord
+    distance on the hemisphere, which keeps neighbours across the horizon's tilt), nearest first.
+
+    Fine directions are taken in square tiles of the disk (about :data:`BLOCK` each). A chord is
+    never shorter than its projection on the disk, so a tile only needs the pilot directions
+    within its square grown by more than its k-th neighbour distance (grown until it is).
+    """
+    h = math.sqrt(math.pi * BLOCK / fine.shape[0])  # tile side: ~BLOCK fine directions per tile
+    cell = np.floor((fine[:, :2] + 1.0) / h).astype(np.int64)
+    key = cell[:, 0] * (int(2.0 / h) + 2) + cell[:, 1]
+    order = np.argsort(key, kind="stable")
+    bounds = np.flatnonzero(np.diff(key[order])) + 1
+    out = np.empty((fine.shape[0], k), np.int64)
+    for rows in np.split(order, bounds):
+        f = fine[rows]
+        lo_xy, hi_xy = f[:, :2].min(axis=0), f[:, :2].max(axis=0)
+        band = 1.5 * math.sqrt(k / pilot.shape[0])  # ~1.5 × the k-th neighbour distance
+        while True:
+            near_box = np.all((pilot[:, :2] >= lo_xy - band) & (pilot[:, :2] <= hi_xy + band), axis=1)
+            cand = np.flatnonzero(near_box)
+            if cand.size >= k:
+                d2 = 2.0 - 2.0 * (f @ pilot[cand].T)  # squared chords of unit vectors
+                nearest = _k_smallest(d2, k)
+                if d2[np.arange(rows.size), nearest[:, -1]].max() <= band * band or cand.size == pilot.shape[0]:
+                    break
+            band *= 2.0
+        out[rows] = cand[nearest]
+    return out
+
+
+def _k_smallest(d2: np.ndarray, k: int) -> np.ndarray:
+    """Column indices of each row's k smallest entries, smallest first (k argmin passes: for
+    small k faster than a row-wise partition)."""
+    work, rows = d2.copy(), np.arange(d2.shape[0])
+    out = np.empty((d2.shape[0], k), np.int64)
+    for j in range(k):
+        out[:, j] = np.argmin(work, axis=1)
+        work[rows, out[:, j]] = np.inf
+    return out
+
+
+def _level(n1: int, pilot: np.ndarray, degree: int, N0: int) -> Level:
+    fine = sampling.cosine_fibonacci(n1)
+    Y = sh.eval_sh(fine, degree)
+    nn = _neighbours(fine, pilot, min(NEIGHBOURS, N0))
+    groups, group_of = np.unique(np.sort(nn, axis=1), axis=0, return_inverse=True)
+    group_of = group_of.reshape(-1)
+    size = np.bincount(group_of, minlength=groups.shape[0])
+    Y_inferred = np.zeros((N0, Y.shape[1]))
+    np.add.at(Y_inferred, nn[:, 0], Y)
+    return Level(n1, fine.astype(np.float32), Y, nn[:, 0], groups, size, np.argsort(group_of, kind="stable"),
+                 np.concatenate([[0], np.cumsum(size)]), Y_inferred)
+
+
+@lru_cache(maxsize=8)
+def tables(samples: int, degree: int) -> Tables:
+    """The pilot and fine sets for a budget of ``samples`` rays per vertex (cached)."""
+    N0 = pilot_size(samples)
+    pilot = sampling.cosine_fibonacci(N0)
+    levels = tuple(_level(N0 << j, pilot, degree, N0) for j in LEVELS
+                   if (N0 << j) <= max(MAX_FINE, 2 * N0))
+    return Tables(N0, pilot.astype(np.float32), sh.eval_sh(pilot, degree), levels)
+
+
+def mixed_sets(lvl: Level, vis8: np.ndarray) -> np.ndarray:
+    """(C, G): the neighbour sets whose pilot rays disagree — their fine directions are traced."""
+    open_count = vis8[:, lvl.groups].sum(axis=2, dtype=np.int16)
+    return (open_count > 0) & (open_count < lvl.groups.shape[1])
+
+
+def choose_levels(tab: Tables, vis8: np.ndarray, budget: int):
+    """Yield ``(level, rows, mixed (rows, G))``: each vertex on the finest level whose traced
+    directions fit ``budget`` (vertices that fit none are not yielded: they keep the pilot).
+
+    The mixed region is the pilot's, so level ``i`` traces about ``2^i`` times the directions
+    of the coarsest; that guess picks the level, an exact count steps down where it overshoots.
+    """
+    coarse = tab.levels[0]
+    mixed0 = mixed_sets(coarse, vis8)
+    traced0 = mixed0.astype(np.int64) @ coarse.group_size
+    with np.errstate(divide="ignore"):
+        guess = np.floor(np.log2(budget / np.maximum(traced0, 1e-9)))
+    guess = np.where(traced0 > budget, -1, np.minimum(guess, len(tab.levels) - 1)).astype(np.int64)
+    carry = np.zeros(0, np.int64)
+    for i in range(len(tab.levels) - 1, -1, -1):
+        rows = np.union1d(np.flatnonzero(guess == i), carry)
+        if rows.size == 0:
+            continue
+        mixed = mixed0[rows] if i == 0 else mixed_sets(tab.levels[i], vis8[rows])
+        fits = mixed.astype(np.int64) @ tab.levels[i].group_size <= budget
+        carry = rows[~fits]
+        if fits.any():
+            yield tab.levels[i], rows[fits], mixed[fits]
+
+
+def _traced_pairs(lvl: Level, mixed: np.ndarray):
+    """(vertex, fine direction) pairs to trace, vertex-major: the members of each mixed set."""
+    cv, g = np.nonzero(mixed)
+    lens = lvl.group_size[g]
+    ends = np.cumsum(lens)
+    at = np.repeat(lvl.offsets[g] - (ends - lens), lens) + np.arange(int(ends[-1]) if ends.size else 0)
+    return np.repeat(cv, lens), lvl.members[at]
+
+
+def _level_transport(lvl: Level, frames, origins, pilot_vis, mixed, tracer):
+    """Local transport (C, K) of vertices on one level, and the rays traced."""
+    t_local = np.einsum("cs,sk->ck", pilot_vis.astype(np.float64), lvl.Y_inferred)  # einsum: no BLAS threads
+    cv, cj = _traced_pairs(lvl, mixed)
+    if cv.size:
+        dirs = np.einsum("fij,fj->fi", frames[cv].astype(np.float32), lvl.dirs[cj])
+        traced = ~tracer.occluded_here(origins[cv], dirs)
+        change = traced.astype(np.int8) - pilot_vis[cv, lvl.nearest[cj]]
+        hit = np.flatnonzero(change)
+        if hit.size:
+            u = cv[hit]
+            starts = np.flatnonzero(np.r_[True, u[1:] != u[:-1]])
+            t_local[u[starts]] += np.add.reduceat(change[hit, None] * lvl.Y[cj[hit]], starts, axis=0)
+    return t_local / lvl.size, int(cv.size)
+
+
+def gather_scale(t_local, pilot_vis, degree) -> np.ndarray:
+    """Per vertex, the adaptive blocked share over the pilot's: the pilot rays' bounce gather
+    scaled by it sees exactly the share of the hemisphere the direct light misses, so direct
+    and bounced light still add up to at most the sky (energy is conserved vertex by vertex)."""
+    open_00 = sh.diffuse_transfer_zonal(degree)[0] * sh.eval_sh(np.array([[0.0, 0.0, 1.0]]), 0)[0, 0]
+    blocked_fine = np.clip(1.0 - t_local[:, 0] / open_00, 0.0, 1.0)
+    blocked_pilot = 1.0 - pilot_vis.mean(axis=1)
+    return np.divide(blocked_fine, blocked_pilot, out=np.ones_like(blocked_fine), where=blocked_pilot > 0)
+
+
+def work(setup, trace_pilot, scale_hits=None):
+    """The adaptive work function ``vid → (vid, T_world, blocked, hits, rays)``.
+
+    ``trace_pilot(vid, origins, dirs)`` traces the pilot rays (vertex-major, ``N0`` per vertex)
+    and returns ``(blocked, bounce hits or None)``; ``scale_hits(hits, vid, factor)`` scales the
+    hits of each vertex by :func:`gather_scale`.
+    """
+    tab = tables(setup.samples, setup.degree)
+    N0, budget = tab.pilot, setup.samples - tab.pilot
+
+    def trace(vid):
+        frames = sampling.random_frames(setup.normals[vid], setup.seed, indices=vid)
+        dirs = (tab.pilot_dirs @ frames.transpose(0, 2, 1).astype(np.float32)).reshape(-1, 3)
+        origins = setup.origins[vid]
+        blocked, hits = trace_pilot(vid, np.repeat(origins, N0, axis=0), dirs)
+        pilot_vis = ~blocked.reshape(vid.size, N0)
+        t_local = np.einsum("cs,sk->ck", pilot_vis.astype(np.float64), tab.pilot_Y) / N0  # pilot-only estimate
+        rays = blocked.size
+        for lvl, rows, mixed in choose_levels(tab, pilot_vis.view(np.int8), budget):
+            t_local[rows], n = _level_transport(lvl, frames[rows], origins[rows], pilot_vis[rows], mixed,
+                                                setup.tracer)
+            rays += n
+        if hits is not None:
+            hits = scale_hits(hits, vid, gather_scale(t_local, pilot_vis, setup.degree))
+        return vid, rotation.rotate_batch(t_local, frames), int(np.count_nonzero(blocked)), hits, rays
+
+    return trace

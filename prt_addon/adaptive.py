@@ -146,22 +146,28 @@ def tables(samples: int, degree: int) -> Tables:
     return Tables(N0, pilot.astype(np.float32), sh.eval_sh(pilot, degree), levels)
 
 
-def mixed_sets(lvl: Level, vis8: np.ndarray) -> np.ndarray:
-    """(C, G): the neighbour sets whose pilot rays disagree — their fine directions are traced."""
-    open_count = vis8[:, lvl.groups].sum(axis=2, dtype=np.int16)
+def mixed_sets(lvl: Level, vis_t: np.ndarray) -> np.ndarray:
+    """(G, C): the neighbour sets whose pilot rays disagree — their fine directions are traced.
+    ``vis_t`` (N0, C) int8: the pilot's visibility, one column per vertex (row gathers are cheap)."""
+    open_count = vis_t[lvl.groups[:, 0]].copy()
+    for j in range(1, lvl.groups.shape[1]):
+        open_count += vis_t[lvl.groups[:, j]]
     return (open_count > 0) & (open_count < lvl.groups.shape[1])
 
 
-def choose_levels(tab: Tables, vis8: np.ndarray, budget: int):
-    """Yield ``(level, rows, mixed (rows, G))``: each vertex on the finest level whose traced
+def _traced_count(lvl: Level, mixed: np.ndarray) -> np.ndarray:
+    return (mixed * lvl.group_size[:, None]).sum(axis=0)
+
+
+def choose_levels(tab: Tables, vis_t: np.ndarray, budget: int):
+    """Yield ``(level, rows, mixed (G, rows))``: each vertex on the finest level whose traced
     directions fit ``budget`` (vertices that fit none are not yielded: they keep the pilot).
 
     The mixed region is the pilot's, so level ``i`` traces about ``2^i`` times the directions
     of the coarsest; that guess picks the level, an exact count steps down where it overshoots.
     """
-    coarse = tab.levels[0]
-    mixed0 = mixed_sets(coarse, vis8)
-    traced0 = mixed0.astype(np.int64) @ coarse.group_size
+    mixed0 = mixed_sets(tab.levels[0], vis_t)
+    traced0 = _traced_count(tab.levels[0], mixed0)
     with np.errstate(divide="ignore"):
         guess = np.floor(np.log2(budget / np.maximum(traced0, 1e-9)))
     guess = np.where(traced0 > budget, -1, np.minimum(guess, len(tab.levels) - 1)).astype(np.int64)
@@ -170,29 +176,30 @@ def choose_levels(tab: Tables, vis8: np.ndarray, budget: int):
         rows = np.union1d(np.flatnonzero(guess == i), carry)
         if rows.size == 0:
             continue
-        mixed = mixed0[rows] if i == 0 else mixed_sets(tab.levels[i], vis8[rows])
-        fits = mixed.astype(np.int64) @ tab.levels[i].group_size <= budget
+        mixed = mixed0[:, rows] if i == 0 else mixed_sets(tab.levels[i], vis_t[:, rows])
+        fits = _traced_count(tab.levels[i], mixed) <= budget
         carry = rows[~fits]
         if fits.any():
-            yield tab.levels[i], rows[fits], mixed[fits]
+            yield tab.levels[i], rows[fits], mixed[:, fits]
 
 
 def _traced_pairs(lvl: Level, mixed: np.ndarray):
-    """(vertex, fine direction) pairs to trace, vertex-major: the members of each mixed set."""
-    cv, g = np.nonzero(mixed)
+    """(vertex, fine direction) pairs to trace, vertex-major — the members of each mixed set —
+    and the pairs per vertex."""
+    cv, g = np.nonzero(np.ascontiguousarray(mixed.T))
     lens = lvl.group_size[g]
     ends = np.cumsum(lens)
     at = np.repeat(lvl.offsets[g] - (ends - lens), lens) + np.arange(int(ends[-1]) if ends.size else 0)
-    return np.repeat(cv, lens), lvl.members[at]
+    return np.repeat(cv, lens), lvl.members[at], np.bincount(cv, lens, minlength=mixed.shape[1]).astype(np.int64)
 
 
 def _level_transport(lvl: Level, frames, origins, pilot_vis, mixed, tracer):
     """Local transport (C, K) of vertices on one level, and the rays traced."""
     t_local = np.einsum("cs,sk->ck", pilot_vis.astype(np.float64), lvl.Y_inferred)  # einsum: no BLAS threads
-    cv, cj = _traced_pairs(lvl, mixed)
-    if cv.size:
-        dirs = np.einsum("fij,fj->fi", frames[cv].astype(np.float32), lvl.dirs[cj])
-        traced = ~tracer.occluded_here(origins[cv], dirs)
+    cv, cj, per_vertex = _traced_pairs(lvl, mixed)
+    if cv.size:  # np.repeat, not gathers, for the per-vertex frames and origins: faster here
+        dirs = np.einsum("fij,fj->fi", np.repeat(frames.astype(np.float32), per_vertex, axis=0), lvl.dirs[cj])
+        traced = ~tracer.occluded_here(np.repeat(origins, per_vertex, axis=0), dirs)
         change = traced.astype(np.int8) - pilot_vis[cv, lvl.nearest[cj]]
         hit = np.flatnonzero(change)
         if hit.size:
@@ -228,12 +235,15 @@ def work(setup, trace_pilot, scale_hits=None):
         origins = setup.origins[vid]
         blocked, hits = trace_pilot(vid, np.repeat(origins, N0, axis=0), dirs)
         pilot_vis = ~blocked.reshape(vid.size, N0)
-        t_local = np.einsum("cs,sk->ck", pilot_vis.astype(np.float64), tab.pilot_Y) / N0  # pilot-only estimate
-        rays = blocked.size
-        for lvl, rows, mixed in choose_levels(tab, pilot_vis.view(np.int8), budget):
+        t_local = np.empty((vid.size, tab.pilot_Y.shape[1]))
+        rays, alone = blocked.size, np.ones(vid.size, bool)
+        for lvl, rows, mixed in choose_levels(tab, np.ascontiguousarray(pilot_vis.T).view(np.int8), budget):
             t_local[rows], n = _level_transport(lvl, frames[rows], origins[rows], pilot_vis[rows], mixed,
                                                 setup.tracer)
             rays += n
+            alone[rows] = False
+        if alone.any():  # hemispheres all edges: the pilot's own estimate
+            t_local[alone] = np.einsum("cs,sk->ck", pilot_vis[alone].astype(np.float64), tab.pilot_Y) / N0
         if hits is not None:
             hits = scale_hits(hits, vid, gather_scale(t_local, pilot_vis, setup.degree))
         return vid, rotation.rotate_batch(t_local, frames), int(np.count_nonzero(blocked)), hits, rays

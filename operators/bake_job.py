@@ -435,7 +435,7 @@ def commit(job: BakeJob, result: transport.BakeResult, params: dict, error: floa
         meta = BakeMeta(
             mode=result.mode, degree=result.degree, rgb=rgb,
             attributes=packing.attribute_names(sh.sh_count(result.degree), rgb), samples=result.samples,
-            seed=result.seed, bounces=result.bounces, bounce_energy=list(result.bounce_energy),
+            sampler=result.sampler, seed=result.seed, bounces=result.bounces, bounce_energy=list(result.bounce_energy),
             tolerance=params["tolerance"], seconds=round(result.seconds, 4), rays=result.rays,
             occluders=sorted(kept), error_estimate=-1.0 if error is None else float(error),
             plan=_object_plan(job.plan, obj.name), baked_at=stamp, bake_id=uuid.uuid4().hex,

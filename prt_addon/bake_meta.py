@@ -18,8 +18,8 @@ from dataclasses import asdict, dataclass, field, fields
 from . import packing, sh
 from .texels import TEXEL_LAYOUT
 
-VERSION = 3  # 2: domain, depends, per-object plan text; 3: texel bakes (uv_map, resolution)
-READABLE_VERSIONS = (1, 2, 3)  # same attribute layout; v1 lacks the stale-bake record
+VERSION = 4  # 2: domain, depends, per-object plan text; 3: texel bakes (uv_map, resolution); 4: sampler
+READABLE_VERSIONS = (1, 2, 3, 4)  # same attribute layout; v1 lacks the stale-bake record
 
 
 class BakeMetaError(ValueError):
@@ -32,7 +32,8 @@ class BakeMeta:
     degree: int
     rgb: bool
     attributes: list
-    samples: int = 0
+    samples: int = 0  # the ray budget per vertex (``rays`` counts the rays traced)
+    sampler: str = "qmc"  # "adaptive" or "qmc" (uniform; every bake before v4)
     seed: int = 0
     bounces: int = 0
     bounce_energy: list = field(default_factory=list)

@@ -1,10 +1,18 @@
 """Transport bake speed, printed side by side in one run (a benchmark, not a test).
 
-1. Shadowed bake rays/s vs raw embreex occlusion rays/s on the same mesh and the same rays
-   (same thread pool for both): target ratio ≥ 0.85.
+1. Shadowed bake (uniform QMC) rays/s vs raw embreex occlusion rays/s on the same mesh and the
+   same rays (same thread pool for both): target ratio ≥ 0.95; and the same rays traced raw in
+   direction-major order (coherent) vs the bake's vertex-major order.
 2. ~8k-vertex Suzanne at 10,000 samples per vertex (GAMES202's nori precompute: ~78 s
    single-threaded here): target ≤ 8 s.
 3. Interreflection, 3 bounces at 1,000 samples (the reference: 511 s for 2 bounces): ≤ 5 s.
+4. Equal error: rays per vertex and seconds to 0.1% shading error, adaptive vs uniform QMC
+   (the study's Suzanne level 1 on a plane under courtyard.exr, degree 2, against a 65,536-sample
+   reference on 512 vertices), and the adaptive bake's cost per traced ray over uniform QMC's
+   (:data:`prt_addon.adaptive.RAY_COST` models it).
+5. The seed's C++ (GAMES202 nori precompute, figures measured on this machine kind, issue 18)
+   beside ours at its error levels: ours re-measured on the same 7,958-vertex Suzanne, under
+   courtyard.exr (its cubemap is not here).
 """
 
 from __future__ import annotations
@@ -49,14 +57,21 @@ def main():
                 return scene.run(origins[ab[0]:ab[1]], dirs[ab[0]:ab[1]], query="OCCLUDED")
             return list(pool.map(occlude, spans))
         t_raw, _ = timed(raw, 3)
+        per = 1000 * (batch // 1000)  # whole vertices per item, their rays direction-major
+        coherent = [(o.reshape(-1, 1000, 3).transpose(1, 0, 2).reshape(-1, 3).copy(),
+                     d.reshape(-1, 1000, 3).transpose(1, 0, 2).reshape(-1, 3).copy())
+                    for o, d in ((origins[a:a + per], dirs[a:a + per]) for a in range(0, len(dirs), per))]
+        t_coh, _ = timed(lambda: list(pool.map(lambda od: scene.run(*od, query="OCCLUDED"), coherent)), 3)
     t_bake, res = timed(lambda: transport.bake(mv, mt, mode="SHADOWED", degree=2, samples=1000,
-                                               occluders=occluders), 3)
+                                               occluders=occluders, sampler="qmc"), 3)
     raw_rate, bake_rate = len(dirs) / t_raw, res.rays / t_bake
     print(f"[1] {len(dirs):,} rays: raw embreex {raw_rate / 1e6:.2f} M rays/s, shadowed bake "
-          f"{bake_rate / 1e6:.2f} M rays/s, ratio {bake_rate / raw_rate:.3f} (target ≥ 0.85)")
+          f"{bake_rate / 1e6:.2f} M rays/s, ratio {bake_rate / raw_rate:.3f} (target ≥ 0.95); the same rays "
+          f"direction-major: {len(dirs) / t_coh / 1e6:.2f} M rays/s ({t_raw / t_coh:.2f}× the vertex-major rate)")
 
     # 2. the GAMES202 precompute's workload
-    t, res = timed(lambda: transport.bake(mv, mt, mode="SHADOWED", degree=2, samples=S, occluders=occluders))
+    t, res = timed(lambda: transport.bake(mv, mt, mode="SHADOWED", degree=2, samples=S, occluders=occluders,
+                                          sampler="qmc"))
     print(f"[2] shadowed, {S:,} samples/vertex, degree 2: {t:.2f} s ({res.rays / t / 1e6:.2f} M rays/s; "
           f"target ≤ 8 s at 10,000; the nori reference ~78 s)")
 
@@ -68,6 +83,95 @@ def main():
     print(f"[3] interreflected, 3 bounces, 1,000 samples, {allv.shape[0]} vertices: {t:.2f} s "
           f"(target ≤ 5 s; the reference 511 s for 2 bounces); bounce energy "
           f"{', '.join(f'{e:.3f}' for e in res.bounce_energy)}")
+    equal_error(args.quick)
+    seed_comparison(args.quick)
+
+
+SEED_CPP = ((1000, 0.0081, "8.7–9.7 s"), (2000, 0.0045, "16.9 s"), (10000, 0.00118, "77–92 s"),
+            (20000, 0.0007, "138–152 s"))  # issue 18: the GAMES202 nori precompute measured here
+
+
+def courtyard(degree=2):
+    from pathlib import Path
+
+    import bpy
+
+    from prt_addon import envmap
+
+    folder = Path(bpy.utils.system_resource("DATAFILES", path="studiolights/world"))
+    return envmap.project_equirect(envmap.load_image(folder / "courtyard.exr").pixels, degree)
+
+
+def samples_for_errors(v, t, light, occluders, rows, targets, sampler, quick):
+    """Per target error, (rays per vertex, samples) from a sweep on ``rows`` against a 65,536-sample
+    reference: the nearest sweep point, then the fitted law."""
+    from prt_addon import estimate, shading, transport
+
+    ref = transport.bake(v, t, mode="SHADOWED", degree=2, samples=16384 if quick else 65536, seed=101,
+                         vertices=rows, sampler="qmc", occluders=occluders)
+    s_ref = shading.shade(ref.transport[rows], light)
+    pts = []
+    for S in (256, 1024, 4096, 16384):
+        res = transport.bake(v, t, mode="SHADOWED", degree=2, samples=S, seed=1, vertices=rows, sampler=sampler,
+                             occluders=occluders)
+        pts.append((S, res.rays / rows.size, estimate.relative_rms(shading.shade(res.transport[rows], light), s_ref)))
+    S_, rays, err = map(np.array, zip(*pts))
+    slope = -np.polyfit(np.log(rays), np.log(err), 1)[0]
+    out = []
+    for target in targets:
+        k = int(np.argmin(np.abs(np.log(err / target))))
+        per_vertex = rays[k] * (err[k] / target) ** (1 / slope)
+        out.append((per_vertex, max(1, int(round(S_[k] * per_vertex / rays[k])))))
+    print(f"    {sampler:8s}: errors {', '.join(f'{e:.3%}' for e in err)} at "
+          f"{', '.join(f'{r:,.0f}' for r in rays)} rays/vertex")
+    return out
+
+
+def equal_error(quick: bool):
+    """[4] and [5]: see the module doc."""
+    import bpy
+    from bpy_scenes import add_mesh, smooth_suzanne, world_triangles
+
+    from prt_addon import adaptive, estimate, transport
+
+    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
+    plane = add_mesh("grid", x_subdivisions=24, y_subdivisions=24, size=5)  # the study's scene
+    v, t, _ = world_triangles([smooth_suzanne(1), plane])
+    light, rows = courtyard(), estimate.pilot_indices(len(v), 512)
+    found = {}
+    for sampler in ("adaptive", "qmc"):
+        (per_vertex, samples), = samples_for_errors(v, t, light, None, rows, [1e-3], sampler, quick)
+        secs, full = timed(lambda samples=samples, sampler=sampler: transport.bake(
+            v, t, mode="SHADOWED", degree=2, samples=samples, seed=1, sampler=sampler), 3)
+        found[sampler] = (per_vertex, secs, full.rays, samples)
+    (ar, asec, arays, a_samples), (qr, qsec, qrays, _) = found["adaptive"], found["qmc"]
+    pilot = len(v) * adaptive.pilot_size(a_samples)
+    cost = ((asec * qrays / qsec) - pilot) / max(arays - pilot, 1)
+    print(f"[4] 0.1% error, the study's Suzanne on a plane ({len(v)} vertices) under courtyard: adaptive "
+          f"{ar:,.0f} rays/vertex in {asec:.2f} s, uniform QMC {qr:,.0f} in {qsec:.2f} s: rays ratio "
+          f"{ar / qr:.2f} (target ≤ 0.33), time ratio {asec / qsec:.2f}; an edge ray costs {cost:.2f}× a "
+          f"uniform ray (RAY_COST = {adaptive.RAY_COST})")
+
+
+def seed_comparison(quick: bool):
+    """[5]: the seed's C++ figures beside ours at its error levels (Suzanne level 2, courtyard)."""
+    from prt_addon import estimate, transport
+
+    (mv, mt), (pv, pt) = suzanne_on_plane(2)
+    light, rows, occluders = courtyard(), estimate.pilot_indices(len(mv), 512), pv[pt]
+    targets = [e for _, e, _ in SEED_CPP]
+    per = {s: samples_for_errors(mv, mt, light, occluders, rows, targets, s, quick) for s in ("adaptive", "qmc")}
+    print(f"[5] equal error with the seed's C++ (its errors under its cubemap; ours under courtyard.exr, "
+          f"Suzanne level 2, {len(mv)} vertices, the plane as occluder):")
+    for i, (seed_samples, err, seed_time) in enumerate(SEED_CPP):
+        times = []
+        for sampler in ("adaptive", "qmc"):
+            secs, _ = timed(lambda sampler=sampler, i=i: transport.bake(
+                mv, mt, mode="SHADOWED", degree=2, samples=per[sampler][i][1], seed=1, sampler=sampler,
+                occluders=occluders))
+            times.append(secs)
+        print(f"    {err:.3%}: seed {seed_samples:,} samples {seed_time}; ours adaptive {per['adaptive'][i][0]:,.0f} "
+              f"rays/vertex {times[0]:.2f} s, uniform QMC {per['qmc'][i][0]:,.0f} rays/vertex {times[1]:.2f} s")
 
 
 if __name__ == "__main__":

@@ -3,6 +3,7 @@
 Scenes (built in bpy, baked with the core on world-space arrays):
   convex  — a UV sphere alone (white sky): no occlusion, every sampler is exact;
   suzanne — Suzanne (subdivision 1) on a plane, lit by Blender's bundled forest.exr (L = 2);
+  courtyard — the same scene under courtyard.exr (sunny: sharper light);
   cavity  — a spherical bowl, albedo 0.9 (white sky): deep occlusion and many bounces;
   floor   — a 4-vertex floor baked per texel under Suzanne (scripts/study_texels.py).
 
@@ -32,9 +33,12 @@ from meshes import uv_sphere  # noqa: E402
 
 from prt_addon import envmap, estimate, sh, shading, transport  # noqa: E402
 
-SAMPLES = [16, 64, 256, 1024, 4096, 16384]
+SAMPLES = [16, 64, 256, 1024, 2048, 4096, 16384]
 REF_SAMPLES = 65536
-SAMPLERS = ("qmc", "iid", "grid")
+SAMPLERS = ("adaptive", "qmc", "iid", "grid")
+LABELS = {"adaptive": "adaptive (ours)", "qmc": "uniform QMC (ours before)", "iid": "i.i.d. sphere",
+          "grid": "GAMES202 jittered grid"}
+EQUAL_ERROR = 0.001  # the equal-error comparison's target (issue 18: 0.1%)
 
 
 def timed(fn, budget=1.0):
@@ -57,6 +61,7 @@ def build_scenes():
     folder = Path(bpy.utils.system_resource("DATAFILES", path="studiolights/world"))
     image_world(scene, folder / "forest.exr")
     forest = envmap.project_equirect(envmap.load_image(folder / "forest.exr").pixels, 12)
+    courtyard = envmap.project_equirect(envmap.load_image(folder / "courtyard.exr").pixels, 2)
     plane = add_mesh("grid", x_subdivisions=24, y_subdivisions=24, size=5)
     monkey = smooth_suzanne(1)
     sv, st, _ = world_triangles([monkey, plane])
@@ -64,6 +69,7 @@ def build_scenes():
     return scene, monkey, plane, {
         "convex": (*uv_sphere(32, 64), white, None),
         "suzanne": (sv, st, forest, None),
+        "courtyard": (sv, st, courtyard, None),
         "cavity": (*uv_sphere(40, 80, inward=True, z_max=0.6), white, 0.9),
     }
 
@@ -77,12 +83,15 @@ def sample_sweep(scenes, rows_out, lines):
     lines += ["## Samples per vertex: error vs time (shadowed, degree 2)", "",
               "Costs for 1% error beyond the largest sample count measured (16,384) are extrapolated with "
               "the fitted slope.", "",
-              "| scene | sampler | slope | rays for 1% | seconds for 1% | × QMC rays | × QMC seconds |",
+              "| scene | sampler | slope | rays/vertex for 1% | seconds for 1% | × QMC rays | × QMC seconds |",
               "|---|---|---|---|---|---|---|"]
-    curves = {}
+    curves, refs = {}, {}
     for name, (v, t, light, _) in scenes.items():
-        ref = transport.bake(v, t, mode="SHADOWED", degree=2, samples=REF_SAMPLES, seed=101)
-        ref2 = transport.bake(v, t, mode="SHADOWED", degree=2, samples=REF_SAMPLES, seed=202)
+        if id(v) not in refs:  # one reference per geometry (uniform QMC: the sampler the study started from)
+            refs[id(v)] = [transport.bake(v, t, mode="SHADOWED", degree=2, samples=REF_SAMPLES, seed=seed,
+                                          sampler="qmc") for seed in (101, 202)]
+        ref, ref2 = refs[id(v)]
+        traced = max(1, int(transport.vertex_normals(v, t)[1].sum()))  # loose vertices trace nothing
         s_ref = shade(ref.transport, light)
         ref_noise = estimate.relative_rms(shade(ref2.transport, light), s_ref) / math.sqrt(2)
         lines_ref = f"reference noise of `{name}`: {100 * ref_noise:.3f}% RMS"
@@ -93,10 +102,10 @@ def sample_sweep(scenes, rows_out, lines):
                 secs, res = timed(lambda S=S, sampler=sampler, v=v, t=t: transport.bake(
                     v, t, mode="SHADOWED", degree=2, samples=S, seed=1, sampler=sampler))
                 err = estimate.relative_rms(shade(res.transport, light), s_ref)
-                pts.append((S, res.rays, secs, err))
-                rows_out.append(dict(study="samples", scene=name, sampler=sampler, samples=S, rays=res.rays,
-                                     seconds=round(secs, 5), rel_error=err))
-                print(f"{name:8s} {sampler:5s} S={S:6d} rays={res.rays:>11,} {secs:8.3f} s err={err:.5f}",
+                pts.append((S, res.rays / traced, secs, err))
+                rows_out.append(dict(study="samples", scene=name, sampler=sampler, samples=S,
+                                     rays_per_vertex=pts[-1][1], seconds=round(secs, 5), rel_error=err))
+                print(f"{name:8s} {sampler:8s} S={S:6d} rays={res.rays:>11,} {secs:8.3f} s err={err:.5f}",
                       flush=True)
             per[sampler] = pts
         curves[name] = per
@@ -111,7 +120,26 @@ def sample_sweep(scenes, rows_out, lines):
             lines.append(f"| {name} | {sampler} | {slope:.2f} | {_fmt(r1, '{:,.0f}')} | {_fmt(s1, '{:.3g}')} | "
                          f"{_ratio(r1, qr)} | {_ratio(s1, qs)} |")
         lines.append(f"| | {lines_ref} | | | | | |")
+    equal_error_table(curves, lines)
     return curves
+
+
+def equal_error_table(curves, lines):
+    """Mean rays per vertex and seconds to :data:`EQUAL_ERROR`: adaptive vs uniform QMC."""
+    lines += ["", f"## Equal error: rays per vertex and time to {100 * EQUAL_ERROR:.1f}% (shadowed, degree 2)", "",
+              "Interpolated (log–log) between the sweep's points; rays are those traced, counted.", "",
+              "| scene | adaptive: rays/vertex | uniform QMC: rays/vertex | rays ratio | adaptive: s | uniform: s "
+              "| time ratio |", "|---|---|---|---|---|---|---|"]
+    for name, per in curves.items():
+        if "adaptive" not in per:
+            continue
+        got = {}
+        for sampler in ("adaptive", "qmc"):
+            S, rays, secs, err = map(np.array, zip(*per[sampler]))
+            got[sampler] = (_at_error(rays, err, EQUAL_ERROR, 0.75), _at_error(secs, err, EQUAL_ERROR, 0.75))
+        (ar, asec), (qr, qsec) = got["adaptive"], got["qmc"]
+        lines.append(f"| {name} | {_fmt(ar, '{:,.0f}')} | {_fmt(qr, '{:,.0f}')} | {_fmt(ar / qr, '{:.2f}')} | "
+                     f"{_fmt(asec, '{:.3g}')} | {_fmt(qsec, '{:.3g}')} | {_fmt(asec / qsec, '{:.2f}')} |")
 
 
 def _at_error(x, err, target, slope=float("nan")):
@@ -248,18 +276,19 @@ def plots(out, curves, degrees, bounces, cyc):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, len(curves), figsize=(5 * len(curves), 4), squeeze=False)
-    for ax, (name, per) in zip(axes[0], curves.items()):
-        for sampler, pts in per.items():
-            secs = [p[2] for p in pts]
-            err = [max(p[3], 1e-7) for p in pts]
-            ax.loglog(secs, err, "o-", label={"qmc": "QMC (ours)", "iid": "i.i.d. sphere",
-                                               "grid": "GAMES202 jittered grid"}[sampler])
-        ax.axhline(0.01, color="grey", lw=0.8, ls="--")
-        ax.set_title(f"{name}: shadowed, L = 2")
-        ax.set_xlabel("bake time (s)")
-        ax.set_ylabel("relative RMS error")
-        ax.legend()
+    fig, axes = plt.subplots(2, len(curves), figsize=(5 * len(curves), 8), squeeze=False)
+    for col, (name, per) in enumerate(curves.items()):
+        for row, (x_of, xlabel) in enumerate(((lambda p: p[1], "rays per vertex (traced)"),
+                                              (lambda p: p[2], "bake time (s)"))):
+            ax = axes[row][col]
+            for sampler, pts in per.items():
+                ax.loglog([x_of(p) for p in pts], [max(p[3], 1e-7) for p in pts], "o-", label=LABELS[sampler])
+            ax.axhline(0.01, color="grey", lw=0.8, ls="--")
+            ax.axhline(EQUAL_ERROR, color="grey", lw=0.8, ls=":")
+            ax.set_title(f"{name}: shadowed, L = 2")
+            ax.set_xlabel(xlabel)
+            ax.set_ylabel("relative RMS error")
+            ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(out / "samples_error_vs_time.png", dpi=110)
     fig, axes = plt.subplots(1, 3, figsize=(15, 4))

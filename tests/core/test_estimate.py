@@ -24,9 +24,10 @@ RATES = estimate.Throughput(setup=0.25, build=0.125, occluded_rate=4e6, closest_
 
 @pytest.mark.parametrize("mode, samples", [("SHADOWED", 1024), ("INTERREFLECTED", 256)])
 def test_predicted_noise_within_a_factor_of_two_and_cost_arithmetic(scene, mode, samples):
-    """The noise prediction and the post-bake estimate are within 2× of the true error (against
-    a 16,384-sample reference); the time model is checked with injected machine rates (its
-    accuracy against the clock is bench/bench_prediction.py's: tests never read the clock)."""
+    """The noise prediction and the post-bake estimate of the adaptive bake (the default sampler)
+    are within 2× of its true error (against a 16,384-sample uniform-QMC reference); the time
+    model is checked with injected machine rates (its accuracy against the clock is
+    bench/bench_prediction.py's: tests never read the clock)."""
     name, (v, t) = scene
     pred = estimate.predict(v, t, mode=mode, degree=2, samples=samples, albedo=0.8, throughput=RATES,
                             gemm_flops=1e10)

@@ -71,6 +71,7 @@ class Tables:
     pilot_dirs: np.ndarray  # (N0, 3) float32
     pilot_Y: np.ndarray  # (N0, K) float64
     levels: tuple  # of Level, coarse to fine
+    open_sky: np.ndarray  # (K,) the finest set's estimate of an open hemisphere
 
 
 def pilot_size(samples: int) -> int:
@@ -143,7 +144,7 @@ def tables(samples: int, degree: int) -> Tables:
     pilot = sampling.cosine_fibonacci(N0)
     levels = tuple(_level(N0 << j, pilot, degree, N0) for j in LEVELS
                    if (N0 << j) <= max(MAX_FINE, 2 * N0))
-    return Tables(N0, pilot.astype(np.float32), sh.eval_sh(pilot, degree), levels)
+    return Tables(N0, pilot.astype(np.float32), sh.eval_sh(pilot, degree), levels, levels[-1].Y.mean(axis=0))
 
 
 def mixed_sets(lvl: Level, vis_t: np.ndarray) -> np.ndarray:
@@ -235,15 +236,20 @@ def work(setup, trace_pilot, scale_hits=None):
         origins = setup.origins[vid]
         blocked, hits = trace_pilot(vid, np.repeat(origins, N0, axis=0), dirs)
         pilot_vis = ~blocked.reshape(vid.size, N0)
-        t_local = np.empty((vid.size, tab.pilot_Y.shape[1]))
-        rays, alone = blocked.size, np.ones(vid.size, bool)
-        for lvl, rows, mixed in choose_levels(tab, np.ascontiguousarray(pilot_vis.T).view(np.int8), budget):
-            t_local[rows], n = _level_transport(lvl, frames[rows], origins[rows], pilot_vis[rows], mixed,
-                                                setup.tracer)
+        t_local = np.zeros((vid.size, tab.pilot_Y.shape[1]))
+        seen = pilot_vis.sum(axis=1)
+        t_local[seen == N0] = tab.open_sky  # no edge anywhere: the finest set, inferred throughout
+        edged = np.flatnonzero((seen > 0) & (seen < N0))
+        rays, alone = blocked.size, np.ones(edged.size, bool)
+        vis_t = np.ascontiguousarray(pilot_vis[edged].T).view(np.int8)
+        for lvl, rows, mixed in choose_levels(tab, vis_t, budget):
+            at = edged[rows]
+            t_local[at], n = _level_transport(lvl, frames[at], origins[at], pilot_vis[at], mixed, setup.tracer)
             rays += n
             alone[rows] = False
         if alone.any():  # hemispheres all edges: the pilot's own estimate
-            t_local[alone] = np.einsum("cs,sk->ck", pilot_vis[alone].astype(np.float64), tab.pilot_Y) / N0
+            at = edged[alone]
+            t_local[at] = np.einsum("cs,sk->ck", pilot_vis[at].astype(np.float64), tab.pilot_Y) / N0
         if hits is not None:
             hits = scale_hits(hits, vid, gather_scale(t_local, pilot_vis, setup.degree))
         return vid, rotation.rotate_batch(t_local, frames), int(np.count_nonzero(blocked)), hits, rays

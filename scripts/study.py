@@ -210,7 +210,8 @@ def budget_sweep(scenes, rows_out, lines):
     meshes): error of the interreflected shading against k = 1, and the bake time."""
     v, t, light, albedo = scenes["cavity"]
     lines += ["", "## Bounce ray budget (cavity, albedo 0.9, 1,024 samples, 3 bounces)", "",
-              "| every k-th ray gathers | gather rays per vertex | error vs k = 1 | bake time |", "|---|---|---|---|"]
+              "| every k-th pilot ray gathers | gather rays per vertex | error vs k = 1 | bake time |",
+              "|---|---|---|---|"]
     ref, out = None, []
     for k in (1, 2, 4, 8, 16):
         secs, res = timed(lambda k=k: transport.bake(v, t, mode="INTERREFLECTED", degree=2, samples=1024, seed=1,
@@ -220,7 +221,8 @@ def budget_sweep(scenes, rows_out, lines):
         err = estimate.relative_rms(s, ref)
         out.append((k, err, secs))
         rows_out.append(dict(study="bounce_budget", scene="cavity", stride=k, seconds=round(secs, 4), rel_error=err))
-        lines.append(f"| {k} | {transport.bounce_rays(1024, k)} | {100 * err:.2f}% | {secs:.2f} s |")
+        lines.append(f"| {k} | {transport.bounce_rays(transport.gather_rays(1024, 'adaptive'), k)} | "
+                     f"{100 * err:.2f}% | {secs:.2f} s |")
         print(f"bounce stride {k}: err {err:.4f} time {secs:.2f}", flush=True)
     return out
 

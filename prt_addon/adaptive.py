@@ -44,9 +44,10 @@ from . import rotation, sampling, sh
 PILOT_SHARE = 0.4  # of the per-vertex budget spent on the pilot (tuned: scripts/study.py)
 LEVELS = (1, 2, 3, 4, 5)  # fine set = pilot × 2^j
 NEIGHBOURS = 6  # pilot directions that must agree before a fine direction is inferred
-MIN_SAMPLES = 64  # below this the pilot is too coarse to infer anything: uniform QMC
+MIN_SAMPLES = 512  # below, uniform QMC: its fewer rays do not pay for the bookkeeping in time (make study:
+#                   Suzanne at 256 samples 0.64% in 0.23 s adaptive, 0.70% in 0.18 s uniform)
 MAX_FINE = 1 << 18  # directions of the finest set (its tables: ~20 MB at degree 2)
-RAY_COST = 2.0  # time of an adaptive bake's edge ray over a uniform occlusion ray (bench_transport.py)
+RAY_COST = 2.5  # time of an adaptive bake's edge ray over a uniform occlusion ray (bench_transport.py [4]: 2.6)
 BLOCK = 256  # fine directions per tile of the neighbour search
 
 

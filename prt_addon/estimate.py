@@ -156,12 +156,12 @@ def measure_throughput(verts, tris, normals, occluders, rows, workers=None, rays
 
 def pilot_budgets(samples: int) -> tuple:
     """The two budgets the prediction's pilots bake at: uniform QMC at (32, 128); for an adaptive
-    bake, adaptive at ``samples/4`` and a quarter of that (at least its minimum), since the
-    adaptive error law (slope ~1) only holds once the pilot can see edges."""
+    bake, adaptive at ``samples/4`` and a quarter of that, both at least its minimum (its error
+    law, slope ~1, holds from there)."""
     if not adaptive.uses_adaptive(samples):
         return (32, 128)
     high = max(2 * adaptive.MIN_SAMPLES, samples // 4)
-    return (max(adaptive.MIN_SAMPLES, high // 4), high)
+    return (adaptive.MIN_SAMPLES, high) if high < 4 * adaptive.MIN_SAMPLES else (high // 4, high)
 
 
 _GEMM_FLOPS = []

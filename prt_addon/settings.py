@@ -74,7 +74,7 @@ BAKE_SETTINGS = (
     Setting("degree", "Degree", int, 2, "Lighting detail: 1–2 soft light, 4–8 sharp sun shadows (the "
             "spherical-harmonic degree L: (L+1)² numbers per vertex, three times that in color)", 0,
             MAX_BAKE_DEGREE, auto="auto_degree"),
-    Setting("samples", "Samples", int, 256, "Rays per vertex at most: more rays, less noise. From 64 on, "
+    Setting("samples", "Samples", int, 256, "Rays per vertex at most: more rays, less noise. From 512 on, "
             "each vertex spends them where its shadows have edges (open sky and solid walls need few)",
             1, 1 << 20, auto="auto_samples"),
     Setting("bounces", "Bounces", int, 0, "Interreflection bounces; 0 = until a bounce adds less than "

@@ -35,17 +35,21 @@ def test_predicted_noise_within_a_factor_of_two_and_cost_arithmetic(scene, mode,
     rows = valid[estimate.pilot_indices(valid.size, 256)]  # the rows the estimators look at: bake only those
     res = transport.bake(v, t, mode=mode, degree=2, samples=samples, albedo=0.8, seed=0,
                          vertices=None if mode == "INTERREFLECTED" else rows)
-    pilot_rays = valid.size * adaptive.pilot_size(samples)  # loose vertices cast no rays
-    assert pilot_rays < pred.rays <= valid.size * samples  # adaptive: the pilot, then edges within the budget
     rate = RATES.closest_hit_rate if mode == "INTERREFLECTED" else RATES.occluded_rate
-    fixed = RATES.setup + RATES.build + pilot_rays / rate + (pred.rays - pilot_rays) * adaptive.RAY_COST / 4e6
+    if adaptive.uses_adaptive(samples):  # the pilot, then edge rays within the budget
+        pilot_rays = valid.size * adaptive.pilot_size(samples)  # loose vertices cast no rays
+        assert pilot_rays < pred.rays <= valid.size * samples
+        fixed = RATES.setup + RATES.build + pilot_rays / rate + (pred.rays - pilot_rays) * adaptive.RAY_COST / 4e6
+    else:
+        assert pred.rays == valid.size * samples
+        fixed = RATES.setup + RATES.build + pred.rays / rate
     if mode == "SHADOWED":
         assert pred.seconds == pytest.approx(fixed, rel=1e-12)
     else:
         V, K3 = len(v), 27  # dense V×V bounce operator: zeroing, BLAS products, scattered hits
         assert V <= transport.DenseBounce.MAX_VERTICES
         assert pred.seconds > fixed + V * V * 4 / 4e9 + pred.bounces * 2.0 * V * V * K3 / 1e10
-        assert pred.rays / res.rays == pytest.approx(1.0, abs=0.1)  # the pilot's share of the budget holds
+        assert res.rays == pred.rays
         assert abs(pred.bounces - res.bounces) <= max(2, res.bounces // 3)
         return
     ref = transport.bake(v, t, mode="SHADOWED", degree=2, samples=16384, seed=1234, vertices=rows)

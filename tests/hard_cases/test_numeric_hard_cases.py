@@ -246,14 +246,15 @@ def test_h19_coplanar_overlapping_faces():
 def test_h20_extreme_scene_scale_has_no_acne(scale, sampler):
     """H20: sphere over plane at scale 1e-4 and 1e4 shades like scale 1 with the same rays: no
     systematic darkening (|mean Δ| ≤ 1e-4, mean |Δ| ≤ 2e-4); ≤ 2% of vertices differ, each by at
-    most 2 of 128 grazing rays (float32 rounding of edges) — for the adaptive sampler, by at most
-    1.5 of its 52 pilot rays (a flipped pilot ray moves the inferred visibility of its fine
-    directions: measured one) — where acne would darken most vertices."""
+    most 2 of 128 grazing rays (float32 rounding of edges) — for the adaptive sampler at 512, by
+    at most 1.5 of its 205 pilot rays (a flipped pilot ray moves the inferred visibility of its
+    fine directions) — where acne would darken most vertices."""
     v, t = merge(grid_plane(10.0, 20), uv_sphere(16, 32, radius=1.0, center=(0, 0, 2)))
-    ref = white_shading(transport.bake(v, t, mode="SHADOWED", degree=2, samples=128, sampler=sampler))
-    got = white_shading(transport.bake(v * scale, t, mode="SHADOWED", degree=2, samples=128, sampler=sampler))
+    S = 512 if sampler == "adaptive" else 128
+    ref = white_shading(transport.bake(v, t, mode="SHADOWED", degree=2, samples=S, sampler=sampler))
+    got = white_shading(transport.bake(v * scale, t, mode="SHADOWED", degree=2, samples=S, sampler=sampler))
     d = got - ref
-    unit = 1.5 / adaptive.pilot_size(128) if sampler == "adaptive" else 2 / 128
+    unit = 1.5 / adaptive.pilot_size(S) if sampler == "adaptive" else 2 / S
     assert abs(d.mean()) <= 1e-4 and np.abs(d).mean() <= 2e-4
     assert (np.abs(d) > 1e-6).mean() <= 0.02 and np.abs(d).max() <= unit + 1e-6
 

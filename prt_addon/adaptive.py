@@ -46,7 +46,8 @@ LEVELS = (1, 2, 3, 4, 5)  # fine set = pilot × 2^j
 NEIGHBOURS = 6  # pilot directions that must agree before a fine direction is inferred
 MIN_SAMPLES = 512  # below, uniform QMC: its fewer rays do not pay for the bookkeeping in time (make study:
 #                   Suzanne at 256 samples 0.64% in 0.23 s adaptive, 0.70% in 0.18 s uniform)
-MAX_FINE = 1 << 18  # directions of the finest set (its tables: ~20 MB at degree 2)
+MAX_FINE = 1 << 18  # directions of the finest set …
+MAX_TABLE = 1 << 22  # … and N1 × K of its SH table (32 MB float64: degree 2 up to 2^18, degree 8 up to 51k)
 RAY_COST = 2.5  # time of an adaptive bake's edge ray over a uniform occlusion ray (bench_transport.py [4]: 2.6)
 BLOCK = 256  # fine directions per tile of the neighbour search
 
@@ -138,13 +139,13 @@ def _level(n1: int, pilot: np.ndarray, degree: int, N0: int) -> Level:
                  np.concatenate([[0], np.cumsum(size)]), Y_inferred)
 
 
-@lru_cache(maxsize=8)
+@lru_cache(maxsize=4)
 def tables(samples: int, degree: int) -> Tables:
     """The pilot and fine sets for a budget of ``samples`` rays per vertex (cached)."""
     N0 = pilot_size(samples)
     pilot = sampling.cosine_fibonacci(N0)
-    levels = tuple(_level(N0 << j, pilot, degree, N0) for j in LEVELS
-                   if (N0 << j) <= max(MAX_FINE, 2 * N0))
+    limit = max(min(MAX_FINE, MAX_TABLE // sh.sh_count(degree)), 2 * N0)
+    levels = tuple(_level(N0 << j, pilot, degree, N0) for j in LEVELS if (N0 << j) <= limit)
     return Tables(N0, pilot.astype(np.float32), sh.eval_sh(pilot, degree), levels, levels[-1].Y.mean(axis=0))
 
 

@@ -98,3 +98,11 @@ def test_interreflection_gathers_with_the_pilot_and_conserves_energy():
     assert a.max() <= 0.8 + 1e-4  # the fine set's open-sky estimate is exact to ~1e-4
     assert a[valid].mean() == pytest.approx(b[valid].mean(), rel=5e-3)
     assert estimate.relative_rms(a[valid], b[valid]) < 0.02
+
+
+def test_fine_tables_stay_bounded_at_high_degree():
+    """At degree 8 (81 coefficients) the finest set is cut so its SH table stays within
+    MAX_TABLE entries (32 MB), where degree 2 keeps every level."""
+    high = adaptive.tables(4096, 8)
+    assert max(lvl.size for lvl in high.levels) * 81 <= adaptive.MAX_TABLE
+    assert len(adaptive.tables(4096, 2).levels) == len(adaptive.LEVELS) > len(high.levels)

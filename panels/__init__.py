@@ -93,7 +93,8 @@ def _bake_info(layout, context, obj) -> None:
         return
     for meta in metas:
         box = layout.box()
-        box.label(text=f"{meta.mode.title()}, lighting detail {meta.degree}, {meta.samples} samples, "
+        spread = " (spent at shadow edges)" if meta.sampler == "adaptive" else ""
+        box.label(text=f"{meta.mode.title()}, lighting detail {meta.degree}, {meta.samples} samples{spread}, "
                        f"stored {storage_text(meta)}")
         box.label(text=f"{meta.rays:,} rays, {meta.seconds:.2f} s, {meta.bounces} bounce(s)")
         if meta.error_estimate >= 0:

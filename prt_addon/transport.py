@@ -56,7 +56,7 @@ class BakeResult:
     invalid_vertices: int = 0
     blocked_rays: int = 0
     bounce_operator: object = None  # kept only with keep_operator=True
-    sampler: str = "adaptive"  # the direction sampler (see :func:`bake_steps`)
+    sampler: str = "adaptive"  # the direction sampler used (``"qmc"`` where adaptive fell back: see :func:`bake_steps`)
 
 
 def unshadowed(normals: np.ndarray, L: int) -> np.ndarray:
@@ -298,8 +298,9 @@ def bake_steps(verts=None, tris=None, normals=None, *, mode=DEFAULTS.mode, degre
     if inputs is None:
         inputs = BakeInput.build(verts, tris, normals, occluders, workers)
     V, K, n, valid = inputs.V, sh.sh_count(degree), inputs.normals, inputs.valid
+    used = "qmc" if sampler == "adaptive" and not adaptive.uses_adaptive(samples) else sampler
     result = BakeResult(np.zeros((V, K), np.float32), mode, degree, samples, seed,
-                        invalid_vertices=int((~valid).sum()), sampler=sampler)
+                        invalid_vertices=int((~valid).sum()), sampler=used)
     if result.invalid_vertices:
         result.warnings.append(f"{result.invalid_vertices} vertex/vertices without faces or a "
                                "usable normal get zero transport")

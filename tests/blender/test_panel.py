@@ -113,6 +113,9 @@ def test_panels_draw_before_and_after_a_bake(demo, addon):
     table = addon.sub("prt_addon.settings")
     shown = {p for kind, p in after if kind == "prop"}
     assert {s.name for s in table.BAKE_SETTINGS} <= shown  # every bake setting is reachable
+    assert not any(kind == "label" and "shadow edges" in text for kind, text in after)  # 16: uniform
+    bpy.ops.prt.bake(mode="SHADOWED", samples=512)  # from 512 on the adaptive sampler: Last Bake says so
+    assert any(kind == "label" and "512 samples (spent at shadow edges)" in text for kind, text in _draw_all())
 
 
 def test_every_panel_operator_runs_headless(demo, tmp_path, addon):

@@ -83,6 +83,7 @@ def test_small_budgets_fall_back_to_uniform_qmc(samples):
     b = transport.bake(v, t, mode="SHADOWED", degree=2, samples=samples, seed=2, sampler="qmc")
     np.testing.assert_array_equal(a.transport, b.transport)
     assert a.rays == b.rays == len(v) * samples
+    assert a.sampler == "qmc"  # the result (and the bake's metadata) says which sampler ran
 
 
 def test_interreflection_gathers_with_the_pilot_and_conserves_energy():

@@ -212,22 +212,22 @@ def _level_transport(lvl: Level, frames, origins, pilot_vis, mixed, tracer):
     return t_local / lvl.size, int(cv.size)
 
 
-def gather_scale(t_local, pilot_vis, degree) -> np.ndarray:
+def gather_scale(t_local, pilot_vis, open_00: float) -> np.ndarray:
     """Per vertex, the adaptive blocked share over the pilot's: the pilot rays' bounce gather
     scaled by it sees exactly the share of the hemisphere the direct light misses, so direct
-    and bounced light still add up to at most the sky (energy is conserved vertex by vertex)."""
-    open_00 = sh.diffuse_transfer_zonal(degree)[0] * sh.eval_sh(np.array([[0.0, 0.0, 1.0]]), 0)[0, 0]
+    and bounced light still add up to at most the sky (energy is conserved vertex by vertex).
+    ``open_00``: the constant coefficient of an open hemisphere's transport."""
     blocked_fine = np.clip(1.0 - t_local[:, 0] / open_00, 0.0, 1.0)
     blocked_pilot = 1.0 - pilot_vis.mean(axis=1)
     return np.divide(blocked_fine, blocked_pilot, out=np.ones_like(blocked_fine), where=blocked_pilot > 0)
 
 
-def work(setup, trace_pilot, scale_hits=None):
+def work(setup, trace_pilot, scale_hits, open_00: float):
     """The adaptive work function ``vid → (vid, T_world, blocked, hits, rays)``.
 
     ``trace_pilot(vid, origins, dirs)`` traces the pilot rays (vertex-major, ``N0`` per vertex)
     and returns ``(blocked, bounce hits or None)``; ``scale_hits(hits, vid, factor)`` scales the
-    hits of each vertex by :func:`gather_scale`.
+    hits of each vertex by :func:`gather_scale` (with ``open_00``).
     """
     tab = tables(setup.samples, setup.degree)
     N0, budget = tab.pilot, setup.samples - tab.pilot
@@ -253,7 +253,7 @@ def work(setup, trace_pilot, scale_hits=None):
             at = edged[alone]
             t_local[at] = np.einsum("cs,sk->ck", pilot_vis[at].astype(np.float64), tab.pilot_Y) / N0
         if hits is not None:
-            hits = scale_hits(hits, vid, gather_scale(t_local, pilot_vis, setup.degree))
+            hits = scale_hits(hits, vid, gather_scale(t_local, pilot_vis, open_00))
         return vid, rotation.rotate_batch(t_local, frames), int(np.count_nonzero(blocked)), hits, rays
 
     return trace

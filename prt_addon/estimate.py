@@ -99,16 +99,15 @@ def two_seed_error(verts, tris, normals, rows, *, samples, degree, light=None, o
         shaded.append(_shade(res.transport, L, rows))
     # RMS(a − b)/√2 relative to the level: a − mean(a, b) = (a − b)/2, hence the ×√2.
     err = relative_rms(shaded[0], 0.5 * (shaded[0] + shaded[1])) * math.sqrt(2.0)
-    return PilotRun(err, seconds, rays, _blocked_share(res.transport, inp.normals, rows))
+    return PilotRun(err, seconds, rays, _blocked_share(res.transport, inp.valid, rows))
 
 
-def _blocked_share(T, normals, rows) -> float:
+def _blocked_share(T, valid, rows) -> float:
     """The cosine-weighted share of the hemisphere that hits the scene, from the transport's
     constant term (``T_00`` over its unoccluded value): whatever rays the sampler chose."""
-    n = normals[rows]
-    usable = np.linalg.norm(n, axis=1) > 0.5  # loose vertices: no normal, no transport
-    open_00 = transport.unshadowed(n[usable], 0)[:, 0]
-    return float(np.clip(1.0 - np.sum(T[rows[usable], 0]) / max(float(np.sum(open_00)), 1e-12), 0.0, 1.0))
+    usable = rows[valid[rows]]  # loose vertices: no normal, no transport
+    open_00 = transport.unshadowed(np.array([[0.0, 0.0, 1.0]]), 0)[0, 0]
+    return float(np.clip(1.0 - np.sum(T[usable, 0]) / max(usable.size * open_00, 1e-12), 0.0, 1.0))
 
 
 @dataclass
@@ -207,7 +206,7 @@ def predict(verts=None, tris=None, normals=None, *, mode=DEFAULTS.mode, degree=D
     errors, blocked, ray_share = {}, 0.0, 1.0
     for S in pilot_samples:
         run = two_seed_error(None, None, None, rows, samples=S, degree=degree, light=light, inputs=inp,
-                             sampler="adaptive" if adaptive_bake else "qmc")
+                             sampler="adaptive")  # uniform QMC where the bake is (below its minimum)
         errors[S] = run.error
         blocked = run.blocked_fraction
         ray_share = run.rays / max(rows.size * S, 1)  # adaptive bakes trace up to their budget

@@ -232,22 +232,26 @@ def adaptive_work(setup: TraceSetup):
     def trace_pilot(vid, origins, dirs):
         return trace_rays(pilot_setup, vid, None, origins, dirs, 1.0 / bounce_rays(N0, setup.stride))
 
-    return adaptive.work(setup, trace_pilot, lambda hits, vid, factor: scale_rows(hits, setup.inputs.V, vid, factor))
+    return adaptive.work(setup, trace_pilot, lambda hits, vid, factor: scale_rows(hits, setup.inputs.V, vid, factor),
+                         unshadowed(np.array([[0.0, 0.0, 1.0]]), 0)[0, 0])
+
+
+def effective_sampler(sampler: str, samples: int) -> str:
+    """The sampler a bake of ``samples`` per vertex really runs: ``"adaptive"`` falls back to
+    uniform ``"qmc"`` below :data:`.adaptive.MIN_SAMPLES`."""
+    return "qmc" if sampler == "adaptive" and not adaptive.uses_adaptive(samples) else sampler
 
 
 def _work(setup: TraceSetup, sampler: str):
-    if sampler == "adaptive" and adaptive.uses_adaptive(setup.samples):
+    """The work function of an effective sampler (:func:`effective_sampler`)."""
+    if sampler == "adaptive":
         return adaptive_work(setup)
-    if sampler in ("adaptive", "qmc"):
-        return qmc_work(setup)
-    return baselines.work(setup, sampler)
+    return qmc_work(setup) if sampler == "qmc" else baselines.work(setup, sampler)
 
 
 def gather_rays(samples: int, sampler: str) -> int:
     """Rays per vertex that may gather bounce light: the adaptive sampler's pilot, else all."""
-    if sampler == "adaptive" and adaptive.uses_adaptive(samples):
-        return adaptive.pilot_size(samples)
-    return samples
+    return adaptive.pilot_size(samples) if effective_sampler(sampler, samples) == "adaptive" else samples
 
 
 def bounce_series(bounce_op, direct, rho, *, bounces, tolerance, max_bounces, result):
@@ -298,9 +302,9 @@ def bake_steps(verts=None, tris=None, normals=None, *, mode=DEFAULTS.mode, degre
     if inputs is None:
         inputs = BakeInput.build(verts, tris, normals, occluders, workers)
     V, K, n, valid = inputs.V, sh.sh_count(degree), inputs.normals, inputs.valid
-    used = "qmc" if sampler == "adaptive" and not adaptive.uses_adaptive(samples) else sampler
+    sampler = effective_sampler(sampler, samples)
     result = BakeResult(np.zeros((V, K), np.float32), mode, degree, samples, seed,
-                        invalid_vertices=int((~valid).sum()), sampler=used)
+                        invalid_vertices=int((~valid).sum()), sampler=sampler)
     if result.invalid_vertices:
         result.warnings.append(f"{result.invalid_vertices} vertex/vertices without faces or a "
                                "usable normal get zero transport")

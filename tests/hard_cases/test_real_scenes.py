@@ -34,18 +34,19 @@ def bake(obj, **kwargs):
 
 def test_h27_mirrored_by_scale_parent_or_instance(scene, read):
     """H27: a mirrored object — by its own scale, by a parent's — bakes the same transport as the
-    geometry with the transform applied (≤ 1e-5, same rays), and a mirrored sphere under a white
+    geometry with the transform applied (≤ 1e-5, same rays; at 512 samples, so through the
+    adaptive sampler, whose pilot decides which rays follow), and a mirrored sphere under a white
     sky shades 1 (it baked black before); a mirrored collection instance shadows like the real,
     applied geometry (≤ 1e-5)."""
     uniform_world(scene)
     monkey = add_mesh("monkey", location=(0.3, -0.2, 1.0))
     bpy.ops.object.shade_smooth()
     monkey.scale = (-1.0, 1.0, 1.0)
-    bake(monkey, mode="SHADOWED", seed=3)
+    bake(monkey, mode="SHADOWED", seed=3, samples=512)
     mirrored, _ = read(monkey)
     assert white(mirrored).mean() > 0.5
     bpy.ops.object.transform_apply(location=False, rotation=False, scale=True)
-    bake(monkey, mode="SHADOWED", seed=3)
+    bake(monkey, mode="SHADOWED", seed=3, samples=512)
     applied, _ = read(monkey)
     np.testing.assert_allclose(mirrored, applied, atol=1e-5)
 

@@ -27,6 +27,7 @@ __all__ = [
     "orthonormalize",
     "rotate_batch",
     "rotate_coeffs",
+    "rotation_matrices",
     "rotation_blocks",
     "sh_rotation",
 ]
@@ -120,3 +121,13 @@ def rotate_batch(coeffs, Rs) -> np.ndarray:
     Y = sh.eval_sh(local.reshape(-1, 3), L).reshape(V, dirs.shape[0], K)
     values = np.einsum("vqk,vk->vq", Y, c)  # f_v(Rᵥᵀ ω_q)
     return values @ Yw  # Σ_q w_q f(Rᵀω_q) Y_j(ω_q)
+
+
+def rotation_matrices(Rs, L: int) -> np.ndarray:
+    """The full ``D(Rᵥ)`` (V, K, K) of many rotations ``Rs`` (V, 3, 3), by the same exact
+    quadrature as :func:`rotate_batch`: ``D[j, k] = Σ_q w_q Y_j(ω_q) Y_k(Rᵀ ω_q)``."""
+    dirs, Yw = _quadrature(L)
+    Rs = np.asarray(Rs, dtype=np.float64)
+    local = np.einsum("qa,vab->vqb", dirs, Rs)
+    Y = sh.eval_sh(local.reshape(-1, 3), L).reshape(Rs.shape[0], dirs.shape[0], -1)
+    return np.einsum("qj,vqk->vjk", Yw, Y)

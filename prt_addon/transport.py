@@ -4,6 +4,8 @@ For a vertex with unit normal ``n`` and SH degree ``L`` (``K = (L+1)²`` coeffic
 
 * unshadowed  ``T = (1/π) ∫ max(n·ω, 0) Y(ω) dω = A_l Y_lm(n)`` (Funk–Hecke; no rays);
 * shadowed    ``T = (1/π) ∫ V(ω) max(n·ω, 0) Y(ω) dω`` (embreex occlusion);
+* glossy: the shadowed ``T`` and, from the same rays, a transfer matrix per vertex
+  (:mod:`.glossy`, stored in :attr:`BakeResult.glossy`);
 * interreflected: ``T_0 = ρ ⊙ T_shadowed`` and ``T_k = ρ ⊙ (B · T_{k−1})``, where the sparse
   bounce operator ``B`` (V×V) holds, for each vertex, the cosine-weighted fraction of its
   hemisphere that sees each other vertex (through the barycentrics of the closest hit).
@@ -29,12 +31,12 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from . import adaptive, baselines, raytrace, rotation, sampling, sh
+from . import adaptive, baselines, glossy, raytrace, rotation, sampling, sh
 from .bake_input import BakeInput, face_normals, vertex_normals  # noqa: F401 (vertex_normals: public)
 from .settings import DEFAULTS
 from .tracing import TraceSetup, coalesce, scale_rows, trace_rays
 
-MODES = ("UNSHADOWED", "SHADOWED", "INTERREFLECTED")
+MODES = ("UNSHADOWED", "SHADOWED", "INTERREFLECTED", "GLOSSY")
 SAMPLERS = ("adaptive", "qmc", "iid", "grid")  # the product's samplers, then the accuracy study's baselines
 SPARSE_BYTES_LIMIT = 6 << 30  # refuse interreflection bakes whose operator could exceed this
 
@@ -57,6 +59,7 @@ class BakeResult:
     blocked_rays: int = 0
     bounce_operator: object = None  # kept only with keep_operator=True
     sampler: str = "adaptive"  # the direction sampler used (``"qmc"`` where adaptive fell back: see :func:`bake_steps`)
+    glossy: np.ndarray | None = None  # GLOSSY: packed transfer matrices (V, K(K+1)/2) float32 (:mod:`.glossy`)
 
 
 def unshadowed(normals: np.ndarray, L: int) -> np.ndarray:
@@ -236,14 +239,19 @@ def adaptive_work(setup: TraceSetup):
                          unshadowed(np.array([[0.0, 0.0, 1.0]]), 0)[0, 0])
 
 
-def effective_sampler(sampler: str, samples: int) -> str:
+def effective_sampler(sampler: str, samples: int, mode: str = "SHADOWED") -> str:
     """The sampler a bake of ``samples`` per vertex really runs: ``"adaptive"`` falls back to
-    uniform ``"qmc"`` below :data:`.adaptive.MIN_SAMPLES`."""
-    return "qmc" if sampler == "adaptive" and not adaptive.uses_adaptive(samples) else sampler
+    uniform ``"qmc"`` below :data:`.adaptive.MIN_SAMPLES`, and for GLOSSY bakes (a uniform QMC
+    set over the hemisphere: :mod:`.glossy`)."""
+    if sampler == "adaptive" and (mode == "GLOSSY" or not adaptive.uses_adaptive(samples)):
+        return "qmc"
+    return sampler
 
 
-def _work(setup: TraceSetup, sampler: str):
-    """The work function of an effective sampler (:func:`effective_sampler`)."""
+def _work(setup: TraceSetup, sampler: str, mode: str):
+    """The work function of a mode and an effective sampler (:func:`effective_sampler`)."""
+    if mode == "GLOSSY":
+        return glossy.work(setup)
     if sampler == "adaptive":
         return adaptive_work(setup)
     return qmc_work(setup) if sampler == "qmc" else baselines.work(setup, sampler)
@@ -302,15 +310,17 @@ def bake_steps(verts=None, tris=None, normals=None, *, mode=DEFAULTS.mode, degre
     if inputs is None:
         inputs = BakeInput.build(verts, tris, normals, occluders, workers)
     V, K, n, valid = inputs.V, sh.sh_count(degree), inputs.normals, inputs.valid
-    sampler = effective_sampler(sampler, samples)
+    sampler = effective_sampler(sampler, samples, mode)
     result = BakeResult(np.zeros((V, K), np.float32), mode, degree, samples, seed,
                         invalid_vertices=int((~valid).sum()), sampler=sampler)
     if result.invalid_vertices:
         result.warnings.append(f"{result.invalid_vertices} vertex/vertices without faces or a "
                                "usable normal get zero transport")
     yield 0.0, "normals"
-    T = np.zeros((V, K))  # rows not traced (a pilot subset) keep the unshadowed transport
-    T[valid] = unshadowed(n[valid], degree)
+    T = np.zeros((V, K + (glossy.pair_count(K) if mode == "GLOSSY" else 0)))
+    T[valid, :K] = unshadowed(n[valid], degree)  # rows not traced (a subset) keep the unshadowed transport
+    if mode == "GLOSSY":  # … and the hemisphere's transfer matrix
+        T[valid, K:] = glossy.unoccluded(n[valid], degree)
     if mode == "UNSHADOWED":
         result.transport = T.astype(np.float32)
         result.seconds = time.perf_counter() - t_start
@@ -330,7 +340,7 @@ def bake_steps(verts=None, tris=None, normals=None, *, mode=DEFAULTS.mode, degre
         idx = np.intersect1d(idx, np.asarray(vertices, dtype=np.int64))
     per_task = max(1, min(rays_per_chunk, raytrace.BATCH) // samples)  # vertices per work item
     tasks = [idx[a:a + per_task] for a in range(0, idx.size, per_task)]
-    work = _work(setup, sampler)
+    work = _work(setup, sampler, mode)
     try:
         done = 0
         for vid, t_world, n_blocked, hits, n_rays in setup.tracer.map_ordered(work, tasks):
@@ -349,7 +359,9 @@ def bake_steps(verts=None, tris=None, normals=None, *, mode=DEFAULTS.mode, degre
         yield 0.9, "bounces"
         T = yield from bounce_series(bounce_op, T, rho, bounces=bounces, tolerance=tolerance,
                                      max_bounces=max_bounces, result=result)
-    result.transport = T.astype(np.float32)
+    result.transport = T[:, :K].astype(np.float32)
+    if mode == "GLOSSY":
+        result.glossy = T[:, K:].astype(np.float32)
     result.seconds = time.perf_counter() - t_start
     yield 1.0, "done"
     return result

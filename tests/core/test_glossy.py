@@ -1,0 +1,185 @@
+"""Glossy PRT: the lobe, the transfer matrices and their reconstruction against independent references."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from meshes import grid_plane, merge, uv_sphere
+from quadrature import exact_sphere_quadrature, random_dirs
+
+from prt_addon import envmap, games202, glossy, lobes, rotation, sh, shading, transport
+from prt_addon.bake_input import BakeInput
+
+FIXTURES = Path(__file__).resolve().parents[3] / "shared" / "fixtures" / "games202"
+SUN = np.array([0.45, -0.3, 0.84]) / np.linalg.norm([0.45, -0.3, 0.84])
+
+
+def sky(dirs):
+    """A smooth analytic environment (no SH): a blue sky fading to a dim warm ground, a broad sun."""
+    d = np.asarray(dirs, np.float64)
+    sun = 4.0 * np.exp(3.0 * (d @ SUN - 1.0))
+    up = 0.5 * (1.0 + np.tanh(3.0 * d[:, 2:3]))
+    base = up * [0.35, 0.45, 0.6] + (1.0 - up) * [0.15, 0.1, 0.05]
+    return base + sun[:, None] * np.array([1.0, 0.9, 0.7])
+
+
+def project(fn, L, degree=80):
+    dirs, w = exact_sphere_quadrature(degree)
+    return envmap.project_directions(dirs, fn(dirs), w, L)
+
+
+def test_lobe_normalisation_and_zonal_factors_match_monte_carlo():
+    """The GGX kernel's albedo and its Funk–Hecke factors, by the segmented quadrature, equal a
+    plain Monte Carlo over 2M uniform directions (tolerance: 4 standard errors of the MC)."""
+    d = random_dirs(2_000_000, seed=3)
+    t = d[:, 2]
+    P = [np.ones_like(t), t, 0.5 * (3 * t * t - 1), 0.5 * (5 * t ** 3 - 3 * t)]
+    for r in (0.9, 0.6, 0.45):
+        k = np.where(t > 0, lobes.ggx_kernel(np.arccos(np.clip(t, -1, 1)), r * r), 0.0)
+        def mc(f):
+            return f.mean() * 4 * np.pi, 4 * f.std() * 4 * np.pi / np.sqrt(f.size)
+        value, tol = mc(k)
+        assert abs(value - lobes.albedo(r)) < tol
+        lam = lobes.zonal(r, 3)
+        g = lobes.profile(t, r)
+        assert lam[0] == pytest.approx(1.0, abs=1e-12)
+        for l in range(4):
+            value, tol = mc(g * P[l])
+            assert value == pytest.approx(lam[l], abs=tol)
+
+
+def test_sharper_lobes_need_higher_degrees_and_are_clamped_with_a_message():
+    floors = [lobes.min_roughness(L) for L in range(1, 9)]
+    assert all(a > b for a, b in zip(floors, floors[1:]))  # each degree carries a sharper lobe
+    used, warning = lobes.clamp(0.2, 3)
+    assert used == pytest.approx(lobes.min_roughness(3)) and "needs degree" in warning and "degree 3" in warning
+    assert lobes.clamp(0.9, 3) == (0.9, None)
+    for L in (2, 4, 8):  # at the floor, the first dropped band is attenuated to CUT
+        assert lobes.zonal(lobes.min_roughness(L), L + 1)[L + 1] == pytest.approx(lobes.CUT, abs=2e-3)
+
+
+def test_identity_transfer_gives_the_lobe_convolved_environment_exactly():
+    """M = I (a point seeing the whole sphere): the glossy radiance is the band-limited environment
+    integrated against the lobe around r — here by direct quadrature in the lobe's own polar
+    frame (4,000 Gauss nodes in θ × exact φ), not by Funk–Hecke: equal to 1e-6."""
+    L, rough = 4, 0.7
+    light = project(sky, L)
+    n = random_dirs(6, seed=1)
+    v = random_dirs(6, seed=2)
+    v = np.where(np.einsum("vi,vi->v", n, v)[:, None] > 0, v, -v)
+    out = shading.shade_glossy(np.broadcast_to(np.eye(25), (6, 25, 25)), light, n, v, rough)
+    r = shading.reflect(n, v)
+    x, w = np.polynomial.legendre.leggauss(4000)
+    theta, wt = 0.25 * np.pi * (x + 1), 0.25 * np.pi * w  # the lobe is 0 beyond θ = π/2
+    phi = (np.arange(2 * L + 1) + 0.5) * 2 * np.pi / (2 * L + 1)
+    g = lobes.profile(np.cos(theta), rough) * np.sin(theta) * wt * (2 * np.pi / phi.size)
+    frames = np.stack([np.cross(np.cross(ri, [0.3, 0.1, 1.0]), ri) for ri in r])
+    for i in range(6):
+        a = frames[i] / np.linalg.norm(frames[i])
+        b = np.cross(r[i], a)
+        local = (np.sin(theta)[:, None, None] * (np.cos(phi)[None, :, None] * a + np.sin(phi)[None, :, None] * b)
+                 + np.cos(theta)[:, None, None] * r[i]).reshape(-1, 3)
+        radiance = envmap.reconstruct(light, local)  # the band-limited environment, (N, 3)
+        ref = (np.repeat(g, phi.size)[:, None] * radiance).sum(0)
+        np.testing.assert_allclose(out[i], ref, rtol=1e-6, atol=1e-9)
+
+
+def test_constant_environment_gives_the_lobes_integral_for_every_view():
+    light = envmap.project_constant([0.7, 0.5, 0.2], 3)
+    n = random_dirs(50, seed=4)
+    v = random_dirs(50, seed=5)
+    out = shading.shade_glossy(np.broadcast_to(np.eye(16), (50, 16, 16)), light, n, v, 0.8)
+    np.testing.assert_allclose(out, np.broadcast_to([0.7, 0.5, 0.2], (50, 3)), atol=1e-12)
+
+
+def test_rotating_the_environment_equals_rotating_its_coefficients():
+    """Project the rotated environment ``sky(Rᵀω)`` from scratch, or rotate the coefficients of
+    ``sky`` exactly: the glossy radiance of baked transfers agrees to float precision."""
+    v, t = merge(grid_plane(6.0, 6), uv_sphere(12, 24, radius=1.0, center=(0, 0, 1.5)))
+    res = transport.bake(v, t, mode="GLOSSY", degree=3, samples=256)
+    M = glossy.unpack_symmetric(res.glossy, 16, np.float64)
+    n = transport.vertex_normals(v, t)[0]
+    views = random_dirs(v.shape[0], seed=6)
+    Q = np.linalg.qr(np.random.default_rng(7).normal(size=(3, 3)))[0]
+    R = rotation.orthonormalize(Q * np.sign(np.linalg.det(Q)))  # a proper random rotation
+    rotated = project(lambda d: sky(d @ R), 3)  # sky(Rᵀω): row d times R = (Rᵀ d)ᵀ
+    by_coeffs = rotation.rotate_coeffs(project(sky, 3), R)
+    a = shading.shade_glossy(M, rotated, n, views, 0.7)
+    b = shading.shade_glossy(M, by_coeffs, n, views, 0.7)
+    np.testing.assert_allclose(a, b, rtol=1e-4, atol=1e-6)  # the projection quadrature's round-off
+
+
+def test_open_vertices_get_the_hemisphere_matrix_and_every_matrix_is_a_visibility_gram():
+    """A plane under an open sky: each vertex's M is the exact hemisphere matrix H(n) (to the QMC
+    error of 1,024 directions); over a sphere, every M is symmetric with eigenvalues in [0, 1]
+    (∫ V Y Yᵀ with 0 ≤ V ≤ 1) and its trace the visible solid angle / 4π·K."""
+    v, t = grid_plane(4.0, 4)
+    res = transport.bake(v, t, mode="GLOSSY", degree=2, samples=1024)
+    H = glossy.unoccluded(transport.vertex_normals(v, t)[0], 2)
+    assert np.abs(res.glossy - H).max() < 5e-3
+    np.testing.assert_allclose(res.transport, transport.unshadowed(transport.vertex_normals(v, t)[0], 2), atol=5e-3)
+    v, t = merge(grid_plane(6.0, 12), uv_sphere(16, 32, radius=1.0, center=(0, 0, 1.3)))
+    res = transport.bake(v, t, mode="GLOSSY", degree=2, samples=512)
+    eig = np.linalg.eigvalsh(glossy.unpack_symmetric(res.glossy, 9, np.float64))
+    assert eig.min() > -1e-3 and eig.max() < 1 + 1e-3
+    assert res.sampler == "qmc" and res.rays == 512 * v.shape[0]
+
+
+def test_glossy_bakes_are_deterministic_and_chunk_invariant():
+    v, t = merge(grid_plane(6.0, 8), uv_sphere(10, 20, radius=1.0, center=(0, 0, 1.5)))
+    a = transport.bake(v, t, mode="GLOSSY", degree=2, samples=300)
+    b = transport.bake(v, t, mode="GLOSSY", degree=2, samples=300, rays_per_chunk=900, workers=1)
+    c = transport.bake(v, t, mode="GLOSSY", degree=2, samples=300, vertices=np.arange(0, v.shape[0], 3))
+    np.testing.assert_array_equal(a.glossy, b.glossy)
+    np.testing.assert_array_equal(a.glossy[::3], c.glossy[::3])
+
+
+def _suzanne_over_plane():
+    if not (FIXTURES / "mesh.obj").exists():
+        pytest.skip("the shared fixtures (Suzanne) are not beside this checkout")
+    verts, faces = games202.read_obj(FIXTURES / "mesh.obj")
+    verts = verts + [0.0, 0.0, 1.2 - verts[:, 2].min()]
+    plane_v, plane_t = grid_plane(12.0, 2, z=0.0)
+    return verts.astype(np.float64), faces, plane_v[plane_t]
+
+
+def test_glossy_prt_matches_brute_force_lobe_visibility_environment_on_suzanne_over_a_plane():
+    """Degree 4, roughness 0.6: PRT glossy radiance toward two fixed eyes against a brute-force
+    integral of lobe × visibility × environment (the analytic sky, no SH anywhere; 256 × 256
+    stratified directions per vertex over its hemisphere, same rays tracer): ≤ 2% relative RMS."""
+    verts, faces, plane = _suzanne_over_plane()
+    L, rough = 4, 0.6
+    res = transport.bake(verts, faces, occluders=plane, mode="GLOSSY", degree=L, samples=4096)
+    light = project(sky, L)
+    inp = BakeInput.build(verts, faces, occluders=plane)
+    n = inp.normals
+    rng = np.random.default_rng(11)
+    for eye in (np.array([6.0, -8.0, 4.0]), np.array([-7.0, 3.0, 6.0])):
+        view = eye - verts
+        view /= np.linalg.norm(view, axis=1, keepdims=True)
+        rows = np.flatnonzero(inp.valid & (np.einsum("vi,vi->v", n, view) > 0.2))
+        rows = rng.choice(rows, 60, replace=False)
+        prt = shading.shade_glossy(glossy.unpack_symmetric(res.glossy[rows], 25, np.float64), light,
+                                   n[rows], view[rows], rough)
+        ref = np.stack([_brute_force(inp, i, view[i], rough, rng) for i in rows])
+        rel = np.sqrt(np.mean((prt - ref) ** 2)) / np.sqrt(np.mean(ref ** 2))
+        print(f"eye {eye}: relative RMS {rel:.4f}")
+        assert rel < 0.02, rel
+    inp.close()
+
+
+def _brute_force(inp, i, view, rough, rng, n_side=256):
+    """∫_{n·ω>0} sky(ω) V(ω) g(ω·r) dω for vertex ``i`` by a jittered 256² grid in (cos θ, φ)."""
+    a, b = np.meshgrid(np.arange(n_side), np.arange(n_side), indexing="ij")
+    z = (a.ravel() + rng.random(a.size)) / n_side
+    phi = 2 * np.pi * (b.ravel() + rng.random(a.size)) / n_side
+    s = np.sqrt(1 - z * z)
+    local = np.stack([s * np.cos(phi), s * np.sin(phi), z], axis=1)
+    n = inp.normals[i]
+    t = np.cross(n, [0.0, 0.0, 1.0] if abs(n[2]) < 0.9 else [1.0, 0.0, 0.0])
+    t /= np.linalg.norm(t)
+    d = local @ np.stack([t, np.cross(n, t), n])
+    blocked = inp.tracer().occluded_here(np.repeat(inp.origins[i:i + 1], d.shape[0], 0), d.astype(np.float32))
+    r = shading.reflect(n[None], view[None])[0]
+    w = lobes.profile(d @ r, rough) * (~blocked) * (2 * np.pi / d.shape[0])
+    return (w[:, None] * sky(d)).sum(0)

@@ -34,25 +34,36 @@ class AlbedoSource:
     note: str = ""
 
 
-def surface_color_socket(tree):
-    """The base-colour input of the shader feeding a material node tree's active output, or None."""
+def surface_shader(tree):
+    """The shader node feeding a material node tree's active output, or None."""
     if tree is None:
         return None
     outs = [n for n in tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial"]
     out = next((n for n in outs if n.is_active_output), outs[0] if outs else None)
     if out is None or not out.inputs["Surface"].is_linked:
         return None
-    shader = out.inputs["Surface"].links[0].from_node
-    name = _SHADERS.get(shader.bl_idname)
+    return out.inputs["Surface"].links[0].from_node
+
+
+def surface_color_socket(tree):
+    """The base-colour input of the shader feeding a material node tree's active output, or None."""
+    shader = surface_shader(tree)
+    name = _SHADERS.get(shader.bl_idname) if shader is not None else None
     return shader.inputs[name] if name else None
 
 
-def _surface_color_socket(material):
+def material_tree(material):
+    """The node tree a material renders with, or None (no material, or 4.x with nodes off)."""
     if material is None or material.node_tree is None:
         return None
     if bpy.app.version < (5, 0, 0) and not material.use_nodes:  # 4.x: nodes switched off
         return None
-    return surface_color_socket(material.node_tree)
+    return material.node_tree
+
+
+def _surface_color_socket(material):
+    tree = material_tree(material)
+    return surface_color_socket(tree) if tree is not None else None
 
 
 def material_source(material) -> AlbedoSource:

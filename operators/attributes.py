@@ -16,13 +16,13 @@ import re
 
 import numpy as np
 
-from ..prt_addon import packing
+from ..prt_addon import glossy, packing
 from ..prt_addon.bake_meta import BakeMeta, BakeMetaError
 
 META_KEY = "prt_bake"
 OWNER = ".prt_owner"  # internal (dot) name: hidden in the UI, not exported, kept by join and save
 OWNER_MARK = 0x50525442  # "PRTB"
-_OUR_NAME = re.compile(re.escape(packing.PREFIX) + r"\d+$")
+_OUR_NAME = re.compile(re.escape(packing.PREFIX) + r"[ml]?\d+$")  # transport, matrices, glossy display
 
 
 class AttributeConflict(ValueError):
@@ -53,7 +53,7 @@ def owned_names(mesh) -> list:
     """Every attribute of ours on ``mesh``: those the metadata lists and, where the ownership
     attribute exists, every ``_prt_<n>`` colour attribute and the ownership attribute itself."""
     meta = mesh.get(META_KEY)
-    names = list(meta.get("attributes", [])) if meta is not None else []
+    names = list(meta.get("attributes", [])) + list(meta.get("matrix_attributes", [])) if meta is not None else []
     if owner_marks(mesh) is not None:
         names += [a.name for a in mesh.attributes if _OUR_NAME.match(a.name) and a.data_type == "FLOAT_COLOR"]
         names.append(OWNER)
@@ -123,42 +123,63 @@ def meta_problem(mesh) -> str | None:
         return ("its geometry was joined or edited after the bake (the bake covers "
                 f"{meta.rows:,} {'corners' if meta.domain == 'CORNER' else 'vertices'}, the mesh has "
                 f"{domain_size(mesh, meta.domain):,}): Clear PRT Bake and bake again")
-    missing = [n for n in meta.attributes if n not in mesh.attributes]
+    missing = [n for n in meta.attributes + meta.matrix_attributes if n not in mesh.attributes]
     if missing:
         return f"its baked attribute(s) {', '.join(missing)} are missing: bake again"
     return None
 
 
-def write_transport(mesh, transport: np.ndarray, meta: BakeMeta) -> list:
-    """Replace our attributes on ``mesh`` by ``transport`` (V, K) or (V, K, 3); returns names."""
+def _write_stream(mesh, names, stream: np.ndarray, domain: str) -> None:
+    for name, group in zip(names, packing.pack(stream)):
+        attr = mesh.attributes.new(name, "FLOAT_COLOR", domain)
+        attr.data.foreach_set("color", np.ascontiguousarray(group, np.float32).ravel())
+
+
+def write_transport(mesh, transport: np.ndarray, meta: BakeMeta, matrices: np.ndarray | None = None) -> list:
+    """Replace our attributes on ``mesh`` by ``transport`` (V, K) or (V, K, 3) and, for a glossy
+    bake, its packed transfer ``matrices`` (V, K(K+1)/2); returns the names written."""
     rgb = transport.ndim == 3
     K = transport.shape[1]
     names = packing.attribute_names(K, rgb)
-    check_writable(mesh, names)
+    matrix_names = packing.matrix_attribute_names(K) if matrices is not None else []
+    check_writable(mesh, names + matrix_names)
     if transport.shape[0] != domain_size(mesh, meta.domain):
         raise ValueError(f"transport has {transport.shape[0]} rows, mesh '{mesh.name}' has "
                          f"{domain_size(mesh, meta.domain)} in the {meta.domain.lower()} domain")
-    if meta.attributes != names or meta.rgb != rgb or meta.K != K:
+    if meta.attributes != names or meta.rgb != rgb or meta.K != K or list(meta.matrix_attributes) != matrix_names:
         raise ValueError(f"metadata of '{mesh.name}' does not describe the transport written")
     roles = color_roles(mesh)
     remove_ours(mesh)
-    groups = packing.pack(transport)
-    for name, group in zip(names, groups):
-        attr = mesh.attributes.new(name, "FLOAT_COLOR", meta.domain)
-        attr.data.foreach_set("color", np.ascontiguousarray(group, np.float32).ravel())
+    _write_stream(mesh, names, transport, meta.domain)
+    if matrices is not None:
+        _write_stream(mesh, matrix_names, matrices, meta.domain)
     owner = mesh.attributes.new(OWNER, "INT", "POINT")
     owner.data.foreach_set("value", np.full(len(mesh.vertices), OWNER_MARK, np.int32))
     set_color_roles(mesh, roles)  # adding colour attributes must not change what is painted or rendered
     mesh[META_KEY] = meta.to_dict()
     mesh.update()
-    return names
+    return names + matrix_names
 
 
-def read_transport(obj):
+def _read_stream(mesh, names, rows: int) -> np.ndarray:
+    groups = np.empty((len(names), rows * 4), np.float32)
+    for i, name in enumerate(names):
+        attr = mesh.attributes.get(name)
+        if attr is None:
+            raise KeyError(f"'{mesh.name}': baked attribute '{name}' is missing")
+        attr.data.foreach_get("color", groups[i])
+    return groups.reshape(-1, rows, 4)
+
+
+def read_transport(obj, part: str = "auto"):
     """Decode an object's baked attributes: ``(T, meta)`` with T (N, K) or (N, K, 3) float32
     and ``meta`` the bake's metadata as a dict (:class:`prt_addon.bake_meta.BakeMeta` fields).
     N is the vertex count when ``meta["domain"] == "POINT"``, and the face-corner count, in
     Blender's loop order, when it is ``"CORNER"`` (meshes with split normals).
+
+    A GLOSSY bake gives its transfer matrices M (N, K, K) float32 (rows: transferred-radiance
+    coefficients, columns: light coefficients, world frame: :mod:`prt_addon.glossy`);
+    ``part="diffuse"`` gives its diffuse shadowed transport (N, K) instead.
 
     Raises ``KeyError`` if the mesh holds no PRT bake or its attributes are missing, and
     :class:`BakeMetaError` (a ``ValueError``) for metadata this version cannot read.
@@ -171,13 +192,10 @@ def read_transport(obj):
     if problem and "missing" not in problem:
         raise KeyError(f"'{mesh.name}': {problem}")
     V = domain_size(mesh, meta.domain)
-    groups = np.empty((len(meta.attributes), V * 4), np.float32)
-    for i, name in enumerate(meta.attributes):
-        attr = mesh.attributes.get(name)
-        if attr is None:
-            raise KeyError(f"'{mesh.name}': baked attribute '{name}' is missing")
-        attr.data.foreach_get("color", groups[i])
-    return packing.unpack(groups.reshape(-1, V, 4), meta.K, meta.rgb), meta.to_dict()
+    if meta.mode == "GLOSSY" and part == "auto":
+        packed = packing.unpack(_read_stream(mesh, meta.matrix_attributes, V), glossy.pair_count(meta.K), False)
+        return glossy.unpack_symmetric(packed, meta.K), meta.to_dict()
+    return packing.unpack(_read_stream(mesh, meta.attributes, V), meta.K, meta.rgb), meta.to_dict()
 
 
 def renew_copied_bake_ids(meshes) -> int:

@@ -18,11 +18,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..prt_addon import estimate, packing, planning, sh, target_choice, texels, transport
+from ..prt_addon import estimate, lobes, packing, planning, sh, target_choice, texels, transport
 from ..prt_addon.bake_input import BakeInput
 from ..prt_addon.bake_meta import BakeMeta
 from ..prt_addon.settings import BakeSettings
+from ..shaders import budgets
 from . import albedo as albedo_mod
+from . import gloss as gloss_mod
 from . import bounce_surfaces, freshness, texel_target
 from .attributes import check_writable, write_transport
 from .reporting import PlanNote
@@ -62,6 +64,7 @@ class BakeJob:
     nodes: list = field(default_factory=list)  # scene_data.ShadingNodes per receiver (None: per vertex)
     stored: list = field(default_factory=list)  # rows written per receiver (the parts after them only bounce)
     targets: list = field(default_factory=list)  # texel_target.TexelTarget per receiver (None: per vertex)
+    gloss: list = field(default_factory=list)  # gloss.Gloss per receiver (GLOSSY bakes)
     scale: np.ndarray | None = None  # (rows,) feature size where given (texel points), else 0
     usable: dict = field(default_factory=dict)  # receiver index → its texel points not inside geometry
     plan: planning.Plan | None = None
@@ -234,13 +237,32 @@ def check_and_gather(context, objects, cfg: BakeSettings, *, dry_run: bool = Fal
                    np.concatenate([p.tris + off for p, off in zip(parts, offsets)]),
                    np.concatenate([p.normals for p in parts]),
                    np.concatenate(albedos) if albedos else np.zeros((0, 3)), receivers, occ,
-                   depends, notes, nodes=nodes, stored=stored, targets=targets, scale=scale)
+                   depends, notes, nodes=nodes, stored=stored, targets=targets, scale=scale,
+                   gloss=_glosses(meshes, cfg, notes))
+
+
+def _glosses(meshes, cfg: BakeSettings, notes: list) -> list:
+    """Each receiver's glossy lobe (GLOSSY bakes), with what its material or the degree changes."""
+    if cfg.mode != "GLOSSY":
+        return []
+    found = [gloss_mod.gloss_of(o) for o in meshes]
+    for o, g in zip(meshes, found):
+        notes += g.notes
+        warning = lobes.clamp(g.roughness, budgets.glossy_display_degree(cfg.degree))[1]
+        if warning and not cfg.auto_degree:
+            notes.append(f"'{o.name}': {warning}")
+    return found
 
 
 def _texel_receivers(context, meshes, cfg: BakeSettings, notes: list) -> set:
     """The names of the receivers stored per texel: all, none, or (Store In: Auto) those whose
     faces are too large for the shadow detail the other objects cast on them
     (:mod:`prt_addon.target_choice`; each choice is said in the plan)."""
+    if cfg.mode == "GLOSSY" and cfg.target != "VERTICES":
+        if cfg.target == "TEXELS":
+            raise SceneDataError("glossy bakes are stored per vertex for now: set Store In to Vertices")
+        notes.append(PlanNote("Store In Auto: glossy bakes are stored per vertex"))
+        return set()
     if cfg.target != "AUTO":
         return {o.name for o in meshes} if cfg.target == "TEXELS" else set()
     if cfg.mode == "UNSHADOWED":
@@ -430,24 +452,43 @@ def commit(job: BakeJob, result: transport.BakeResult, params: dict, error: floa
                                                                 job.stored, job.nodes)):
         target = job.targets[i] if job.targets else None
         rows = result.transport[start:start + count]
+        matrices = None if result.glossy is None else result.glossy[start:start + count]
         if split is not None:
             rows = rows[split.loop_node]  # every face corner gets its node's transport
+            matrices = None if matrices is None else matrices[split.loop_node]
         meta = BakeMeta(
             mode=result.mode, degree=result.degree, rgb=rgb,
             attributes=packing.attribute_names(sh.sh_count(result.degree), rgb), samples=result.samples,
             sampler=result.sampler, seed=result.seed, bounces=result.bounces, bounce_energy=list(result.bounce_energy),
             tolerance=params["tolerance"], seconds=round(result.seconds, 4), rays=result.rays,
             occluders=sorted(kept), error_estimate=-1.0 if error is None else float(error),
-            plan=_object_plan(job.plan, obj.name), baked_at=stamp, bake_id=uuid.uuid4().hex,
+            plan=_object_plan(job.plan, obj.name) + _lobe_note(job, i, result), baked_at=stamp, bake_id=uuid.uuid4().hex,
             depends=_own_depends(job, obj, depends), domain="POINT" if split is None else "CORNER",
-            rows=rows.shape[0])
+            rows=rows.shape[0], **_gloss_fields(job, i, result))
         if target is None:
-            write_transport(obj.data, rows, meta)
+            write_transport(obj.data, rows, meta, matrices)
             continue
         meta = dataclasses.replace(meta, attributes=[], domain="TEXEL", rows=target.points.P, uv_map=target.uv_map,
                                    resolution=target.points.H, layout=texels.TEXEL_LAYOUT)
         image, _ = texel_target.complete_image(rows[target.rows], target, job.usable.get(i))
         texel_target.write_image(obj, image, meta)
+
+
+def _gloss_fields(job: BakeJob, i: int, result: transport.BakeResult) -> dict:
+    if result.glossy is None:
+        return {}
+    g = job.gloss[i]
+    return dict(matrix_attributes=packing.matrix_attribute_names(sh.sh_count(result.degree)),
+                roughness=float(g.roughness), specular=[float(c) for c in g.specular],
+                diffuse_weight=float(g.diffuse_weight))
+
+
+def _lobe_note(job: BakeJob, i: int, result: transport.BakeResult) -> str:
+    """The glossy lobe's clamp, for the object's stored log ("" when none)."""
+    if result.glossy is None:
+        return ""
+    warning = lobes.clamp(job.gloss[i].roughness, budgets.glossy_display_degree(result.degree))[1]
+    return f"\nglossy: {warning}" if warning else ""
 
 
 def summary(job: BakeJob, result: transport.BakeResult, error: float | None = None) -> str:

@@ -70,7 +70,7 @@ and precompute"""
         if not folder or not os.path.isdir(folder):
             self.report({"ERROR"}, f"export folder {folder!r} does not exist")
             return {"CANCELLED"}
-        T, meta = read_transport(obj)
+        T, meta = read_transport(obj, part="diffuse")  # GAMES202's files hold the diffuse transport
         light = current_light(context.scene, sh.sh_count(int(meta["degree"])))
         if light is None:
             self.report({"ERROR"}, "no environment projected yet: project the World first")

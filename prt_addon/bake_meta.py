@@ -18,8 +18,9 @@ from dataclasses import asdict, dataclass, field, fields
 from . import packing, sh
 from .texels import TEXEL_LAYOUT
 
-VERSION = 4  # 2: domain, depends, per-object plan text; 3: texel bakes (uv_map, resolution); 4: sampler
-READABLE_VERSIONS = (1, 2, 3, 4)  # same attribute layout; v1 lacks the stale-bake record
+VERSION = 5  # 2: domain, depends, per-object plan text; 3: texel bakes (uv_map, resolution); 4: sampler;
+#             5: glossy bakes (matrix_attributes, roughness, specular)
+READABLE_VERSIONS = (1, 2, 3, 4, 5)  # same attribute layout; v1 lacks the stale-bake record
 
 
 class BakeMetaError(ValueError):
@@ -50,6 +51,10 @@ class BakeMeta:
     depends: dict = field(default_factory=dict)
     uv_map: str = ""  # TEXEL only
     resolution: int = 0  # TEXEL only: texels per side
+    matrix_attributes: list = field(default_factory=list)  # GLOSSY: the transfer matrices' attributes
+    roughness: float = 0.0  # GLOSSY: the material's GGX roughness (the lobe; :mod:`.lobes` clamps it per degree)
+    specular: list = field(default_factory=list)  # GLOSSY: the glossy part's RGB weight (from the material)
+    diffuse_weight: float = 1.0  # GLOSSY: the diffuse part's weight (1 − metallic; 0 for a Glossy BSDF)
     layout: str = packing.LAYOUT
     version: int = VERSION
 
@@ -83,8 +88,10 @@ class BakeMeta:
             raise BakeMetaError(f"{where}the PRT bake is stored in an unknown domain {meta.domain!r}: clear it "
                                 "and bake again")
         expected = packing.attribute_names(meta.K, meta.rgb)
-        if list(meta.attributes) != expected:
-            raise BakeMetaError(f"{where}the PRT bake lists attributes {list(meta.attributes)}, its layout "
-                                f"needs {expected}: clear it and bake again")
+        matrices = packing.matrix_attribute_names(meta.K) if meta.mode == "GLOSSY" else []
+        if list(meta.attributes) != expected or list(meta.matrix_attributes) != matrices:
+            raise BakeMetaError(f"{where}the PRT bake lists attributes {list(meta.attributes)} "
+                                f"{list(meta.matrix_attributes)}, its layout needs {expected} {matrices}: "
+                                "clear it and bake again")
         meta.version = VERSION
         return meta

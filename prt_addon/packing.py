@@ -9,6 +9,11 @@ exporter keep them as custom attributes.
 
 Examples: degree 2 mono = 9 floats = 3 attributes; degree 2 RGB = 27 floats = 7
 attributes; degree 3 RGB = 48 floats = 12 attributes.
+
+Glossy bakes add their transfer matrices (:mod:`.glossy`: the upper triangle, P = K(K+1)/2
+floats) as a second stream cut the same way into ``_prt_m0, _prt_m1, …`` (degree 2: 12,
+degree 3: 34). The glossy *display* stream — the per-vertex incident radiance ``M·L`` the light
+handler writes for the renders — is an RGB stream (K × 3) named ``_prt_l0, _prt_l1, …``.
 """
 
 from __future__ import annotations
@@ -32,6 +37,20 @@ def attribute_count(K: int, rgb: bool) -> int:
 
 def attribute_names(K: int, rgb: bool) -> list:
     return [f"{PREFIX}{i}" for i in range(attribute_count(K, rgb))]
+
+
+MATRIX_PREFIX = PREFIX + "m"
+INCIDENT_PREFIX = PREFIX + "l"
+
+
+def matrix_attribute_names(K: int) -> list:
+    """The glossy transfer matrices' attributes: P = K(K+1)/2 floats in groups of 4."""
+    return [f"{MATRIX_PREFIX}{i}" for i in range(math.ceil(K * (K + 1) // 2 / GROUP))]
+
+
+def incident_attribute_names(K: int) -> list:
+    """The glossy display's attributes: the incident radiance ``M·L`` (K × 3, RGB stream)."""
+    return [f"{INCIDENT_PREFIX}{i}" for i in range(attribute_count(K, True))]
 
 
 def float_index(k: int, channel: int, rgb: bool) -> int:

@@ -13,7 +13,9 @@ from dataclasses import dataclass, make_dataclass
 MODE_ITEMS = (
     ("UNSHADOWED", "Unshadowed", "Cosine transfer only: analytic, no rays"),
     ("SHADOWED", "Shadowed", "Self- and inter-object shadows from the environment"),
-    ("INTERREFLECTED", "Interreflected", "Shadows plus diffuse bounces coloured by the albedo (RGB)"),
+    ("INTERREFLECTED", "Interreflected", "Shadows plus light bounced between surfaces, tinted by their color"),
+    ("GLOSSY", "Glossy", "Shadows plus shiny reflections of the environment that follow the camera (a "
+     "transfer matrix per vertex; rough materials: sharp highlights need a high degree)"),
 )
 OCCLUDER_ITEMS = (
     ("VISIBLE", "Visible Objects", "Every visible object that casts shadows blocks light (instances too)"),
@@ -70,7 +72,7 @@ class Setting:
 
 BAKE_SETTINGS = (
     Setting("mode", "Mode", "enum", "SHADOWED", "What light the bake captures: the cosine falloff only, with "
-            "shadows, or with light bounced between surfaces (in color)", items=MODE_ITEMS),
+            "shadows, with light bounced between surfaces (in color), or with shiny reflections", items=MODE_ITEMS),
     Setting("degree", "Degree", int, 2, "Lighting detail: 1–2 soft light, 4–8 sharp sun shadows (the "
             "spherical-harmonic degree L: (L+1)² numbers per vertex, three times that in color)", 0,
             MAX_BAKE_DEGREE, auto="auto_degree"),

@@ -14,6 +14,15 @@ VIEWPORT_VERTEX_INPUTS = 16  # the gpu module's vertex inputs; one is the positi
 VIEWPORT_ATTRIBUTE_LIMIT = VIEWPORT_VERTEX_INPUTS - 2
 
 
+GLOSSY_MAX_DISPLAY_DEGREE = 3  # a glossy display reads the incident radiance M·L (K × 3 floats) per vertex:
+#   degree 3 = 12 attributes + 1 for the diffuse part (Eevee ≤ 14); viewport: 12 + position, normal, diffuse ≤ 16
+
+
+def glossy_display_degree(degree: int) -> int:
+    """The degree the viewport and the renders show of a glossy bake (its lobe clamped to it)."""
+    return min(degree, GLOSSY_MAX_DISPLAY_DEGREE)
+
+
 def _fitting(degree: int, rgb: bool, limit: int) -> int:
     while degree > 0 and packing.attribute_count(sh.sh_count(degree), rgb) > limit:
         degree -= 1

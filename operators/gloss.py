@@ -1,0 +1,69 @@
+"""The glossy part of an object's material, for glossy bakes: GGX roughness and weights.
+
+Read from the first material slot whose surface shader is a Principled BSDF or a Glossy BSDF
+(the user's original material, never a PRT copy), from the sockets' own values:
+
+* Principled: roughness ``Roughness``; glossy weight ``metallic · Base Color + (1 − metallic)
+  · F0`` with ``F0 = ((IOR − 1)/(IOR + 1))² · 2 · Specular IOR Level`` (Blender's dielectric
+  specular at normal incidence); diffuse weight ``1 − metallic``.
+* Glossy BSDF: roughness ``Roughness``, glossy weight ``Color``, no diffuse part.
+
+Anything else (no material, another shader, linked roughness) falls back to :data:`DEFAULT`
+and says so. Fresnel's rise toward grazing angles is not modelled (a constant weight).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from .albedo import material_tree, surface_shader
+from .originals import original_of
+
+
+@dataclass
+class Gloss:
+    roughness: float = 0.5
+    specular: tuple = (0.04, 0.04, 0.04)
+    diffuse_weight: float = 1.0
+    notes: list = field(default_factory=list)
+
+
+DEFAULT = Gloss()
+
+
+def _value(node, name, fallback, notes, material):
+    socket = node.inputs.get(name)
+    if socket is None:
+        return fallback
+    if socket.is_linked:
+        notes.append(f"'{material.name}': {name} is driven by a node; using its own value")
+    value = socket.default_value
+    return tuple(value)[:3] if hasattr(value, "__len__") else float(value)
+
+
+def _principled(node, material, notes) -> Gloss:
+    rough = _value(node, "Roughness", 0.5, notes, material)
+    metallic = min(max(_value(node, "Metallic", 0.0, notes, material), 0.0), 1.0)
+    base = _value(node, "Base Color", (0.8, 0.8, 0.8), notes, material)
+    ior = max(_value(node, "IOR", 1.5, notes, material), 1.0)
+    level = _value(node, "Specular IOR Level", 0.5, notes, material)
+    f0 = ((ior - 1.0) / (ior + 1.0)) ** 2 * 2.0 * level
+    spec = tuple(metallic * b + (1.0 - metallic) * f0 for b in base)
+    return Gloss(rough, spec, 1.0 - metallic, notes)
+
+
+def gloss_of(obj) -> Gloss:
+    """The glossy lobe and weights of ``obj``'s material (see module doc)."""
+    notes: list = []
+    for slot in obj.material_slots:
+        material = original_of(slot.material)
+        shader = surface_shader(material_tree(material))
+        if shader is None:
+            continue
+        if shader.bl_idname == "ShaderNodeBsdfPrincipled":
+            return _principled(shader, material, notes)
+        if shader.bl_idname in ("ShaderNodeBsdfAnisotropic", "ShaderNodeBsdfGlossy"):
+            color = _value(shader, "Color", (1.0, 1.0, 1.0), notes, material)
+            return Gloss(_value(shader, "Roughness", 0.5, notes, material), color, 0.0, notes)
+    return Gloss(notes=[f"'{obj.name}': no Principled or Glossy BSDF; glossy part: roughness "
+                        f"{DEFAULT.roughness}, weight {DEFAULT.specular[0]}"])

@@ -24,8 +24,8 @@ from ..prt_addon.bake_meta import BakeMeta
 from ..prt_addon.settings import BakeSettings
 from ..shaders import budgets
 from . import albedo as albedo_mod
-from . import gloss as gloss_mod
 from . import bounce_surfaces, freshness, texel_target
+from . import gloss as gloss_mod
 from .attributes import check_writable, write_transport
 from .reporting import PlanNote
 from .scene_data import (
@@ -462,7 +462,8 @@ def commit(job: BakeJob, result: transport.BakeResult, params: dict, error: floa
             sampler=result.sampler, seed=result.seed, bounces=result.bounces, bounce_energy=list(result.bounce_energy),
             tolerance=params["tolerance"], seconds=round(result.seconds, 4), rays=result.rays,
             occluders=sorted(kept), error_estimate=-1.0 if error is None else float(error),
-            plan=_object_plan(job.plan, obj.name) + _lobe_note(job, i, result), baked_at=stamp, bake_id=uuid.uuid4().hex,
+            plan=_object_plan(job.plan, obj.name) + _lobe_note(job, i, result), baked_at=stamp,
+            bake_id=uuid.uuid4().hex,
             depends=_own_depends(job, obj, depends), domain="POINT" if split is None else "CORNER",
             rows=rows.shape[0], **_gloss_fields(job, i, result))
         if target is None:

@@ -7,7 +7,7 @@ import pytest
 from meshes import grid_plane, merge, uv_sphere
 from quadrature import exact_sphere_quadrature, random_dirs
 
-from prt_addon import envmap, games202, glossy, lobes, rotation, sh, shading, transport
+from prt_addon import envmap, games202, glossy, lobes, rotation, shading, transport
 from prt_addon.bake_input import BakeInput
 
 FIXTURES = Path(__file__).resolve().parents[3] / "shared" / "fixtures" / "games202"

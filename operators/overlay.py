@@ -18,7 +18,7 @@ import bpy
 import numpy as np
 from bpy.app.handlers import persistent
 
-from ..prt_addon import packing, sh
+from ..prt_addon import glossy, lobes, packing, sh
 from ..shaders import budgets, viewport
 from . import albedo as albedo_mod
 from .attributes import META_KEY, meta_problem, read_meta, renew_copied_bake_ids
@@ -62,35 +62,44 @@ def _deforms(obj, scene) -> bool:
     return bool(obj.is_deform_modified(scene, "PREVIEW") or getattr(obj.data, "shape_keys", None))
 
 
-def _builder(obj_eval, names, rgb, domain):
+def _builder(obj_eval, names, rgb, domain, finish=None):
     """The item's array builder: indexed per vertex, or per corner where albedo varies at a vertex
-    or the bake is stored per face corner (hard edges)."""
+    or the bake is stored per face corner (hard edges). ``finish(positions, groups, albedo,
+    indices, normals)`` turns the arrays into the item's (glossy items: :func:`_glossy_finish`)."""
     def build():
-        original = obj_eval.original
-        sources = [] if rgb else albedo_mod.sources_for(original)
-        arrays = read_local(obj_eval.data, with_uv=any(s.kind == "image" for s in sources),
-                            colors=albedo_mod.needed_attributes(sources))
-        arrays.verts = arrays.verts.astype(np.float32)  # object space, as the shader takes it
-        V, tris = arrays.verts.shape[0], arrays.tris
-        rows = len(obj_eval.data.loops) if domain == "CORNER" else V
-        groups = np.empty((len(names), rows, 4), np.float32)
-        for i, name in enumerate(names):
-            obj_eval.data.attributes[name].data.foreach_get("color", groups[i].reshape(-1))
-        if domain == "CORNER":
-            corner = (np.ones((tris.shape[0], 3, 3), np.float32) if rgb else
-                      albedo_mod.corner_albedo(original, arrays, sources, []).astype(np.float32))
-            flat = arrays.tri_loops.ravel()
-            return (arrays.verts[tris.ravel()], np.ascontiguousarray(groups[:, flat]), corner.reshape(-1, 3), None)
-        if rgb:
-            return arrays.verts, groups, np.ones((V, 3), np.float32), tris.astype(np.int32)
-        corner = albedo_mod.corner_albedo(original, arrays, sources, []).astype(np.float32)
-        per_vertex = np.zeros((V, 3), np.float32)
-        per_vertex[tris.ravel()] = corner.reshape(-1, 3)
-        if np.array_equal(per_vertex[tris], corner):  # one albedo per vertex: share vertices
-            return arrays.verts, groups, per_vertex, tris.astype(np.int32)
-        flat = tris.ravel()
-        return (arrays.verts[flat], np.ascontiguousarray(groups[:, flat]), corner.reshape(-1, 3), None)
+        out = _rows(obj_eval, names, rgb, domain)
+        return out[:4] if finish is None else finish(*out)
     return build
+
+
+def _rows(obj_eval, names, rgb, domain) -> tuple:
+    """``(positions, groups, albedo, indices or None, normals)`` of an object's drawn vertices."""
+    original = obj_eval.original
+    sources = [] if rgb else albedo_mod.sources_for(original)
+    arrays = read_local(obj_eval.data, with_uv=any(s.kind == "image" for s in sources),
+                        colors=albedo_mod.needed_attributes(sources))
+    arrays.verts = arrays.verts.astype(np.float32)  # object space, as the shader takes it
+    V, tris = arrays.verts.shape[0], arrays.tris
+    normals = arrays.normals.astype(np.float32)
+    rows = len(obj_eval.data.loops) if domain == "CORNER" else V
+    groups = np.empty((len(names), rows, 4), np.float32)
+    for i, name in enumerate(names):
+        obj_eval.data.attributes[name].data.foreach_get("color", groups[i].reshape(-1))
+    if domain == "CORNER":
+        corner = (np.ones((tris.shape[0], 3, 3), np.float32) if rgb else
+                  albedo_mod.corner_albedo(original, arrays, sources, []).astype(np.float32))
+        flat = arrays.tri_loops.ravel()
+        return (arrays.verts[tris.ravel()], np.ascontiguousarray(groups[:, flat]), corner.reshape(-1, 3), None,
+                arrays.corner_normals[flat].astype(np.float32))
+    if rgb:
+        return arrays.verts, groups, np.ones((V, 3), np.float32), tris.astype(np.int32), normals
+    corner = albedo_mod.corner_albedo(original, arrays, sources, []).astype(np.float32)
+    per_vertex = np.zeros((V, 3), np.float32)
+    per_vertex[tris.ravel()] = corner.reshape(-1, 3)
+    if np.array_equal(per_vertex[tris], corner):  # one albedo per vertex: share vertices
+        return arrays.verts, groups, per_vertex, tris.astype(np.int32), normals
+    flat = tris.ravel()
+    return (arrays.verts[flat], np.ascontiguousarray(groups[:, flat]), corner.reshape(-1, 3), None, normals[flat])
 
 
 def _texel_builder(obj_eval, uv_map, rgb):
@@ -156,6 +165,8 @@ def _describe(obj_eval, scene):
         problem = "its baked attributes are missing from the evaluated mesh (a modifier removed them)"
     if problem:
         return problem
+    if meta.mode == "GLOSSY":
+        return _describe_glossy(obj_eval, scene, meta)
     degree = budgets.viewport_degree(meta.degree, meta.rgb)
     names = meta.attributes[:packing.attribute_count(sh.sh_count(degree), meta.rgb)]
     note = (f"shown at degree {degree} of {meta.degree} (viewport attribute limit)" if degree < meta.degree
@@ -165,7 +176,40 @@ def _describe(obj_eval, scene):
     return degree, meta.rgb, names, meta.domain, note, key, _deforms(original, scene)
 
 
-def draw_item(obj_eval, scene):
+def _describe_glossy(obj_eval, scene, meta):
+    """:func:`_describe` of a glossy bake: the diffuse transport's attributes at the shown degree,
+    then every matrix attribute; its lobe and weights ride in ``names`` (see :func:`draw_item`)."""
+    original = obj_eval.original
+    degree = budgets.glossy_display_degree(meta.degree)
+    K = sh.sh_count(degree)
+    names = meta.attributes[:packing.attribute_count(K, False)] + list(meta.matrix_attributes)
+    look = (meta.roughness, tuple(meta.specular), meta.diffuse_weight, meta.K)
+    notes = [f"shown at degree {degree} of {meta.degree} (glossy display limit)" if degree < meta.degree else "",
+             lobes.clamp(meta.roughness, degree)[1] or ""]
+    key = (meta.bake_id, degree, meta.domain, len(obj_eval.data.vertices), len(obj_eval.data.polygons),
+           _material_key(original), look)
+    return degree, False, (names, look), meta.domain, "; ".join(n for n in notes if n), key, _deforms(original, scene)
+
+
+def _glossy_finish(light, look, K: int):
+    """Arrays of a glossy item under ``light``: the incident radiance ``M·L`` per drawn vertex
+    (:func:`prt_addon.glossy.transferred` on the matrices cut to the shown degree) and the
+    diffuse radiance ``diffuse weight · albedo · T·L``."""
+    _, _, diffuse_weight, K_baked = look
+    n_diffuse = packing.attribute_count(K, False)
+
+    def finish(positions, groups, albedo, indices, normals):
+        T = packing.unpack(groups[:n_diffuse], K, False)
+        packed = packing.unpack(groups[n_diffuse:], glossy.pair_count(K_baked), False)
+        M = glossy.unpack_symmetric(packed, K_baked)[:, :K, :K]
+        L = np.asarray(light, np.float32)[:K]
+        incident = M @ L
+        diffuse = (diffuse_weight * albedo * (T @ L)).astype(np.float32)
+        return positions, packing.pack(incident), diffuse, indices, normals
+    return finish
+
+
+def draw_item(obj_eval, scene, light=None):
     """The :class:`shaders.viewport.DrawItem` of a baked evaluated object, or None (with the
     reason recorded for the panel). Per frame only the fingerprint is read; the rest is cached."""
     original = obj_eval.original
@@ -187,6 +231,14 @@ def draw_item(obj_eval, scene):
         return viewport.DrawItem(identity, original.name, key, obj_eval.matrix_world, degree, rgb,
                                  _texel_builder(obj_eval, uv_map, rgb), note,
                                  texture=lambda: gpu.texture.from_image(image), resolution=int(resolution))
+    if isinstance(names, tuple):  # glossy: the light is baked into the arrays (M·L), so it keys the batch
+        names, look = names
+        fitted = np.zeros((sh.sh_count(degree), 3), np.float32)
+        fitted[:min(len(light), fitted.shape[0])] = np.asarray(light)[:fitted.shape[0]]
+        finish = _glossy_finish(fitted, look, sh.sh_count(degree))
+        gloss = viewport.GlossyLook(lobes.band_factors(look[0], degree), look[1])
+        return viewport.DrawItem(identity, original.name, key + (fitted.tobytes(),), obj_eval.matrix_world, degree,
+                                 False, _builder(obj_eval, names, False, domain, finish), note, glossy=gloss)
     return viewport.DrawItem(identity, original.name, key, obj_eval.matrix_world, degree, rgb,
                              _builder(obj_eval, names, rgb, domain), note)
 
@@ -202,9 +254,9 @@ def clear_cache() -> None:
     _items.clear()
 
 
-def draw_objects(objects, scene, view_projection) -> int:
+def draw_objects(objects, scene, view_projection, eye=(0.0, 0.0, 1.0, 0.0)) -> int:
     """Draw evaluated ``objects`` with ``scene``'s light; returns how many were drawn (tests use
-    this with a ``GPUOffScreen``)."""
+    this with a ``GPUOffScreen``). ``eye``: the viewer of glossy bakes (:func:`shaders.viewport.draw_items`)."""
     from .light import current_light
 
     light = current_light(scene)
@@ -212,8 +264,17 @@ def draw_objects(objects, scene, view_projection) -> int:
         for obj in objects:
             viewport.set_problem(obj.original.name, "no environment projected yet")
         return 0
-    items = [item for obj in objects if (item := draw_item(obj, scene)) is not None]
-    return viewport.draw_items(items, light, scene.prt.exposure, view_projection)
+    items = [item for obj in objects if (item := draw_item(obj, scene, light)) is not None]
+    return viewport.draw_items(items, light, scene.prt.exposure, view_projection, eye)
+
+
+def viewer(region_data) -> tuple:
+    """The eye of a 3D view for glossy shading: its camera position, or (orthographic) the
+    direction toward the viewer, as :func:`shaders.viewport.draw_items` takes it."""
+    inverse = region_data.view_matrix.inverted()
+    if region_data.is_perspective:
+        return (*inverse.translation, 1.0)
+    return (*inverse.col[2][:3], 0.0)
 
 
 def baked_objects(view_layer_objects, depsgraph):
@@ -231,7 +292,8 @@ def _draw():
     if region is None:
         return
     depsgraph = context.evaluated_depsgraph_get()
-    draw_objects(list(baked_objects(context.view_layer.objects, depsgraph)), scene, region.perspective_matrix)
+    draw_objects(list(baked_objects(context.view_layer.objects, depsgraph)), scene, region.perspective_matrix,
+                 viewer(region))
 
 
 @persistent

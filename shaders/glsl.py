@@ -162,3 +162,130 @@ def create_texel_shader(K: int, rgb: bool):
     info.vertex_source(TEXEL_VERTEX_SOURCE)
     info.fragment_source(texel_fragment_source(K, rgb))
     return gpu.shader.create_from_info(info)
+
+
+def sh_function_source(L: int) -> str:
+    """GLSL ``void prt_sh(vec3 d, out float Y[K])``: the real SH of :mod:`prt_addon.sh` (same basis,
+    ordering and normalised Legendre recurrence, its constants written out), for unit ``d``."""
+    import math
+
+    from ..prt_addon import sh
+
+    K = sh.sh_count(L)
+    a, b = sh._legendre_coeffs(L)  # noqa: SLF001 — the one home of the recurrence's constants
+    lines = [f"void prt_sh(vec3 d, out float Y[{K}])\n{{",
+             "  float x = d.x, y = d.y, z = d.z;",
+             "  float c0 = 1.0, s0 = 0.0;"]
+    for m in range(1, L + 1):
+        lines.append(f"  float c{m} = c{m - 1} * x - s{m - 1} * y, s{m} = c{m - 1} * y + s{m - 1} * x;")
+    qmm = 1.0 / math.sqrt(4.0 * math.pi)
+    for m in range(L + 1):
+        if m > 0:
+            qmm *= -math.sqrt((2.0 * m + 1.0) / (2.0 * m))
+        lines.append(f"  float q{m}_{m} = {qmm!r};")
+        if m + 1 <= L:
+            lines.append(f"  float q{m + 1}_{m} = {math.sqrt(2.0 * m + 3.0)!r} * z * q{m}_{m};")
+        for l in range(m + 2, L + 1):
+            lines.append(f"  float q{l}_{m} = {float(a[l, m])!r} * (z * q{l - 1}_{m} - {float(b[l, m])!r} * "
+                         f"q{l - 2}_{m});")
+    root2 = math.sqrt(2.0)
+    for l in range(L + 1):
+        base = l * (l + 1)
+        lines.append(f"  Y[{base}] = q{l}_0;")
+        for m in range(1, l + 1):
+            lines.append(f"  Y[{base + m}] = {root2!r} * q{l}_{m} * c{m}; Y[{base - m}] = {root2!r} * q{l}_{m} * s{m};")
+    return "\n".join(lines) + "\n}\n"
+
+
+def glossy_typedef_source(K: int) -> str:
+    return (typedef_source(K) +
+            f"struct PRTGloss {{ vec4 lobe[{K}]; vec4 specular; vec4 eye; vec4 exposure; }};\n")
+
+
+GLOSSY_VERTEX_HEAD = (
+    "void main()\n{\n"
+    "  vec4 world = ModelMatrix * vec4(pos, 1.0);\n"
+    "  wpos = world.xyz;\n"
+    "  wnor = transpose(inverse(mat3(ModelMatrix))) * nor;\n"
+    "  dif = diffuse;\n"
+)
+
+
+def glossy_vertex_source(K: int) -> str:
+    n = packing.attribute_count(K, True)
+    copies = "".join(f"  s{i} = t{i};\n" for i in range(n))
+    return (GLOSSY_VERTEX_HEAD + copies +
+            "  gl_Position = ModelViewProjectionMatrix * vec4(pos, 1.0);\n"
+            "  gl_Position.z -= 2e-5 * gl_Position.w;  /* win the depth tie with the object's own draw */\n"
+            "}\n")
+
+
+def glossy_fragment_source(K: int) -> str:
+    """Per fragment: the reflected view direction ``r``, then ``Σ_k λ_k (M·L)_k Y_k(r)`` over the
+    interpolated incident-radiance stream (RGB layout of :mod:`prt_addon.packing`), times the
+    glossy weight, plus the per-vertex diffuse radiance: :func:`prt_addon.shading.shade_glossy`."""
+    n = packing.attribute_count(K, True)
+    g = packing.GROUP
+    fill = "\n".join(f"  f[{g * i}] = s{i}.x; f[{g * i + 1}] = s{i}.y; f[{g * i + 2}] = s{i}.z; "
+                     f"f[{g * i + 3}] = s{i}.w;" for i in range(n))
+    terms = "".join(f"  c += gloss.lobe[{k}].x * Y[{k}] * vec3(f[{packing.float_index(k, 0, True)}], "
+                    f"f[{packing.float_index(k, 1, True)}], f[{packing.float_index(k, 2, True)}]);\n"
+                    for k in range(K))
+    return (
+        "void main()\n{\n"
+        "  vec3 nn = normalize(wnor);\n"
+        "  vec3 v = gloss.eye.w > 0.5 ? normalize(gloss.eye.xyz - wpos) : normalize(gloss.eye.xyz);\n"
+        "  vec3 r = 2.0 * dot(nn, v) * nn - v;\n"
+        f"  float Y[{K}];\n  prt_sh(normalize(r), Y);\n"
+        f"  float f[{g * n}];\n{fill}\n"
+        "  vec3 c = vec3(0.0);\n"
+        f"{terms}"
+        "  fragColor = vec4((dif + gloss.specular.xyz * c) * gloss.exposure.x, 1.0);\n"
+        "}\n"
+    )
+
+
+def create_glossy_shader(K: int):
+    """Compile the glossy PRT shader (degree ≤ :data:`.budgets.GLOSSY_MAX_DISPLAY_DEGREE`)."""
+    import gpu
+
+    n = packing.attribute_count(K, True)
+    iface = gpu.types.GPUStageInterfaceInfo(f"prt_glossy_iface_{K}")
+    for name in ("wpos", "wnor", "dif"):
+        iface.smooth("VEC3", name)
+    for i in range(n):
+        iface.smooth("VEC4", f"s{i}")
+    info = gpu.types.GPUShaderCreateInfo()
+    info.typedef_source(glossy_typedef_source(K))
+    info.uniform_buf(0, "PRTGloss", "gloss")
+    info.push_constant("MAT4", "ModelViewProjectionMatrix")
+    info.push_constant("MAT4", "ModelMatrix")
+    for i, name in enumerate(("pos", "nor", "diffuse")):
+        info.vertex_in(i, "VEC3", name)
+    for i in range(n):
+        info.vertex_in(i + 3, "VEC4", f"t{i}")
+    info.vertex_out(iface)
+    info.fragment_out(0, "VEC4", "fragColor")
+    info.vertex_source(glossy_vertex_source(K))
+    info.fragment_source(sh_function_source(_degree(K)) + glossy_fragment_source(K))
+    return gpu.shader.create_from_info(info)
+
+
+def _degree(K: int) -> int:
+    from ..prt_addon import sh
+
+    return sh.degree_of_count(K)
+
+
+def gloss_buffer_data(lobe_factors, specular, eye, exposure: float):
+    """The std140 float block for ``PRTGloss``: λ_k per coefficient (x), the glossy weight, the eye
+    (xyz; w = 1 a point, 0 a direction toward the viewer) and the exposure."""
+    import numpy as np
+
+    lobe = np.asarray(lobe_factors, np.float32)
+    block = np.zeros((lobe.shape[0] + 3, 4), np.float32)
+    block[:-3, 0] = lobe
+    block[-3, :3] = specular
+    block[-2] = eye
+    block[-1, 0] = exposure
+    return block

@@ -40,10 +40,21 @@ class DrawItem:
     note: str = ""  # shown in the panel although the object is drawn (e.g. a lower degree)
     texture: Callable | None = None
     resolution: int = 0
+    glossy: GlossyLook | None = None  # a glossy bake: ``build()`` gives the incident stream (see GlossyLook)
 
     @property
     def layout(self) -> tuple:
-        return self.degree, self.rgb, self.texture is not None
+        return self.degree, self.rgb, self.texture is not None, self.glossy is not None
+
+
+@dataclass
+class GlossyLook:
+    """What a glossy item draws with besides its arrays: its lobe's factor per coefficient (K,)
+    and glossy weight (RGB). Its ``build()`` gives ``(positions, incident groups (RGB stream of
+    M·L), diffuse radiance (N, 3), indices, normals (N, 3))``, object space."""
+
+    lobe: np.ndarray
+    specular: tuple
 
 
 def clear_cache() -> None:
@@ -67,10 +78,11 @@ def set_problem(name: str, why: str | None) -> None:
         _problems.pop(name, None)
 
 
-def _shader(K: int, rgb: bool, texels: bool = False):
-    key = (K, rgb, texels)
+def _shader(K: int, rgb: bool, texels: bool = False, glossy: bool = False):
+    key = (K, rgb, texels, glossy)
     if key not in _shaders:
-        _shaders[key] = glsl.create_texel_shader(K, rgb) if texels else glsl.create_shader(K, rgb)
+        _shaders[key] = (glsl.create_glossy_shader(K) if glossy else
+                         glsl.create_texel_shader(K, rgb) if texels else glsl.create_shader(K, rgb))
     return _shaders[key]
 
 
@@ -80,26 +92,31 @@ def _batch(item: DrawItem):
     cached = _batches.get(item.identity)
     if cached is not None and cached[0] == item.key:
         return cached[1]
-    positions, groups, albedo, indices = item.build()
+    positions, groups, albedo, indices, *normals = item.build()
     if positions.shape[0] == 0:
         raise ValueError("its evaluated mesh is empty (a modifier or deletion removed every face)")
     content = {"pos": positions, "albedo": albedo}
+    if item.glossy is not None:
+        content = {"pos": positions, "nor": normals[0], "diffuse": albedo}
     if item.texture is not None:
         content["uv"] = groups
     else:
         for i, group in enumerate(groups):
             content[f"t{i}"] = group
-    shader = _shader(sh.sh_count(item.degree), item.rgb, item.texture is not None)
+    shader = _shader(sh.sh_count(item.degree), item.rgb, item.texture is not None, item.glossy is not None)
     batch = batch_for_shader(shader, "TRIS", content, indices=indices)
     _batches[item.identity] = (item.key, batch)
     return batch
 
 
-def _light_block(light, exposure: float, K: int):
+def _uniform_block(block):
     import gpu
 
-    block = glsl.light_buffer_data(_fit(light, K), exposure)
     return gpu.types.GPUUniformBuf(gpu.types.Buffer("FLOAT", block.size, block.ravel().tolist()))
+
+
+def _light_block(light, exposure: float, K: int):
+    return _uniform_block(glsl.light_buffer_data(_fit(light, K), exposure))
 
 
 def _fit(light, K: int) -> np.ndarray:
@@ -109,21 +126,28 @@ def _fit(light, K: int) -> np.ndarray:
     return out
 
 
-def _draw_layout(items, light, exposure: float, view_projection) -> int:
+def _draw_layout(items, light, exposure: float, view_projection, eye) -> int:
     """All ``items`` of one layout: one shader bind and one light buffer, then per object only
     its batch and matrix. One that fails is reported and never hides the others."""
     from mathutils import Matrix
 
-    K, rgb, texels = sh.sh_count(items[0].degree), items[0].rgb, items[0].texture is not None
-    shader = _shader(K, rgb, texels)
-    ubo = _light_block(light, exposure, K)  # kept alive until the draws below are done
+    degree, rgb, texels, glossy = items[0].layout
+    K = sh.sh_count(degree)
+    shader = _shader(K, rgb, texels, glossy)
+    ubo = None if glossy else _light_block(light, exposure, K)  # kept alive until the draws below are done
     shader.bind()
-    shader.uniform_block("light", ubo)
+    if ubo is not None:
+        shader.uniform_block("light", ubo)
     vp = Matrix(view_projection)
     drawn = 0
     for item in items:
         try:
             batch = _batch(item)
+            if glossy:  # the light is inside the batch (M·L); the lobe, weight and eye per object
+                gloss_ubo = _uniform_block(glsl.gloss_buffer_data(item.glossy.lobe, item.glossy.specular, eye,
+                                                                  exposure))
+                shader.uniform_block("gloss", gloss_ubo)
+                shader.uniform_float("ModelMatrix", item.matrix_world)
             if texels:
                 shader.uniform_sampler("atlas", item.texture())
                 shader.uniform_float("resolution", float(item.resolution))
@@ -146,9 +170,11 @@ def layouts(items) -> dict:
     return groups
 
 
-def draw_items(items, light, exposure: float, view_projection) -> int:
+def draw_items(items, light, exposure: float, view_projection, eye=(0.0, 0.0, 1.0, 0.0)) -> int:
     """Draw ``items`` under ``light`` (K, 3, any degree: cut or zero-padded per layout); returns
-    how many were drawn. ``view_projection``: the 4×4 projection·view matrix."""
+    how many were drawn. ``view_projection``: the 4×4 projection·view matrix; ``eye``: the
+    viewer for glossy items, world space — ``(x, y, z, 1)`` a camera position, ``(x, y, z, 0)``
+    the direction toward an orthographic viewer."""
     import gpu
 
     drawn = 0
@@ -156,7 +182,7 @@ def draw_items(items, light, exposure: float, view_projection) -> int:
     gpu.state.depth_mask_set(True)  # our own triangles must hide each other
     try:
         for group in layouts(items).values():
-            drawn += _draw_layout(group, light, exposure, view_projection)
+            drawn += _draw_layout(group, light, exposure, view_projection, eye)
     finally:
         gpu.state.depth_mask_set(False)
         gpu.state.depth_test_set("NONE")

@@ -85,8 +85,9 @@ def world_triangles(objects):
 def top_view_reference(verts, tris, vertex_colors, half_size, W, H, rows_top_down=True):
     """What an orthographic top view (looking down −Z over [−s, s]²) shows at pixel centres.
 
-    Casts one ray per pixel centre with embreex and interpolates the per-vertex colours with
-    the hit's barycentrics — an exact rasteriser for Gouraud shading. Returns (colour (H,W,3),
+    Casts one ray per pixel centre with embreex and interpolates the per-vertex colours (or any
+    per-vertex values (V, C)) with the hit's barycentrics — an exact rasteriser for Gouraud
+    shading. Returns (colour (H,W,C),
     mask of pixels whose ray and all 8 neighbours hit, i.e. away from silhouettes).
     """
     from embreex import rtcore_scene
@@ -115,7 +116,7 @@ def top_view_reference(verts, tris, vertex_colors, half_size, W, H, rows_top_dow
                                axis=0)[1:-1, 1:-1]
     inner[[0, -1], :] = False
     inner[:, [0, -1]] = False
-    return c.reshape(H, W, 3), inner
+    return c.reshape(H, W, -1), inner
 
 
 def _cycles_for_baking(scene, samples, bounces):

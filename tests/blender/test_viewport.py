@@ -28,6 +28,8 @@ def mods(addon):
         shading = addon.sub("prt_addon.shading")
         ops = addon.sub("operators")
         light = addon.sub("operators.light")
+        lobes = addon.sub("prt_addon.lobes")
+        sh = addon.sub("prt_addon.sh")
     return M
 
 
@@ -35,13 +37,13 @@ def _ortho(s, depth=20.0):
     return np.array([[1 / s, 0, 0, 0], [0, 1 / s, 0, 0], [0, 0, -1 / depth, 0], [0, 0, 0, 1]])
 
 
-def _draw(gpu, mods, scene, objects, s, W=96, H=96):
+def _draw(gpu, mods, scene, objects, s, W=96, H=96, eye=(0.0, 0.0, 1.0, 0.0)):
     off = gpu.types.GPUOffScreen(W, H, format="RGBA32F")
     with off.bind():
         fb = gpu.state.active_framebuffer_get()
         fb.clear(color=(0.0, 0.0, 0.0, 0.0), depth=1.0)
         deps = bpy.context.evaluated_depsgraph_get()
-        n = mods.overlay.draw_objects([o.evaluated_get(deps) for o in objects], scene, _ortho(s))
+        n = mods.overlay.draw_objects([o.evaluated_get(deps) for o in objects], scene, _ortho(s), eye)
         px = np.array(fb.read_color(0, 0, W, H, 4, 0, "FLOAT").to_list(), dtype=np.float64).reshape(H, W, 4)
     off.free()
     return n, px[::-1]  # row 0 at the top
@@ -75,6 +77,71 @@ def test_offscreen_draw_matches_cpu_reconstruction(scene, gpu_mod, mods, bundled
     # pixel centres; measured ≤ 1.2e-5 of the brightest pixel (README)
     assert err.max() <= 5e-5 * np.abs(ref[inner]).max(), err.max()
     assert np.all(px[..., 3][inner] == 1.0)
+
+
+def _world_normals(objects):
+    deps = bpy.context.evaluated_depsgraph_get()
+    out = []
+    for obj in objects:
+        ev = obj.evaluated_get(deps)
+        n = np.empty(len(ev.data.vertices) * 3, np.float32)
+        ev.data.vertex_normals.foreach_get("vector", n)
+        N = np.linalg.inv(np.array(ev.matrix_world)[:3, :3]).T
+        w = n.reshape(-1, 3).astype(np.float64) @ N.T
+        out.append(w / np.linalg.norm(w, axis=1, keepdims=True))
+    return np.vstack(out)
+
+
+@pytest.mark.parametrize("eye", [(0.0, 0.0, 1.0, 0.0), (2.5, -1.5, 4.0, 1.0)])
+def test_offscreen_glossy_draw_matches_the_cpu_per_pixel(scene, gpu_mod, mods, bundled_hdri, eye):
+    """A glossy metal sphere over a glossy plane, drawn offscreen (orthographic raster) with the
+    viewer straight above or at a camera position: each pixel equals ``shade_glossy`` of the
+    pixel's interpolated incident radiance M·L and normal, with the view vector of that pixel."""
+    from bpy_scenes import new_material
+
+    image_world(scene, bundled_hdri("sunset"))
+    scene.prt.degree = 2
+    bpy.ops.prt.project_world()
+    sphere = add_mesh("uv_sphere", segments=32, ring_count=16, radius=1.0, location=(0.3, 0, 1.0))
+    bpy.ops.object.shade_smooth()
+    sphere.rotation_euler = (0.4, 0.2, 0.9)
+    plane = add_mesh("grid", x_subdivisions=12, y_subdivisions=12, size=3)
+    mat = new_material("Metal")
+    p = mat.node_tree.nodes["Principled BSDF"]
+    p.inputs["Metallic"].default_value, p.inputs["Roughness"].default_value = 1.0, 0.75
+    p.inputs["Base Color"].default_value = (0.9, 0.6, 0.3, 1.0)
+    sphere.data.materials.append(mat)
+    select_only(sphere, plane)
+    bpy.ops.prt.bake(mode="GLOSSY", degree=2, samples=64)
+    scene.prt.exposure = 0.5
+    n, px = _draw(gpu_mod, mods, scene, [sphere, plane], s=1.6, eye=eye)
+    assert n == 2
+    verts, tris, _ = world_triangles([sphere, plane])
+    light = mods.light.current_light(scene, 9)
+    glossy = mods.ops.read_transport
+    incident, diffuse, spec, lobe = [], [], [], []
+    for o in (sphere, plane):
+        M, meta = glossy(o)
+        T, _ = glossy(o, part="diffuse")
+        incident.append((M.astype(np.float64) @ light).reshape(-1, 27))
+        diffuse.append(meta["diffuse_weight"] * 0.8 * (T @ light))  # the plane: no material, grey 0.8
+        spec.append(np.tile(meta["specular"], (M.shape[0], 1)))
+        lobe.append(np.tile(mods.lobes.band_factors(meta["roughness"], 2), (M.shape[0], 1)))  # clamped: the plane
+    values = np.hstack([np.vstack(incident), _world_normals([sphere, plane]), verts, np.vstack(diffuse),
+                        np.vstack(spec), np.vstack(lobe)])
+    ref_values, inner = top_view_reference(verts, tris, values, 1.6, 96, 96)
+    flat = ref_values[inner]
+    normal, pos = flat[:, 27:30], flat[:, 30:33]
+    normal /= np.linalg.norm(normal, axis=1, keepdims=True)
+    view = np.broadcast_to(eye[:3], pos.shape) - pos if eye[3] else np.broadcast_to(eye[:3], pos.shape)
+    Y = mods.sh.eval_sh(mods.shading.reflect(normal, view), 2)
+    glossy_part = np.einsum("pk,pkc->pc", Y * flat[:, 39:48], flat[:, :27].reshape(-1, 9, 3))
+    ref = (flat[:, 33:36] + flat[:, 36:39] * glossy_part) * 0.5
+    err = np.abs(px[..., :3][inner] - ref)
+    print(f"glossy eye {eye}: {inner.sum()} pixels, max |gpu - cpu| {err.max():.2e} of max {ref.max():.3f}")
+    assert inner.sum() > 2000 and ref.max() > 0.05
+    # float32 GPU arithmetic (Y at r, 27-term sums) vs float64; the rasteriser's barycentrics
+    assert err.max() <= 2e-5 * ref.max(), err.max()  # measured ≤ 5.5e-6
 
 
 def test_layout_beyond_vertex_inputs_is_refused_not_drawn(mods):

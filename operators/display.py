@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import bpy
 
-from ..shaders import nodes, texel_nodes
+from ..prt_addon import lobes
+from ..shaders import budgets, glossy_nodes, nodes, texel_nodes
 from .albedo import surface_color_socket
 from .attributes import read_meta
 from .compat import ensure_node_tree
@@ -23,6 +24,15 @@ NODE_NAME = "PRT Shading"
 SOURCE_NODE_NAME = "PRT Texels"
 APPENDED_KEY = "prt_appended"
 DEFAULT_ALBEDO = (0.8, 0.8, 0.8, 1.0)
+
+
+def _set_gloss(node, meta) -> None:
+    """A glossy group's material inputs from the bake: glossy weight, diffuse weight, lobe per band."""
+    degree = int(node.node_tree["prt_glossy_degree"])
+    node.inputs["Specular"].default_value = (*meta.specular, 1.0)
+    node.inputs["Diffuse Weight"].default_value = meta.diffuse_weight
+    for l, factor in enumerate(lobes.zonal(lobes.clamp(meta.roughness, degree)[0], degree)):
+        node.inputs[f"Lobe {l}"].default_value = float(factor)
 
 
 def _link_albedo(tree, node) -> None:
@@ -81,6 +91,11 @@ def _groups_for(obj, reports) -> tuple:
 
 def _group_for(obj, reports):
     meta = read_meta(obj.data)
+    if meta.mode == "GLOSSY":
+        shown = budgets.glossy_display_degree(meta.degree)
+        if shown < meta.degree:
+            reports.append(f"'{obj.name}': renders show glossy degree {shown} of {meta.degree} (attribute budget)")
+        return glossy_nodes.build_group(shown)
     fit = nodes.fitting_degree(meta.degree, meta.rgb)
     if fit < meta.degree:
         reports.append(f"'{obj.name}': degree {meta.degree} {'RGB' if meta.rgb else 'mono'} exceeds Eevee's "
@@ -111,6 +126,7 @@ def assign(obj, reports: list) -> bool:
         mat[APPENDED_KEY] = True  # the object had no slot: restore removes the slot again
         _wire(mat, group, source)
         obj.data.materials.append(mat)
+        _apply_gloss(obj)
         return True
     for slot in obj.material_slots:
         original = slot.material
@@ -119,7 +135,27 @@ def assign(obj, reports: list) -> bool:
                 _repoint(obj, slot, group, source)
             continue
         slot.material = _wired_copy(obj, original, group, source)
+    _apply_gloss(obj)
     return True
+
+
+def _apply_gloss(obj) -> None:
+    """A glossy bake's PRT copies: the lobe and weights of this bake on their group nodes, and
+    the display stream under the current light (:mod:`.glossy_light`)."""
+    from . import glossy_light
+    from .light import current_light
+
+    meta = None if shows_texels(obj) else read_meta(obj.data)
+    if meta is None or meta.mode != "GLOSSY":
+        return
+    for slot in obj.material_slots:
+        tree = slot.material.node_tree if is_prt_copy(slot.material) else None
+        node = tree.nodes.get(NODE_NAME) if tree is not None else None
+        if node is not None and node.node_tree is not None and "prt_glossy_degree" in node.node_tree:
+            _set_gloss(node, meta)
+    light = current_light(bpy.context.scene)
+    if light is not None:
+        glossy_light.write(obj, light)
 
 
 def _wired_copy(obj, original, group, source):
@@ -142,6 +178,7 @@ def rewire(obj, reports: list) -> int:
     group, source = _groups_for(obj, reports)
     for mat in copies:
         _point(mat, group, source)
+    _apply_gloss(obj)
     return len(copies)
 
 

@@ -18,6 +18,7 @@ def mods(addon):
         nodes = addon.sub("shaders.nodes")
         texels = addon.sub("prt_addon.texels")
         sh = addon.sub("prt_addon.sh")
+        lobes = addon.sub("prt_addon.lobes")
     return M
 
 
@@ -271,3 +272,110 @@ def test_eevee_render_of_a_subdivided_texel_bake_matches_the_cpu_reference(scene
     err = np.abs(px[..., :3][inner] - ref) / np.abs(ref).max()
     print(f"Eevee subdivided texel plane: {inner.sum()} pixels, max relative error {err.max():.2e}")
     assert err.max() < 1.5e-3  # half-float output, as above
+
+
+def _camera(scene, s, res, location, target=(0.0, 0.0, 0.5)):
+    """An orthographic camera at ``location`` looking at ``target``; returns its world matrix."""
+    from mathutils import Vector
+
+    _top_camera(scene, s, res)
+    cam = scene.camera
+    cam.location = location
+    cam.rotation_euler = (Vector(target) - Vector(location)).to_track_quat("-Z", "Y").to_euler()
+    bpy.context.view_layer.update()
+    return np.array(cam.matrix_world)
+
+
+def _ortho_reference(verts, tris, values, cam, s, res):
+    """Per pixel centre of an orthographic camera (world matrix ``cam``, half-size ``s``): the
+    barycentric interpolation of per-vertex ``values`` at the first hit, rows top-down; and the
+    mask of pixels whose 8 neighbours hit too."""
+    from embreex import rtcore_scene
+    from embreex.mesh_construction import TriangleMesh
+
+    xs = ((np.arange(res) + 0.5) / res * 2 - 1) * s
+    X, Y = np.meshgrid(xs, xs[::-1])
+    right, up, back, at = cam[:3, 0], cam[:3, 1], cam[:3, 2], cam[:3, 3]
+    origins = (at + X.reshape(-1, 1) * right + Y.reshape(-1, 1) * up).astype(np.float32)
+    dirs = np.tile(-back, (origins.shape[0], 1)).astype(np.float32)
+    rt = rtcore_scene.EmbreeScene()
+    TriangleMesh(rt, verts[tris].astype(np.float32))
+    hit = rt.run(origins, dirs, output=1)
+    ok = hit["primID"] >= 0
+    t = tris[np.where(ok, hit["primID"], 0)]
+    u, v = hit["u"].astype(np.float64)[:, None], hit["v"].astype(np.float64)[:, None]
+    out = (1 - u - v) * values[t[:, 0]] + u * values[t[:, 1]] + v * values[t[:, 2]]
+    ok = ok.reshape(res, res)
+    inner = np.zeros_like(ok)
+    inner[1:-1, 1:-1] = np.all([np.roll(np.roll(ok, dy, 0), dx, 1) for dy in (-1, 0, 1) for dx in (-1, 0, 1)],
+                               axis=0)[1:-1, 1:-1]
+    return out.reshape(res, res, -1), inner, back
+
+
+def _glossy_scene(scene, mods, hdri):
+    from bpy_scenes import new_material
+
+    image_world(scene, hdri)
+    scene.prt.degree = 2
+    bpy.ops.prt.project_world()
+    sphere = add_mesh("uv_sphere", segments=32, ring_count=16, radius=0.8, location=(0, 0, 0.9))
+    bpy.ops.object.shade_smooth()
+    mat = new_material("Painted metal")
+    p = mat.node_tree.nodes["Principled BSDF"]
+    p.inputs["Metallic"].default_value, p.inputs["Roughness"].default_value = 0.6, 0.8
+    p.inputs["Base Color"].default_value = (0.8, 0.5, 0.3, 1.0)
+    sphere.data.materials.append(mat)
+    plane = add_mesh("grid", x_subdivisions=8, y_subdivisions=8, size=3)
+    select_only(sphere, plane)
+    bpy.ops.prt.bake(mode="GLOSSY", degree=2, samples=64)
+    assert bpy.ops.prt.assign_shading() == {"FINISHED"}
+    scene.prt.env_rotation = (0.0, 0.0, 0.7)  # the handler rewrites M·L for the turned light
+    scene.prt.exposure = 0.8
+    objs = [sphere, plane]
+    verts, tris, _ = world_triangles(objs)
+    light = mods.light.current_light(scene, 9)
+    rows = []
+    for o, albedo in zip(objs, ((0.8, 0.5, 0.3), (0.8, 0.8, 0.8))):
+        M, meta = mods.ops.read_transport(o)
+        T, _ = mods.ops.read_transport(o, part="diffuse")
+        n = np.empty(len(o.data.vertices) * 3, np.float32)
+        o.data.vertex_normals.foreach_get("vector", n)  # placed without rotation: world normals
+        lobe = mods.lobes.band_factors(meta["roughness"], 2)
+        rows.append(np.hstack([(M.astype(np.float64) @ light).reshape(-1, 27), n.reshape(-1, 3),
+                               meta["diffuse_weight"] * np.asarray(albedo) * (T @ light),
+                               np.tile(meta["specular"], (M.shape[0], 1)), np.tile(lobe, (M.shape[0], 1))]))
+    return verts, tris, np.vstack(rows)
+
+
+def _glossy_reference(values, toward_viewer, mods, exposure=0.8):
+    normal = values[:, 27:30] / np.linalg.norm(values[:, 27:30], axis=1, keepdims=True)
+    Y = mods.sh.eval_sh(mods.shading.reflect(normal, np.broadcast_to(toward_viewer, normal.shape)), 2)
+    glossy = np.einsum("pk,pkc->pc", Y * values[:, 36:45], values[:, :27].reshape(-1, 9, 3))
+    return (values[:, 30:33] + values[:, 33:36] * glossy) * exposure
+
+
+@pytest.mark.parametrize("engine", ["BLENDER_EEVEE", "CYCLES"])
+def test_glossy_render_matches_cpu_from_two_cameras(scene, mods, bundled_hdri, tmp_path, engine):
+    """The PRT Glossy group in Eevee and Cycles, seen by a camera straight above and one from the
+    side: each pixel equals the CPU's shade_glossy of the interpolated M·L, T·L and normal with
+    the camera's view vector (the Reflection the node group reads)."""
+    if engine == "BLENDER_EEVEE" and bpy.app.version < (5, 0, 0):
+        engine = "BLENDER_EEVEE_NEXT"
+    verts, tris, values = _glossy_scene(scene, mods, bundled_hdri("sunset"))
+    for i, location in enumerate(((0.0, 0.0, 10.0), (6.0, -5.0, 4.5))):
+        cam = _camera(scene, 1.7, 64, location)
+        if engine == "CYCLES":
+            _use_cycles(scene)
+        else:
+            scene.render.engine = engine
+            scene.eevee.taa_render_samples = 1
+            scene.render.filter_size = 0.0
+        px = _render(scene, tmp_path / f"glossy{i}.exr")
+        interp, inner, back = _ortho_reference(verts, tris, values, cam, 1.7, 64)
+        ref = _glossy_reference(interp[inner], back, mods)
+        err = np.abs(px[..., :3][inner] - ref) / np.abs(ref).max()
+        print(f"{engine} glossy camera {location}: {inner.sum()} pixels, max relative error {err.max():.2e}")
+        assert inner.sum() > 1000
+        # Eevee: half-float output (2⁻¹¹ relative) and interpolated attributes, measured 1.0e-3;
+        # Cycles: float32 through ~100 Math nodes, measured 2.8e-5
+        assert err.max() < (1.5e-3 if engine != "CYCLES" else 1e-4), err.max()

@@ -1,0 +1,76 @@
+"""The glossy display stream: per-vertex ``M·L`` and ``T·L`` written for the renders on each light change.
+
+Eevee and Cycles cannot multiply a per-vertex matrix by the light, so for every glossy-baked object
+that shows PRT in renders, :func:`update` writes the stream the "PRT Glossy" group reads
+(:mod:`shaders.glossy_nodes`): the incident radiance ``M·L`` (K × 3) then the diffuse ``T·L``,
+at the shown degree, as ``_prt_l0 …`` colour attributes in the bake's domain. It runs from
+:func:`.light.apply_light` — a light edit, an environment switch, every frame change (animated
+rotation renders right) — and when PRT shading is assigned. The matrices are read from the
+mesh once per bake and kept (:data:`_cache`); a light change costs one batched product and the
+attribute writes.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..prt_addon import packing, sh
+from ..shaders import budgets, glossy_nodes
+from .attributes import AttributeConflict, check_writable, meta_problem, read_meta, read_transport
+
+_cache: dict = {}  # (mesh pointer, bake id) → (M (N, K, K) shown degree, T (N, K)) float32
+
+
+def _arrays(obj, meta):
+    key = (obj.data.as_pointer(), meta.bake_id)
+    if key not in _cache:
+        K = sh.sh_count(budgets.glossy_display_degree(meta.degree))
+        M, _ = read_transport(obj)
+        T, _ = read_transport(obj, part="diffuse")
+        if len(_cache) > 64:  # bakes replaced many times over: start again
+            _cache.clear()
+        _cache[key] = (np.ascontiguousarray(M[:, :K, :K]), np.ascontiguousarray(T[:, :K]))
+    return _cache[key]
+
+
+def stream(M, T, light) -> np.ndarray:
+    """The display stream (N, 3K + 3) float32 under ``light``: ``M·L`` (k-major, RGB), then ``T·L``."""
+    K = M.shape[1]
+    L = np.zeros((K, 3), np.float32)
+    L[:min(K, len(light))] = np.asarray(light, np.float32)[:K]
+    return np.hstack([(M @ L).reshape(M.shape[0], 3 * K), T @ L])
+
+
+def write(obj, light) -> bool:
+    """Write ``obj``'s display stream under ``light``; False when it has no current glossy bake."""
+    mesh = obj.data
+    meta = read_meta(mesh)
+    if meta is None or meta.mode != "GLOSSY" or meta_problem(mesh) or len(mesh.vertices) == 0:
+        return False
+    M, T = _arrays(obj, meta)
+    names = glossy_nodes.attribute_names(M.shape[1])
+    try:
+        check_writable(mesh, names)
+    except AttributeConflict:
+        return False  # the user's own attribute of that name stays untouched (the bake reports it)
+    values = stream(M, T, light)
+    for name, group in zip(names, packing.pack(values)):
+        attr = mesh.attributes.get(name)
+        if attr is None or attr.domain != meta.domain or attr.data_type != "FLOAT_COLOR":
+            if attr is not None:
+                mesh.attributes.remove(attr)
+            attr = mesh.attributes.new(name, "FLOAT_COLOR", meta.domain)
+        attr.data.foreach_set("color", group.ravel())
+    mesh.update()
+    return True
+
+
+def update(scene, light) -> int:
+    """Write the display stream of every glossy object of ``scene`` that shows PRT in renders."""
+    from .display import has_prt_shading
+
+    written = 0
+    for obj in scene.objects:
+        if obj.type == "MESH" and obj.data.library is None and has_prt_shading(obj):
+            written += write(obj, light)
+    return written

@@ -237,9 +237,10 @@ def run(argv, user_dir: Path) -> int:
         values, args.objects = merged.meta["settings"], ",".join(merged.meta["objects"])
         _log(f"merging {len(args.merge)} part(s) of {merged.meta['count']}; their settings are used")
     cfg = settings.check(values)
-    if (args.shard or merged) and cfg.mode == "INTERREFLECTED":
-        raise BatchError("sharded interreflection is not built yet (the bounce pass must run after the merge): "
-                         "shard a shadowed bake, or bake interreflection in one run")
+    if (args.shard or merged) and cfg.mode in ("INTERREFLECTED", "GLOSSY"):
+        raise BatchError(f"sharded {cfg.mode.lower()} bakes are not built yet (interreflection's bounce pass must "
+                         "run after the merge; glossy parts would carry matrices): shard a shadowed bake, or bake "
+                         "this mode in one run")
     objects = pick_objects(bpy, args.objects)
     if bpy.context.object is not None and bpy.context.object.mode != "OBJECT":
         bpy.ops.object.mode_set(mode="OBJECT")

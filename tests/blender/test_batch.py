@@ -134,6 +134,8 @@ def test_a_bad_set_of_parts_is_refused_and_nothing_is_written(blend, tmp_path, a
     assert cli.execute([str(blend), *common, "--shard", "3/3", "--output", str(parts[0])]) == 1
     assert cli.execute([str(blend), "--mode", "interreflected", "--shard", "0/2", "--output", str(parts[0])]) == 1
     assert "interreflection" in capsys.readouterr().err
+    assert cli.execute([str(blend), "--mode", "glossy", "--shard", "0/2", "--output", str(parts[0])]) == 1
+    assert "sharded glossy bakes are not built yet" in capsys.readouterr().err
 
 
 def test_batch_texel_bake_and_its_shards(blend, tmp_path, addon):

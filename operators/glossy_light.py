@@ -17,6 +17,7 @@ import numpy as np
 from ..prt_addon import packing, sh
 from ..shaders import budgets, glossy_nodes
 from .attributes import AttributeConflict, check_writable, meta_problem, read_meta, read_transport
+from .originals import is_prt_copy
 
 _cache: dict = {}  # (mesh pointer, bake id) → (M (N, K, K) shown degree, T (N, K)) float32
 
@@ -67,10 +68,8 @@ def write(obj, light) -> bool:
 
 def update(scene, light) -> int:
     """Write the display stream of every glossy object of ``scene`` that shows PRT in renders."""
-    from .display import has_prt_shading
-
     written = 0
     for obj in scene.objects:
-        if obj.type == "MESH" and obj.data.library is None and has_prt_shading(obj):
+        if obj.type == "MESH" and obj.data.library is None and any(is_prt_copy(s.material) for s in obj.material_slots):
             written += write(obj, light)
     return written

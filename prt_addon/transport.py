@@ -262,6 +262,17 @@ def gather_rays(samples: int, sampler: str) -> int:
     return adaptive.pilot_size(samples) if effective_sampler(sampler, samples) == "adaptive" else samples
 
 
+def _untraced(normals, valid, degree: int, mode: str) -> np.ndarray:
+    """The transport of rows no ray reaches (a subset bake keeps it): unshadowed, and for GLOSSY
+    the hemisphere's transfer matrix after it (V, K [+ P]) float64; invalid rows zero."""
+    K = sh.sh_count(degree)
+    T = np.zeros((normals.shape[0], K + (glossy.pair_count(K) if mode == "GLOSSY" else 0)))
+    T[valid, :K] = unshadowed(normals[valid], degree)
+    if mode == "GLOSSY":
+        T[valid, K:] = glossy.unoccluded(normals[valid], degree)
+    return T
+
+
 def bounce_series(bounce_op, direct, rho, *, bounces, tolerance, max_bounces, result):
     """Generator of ``(fraction, "bounces")`` adding ``T_k = ρ ⊙ (B · T_{k−1})`` to ``ρ ⊙ T_direct``;
     returns the total (V, K, 3) float64 and records the bounce count and energies in ``result``."""
@@ -317,10 +328,7 @@ def bake_steps(verts=None, tris=None, normals=None, *, mode=DEFAULTS.mode, degre
         result.warnings.append(f"{result.invalid_vertices} vertex/vertices without faces or a "
                                "usable normal get zero transport")
     yield 0.0, "normals"
-    T = np.zeros((V, K + (glossy.pair_count(K) if mode == "GLOSSY" else 0)))
-    T[valid, :K] = unshadowed(n[valid], degree)  # rows not traced (a subset) keep the unshadowed transport
-    if mode == "GLOSSY":  # … and the hemisphere's transfer matrix
-        T[valid, K:] = glossy.unoccluded(n[valid], degree)
+    T = _untraced(n, valid, degree, mode)
     if mode == "UNSHADOWED":
         result.transport = T.astype(np.float32)
         result.seconds = time.perf_counter() - t_start

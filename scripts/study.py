@@ -27,6 +27,7 @@ USER_DIR = devext.isolate_user_resources()
 
 import bpy  # noqa: E402
 import numpy as np  # noqa: E402
+import study_glossy  # noqa: E402
 import study_texels  # noqa: E402
 from bpy_scenes import add_mesh, cycles_vertex_bake, image_world, smooth_suzanne, world_triangles  # noqa: E402
 from meshes import uv_sphere  # noqa: E402
@@ -341,6 +342,8 @@ def main(argv=None):
     texel_curves = study_texels.texel_sweep(mv[mt], scenes["suzanne"][2][:9], rows, lines, args.quick)
     study_texels.plot(out, texel_curves)
     lines += ["", "![texels](texels_error_vs_time.png)"]
+    folder = Path(bpy.utils.system_resource("DATAFILES", path="studiolights/world"))
+    study_glossy.glossy_sweep(*scenes["courtyard"][:2], folder / "courtyard.exr", rows, lines)
     lines += ["", "![samples](samples_error_vs_time.png)", "", "![degree, bounces, Cycles](degree_bounces_cycles.png)",
               "", f"Study time: {time.perf_counter() - t0:.0f} s."]
     (out / "study.md").write_text("\n".join(lines) + "\n")

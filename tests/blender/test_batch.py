@@ -64,7 +64,7 @@ def test_batch_interreflected_auto_bounces_and_dry_run(blend, tmp_path):
 @pytest.mark.parametrize("args, message", [
     (["--objects", "Nope"], "no object named Nope"),
     (["--bounces", "many"], "--bounces takes a whole number or auto, got 'many'"),
-    (["--mode", "glossy"], "invalid choice"),
+    (["--mode", "mirror"], "invalid choice"),
 ])
 def test_batch_bad_input_exits_nonzero_with_one_line(blend, args, message):
     before = blend.read_bytes()

@@ -1,0 +1,113 @@
+"""Glossy PRT costs, side by side in one run (issue 15).
+
+[1] Bake: the same rays per vertex as a diffuse shadowed bake (uniform QMC) against a glossy bake
+    (matrix and diffuse vector from one ray set), Suzanne (subdivision 2) over a plane, degrees
+    2–4: time ratio, and the stored floats per vertex.
+[2] Relight, the core: ``M·L`` per vertex (the glossy light change) beside ``T·L`` (a diffuse
+    one) at 10k and 100k vertices, degrees 2 and 3 (what the displays show) and 4.
+[3] Relight, in Blender: a glossy object with *Use PRT in Renders* at 10k and 100k vertices —
+    ``apply_light`` after an environment rotation (the per-vertex M·L and T·L written for
+    Eevee/Cycles), and the offscreen viewport draw after a rotation (its batch rebuilt).
+
+    PYTHONPATH=.:tests:scripts .venv/bin/python bench/bench_glossy.py
+"""
+
+from __future__ import annotations
+
+import math
+from functools import partial
+
+import numpy as np
+from common import suzanne_on_plane, timed
+
+from prt_addon import glossy, sh, transport
+
+
+def bake_costs():
+    (mv, mt), (pv, pt) = suzanne_on_plane(2)
+    print(f"[1] bake, Suzanne {mv.shape[0]:,} vertices over a plane, 1,024 rays per vertex")
+    print("    degree | shadowed s | glossy s | ratio | floats/vertex diffuse → glossy")
+    for degree in (2, 3, 4):
+        kw = dict(occluders=pv[pt], degree=degree, samples=1024, seed=0)
+        t_d, _ = timed(partial(transport.bake, mv, mt, mode="SHADOWED", sampler="qmc", **kw), 3)
+        t_g, res = timed(partial(transport.bake, mv, mt, mode="GLOSSY", **kw), 3)
+        K = sh.sh_count(degree)
+        print(f"    {degree:6d} | {t_d:10.2f} | {t_g:8.2f} | {t_g / t_d:5.2f} | {K} → {K + res.glossy.shape[1]}")
+
+
+def relight_core():
+    print("[2] relight in the core (median of 7): M·L (glossy) vs T·L (diffuse)")
+    rng = np.random.default_rng(0)
+    for V in (10_000, 100_000):
+        for degree in (2, 3, 4):
+            K = sh.sh_count(degree)
+            packed = rng.normal(size=(V, glossy.pair_count(K))).astype(np.float32)
+            T = rng.normal(size=(V, K)).astype(np.float32)
+            light = rng.normal(size=(K, 3)).astype(np.float32)
+            M = glossy.unpack_symmetric(packed, K)
+            t_packed, _ = timed(partial(glossy.transferred, packed, light), 7)
+            t_full, _ = timed(partial(np.matmul, M, light), 7)
+            t_diffuse, _ = timed(partial(np.matmul, T, light), 7)
+            print(f"    {V:>7,} vertices, degree {degree}: M·L {1e3 * t_full:7.2f} ms (from packed "
+                  f"{1e3 * t_packed:7.2f} ms), T·L {1e3 * t_diffuse:6.2f} ms — {t_full / t_diffuse:5.1f}×")
+
+
+def relight_blender():
+    import os
+    from pathlib import Path
+
+    import bpy
+    import devext
+    import gpu
+    from bpy_scenes import image_world, new_material, select_only
+
+    name, _ = devext.enable_checkout(Path(os.environ["BLENDER_USER_RESOURCES"]).parent, "prt_bench")
+    overlay = devext.submodule(name, "operators.overlay")
+    light_mod = devext.submodule(name, "operators.light")
+    try:
+        gpu.init()
+        can_draw = True
+    except Exception:  # noqa: BLE001 — no EGL here: skip the draw
+        can_draw = False
+    print("[3] relight in Blender (median of 5): a glossy object shown in renders")
+    for V in (10_000, 100_000):
+        bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
+        scene = bpy.context.scene
+        image_world(scene, bpy.utils.system_resource("DATAFILES", path="studiolights/world/sunset.exr"))
+        scene.prt.degree = 3
+        bpy.ops.prt.project_world()
+        side = int(math.sqrt(V)) - 1
+        bpy.ops.mesh.primitive_grid_add(x_subdivisions=side, y_subdivisions=side, size=4)
+        obj = bpy.context.active_object
+        obj.data.materials.append(new_material("Gloss"))
+        select_only(obj)
+        assert bpy.ops.prt.bake(mode="GLOSSY", degree=3, samples=16, plan=False) == {"FINISHED"}
+        assert bpy.ops.prt.assign_shading() == {"FINISHED"}
+        angle = iter(np.linspace(0.1, 6.0, 100))
+        t_apply, _ = timed(partial(_rotate, scene, angle, light_mod.apply_light), 5)
+        line = f"    {len(obj.data.vertices):>7,} vertices, degree 3: apply_light {1e3 * t_apply:7.1f} ms"
+        if can_draw:
+            off = gpu.types.GPUOffScreen(256, 256, format="RGBA32F")
+            deps = bpy.context.evaluated_depsgraph_get()
+            draw = partial(_draw_into, off, overlay, [obj.evaluated_get(deps)], np.diag([0.5, 0.5, -0.05, 1.0]))
+            t_draw, _ = timed(partial(_rotate, scene, angle, draw), 5)
+            off.free()
+            line += f", viewport draw after a rotation {1e3 * t_draw:7.1f} ms"
+        print(line)
+
+
+def _rotate(scene, angles, then):
+    """Turn the environment to the next angle (no update callback), then run ``then(scene)``."""
+    scene.prt["env_rotation"] = (0.0, 0.0, float(next(angles)))
+    return then(scene)
+
+
+def _draw_into(off, overlay, objects, projection, scene):
+    with off.bind():
+        return overlay.draw_objects(objects, scene, projection)
+
+
+if __name__ == "__main__":
+    bake_costs()
+    relight_core()
+    relight_blender()

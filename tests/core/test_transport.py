@@ -173,7 +173,7 @@ def test_cancel_writes_nothing():
 def test_bad_arguments():
     v, t = grid_plane(1.0, 1)
     with pytest.raises(ValueError, match="mode"):
-        transport.bake(v, t, mode="GLOSSY")
+        transport.bake(v, t, mode="MIRROR")
     with pytest.raises(ValueError, match="samples"):
         transport.bake(v, t, mode="SHADOWED", samples=0)
     with pytest.raises(ValueError, match="out of range"):

@@ -36,7 +36,8 @@ def bake_costs():
 
 
 def relight_core():
-    print("[2] relight in the core (median of 7): M·L (glossy) vs T·L (diffuse)")
+    print("[2] relight in the core (median of 7): M·L (glossy, one product over all rows; from the packed "
+          "triangle) vs T·L (diffuse)")
     rng = np.random.default_rng(0)
     for V in (10_000, 100_000):
         for degree in (2, 3, 4):
@@ -46,7 +47,7 @@ def relight_core():
             light = rng.normal(size=(K, 3)).astype(np.float32)
             M = glossy.unpack_symmetric(packed, K)
             t_packed, _ = timed(partial(glossy.transferred, packed, light), 7)
-            t_full, _ = timed(partial(np.matmul, M, light), 7)
+            t_full, _ = timed(partial(glossy.apply, M, light), 7)
             t_diffuse, _ = timed(partial(np.matmul, T, light), 7)
             print(f"    {V:>7,} vertices, degree {degree}: M·L {1e3 * t_full:7.2f} ms (from packed "
                   f"{1e3 * t_packed:7.2f} ms), T·L {1e3 * t_diffuse:6.2f} ms — {t_full / t_diffuse:5.1f}×")
@@ -73,7 +74,7 @@ def relight_blender():
     for V in (10_000, 100_000):
         bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
         scene = bpy.context.scene
-        image_world(scene, bpy.utils.system_resource("DATAFILES", path="studiolights/world/sunset.exr"))
+        image_world(scene, Path(bpy.utils.system_resource("DATAFILES", path="studiolights/world")) / "sunset.exr")
         scene.prt.degree = 3
         bpy.ops.prt.project_world()
         side = int(math.sqrt(V)) - 1

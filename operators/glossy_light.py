@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..prt_addon import packing, sh
+from ..prt_addon import glossy, packing, sh
 from ..shaders import budgets, glossy_nodes
 from .attributes import AttributeConflict, check_writable, meta_problem, read_meta, read_transport
 from .originals import is_prt_copy
@@ -39,7 +39,7 @@ def stream(M, T, light) -> np.ndarray:
     K = M.shape[1]
     L = np.zeros((K, 3), np.float32)
     L[:min(K, len(light))] = np.asarray(light, np.float32)[:K]
-    return np.hstack([(M @ L).reshape(M.shape[0], 3 * K), T @ L])
+    return np.hstack([glossy.apply(M, L).reshape(M.shape[0], 3 * K), T @ L])
 
 
 def write(obj, light) -> bool:

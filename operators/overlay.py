@@ -31,6 +31,7 @@ from .texel_target import read_meta as read_texel_meta
 _handle = None
 _items: dict = {}  # object identity → (fingerprint, description or problem): see draw_item
 _generation = 0  # bumped when any material, node tree or image changes (material keys re-read)
+_glossy_rows: dict = {}  # object identity → (key, the light-independent arrays of a glossy item)
 
 
 def ensure_handler() -> None:
@@ -62,13 +63,11 @@ def _deforms(obj, scene) -> bool:
     return bool(obj.is_deform_modified(scene, "PREVIEW") or getattr(obj.data, "shape_keys", None))
 
 
-def _builder(obj_eval, names, rgb, domain, finish=None):
+def _builder(obj_eval, names, rgb, domain):
     """The item's array builder: indexed per vertex, or per corner where albedo varies at a vertex
-    or the bake is stored per face corner (hard edges). ``finish(positions, groups, albedo,
-    indices, normals)`` turns the arrays into the item's (glossy items: :func:`_glossy_finish`)."""
+    or the bake is stored per face corner (hard edges)."""
     def build():
-        out = _rows(obj_eval, names, rgb, domain)
-        return out[:4] if finish is None else finish(*out)
+        return _rows(obj_eval, names, rgb, domain)[:4]
     return build
 
 
@@ -191,22 +190,27 @@ def _describe_glossy(obj_eval, scene, meta):
     return degree, False, (names, look), meta.domain, "; ".join(n for n in notes if n), key, _deforms(original, scene)
 
 
-def _glossy_finish(light, look, K: int):
-    """Arrays of a glossy item under ``light``: the incident radiance ``M·L`` per drawn vertex
-    (:func:`prt_addon.glossy.transferred` on the matrices cut to the shown degree) and the
-    diffuse radiance ``diffuse weight · albedo · T·L``."""
-    _, _, diffuse_weight, K_baked = look
-    n_diffuse = packing.attribute_count(K, False)
+def _glossy_builder(obj_eval, names, domain, look, K: int, light, base_key):
+    """A glossy item's builder under ``light``: the incident radiance ``M·L`` per drawn vertex (the
+    matrices cut to the shown degree) and the diffuse radiance ``diffuse weight · albedo · T·L``.
+    What does not depend on the light — the arrays, T and M — is read once per ``base_key`` and
+    kept (:data:`_glossy_rows`), so a light change costs one product and the upload."""
+    identity = obj_eval.original.as_pointer()
 
-    def finish(positions, groups, albedo, indices, normals):
-        T = packing.unpack(groups[:n_diffuse], K, False)
-        packed = packing.unpack(groups[n_diffuse:], glossy.pair_count(K_baked), False)
-        M = glossy.unpack_symmetric(packed, K_baked)[:, :K, :K]
-        L = np.asarray(light, np.float32)[:K]
-        incident = M @ L
-        diffuse = (diffuse_weight * albedo * (T @ L)).astype(np.float32)
-        return positions, packing.pack(incident), diffuse, indices, normals
-    return finish
+    def build():
+        cached = _glossy_rows.get(identity)
+        if cached is None or cached[0] != base_key:
+            positions, groups, albedo, indices, normals = _rows(obj_eval, names, False, domain)
+            n_diffuse = packing.attribute_count(K, False)
+            T = packing.unpack(groups[:n_diffuse], K, False)
+            packed = packing.unpack(groups[n_diffuse:], glossy.pair_count(look[3]), False)
+            M = np.ascontiguousarray(glossy.unpack_symmetric(packed, look[3])[:, :K, :K])
+            cached = _glossy_rows[identity] = (base_key, (positions, T, M, look[2] * albedo, indices, normals))
+        positions, T, M, weighted_albedo, indices, normals = cached[1]
+        L = np.asarray(light, np.float32)
+        diffuse = (weighted_albedo * (T @ L)).astype(np.float32)
+        return positions, packing.pack(glossy.apply(M, L)), diffuse, indices, normals
+    return build
 
 
 def draw_item(obj_eval, scene, light=None):
@@ -235,10 +239,10 @@ def draw_item(obj_eval, scene, light=None):
         names, look = names
         fitted = np.zeros((sh.sh_count(degree), 3), np.float32)
         fitted[:min(len(light), fitted.shape[0])] = np.asarray(light)[:fitted.shape[0]]
-        finish = _glossy_finish(fitted, look, sh.sh_count(degree))
+        build = _glossy_builder(obj_eval, names, domain, look, sh.sh_count(degree), fitted, key)
         gloss = viewport.GlossyLook(lobes.band_factors(look[0], degree), look[1])
         return viewport.DrawItem(identity, original.name, key + (fitted.tobytes(),), obj_eval.matrix_world, degree,
-                                 False, _builder(obj_eval, names, False, domain, finish), note, glossy=gloss)
+                                 False, build, note, glossy=gloss)
     return viewport.DrawItem(identity, original.name, key, obj_eval.matrix_world, degree, rgb,
                              _builder(obj_eval, names, rgb, domain), note)
 
@@ -247,11 +251,13 @@ def forget(identity: int) -> None:
     """Drop an object's cached batch and description (its geometry or bake changed)."""
     viewport.forget(identity)
     _items.pop(identity, None)
+    _glossy_rows.pop(identity, None)
 
 
 def clear_cache() -> None:
     viewport.clear_cache()
     _items.clear()
+    _glossy_rows.clear()
 
 
 def draw_objects(objects, scene, view_projection, eye=(0.0, 0.0, 1.0, 0.0)) -> int:

@@ -183,3 +183,16 @@ def _brute_force(inp, i, view, rough, rng, n_side=256):
     r = shading.reflect(n[None], view[None])[0]
     w = lobes.profile(d @ r, rough) * (~blocked) * (2 * np.pi / d.shape[0])
     return (w[:, None] * sky(d)).sum(0)
+
+
+def test_incident_radiance_from_packed_and_unpacked_matrices_agree():
+    """``transferred`` (one product on the packed triangle) equals ``apply`` on the unpacked
+    matrices and the plain per-vertex ``M @ L`` (float32 round-off)."""
+    rng = np.random.default_rng(8)
+    for K in (1, 9, 16, 25):
+        packed = rng.normal(size=(70, glossy.pair_count(K))).astype(np.float32)
+        light = rng.normal(size=(K + 3, 3)).astype(np.float32)  # extra bands are ignored
+        M = glossy.unpack_symmetric(packed, K)
+        plain = np.stack([m @ light[:K] for m in M])
+        np.testing.assert_allclose(glossy.transferred(packed, light), plain, atol=1e-5 * K)
+        np.testing.assert_allclose(glossy.apply(M, light[:K]), plain, atol=1e-5 * K)

@@ -1,0 +1,151 @@
+"""Glossy PRT (Eevee) beside Cycles' Glossy BSDF of the same roughness, under the same band-limited World.
+
+The World is the courtyard HDRI's degree-3 SH reconstruction (non-negative window) written as an
+equirect image, so both renderers see exactly the light PRT carries. Suzanne (subdivision 2) has a
+white Glossy BSDF (multiscatter GGX); a floor below shadows it (hidden from the camera in both
+renders). PRT: a GLOSSY bake at degree 3, shown through *Use PRT in Renders* in Eevee. Cycles: the
+original material, direct light only (no bounces: lobe × visibility × environment, what the PRT
+bake carries), no denoising. The relative RMS is over the pixels both renders cover.
+
+Used by `make demo` (``compare(out)``) and runnable alone:
+``PYTHONPATH=.:tests:scripts .venv/bin/python scripts/glossy_compare.py --out out``.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import bpy
+import numpy as np
+from mathutils import Vector
+
+ROUGHNESS = 0.65  # sharper than degree 3 carries (0.60) would be clamped: a fair match
+DEGREE = 3
+
+
+def _read_exr(path):
+    import OpenImageIO as oiio
+
+    inp = oiio.ImageInput.open(str(path))
+    px = np.asarray(inp.read_image(0, 0, 0, 4, oiio.FLOAT), np.float64)
+    inp.close()
+    return px
+
+
+def _band_limited_world(scene, envmap, sh, out):
+    folder = Path(bpy.utils.system_resource("DATAFILES", path="studiolights/world"))
+    pixels = envmap.load_image(str(folder / "courtyard.exr")).pixels
+    coeffs = sh.apply_window(envmap.project_equirect(pixels, DEGREE), "nonneg")
+    path = out / "courtyard_L3.exr"
+    envmap.save_image(path, envmap.render_equirect(coeffs, 256, 512).astype(np.float32))
+    world = bpy.data.worlds.new("Band-limited courtyard")
+    if bpy.app.version < (5, 0, 0):
+        world.use_nodes = True
+    tex = world.node_tree.nodes.new("ShaderNodeTexEnvironment")
+    tex.image = bpy.data.images.load(str(path))
+    world.node_tree.links.new(tex.outputs["Color"], world.node_tree.nodes["Background"].inputs["Color"])
+    world.cycles.sampling_method = "MANUAL"  # importance-sample the map (Cycles' noise, not a bias)
+    scene.world = world
+
+
+def _objects():
+    bpy.ops.mesh.primitive_grid_add(x_subdivisions=20, y_subdivisions=20, size=6)
+    floor = bpy.context.active_object
+    floor.visible_camera = False  # it shadows, it is not compared
+    bpy.ops.mesh.primitive_monkey_add(location=(0, 0, 1.0), rotation=(-0.35, 0, 0))
+    monkey = bpy.context.active_object
+    mod = monkey.modifiers.new("Subdivision", "SUBSURF")
+    mod.levels = 2
+    bpy.ops.object.modifier_apply(modifier=mod.name)
+    bpy.ops.object.shade_smooth()
+    mat = bpy.data.materials.new("Glossy white")
+    if bpy.app.version < (5, 0, 0):
+        mat.use_nodes = True
+    nt = mat.node_tree
+    glossy = nt.nodes.new("ShaderNodeBsdfAnisotropic")
+    glossy.inputs["Roughness"].default_value = ROUGHNESS
+    glossy.inputs["Color"].default_value = (1.0, 1.0, 1.0, 1.0)
+    out = nt.nodes["Material Output"]
+    nt.links.new(glossy.outputs[0], out.inputs["Surface"])
+    monkey.data.materials.append(mat)
+    return floor, monkey
+
+
+def _camera(scene, size):
+    cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+    cam.data.lens = 50
+    scene.collection.objects.link(cam)
+    cam.location = (3.0, -4.0, 2.4)
+    cam.rotation_euler = (Vector((0, 0, 0.95)) - cam.location).to_track_quat("-Z", "Y").to_euler()
+    scene.camera = cam
+    r = scene.render
+    r.resolution_x = r.resolution_y = size
+    r.resolution_percentage = 100
+    r.film_transparent = True
+    r.image_settings.file_format = "OPEN_EXR"
+    r.image_settings.color_depth = "32"
+    scene.view_settings.view_transform = "Standard"
+
+
+def _render(scene, path):
+    scene.render.filepath = str(path)
+    bpy.ops.render.render(write_still=True)
+    return _read_exr(path)
+
+
+def compare(out: Path, envmap, sh, size: int = 256, samples: int = 512) -> dict:
+    """Render both and write ``glossy_vs_cycles.png``; returns the figures."""
+    from pngio import write_png
+
+    out.mkdir(parents=True, exist_ok=True)
+    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
+    scene = bpy.context.scene
+    _band_limited_world(scene, envmap, sh, out)
+    floor, monkey = _objects()
+    _camera(scene, size)
+    scene.prt.degree = DEGREE
+    bpy.ops.prt.project_world()
+    for o in bpy.context.view_layer.objects:
+        o.select_set(o is monkey)
+    bpy.context.view_layer.objects.active = monkey
+    assert bpy.ops.prt.bake(mode="GLOSSY", degree=DEGREE, samples=1024, occluders="VISIBLE") == {"FINISHED"}
+    meta = monkey.data["prt_bake"]
+    bpy.ops.prt.assign_shading()
+    scene.render.engine = "BLENDER_EEVEE" if bpy.app.version >= (5, 0, 0) else "BLENDER_EEVEE_NEXT"
+    scene.eevee.taa_render_samples = 16
+    prt = _render(scene, out / "glossy_prt.exr")
+    bpy.ops.prt.remove_shading()
+    scene.render.engine = "CYCLES"
+    scene.cycles.device, scene.cycles.samples, scene.cycles.use_denoising = "CPU", samples, False
+    scene.cycles.max_bounces = 0  # direct light only: the environment through the lobe, shadowed
+    cyc = _render(scene, out / "glossy_cycles.exr")
+    both = (prt[..., 3] > 0.999) & (cyc[..., 3] > 0.999)
+    diff = prt[..., :3][both] - cyc[..., :3][both]
+    rel = float(np.sqrt(np.mean(diff ** 2) / np.mean(cyc[..., :3][both] ** 2)))
+    exposure = 0.5 / float(np.mean(cyc[..., :3][both]))
+    write_png(out / "glossy_vs_cycles.png", np.concatenate([prt[..., :3], cyc[..., :3]], axis=1), exposure)
+    return dict(relative_rms=rel, pixels=int(both.sum()), bake_seconds=float(meta["seconds"]),
+                vertices=len(monkey.data.vertices), samples=samples, roughness=ROUGHNESS, degree=DEGREE)
+
+
+def report(figures: dict) -> list:
+    return ["## Glossy PRT beside Cycles", "",
+            f"Suzanne ({figures['vertices']:,} vertices), white Glossy BSDF, roughness {figures['roughness']}, "
+            f"under the courtyard's degree-{figures['degree']} World; left PRT glossy in Eevee (bake "
+            f"{figures['bake_seconds']:.2f} s), right Cycles ({figures['samples']} samples, direct light). "
+            f"Relative RMS over {figures['pixels']:,} pixels: **{100 * figures['relative_rms']:.1f}%**.", "",
+            "![glossy PRT (Eevee) | Cycles Glossy BSDF](glossy_vs_cycles.png)", ""]
+
+
+if __name__ == "__main__":
+    import devext
+
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    parser.add_argument("--out", default="out")
+    args = parser.parse_args()
+    user = devext.isolate_user_resources()
+    name, _ = devext.enable_checkout(user)
+    envmap, sh = (devext.submodule(name, f"prt_addon.{m}") for m in ("envmap", "sh"))
+    figures = compare(Path(args.out), envmap, sh)
+    print("\n".join(report(figures)))

@@ -31,8 +31,11 @@ def _set_gloss(node, meta) -> None:
     degree = int(node.node_tree["prt_glossy_degree"])
     node.inputs["Specular"].default_value = (*meta.specular, 1.0)
     node.inputs["Diffuse Weight"].default_value = meta.diffuse_weight
-    for l, factor in enumerate(lobes.zonal(lobes.clamp(meta.roughness, degree)[0], degree)):
+    used = lobes.clamp(meta.roughness, degree)[0]
+    for l, factor in enumerate(lobes.zonal(used, degree)):
         node.inputs[f"Lobe {l}"].default_value = float(factor)
+    for i, h in enumerate(lobes.horizon_fit(used)):
+        node.inputs[f"Horizon {i}"].default_value = float(h)
 
 
 def _link_albedo(tree, node) -> None:

@@ -240,7 +240,8 @@ def draw_item(obj_eval, scene, light=None):
         fitted = np.zeros((sh.sh_count(degree), 3), np.float32)
         fitted[:min(len(light), fitted.shape[0])] = np.asarray(light)[:fitted.shape[0]]
         build = _glossy_builder(obj_eval, names, domain, look, sh.sh_count(degree), fitted, key)
-        gloss = viewport.GlossyLook(lobes.band_factors(look[0], degree), look[1])
+        gloss = viewport.GlossyLook(lobes.band_factors(look[0], degree), look[1],
+                                    lobes.horizon_fit(lobes.clamp(look[0], degree)[0]))
         return viewport.DrawItem(identity, original.name, key + (fitted.tobytes(),), obj_eval.matrix_world, degree,
                                  False, build, note, glossy=gloss)
     return viewport.DrawItem(identity, original.name, key, obj_eval.matrix_world, degree, rgb,

@@ -13,6 +13,14 @@ GGX lobe (its directional albedo normalised out, as Cycles' multiscatter GGX nea
 energy). Away from normal incidence real GGX lobes stretch and tilt toward the horizon; a
 symmetric lobe cannot, which is the approximation of every SH glossy PRT (Sloan et al. 2002).
 
+Horizon: a symmetric lobe about ``r`` reaches below the surface's horizon when the view is not
+along the normal (at a grazing view, half of it), and that part sees no light — a real GGX
+lobe stays above the surface and (multiscatter) keeps its energy. So the glossy radiance is
+divided by the lobe's share above the horizon, ``E(n·v) = ∫_{n·ω>0} g(ω·r) dω`` (1 at normal
+incidence, ½ at grazing; :func:`horizon_albedo`). The shaders evaluate it as a quartic in
+``n·v`` (:func:`horizon_fit`, within 1e-3 of E), and that quartic is the definition every
+reconstruction (CPU, GLSL, node group) shares.
+
 Sharpness limit: a degree-L bake keeps bands ≤ L, so a lobe is *representable* when its first
 dropped band is attenuated to :data:`CUT` of the constant (``λ_{L+1} ≤ CUT``). Sharper lobes are
 clamped to the sharpest representable roughness (:func:`clamp`): the highlight blurs instead
@@ -94,6 +102,41 @@ def profile(t: np.ndarray, roughness: float) -> np.ndarray:
     t = np.asarray(t, dtype=np.float64)
     theta = np.arccos(np.clip(t, -1.0, 1.0))
     return np.where(t > 0.0, ggx_kernel(theta, alpha), 0.0) / albedo(roughness)
+
+
+def horizon_albedo(roughness: float, x) -> np.ndarray:
+    """``E(x) = ∫_{n·ω>0} g(ω·r) dω`` for ``x = n·v = n·r`` in [0, 1]: for each cone at angle θ about
+    ``r`` the share of its circle above the horizon is ``arccos(−x cos θ / (√(1−x²) sin θ)) / π``."""
+    x = np.clip(np.atleast_1d(np.asarray(x, np.float64)), 0.0, 1.0)
+    alpha = max(float(roughness), MIN_ROUGHNESS) ** 2
+    theta, weight = _nodes(alpha)
+    k = ggx_kernel(theta, alpha) * weight / albedo(roughness)
+    s = np.sqrt(1.0 - x * x)[:, None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        c = -x[:, None] * np.cos(theta)[None] / (s * np.sin(theta)[None])
+    share = np.where(s > 0, np.arccos(np.clip(np.nan_to_num(c, nan=-1.0), -1.0, 1.0)) / np.pi, 1.0)
+    return share @ k
+
+
+HORIZON_TERMS = 5  # quartic in n·v
+
+
+@lru_cache(maxsize=256)
+def _horizon_fit(alpha: float) -> tuple:
+    x = 0.5 + 0.5 * np.cos(np.pi * (np.arange(33) + 0.5) / 33)  # Chebyshev nodes on [0, 1]
+    E = horizon_albedo(math.sqrt(alpha), x)
+    return tuple(np.polynomial.polynomial.polyfit(x, E, HORIZON_TERMS - 1))
+
+
+def horizon_fit(roughness: float) -> np.ndarray:
+    """Coefficients ``h_0 … h_4`` of ``E(x) ≈ Σ h_i x^i`` (power basis), after :func:`clamp`'s floor."""
+    r = max(float(roughness), MIN_ROUGHNESS)
+    return np.array(_horizon_fit(round(r * r, 6)))
+
+
+def horizon(roughness: float, x) -> np.ndarray:
+    """The horizon share the reconstructions divide by: :func:`horizon_fit` at ``x = n·v`` (clamped to [0, 1])."""
+    return np.polynomial.polynomial.polyval(np.clip(x, 0.0, 1.0), horizon_fit(roughness))
 
 
 def representable(roughness: float, L: int) -> bool:

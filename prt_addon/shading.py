@@ -47,15 +47,29 @@ def shade_glossy(M, light, normals, view_dirs, roughness, exposure: float = 1.0)
     what degree L carries: :func:`prt_addon.lobes.clamp`)."""
     M = np.asarray(M, np.float64)
     K = M.shape[1]
-    L = sh.degree_of_count(K)
     light = np.asarray(light, np.float64)
     if light.shape[0] < K:
         raise ValueError(f"light has {light.shape[0]} coefficients, the transfer needs {K}")
-    incident = np.einsum("vij,jc->vic", M, light[:K])
-    Y = sh.eval_sh(reflect(normals, view_dirs), L)
-    rough = np.broadcast_to(np.asarray(roughness, np.float64), (M.shape[0],))
-    out = np.empty((M.shape[0], 3))
+    return glossy_radiance(np.einsum("vij,jc->vic", M, light[:K]), normals, view_dirs, roughness) * exposure
+
+
+def glossy_radiance(incident, normals, view_dirs, roughness) -> np.ndarray:
+    """The glossy radiance (V, 3) of incident-radiance coefficients ``M·L`` (V, K, 3): the lobe's
+    factors at the reflected view direction, ``Σ_k λ_l(k) (M·L)_k Y_k(r) / E(n·v)`` with the
+    lobe's share above the horizon ``E`` (:func:`prt_addon.lobes.horizon`) — what the viewport
+    shader and the node group compute per pixel from the interpolated ``M·L``."""
+    incident = np.asarray(incident, np.float64)
+    V, K = incident.shape[:2]
+    L = sh.degree_of_count(K)
+    n = np.asarray(normals, np.float64)
+    v = sh.normalize_dirs(view_dirs)
+    Y = sh.eval_sh(reflect(n, v), L)
+    facing = np.einsum("vi,vi->v", n, v)
+    rough = np.broadcast_to(np.asarray(roughness, np.float64), (V,))
+    out = np.empty((V, 3))
     for value in np.unique(rough):
         rows = rough == value
-        out[rows] = np.einsum("vk,vkc->vc", Y[rows] * lobes.band_factors(value, L), incident[rows])
-    return out * exposure
+        used = lobes.clamp(value, L)[0]
+        out[rows] = (np.einsum("vk,vkc->vc", Y[rows] * lobes.band_factors(value, L), incident[rows])
+                     / lobes.horizon(used, facing[rows])[:, None])
+    return out

@@ -6,8 +6,9 @@ the incident radiance ``M·L`` (K × 3, RGB layout of :mod:`prt_addon.packing`) 
 diffuse ``T·L`` (3 floats). Its inputs are the material's: ``Albedo``, ``Specular`` (the glossy
 weight), ``Diffuse Weight`` and ``Lobe 0 … Lobe L`` (the lobe's factor per band, :mod:`prt_addon.lobes`).
 
-Output ``Color`` = ``(Diffuse Weight · Albedo · T·L + Specular · Σ_k λ_l(k) (M·L)_k Y_k(r)) ·
-exposure`` with ``r`` the Texture Coordinate node's *Reflection* (world space), ``Y`` built
+Output ``Color`` = ``(Diffuse Weight · Albedo · T·L + Specular · Σ_k λ_l(k) (M·L)_k Y_k(r) / E(n·v))
+· exposure`` with ``r`` the Texture Coordinate node's *Reflection* (world space), ``E`` the lobe's
+horizon share (inputs ``Horizon 0 … 4``, a quartic in the Geometry node's Normal · Incoming), ``Y`` built
 from Math nodes by the same normalised Legendre recurrence as :mod:`prt_addon.sh` (its
 constants written out) — :func:`prt_addon.shading.shade_glossy` per shading point. Budget:
 degree 3 needs 13 Attribute nodes (Eevee takes 14).
@@ -19,12 +20,12 @@ import math
 
 import bpy
 
-from ..prt_addon import packing, sh
+from ..prt_addon import lobes, packing, sh
 from . import budgets
 from .nodes import EXPOSURE_PROPERTY, _scene_value, _separate, _vmath
 
 GROUP_PREFIX = "PRT Glossy"
-GROUP_VERSION = 1
+GROUP_VERSION = 2  # 2: the horizon share
 
 
 def group_name(degree: int) -> str:
@@ -47,7 +48,7 @@ class _Math:
     def __init__(self, tree):
         self.tree, self.column = tree, {}
 
-    def _node(self, op, a, b, x):
+    def node(self, op, a, b, x):
         node = self.tree.nodes.new("ShaderNodeMath")
         node.operation = op
         y = self.column.get(x, 0)
@@ -67,7 +68,7 @@ class _Math:
             a, b = b, a
         if isinstance(b, float) and b in (0.0, 1.0):
             return 0.0 if b == 0.0 else a
-        return self._node("MULTIPLY", a, b, x)
+        return self.node("MULTIPLY", a, b, x)
 
     def add(self, a, b, x, op="ADD"):
         if isinstance(a, float) and isinstance(b, float):
@@ -76,7 +77,7 @@ class _Math:
             return a
         if isinstance(a, float) and a == 0.0 and op == "ADD":
             return b
-        return self._node(op, a, b, x)
+        return self.node(op, a, b, x)
 
     def sub(self, a, b, x):
         return self.add(a, b, x, op="SUBTRACT")
@@ -121,6 +122,8 @@ def _interface(tree, L: int) -> None:
         sock.default_value = default
     for l in range(L + 1):
         iface.new_socket(f"Lobe {l}", in_out="INPUT", socket_type="NodeSocketFloat").default_value = 1.0
+    for i in range(lobes.HORIZON_TERMS):
+        iface.new_socket(f"Horizon {i}", in_out="INPUT", socket_type="NodeSocketFloat").default_value = float(i == 0)
     iface.new_socket("Color", in_out="OUTPUT", socket_type="NodeSocketColor")
 
 
@@ -160,6 +163,21 @@ def _rgb(tree, sockets, x, y):
     return node.outputs["Vector"]
 
 
+def _horizon_share(tree, m: _Math, g_in):
+    """``Σ h_i x^i`` (Horner) at ``x = clamp(n·v, 0, 1)`` from the Geometry node's Normal and Incoming."""
+    geometry = tree.nodes.new("ShaderNodeNewGeometry")
+    geometry.location = (-1000, 700)
+    dot = _vmath(tree.nodes, "DOT_PRODUCT", -800, 700)
+    tree.links.new(geometry.outputs["Normal"], dot.inputs[0])
+    tree.links.new(geometry.outputs["Incoming"], dot.inputs[1])
+    x = m.node("MAXIMUM", dot.outputs["Value"], 0.0, -600)
+    x = m.node("MINIMUM", x, 1.0, -600)
+    total = g_in.outputs[f"Horizon {lobes.HORIZON_TERMS - 1}"]
+    for i in reversed(range(lobes.HORIZON_TERMS - 1)):
+        total = m.add(m.mul(total, x, -500), g_in.outputs[f"Horizon {i}"], -450)
+    return total
+
+
 def _fill(tree, L: int) -> None:
     K = sh.sh_count(L)
     nodes, links = tree.nodes, tree.links
@@ -187,8 +205,12 @@ def _fill(tree, L: int) -> None:
             links.new(total.outputs["Vector"], add.inputs[0])
             links.new(term.outputs["Vector"], add.inputs[1])
             total = add
+    share = _horizon_share(tree, m, g_in)  # the lobe's share above the horizon, E(n·v)
+    unclipped = _vmath(nodes, "SCALE", -150, 100)
+    links.new(total.outputs["Vector"], unclipped.inputs[0])
+    links.new(m.node("DIVIDE", 1.0, share, -300), unclipped.inputs["Scale"])
     glossy = _vmath(nodes, "MULTIPLY", 0, 100)
-    links.new(total.outputs["Vector"], glossy.inputs[0])
+    links.new(unclipped.outputs["Vector"], glossy.inputs[0])
     links.new(g_in.outputs["Specular"], glossy.inputs[1])
     diffuse = _vmath(nodes, "MULTIPLY", 0, 300)
     links.new(_rgb(tree, stream[3 * K:3 * K + 3], -200, 300), diffuse.inputs[0])

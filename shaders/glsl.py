@@ -199,7 +199,7 @@ def sh_function_source(L: int) -> str:
 
 def glossy_typedef_source(K: int) -> str:
     return (typedef_source(K) +
-            f"struct PRTGloss {{ vec4 lobe[{K}]; vec4 specular; vec4 eye; vec4 exposure; }};\n")
+            f"struct PRTGloss {{ vec4 lobe[{K}]; vec4 specular; vec4 eye; vec4 exposure; vec4 horizon[2]; }};\n")
 
 
 GLOSSY_VERTEX_HEAD = (
@@ -222,8 +222,9 @@ def glossy_vertex_source(K: int) -> str:
 
 def glossy_fragment_source(K: int) -> str:
     """Per fragment: the reflected view direction ``r``, then ``Σ_k λ_k (M·L)_k Y_k(r)`` over the
-    interpolated incident-radiance stream (RGB layout of :mod:`prt_addon.packing`), times the
-    glossy weight, plus the per-vertex diffuse radiance: :func:`prt_addon.shading.shade_glossy`."""
+    interpolated incident-radiance stream (RGB layout of :mod:`prt_addon.packing`) over the
+    horizon share's quartic in ``n·v``, times the glossy weight, plus the per-vertex diffuse
+    radiance: :func:`prt_addon.shading.glossy_radiance`."""
     n = packing.attribute_count(K, True)
     g = packing.GROUP
     fill = "\n".join(f"  f[{g * i}] = s{i}.x; f[{g * i + 1}] = s{i}.y; f[{g * i + 2}] = s{i}.z; "
@@ -240,6 +241,9 @@ def glossy_fragment_source(K: int) -> str:
         f"  float f[{g * n}];\n{fill}\n"
         "  vec3 c = vec3(0.0);\n"
         f"{terms}"
+        "  float x = clamp(dot(nn, v), 0.0, 1.0);  /* the lobe's share above the horizon, E(n·v) */\n"
+        "  vec4 h = gloss.horizon[0];\n"
+        "  c /= h.x + x * (h.y + x * (h.z + x * (h.w + x * gloss.horizon[1].x)));\n"
         "  fragColor = vec4((dif + gloss.specular.xyz * c) * gloss.exposure.x, 1.0);\n"
         "}\n"
     )
@@ -277,15 +281,18 @@ def _degree(K: int) -> int:
     return sh.degree_of_count(K)
 
 
-def gloss_buffer_data(lobe_factors, specular, eye, exposure: float):
+def gloss_buffer_data(lobe_factors, specular, eye, exposure: float, horizon):
     """The std140 float block for ``PRTGloss``: λ_k per coefficient (x), the glossy weight, the eye
-    (xyz; w = 1 a point, 0 a direction toward the viewer) and the exposure."""
+    (xyz; w = 1 a point, 0 a direction toward the viewer), the exposure and the horizon quartic's
+    5 coefficients (:func:`prt_addon.lobes.horizon_fit`)."""
     import numpy as np
 
     lobe = np.asarray(lobe_factors, np.float32)
-    block = np.zeros((lobe.shape[0] + 3, 4), np.float32)
-    block[:-3, 0] = lobe
-    block[-3, :3] = specular
-    block[-2] = eye
-    block[-1, 0] = exposure
+    K = lobe.shape[0]
+    block = np.zeros((K + 5, 4), np.float32)
+    block[:K, 0] = lobe
+    block[K, :3] = specular
+    block[K + 1] = eye
+    block[K + 2, 0] = exposure
+    block[K + 3:].reshape(-1)[:len(horizon)] = horizon
     return block

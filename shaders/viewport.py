@@ -55,6 +55,7 @@ class GlossyLook:
 
     lobe: np.ndarray
     specular: tuple
+    horizon: np.ndarray  # the lobe's horizon share as a quartic in n·v (prt_addon.lobes.horizon_fit)
 
 
 def clear_cache() -> None:
@@ -145,7 +146,7 @@ def _draw_layout(items, light, exposure: float, view_projection, eye) -> int:
             batch = _batch(item)
             if glossy:  # the light is inside the batch (M·L); the lobe, weight and eye per object
                 gloss_ubo = _uniform_block(glsl.gloss_buffer_data(item.glossy.lobe, item.glossy.specular, eye,
-                                                                  exposure))
+                                                                  exposure, item.glossy.horizon))
                 shader.uniform_block("gloss", gloss_ubo)
                 shader.uniform_float("ModelMatrix", item.matrix_world)
             if texels:

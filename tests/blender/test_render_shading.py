@@ -340,17 +340,17 @@ def _glossy_scene(scene, mods, hdri):
         T, _ = mods.ops.read_transport(o, part="diffuse")
         n = np.empty(len(o.data.vertices) * 3, np.float32)
         o.data.vertex_normals.foreach_get("vector", n)  # placed without rotation: world normals
-        lobe = mods.lobes.band_factors(meta["roughness"], 2)
         rows.append(np.hstack([(M.astype(np.float64) @ light).reshape(-1, 27), n.reshape(-1, 3),
                                meta["diffuse_weight"] * np.asarray(albedo) * (T @ light),
-                               np.tile(meta["specular"], (M.shape[0], 1)), np.tile(lobe, (M.shape[0], 1))]))
+                               np.tile(meta["specular"], (M.shape[0], 1)),
+                               np.full((M.shape[0], 1), meta["roughness"])]))
     return verts, tris, np.vstack(rows)
 
 
 def _glossy_reference(values, toward_viewer, mods, exposure=0.8):
     normal = values[:, 27:30] / np.linalg.norm(values[:, 27:30], axis=1, keepdims=True)
-    Y = mods.sh.eval_sh(mods.shading.reflect(normal, np.broadcast_to(toward_viewer, normal.shape)), 2)
-    glossy = np.einsum("pk,pkc->pc", Y * values[:, 36:45], values[:, :27].reshape(-1, 9, 3))
+    glossy = mods.shading.glossy_radiance(values[:, :27].reshape(-1, 9, 3), normal,
+                                          np.broadcast_to(toward_viewer, normal.shape), values[:, 36].round(6))
     return (values[:, 30:33] + values[:, 33:36] * glossy) * exposure
 
 

@@ -96,7 +96,8 @@ def _world_normals(objects):
 def test_offscreen_glossy_draw_matches_the_cpu_per_pixel(scene, gpu_mod, mods, bundled_hdri, eye):
     """A glossy metal sphere over a glossy plane, drawn offscreen (orthographic raster) with the
     viewer straight above or at a camera position: each pixel equals ``shade_glossy`` of the
-    pixel's interpolated incident radiance M·L and normal, with the view vector of that pixel."""
+    pixel's interpolated incident radiance M·L and normal, with the view vector of that pixel
+    (``glossy_radiance``: the lobe at r over its horizon share)."""
     from bpy_scenes import new_material
 
     image_world(scene, bundled_hdri("sunset"))
@@ -126,7 +127,7 @@ def test_offscreen_glossy_draw_matches_the_cpu_per_pixel(scene, gpu_mod, mods, b
         incident.append((M.astype(np.float64) @ light).reshape(-1, 27))
         diffuse.append(meta["diffuse_weight"] * 0.8 * (T @ light))  # the plane: no material, grey 0.8
         spec.append(np.tile(meta["specular"], (M.shape[0], 1)))
-        lobe.append(np.tile(mods.lobes.band_factors(meta["roughness"], 2), (M.shape[0], 1)))  # clamped: the plane
+        lobe.append(np.full((M.shape[0], 1), meta["roughness"]))  # the plane's is clamped (0.5 at degree 2)
     values = np.hstack([np.vstack(incident), _world_normals([sphere, plane]), verts, np.vstack(diffuse),
                         np.vstack(spec), np.vstack(lobe)])
     ref_values, inner = top_view_reference(verts, tris, values, 1.6, 96, 96)
@@ -134,8 +135,7 @@ def test_offscreen_glossy_draw_matches_the_cpu_per_pixel(scene, gpu_mod, mods, b
     normal, pos = flat[:, 27:30], flat[:, 30:33]
     normal /= np.linalg.norm(normal, axis=1, keepdims=True)
     view = np.broadcast_to(eye[:3], pos.shape) - pos if eye[3] else np.broadcast_to(eye[:3], pos.shape)
-    Y = mods.sh.eval_sh(mods.shading.reflect(normal, view), 2)
-    glossy_part = np.einsum("pk,pkc->pc", Y * flat[:, 39:48], flat[:, :27].reshape(-1, 9, 3))
+    glossy_part = mods.shading.glossy_radiance(flat[:, :27].reshape(-1, 9, 3), normal, view, flat[:, 39].round(6))
     ref = (flat[:, 33:36] + flat[:, 36:39] * glossy_part) * 0.5
     err = np.abs(px[..., :3][inner] - ref)
     print(f"glossy eye {eye}: {inner.sum()} pixels, max |gpu - cpu| {err.max():.2e} of max {ref.max():.3f}")

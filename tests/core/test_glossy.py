@@ -61,7 +61,8 @@ def test_sharper_lobes_need_higher_degrees_and_are_clamped_with_a_message():
 def test_identity_transfer_gives_the_lobe_convolved_environment_exactly():
     """M = I (a point seeing the whole sphere): the glossy radiance is the band-limited environment
     integrated against the lobe around r — here by direct quadrature in the lobe's own polar
-    frame (4,000 Gauss nodes in θ × exact φ), not by Funk–Hecke: equal to 1e-6."""
+    frame (4,000 Gauss nodes in θ × exact φ), not by Funk–Hecke — over the lobe's horizon share
+    E(n·v): equal to 1e-6."""
     L, rough = 4, 0.7
     light = project(sky, L)
     n = random_dirs(6, seed=1)
@@ -80,16 +81,41 @@ def test_identity_transfer_gives_the_lobe_convolved_environment_exactly():
         local = (np.sin(theta)[:, None, None] * (np.cos(phi)[None, :, None] * a + np.sin(phi)[None, :, None] * b)
                  + np.cos(theta)[:, None, None] * r[i]).reshape(-1, 3)
         radiance = envmap.reconstruct(light, local)  # the band-limited environment, (N, 3)
-        ref = (np.repeat(g, phi.size)[:, None] * radiance).sum(0)
+        ref = (np.repeat(g, phi.size)[:, None] * radiance).sum(0) / lobes.horizon(rough, n[i] @ v[i])
         np.testing.assert_allclose(out[i], ref, rtol=1e-6, atol=1e-9)
 
 
 def test_constant_environment_gives_the_lobes_integral_for_every_view():
-    light = envmap.project_constant([0.7, 0.5, 0.2], 3)
+    """A constant sky c: with M = I every view gives c / E(n·v) exactly (the lobe integrates to 1);
+    an open surface vertex (M = H(n), the hemisphere) reflects the sky's own radiance c — the
+    white furnace — up to the SH truncation of the hemisphere × lobe product (degree 3, roughness
+    0.8: measured ≤ 0.34% over 2,000 views)."""
+    c = np.array([0.7, 0.5, 0.2])
+    light = envmap.project_constant(c, 3)
     n = random_dirs(50, seed=4)
     v = random_dirs(50, seed=5)
+    v = np.where(np.einsum("vi,vi->v", n, v)[:, None] > 0, v, -v)
     out = shading.shade_glossy(np.broadcast_to(np.eye(16), (50, 16, 16)), light, n, v, 0.8)
-    np.testing.assert_allclose(out, np.broadcast_to([0.7, 0.5, 0.2], (50, 3)), atol=1e-12)
+    E = lobes.horizon(0.8, np.einsum("vi,vi->v", n, v))
+    np.testing.assert_allclose(out * E[:, None], np.broadcast_to(c, (50, 3)), rtol=1e-12)
+    H = glossy.unpack_symmetric(glossy.unoccluded(n, 3), 16, np.float64)
+    furnace = shading.shade_glossy(H, light, n, v, 0.8)
+    assert np.abs(furnace / c - 1).max() < 0.01
+
+
+def test_the_horizon_share_and_its_quartic_match_a_monte_carlo():
+    """E(x) = the lobe's share above the surface, by its cone formula, against a plain Monte
+    Carlo over the lobe (4 standard errors); its quartic within 1.5e-3 of it on [0, 1]; E(1) = 1."""
+    d = random_dirs(1_000_000, seed=9)
+    for rough in (0.6, 0.8, 1.0):
+        g = lobes.profile(d[:, 2], rough)  # the lobe about r = +Z
+        for x in (0.0, 0.3, 0.7):
+            n = np.array([np.sqrt(1 - x * x), 0.0, x])  # n·r = x
+            f = g * (d @ n > 0) * 4 * np.pi
+            assert abs(f.mean() - lobes.horizon_albedo(rough, x)[0]) < 4 * f.std() / np.sqrt(f.size)
+        xs = np.linspace(0, 1, 101)
+        assert np.abs(lobes.horizon(rough, xs) - lobes.horizon_albedo(rough, xs)).max() < 1.5e-3
+        assert lobes.horizon_albedo(rough, 1.0)[0] == pytest.approx(1.0, abs=1e-9)
 
 
 def test_rotating_the_environment_equals_rotating_its_coefficients():
@@ -169,7 +195,7 @@ def test_glossy_prt_matches_brute_force_lobe_visibility_environment_on_suzanne_o
 
 
 def _brute_force(inp, i, view, rough, rng, n_side=256):
-    """∫_{n·ω>0} sky(ω) V(ω) g(ω·r) dω for vertex ``i`` by a jittered 256² grid in (cos θ, φ)."""
+    """∫_{n·ω>0} sky(ω) V(ω) g(ω·r) dω / E(n·v) for vertex ``i`` by a jittered 256² grid in (cos θ, φ)."""
     a, b = np.meshgrid(np.arange(n_side), np.arange(n_side), indexing="ij")
     z = (a.ravel() + rng.random(a.size)) / n_side
     phi = 2 * np.pi * (b.ravel() + rng.random(a.size)) / n_side
@@ -181,7 +207,7 @@ def _brute_force(inp, i, view, rough, rng, n_side=256):
     d = local @ np.stack([t, np.cross(n, t), n])
     blocked = inp.tracer().occluded_here(np.repeat(inp.origins[i:i + 1], d.shape[0], 0), d.astype(np.float32))
     r = shading.reflect(n[None], view[None])[0]
-    w = lobes.profile(d @ r, rough) * (~blocked) * (2 * np.pi / d.shape[0])
+    w = lobes.profile(d @ r, rough) * (~blocked) * (2 * np.pi / d.shape[0]) / lobes.horizon(rough, n @ view)
     return (w[:, None] * sky(d)).sum(0)
 
 

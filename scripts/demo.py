@@ -9,6 +9,8 @@ Writes into ``--out`` (default ``out/``):
     Suzanne on a plane shaded by the PRT node group, one per bake mode;
   * ``prt_texel_floor.png`` — the plane replaced by a 4-vertex floor baked per texel (512²);
   * ``turntable.gif`` — the environment turning (no re-bake: only the SH light rotates);
+  * ``glossy_vs_cycles.png`` — glossy PRT in Eevee beside Cycles' Glossy BSDF of the same
+    roughness under the same band-limited World (:mod:`glossy_compare`), with their difference;
   * ``demo.blend`` — the baked scene; ``report.md`` — what was done and how long it took.
 """
 
@@ -25,6 +27,7 @@ import devext
 USER_DIR = devext.isolate_user_resources()
 
 import bpy
+import glossy_compare
 import numpy as np
 from mathutils import Vector
 from pngio import box_downsample, write_png
@@ -82,6 +85,7 @@ def main(argv=None):
     write_png(out / "environment.png", np.concatenate(rows, axis=0), exposure)
     report += ["", "![environment: original, L=2, L=4](environment.png)", ""]
     report += render_modes(scene, out, args)
+    report += glossy_compare.report(glossy_compare.compare(out, envmap, devext.submodule(name, "prt_addon.sh")))
     (out / "report.md").write_text("\n".join(report) + "\n")
     print("\n".join(report))
     print(f"wrote {out}/environment.png, env_L2.txt, env_L4.txt, environment.json, report.md")

@@ -1,7 +1,8 @@
 """The glossy part of `make study`: degree × roughness against error, and what each degree costs.
 
 Scene: the study's Suzanne on a plane under courtyard.exr. Reference: for 48 vertices and two
-eyes, a brute-force integral of lobe × visibility × the *image itself* (no SH anywhere): 192²
+eyes, a brute-force integral of lobe × visibility × the *image itself* over the lobe's horizon
+share (no SH anywhere): 192²
 stratified directions over each vertex's hemisphere, traced once, the HDRI looked up per
 direction (nearest texel), reweighted per roughness. PRT: the glossy bake at 4,096 rays per
 vertex, the light projected at the bake's degree, :func:`prt_addon.shading.shade_glossy`
@@ -59,7 +60,7 @@ def brute(refs, inp, rows, views, rough):
     vals = []
     for (d, radiance), i, v in zip(refs, rows, views):
         r = shading.reflect(inp.normals[i][None], v[None])[0]
-        vals.append(lobes.profile(d @ r, rough) @ radiance)
+        vals.append(lobes.profile(d @ r, rough) @ radiance / lobes.horizon(rough, inp.normals[i] @ v)[()])
     return np.array(vals)
 
 

@@ -141,7 +141,7 @@ def test_offscreen_glossy_draw_matches_the_cpu_per_pixel(scene, gpu_mod, mods, b
     print(f"glossy eye {eye}: {inner.sum()} pixels, max |gpu - cpu| {err.max():.2e} of max {ref.max():.3f}")
     assert inner.sum() > 2000 and ref.max() > 0.05
     # float32 GPU arithmetic (Y at r, 27-term sums) vs float64; the rasteriser's barycentrics
-    assert err.max() <= 2e-5 * ref.max(), err.max()  # measured ≤ 5.5e-6
+    assert err.max() <= 2e-5 * ref.max(), err.max()  # measured 8.2e-6 of the brightest pixel
 
 
 def test_layout_beyond_vertex_inputs_is_refused_not_drawn(mods):

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import adaptive, envmap, raytrace, sampling, sh, shading, transport
+from . import adaptive, envmap, glossy, raytrace, sampling, sh, shading, transport
 from .bake_input import BakeInput
 from .settings import DEFAULTS
 from .transport import DenseBounce
@@ -85,14 +85,15 @@ def _inputs(verts, tris, normals, occluders, workers, inputs) -> BakeInput:
 
 
 def two_seed_error(verts, tris, normals, rows, *, samples, degree, light=None, occluders=None,
-                   seeds=(0, 1), sampler="qmc", workers=None, inputs=None):
-    """Noise of a shadowed bake at ``samples`` on vertex ``rows`` from two seeds (:class:`PilotRun`)."""
+                   seeds=(0, 1), sampler="qmc", workers=None, inputs=None, mode="SHADOWED"):
+    """Noise of a shadowed (or glossy: its diffuse part, same rays) bake at ``samples`` on vertex
+    ``rows`` from two seeds (:class:`PilotRun`)."""
     inp = _inputs(verts, tris, normals, occluders, workers, inputs)
     L = _light_or_white(light, degree)
     shaded, seconds, rays = [], [], 0
     for seed in seeds:
         t = time.perf_counter()
-        res = transport.bake(inputs=inp, mode="SHADOWED", degree=degree, samples=samples, seed=seed,
+        res = transport.bake(inputs=inp, mode=mode, degree=degree, samples=samples, seed=seed,
                              vertices=rows, sampler=sampler, rays_per_chunk=max(samples, 8192))
         seconds.append(time.perf_counter() - t)
         rays = res.rays
@@ -194,8 +195,9 @@ def predict(verts=None, tris=None, normals=None, *, mode=DEFAULTS.mode, degree=D
     """
     inp = _inputs(verts, tris, normals, occluders, workers, inputs)
     V, valid = inp.V, inp.valid
-    adaptive_bake = adaptive.uses_adaptive(samples)
-    pilot_samples = pilot_samples or pilot_budgets(samples)
+    glossy_bake = mode.upper() == "GLOSSY"  # its own uniform estimator (transport.effective_sampler)
+    adaptive_bake = adaptive.uses_adaptive(samples) and not glossy_bake
+    pilot_samples = pilot_samples or (pilot_budgets(samples) if not glossy_bake else (32, 128))
     n_all = int(valid.sum())
     candidates = np.flatnonzero(valid) if traced is None else np.asarray(traced, np.int64)
     n_valid = int(candidates.size)
@@ -206,7 +208,8 @@ def predict(verts=None, tris=None, normals=None, *, mode=DEFAULTS.mode, degree=D
     errors, blocked, ray_share = {}, 0.0, 1.0
     for S in pilot_samples:
         run = two_seed_error(None, None, None, rows, samples=S, degree=degree, light=light, inputs=inp,
-                             sampler="adaptive")  # uniform QMC where the bake is (below its minimum)
+                             sampler="adaptive",  # uniform QMC where the bake is (below its minimum, glossy)
+                             mode="GLOSSY" if glossy_bake else "SHADOWED")
         errors[S] = run.error
         blocked = run.blocked_fraction
         ray_share = run.rays / max(rows.size * S, 1)  # adaptive bakes trace up to their budget
@@ -228,7 +231,7 @@ def predict(verts=None, tris=None, normals=None, *, mode=DEFAULTS.mode, degree=D
         seconds += max(rays - pilot_rays, 0) * adaptive.RAY_COST / tp.occluded_rate
     else:
         rays = n_valid * samples
-        seconds = tp.setup + tp.build + rays / rate
+        seconds = tp.setup + tp.build + rays / rate * (glossy.ray_cost(degree) if glossy_bake else 1.0)
     n_bounces = 0
     if interreflected:
         rho = float(np.mean(np.clip(1.0 if albedo is None else albedo, 0, 1)))
@@ -267,9 +270,10 @@ def estimate_error(result, verts=None, tris=None, normals=None, *, light=None, o
         return 0.0
     rows = candidates[pilot_indices(candidates.size, pilot_vertices)]
     L = _light_or_white(light, result.degree)
-    kw = dict(inputs=inp, mode="SHADOWED", degree=result.degree, samples=result.samples, vertices=rows,
-              rays_per_chunk=max(result.samples, 8192), sampler=result.sampler)
-    if result.mode == "SHADOWED":
+    kw = dict(inputs=inp, mode="GLOSSY" if result.mode == "GLOSSY" else "SHADOWED", degree=result.degree,
+              samples=result.samples, vertices=rows, rays_per_chunk=max(result.samples, 8192),
+              sampler=result.sampler)
+    if result.mode in ("SHADOWED", "GLOSSY"):  # the bake's own rows (glossy: its diffuse part, same rays)
         a = _shade(result.transport.astype(np.float64), L, rows)
     else:
         a = _shade(transport.bake(seed=result.seed, **kw).transport, L, rows)

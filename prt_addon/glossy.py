@@ -32,6 +32,14 @@ import numpy as np
 from . import rotation, sampling, sh
 from .tracing import TraceSetup, trace_rays
 
+RAY_COST_PER_PAIR = 0.005  # a glossy ray's time over a shadowed one is 1 + this × P (bench_glossy [1]:
+#                            1.18×, 1.66×, 2.64× at P = 45, 136, 325 — degrees 2, 3, 4)
+
+
+def ray_cost(degree: int) -> float:
+    """Time of a glossy bake's ray over a shadowed bake's: the matrix accumulation grows with P."""
+    return 1.0 + RAY_COST_PER_PAIR * pair_count(sh.sh_count(degree))
+
 
 def pair_count(K: int) -> int:
     return K * (K + 1) // 2

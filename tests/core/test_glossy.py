@@ -222,3 +222,25 @@ def test_incident_radiance_from_packed_and_unpacked_matrices_agree():
         plain = np.stack([m @ light[:K] for m in M])
         np.testing.assert_allclose(glossy.transferred(packed, light), plain, atol=1e-5 * K)
         np.testing.assert_allclose(glossy.apply(M, light[:K]), plain, atol=1e-5 * K)
+
+
+def test_glossy_noise_prediction_and_estimate_within_a_factor_of_two():
+    """A glossy bake's predicted and measured noise (its diffuse part: the same rays and estimator)
+    are within 2× of its true error against a 16,384-ray glossy reference; its predicted rays
+    are the budget and its time model charges the matrix (:func:`glossy.ray_cost`)."""
+    from prt_addon import estimate
+
+    v, t = merge(grid_plane(10.0, 40), uv_sphere(32, 64, radius=1.0, center=(0, 0, 2.5)))
+    rates = estimate.Throughput(setup=0.25, build=0.125, occluded_rate=4e6, closest_hit_rate=2e6)
+    pred = estimate.predict(v, t, mode="GLOSSY", degree=2, samples=512, throughput=rates)
+    valid = np.flatnonzero(transport.vertex_normals(v, t)[1])
+    rows = valid[estimate.pilot_indices(valid.size, 256)]
+    res = transport.bake(v, t, mode="GLOSSY", degree=2, samples=512, vertices=rows)
+    ref = transport.bake(v, t, mode="GLOSSY", degree=2, samples=16384, vertices=rows, seed=7)
+    light = envmap.project_constant([1, 1, 1], 2)
+    truth = estimate.relative_rms(shading.shade(res.transport[rows], light), shading.shade(ref.transport[rows], light))
+    measured = estimate.estimate_error(res, v, t, light=light)
+    print(f"glossy noise: true {truth:.4f}, predicted {pred.rel_error:.4f}, estimated {measured:.4f}")
+    assert truth / 2 < pred.rel_error < 2 * truth and truth / 2 < measured < 2 * truth
+    assert pred.rays == valid.size * 512
+    assert pred.seconds == pytest.approx(0.375 + pred.rays / 4e6 * glossy.ray_cost(2), rel=1e-9)

@@ -65,6 +65,7 @@ bench: $(STAMP)
 	$(RUN) bench/bench_prediction.py
 	$(RUN) bench/bench_bounce.py
 	$(RUN) bench/bench_texels.py
+	$(RUN) bench/bench_glossy.py
 
 validate: $(STAMP)
 	$(PY) scripts/package.py --validate-source

@@ -1,5 +1,6 @@
 """A sharded bake run locally (issue 16): 4 shards on 2 parallel worker processes vs one process
-on the same work, then the merge — wall times, speed-up and merge cost, side by side in one run.
+on the same work, then the merge — wall times, speed-up, merge cost and the part files' size
+(interreflected parts carry their rows of the bounce operator), side by side in one run.
 
 Each process is a full ``python operators/batch.py …`` (bpy module), as a farm worker runs it,
 so Blender's start-up and the plan are paid per task, as they are on a farm. On this 2-core
@@ -54,21 +55,27 @@ def batch(*args) -> float:
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--samples", type=int, default=2048)
-    samples = str(ap.parse_args().samples)
+    ap.add_argument("--modes", nargs="+", default=["shadowed", "interreflected"])
+    args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
-        folder = Path(tmp)
-        blend = scene(folder)
-        common = ["--mode", "shadowed", "--samples", samples, "--objects", "Monkey,Ground"]
-        one = batch(blend, *common, "--output", folder / "one.blend")
-        parts = [folder / f"part_{i}.npz" for i in range(4)]
-        start = time.perf_counter()
-        with ThreadPoolExecutor(2) as workers:  # two worker processes take the 4 tasks
-            shard_times = list(workers.map(lambda i: batch(blend, *common, "--shard", f"{i}/4", "--output", parts[i]),
-                                           range(4)))
-        sharded = time.perf_counter() - start
-        merge = batch(blend, "--merge", *parts, "--output", folder / "merged.blend")
-        size = sum(p.stat().st_size for p in parts)
-    print(f"one process: {one:.1f} s; 4 shards on 2 workers: {sharded:.1f} s (tasks "
+        blend = scene(Path(tmp))
+        for mode in args.modes:
+            run_mode(Path(tmp), blend, mode, str(args.samples))
+
+
+def run_mode(folder: Path, blend: Path, mode: str, samples: str):
+    """One mode's one-process bake, its 4 shards on 2 workers and the merge (see module doc)."""
+    common = ["--mode", mode, "--samples", samples, "--objects", "Monkey,Ground"]
+    one = batch(blend, *common, "--output", folder / "one.blend")
+    parts = [folder / f"part_{i}.npz" for i in range(4)]
+    start = time.perf_counter()
+    with ThreadPoolExecutor(2) as workers:  # two worker processes take the 4 tasks
+        shard_times = list(workers.map(lambda i: batch(blend, *common, "--shard", f"{i}/4", "--output", parts[i]),
+                                       range(4)))
+    sharded = time.perf_counter() - start
+    merge = batch(blend, "--merge", *parts, "--output", folder / "merged.blend")
+    size = sum(p.stat().st_size for p in parts)
+    print(f"{mode}, {samples} samples — one process: {one:.1f} s; 4 shards on 2 workers: {sharded:.1f} s (tasks "
           f"{', '.join(f'{t:.1f}' for t in shard_times)} s) + merge {merge:.1f} s = {sharded + merge:.1f} s; "
           f"speed-up {one / (sharded + merge):.2f}×; part files {size / 2**20:.1f} MB")
 

@@ -237,10 +237,6 @@ def run(argv, user_dir: Path) -> int:
         values, args.objects = merged.meta["settings"], ",".join(merged.meta["objects"])
         _log(f"merging {len(args.merge)} part(s) of {merged.meta['count']}; their settings are used")
     cfg = settings.check(values)
-    if (args.shard or merged) and cfg.mode in ("INTERREFLECTED", "GLOSSY"):
-        raise BatchError(f"sharded {cfg.mode.lower()} bakes are not built yet (interreflection's bounce pass must "
-                         "run after the merge; glossy parts would carry matrices): shard a shadowed bake, or bake "
-                         "this mode in one run")
     objects = pick_objects(bpy, args.objects)
     if bpy.context.object is not None and bpy.context.object.mode != "OBJECT":
         bpy.ops.object.mode_set(mode="OBJECT")
@@ -297,11 +293,15 @@ def _bake_shard(args, job, params, values, shards, bake_job) -> int:
     """Bake shard i/n of the plan's traced vertices into a part file; the .blend is not saved."""
     i, n = shards.parse_shard(args.shard)
     rows = shards.split(_traced(job), i, n)
-    result = _drain(bake_job.transport.bake_steps(inputs=job.inputs(), vertices=rows, **params))
+    result = _drain(bake_job.transport.bake_steps(inputs=job.inputs(), vertices=rows, bounce_pass=False, **params))
     meta = dict(_part_meta(job, values, shards), shard=i, count=n, rays=int(result.rays))
     out = os.path.abspath(args.output)
-    shards.write_part(out, rows, result.transport[rows], meta)
-    _log(f"shard {i}/{n}: {rows.size:,} of {meta['traced']:,} traced vertices, {result.rays:,} rays; wrote {out}")
+    bounce = None if result.bounce_operator is None else result.bounce_operator.entries()
+    shards.write_part(out, rows, result.transport[rows], meta,
+                      glossy=None if result.glossy is None else result.glossy[rows], bounce=bounce)
+    extra = "" if bounce is None else f", {bounce[0].size:,} bounce entries ({sum(a.nbytes for a in bounce):,} bytes)"
+    _log(f"shard {i}/{n}: {rows.size:,} of {meta['traced']:,} traced vertices, {result.rays:,} rays{extra}; "
+         f"wrote {out}")
     return 0
 
 
@@ -315,10 +315,18 @@ def _merged_result(job, params, merged, shards, bake_job):
                          "bake the shards again from this file")
     if not np.array_equal(np.sort(merged.rows), np.sort(_traced(job))):
         raise BatchError("the parts do not cover the traced vertices exactly: bake the shards again")
-    result = _drain(bake_job.transport.bake_steps(inputs=job.inputs(), vertices=np.zeros(0, np.int64), **params))
+    result = _drain(bake_job.transport.bake_steps(inputs=job.inputs(), vertices=np.zeros(0, np.int64),
+                                                  bounce_pass=False, **params))
     result.transport[merged.rows] = merged.transport
+    if merged.glossy is not None:
+        result.glossy[merged.rows] = merged.glossy
     result.rays = merged.rays
-    return result
+    if params["mode"] != "INTERREFLECTED":
+        return result
+    if merged.bounce is None:
+        raise BatchError("the parts carry no bounce-operator entries (baked by another version): bake the shards again")
+    return bake_job.transport.bounce_result(result, merged.bounce, job.albedo, bounces=params["bounces"],
+                                            tolerance=params["tolerance"])
 
 
 def main():

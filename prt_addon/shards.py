@@ -3,11 +3,15 @@ and put the parts back together exactly (``operators/batch.py --shard i/n`` / ``
 
 Part file (``.npz``, :data:`PART_VERSION`): ``rows`` (R,) int64 global vertex indices of the
 bake (receivers in order), ``transport`` (R, K) or (R, K, 3) float32 — those rows of the
-bake — and ``meta``, a JSON string: ``version``, ``shard`` and ``count`` (i of n), ``settings``
+bake (interreflected: their *direct* transport (R, K) float64, with ``bounce_rows``,
+``bounce_cols`` int32 and ``bounce_vals`` float32: those rows' entries of the bounce operator,
+so the merge runs the bounces; glossy: ``glossy`` (R, P) float32, the rows' matrices) — and
+``meta``, a JSON string: ``version``, ``shard`` and ``count`` (i of n), ``settings``
 (every bake setting), ``objects`` (receiver names), ``vertices`` (V), ``traced`` (how many
 vertices the plan traces), ``digest`` (SHA-256 of the baked geometry and normals) and ``rays``.
 The sampling is per vertex (a vertex's rays and reduction never depend on the other vertices
-of its work item), so the merged transport is bitwise the one-process bake whatever ``n``.
+of its work item), and a bounce-operator row is one vertex's coalesced hits, so the merged
+transport is bitwise the one-process bake whatever ``n``, interreflected too.
 """
 
 from __future__ import annotations
@@ -46,10 +50,18 @@ def digest(*arrays) -> str:
     return h.hexdigest()
 
 
-def write_part(path, rows, transport, meta: dict) -> None:
+def write_part(path, rows, transport, meta: dict, glossy=None, bounce=None) -> None:
+    """A part file; ``transport`` float32 (float64 kept: an interreflected part's direct transport),
+    ``glossy`` the rows' packed matrices, ``bounce`` the rows' bounce-operator entries."""
+    arrays = dict(rows=np.asarray(rows, np.int64), meta=np.array(json.dumps(dict(meta, version=PART_VERSION))),
+                  transport=np.asarray(transport, np.float64 if np.asarray(transport).dtype == np.float64
+                                       else np.float32))
+    if glossy is not None:
+        arrays["glossy"] = np.asarray(glossy, np.float32)
+    if bounce is not None:
+        arrays.update(bounce_rows=bounce[0], bounce_cols=bounce[1], bounce_vals=bounce[2])
     with open(path, "wb") as f:  # an open file: numpy adds no ".npz" to the name
-        np.savez(f, rows=np.asarray(rows, np.int64), transport=np.asarray(transport, np.float32),
-                 meta=np.array(json.dumps(dict(meta, version=PART_VERSION))))
+        np.savez(f, **arrays)
 
 
 @dataclass
@@ -58,6 +70,8 @@ class Merged:
     transport: np.ndarray
     meta: dict  # the parts' common metadata (shard index dropped)
     rays: int
+    glossy: np.ndarray | None = None  # GLOSSY parts: the rows' packed matrices
+    bounce: tuple | None = None  # INTERREFLECTED parts: the operator's entries, in shard (= row) order
 
 
 def read_parts(paths) -> Merged:
@@ -67,24 +81,31 @@ def read_parts(paths) -> Merged:
     for path in paths:
         try:
             with np.load(path, allow_pickle=False) as data:
-                parts.append((str(path), data["rows"], data["transport"], json.loads(str(data["meta"]))))
+                extra = {k: data[k] for k in EXTRA if k in data}
+                parts.append((str(path), data["rows"], data["transport"], json.loads(str(data["meta"])), extra))
         except (OSError, KeyError, ValueError) as exc:
             raise ValueError(f"{path}: not a PRT Bake part file ({exc})") from None
     if not parts:
         raise ValueError("--merge needs the part files")
     common = {k: v for k, v in parts[0][3].items() if k not in ("shard", "rays")}
-    for path, _, _, meta in parts:
+    for path, _, _, meta, _ in parts:
         if meta.get("version") != PART_VERSION:
             raise ValueError(f"{path}: part format {meta.get('version')}, this version reads {PART_VERSION}")
         other = {k: v for k, v in meta.items() if k not in ("shard", "rays")}
         if other != common:
             diff = sorted(k for k in set(other) | set(common) if other.get(k) != common.get(k))
             raise ValueError(f"{path}: from another bake than {parts[0][0]} (differs in {', '.join(diff)})")
-    shards = sorted(meta["shard"] for *_, meta in parts)
+    parts.sort(key=lambda p: p[3]["shard"])  # shard order is row order: the bounce entries' order
+    shards = [meta["shard"] for _, _, _, meta, _ in parts]
     if shards != list(range(common["count"])):
         missing = sorted(set(range(common["count"])) - set(shards))
         raise ValueError(f"parts of {common['count']} shards: " + (f"missing {missing}" if missing else
                                                                    f"some given twice ({shards})"))
-    rows = np.concatenate([r for _, r, _, _ in parts])
-    return Merged(rows, np.concatenate([t for _, _, t, _ in parts]), common,
-                  sum(int(meta["rays"]) for *_, meta in parts))
+    def joined(key):
+        return np.concatenate([p[4][key] for p in parts]) if all(key in p[4] for p in parts) else None
+    bounce = tuple(joined(k) for k in EXTRA[1:]) if joined("bounce_rows") is not None else None
+    return Merged(np.concatenate([p[1] for p in parts]), np.concatenate([p[2] for p in parts]), common,
+                  sum(int(p[3]["rays"]) for p in parts), joined("glossy"), bounce)
+
+
+EXTRA = ("glossy", "bounce_rows", "bounce_cols", "bounce_vals")

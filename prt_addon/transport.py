@@ -111,6 +111,17 @@ class SparseBounce:
     def nnz(self) -> int:
         return int(self.rows.size)
 
+    def entries(self) -> tuple:
+        """``(rows, cols, vals)`` int32, int32, float32 in the operator's order (sorted by row)."""
+        return self.rows, self.cols, self.vals
+
+    def set_entries(self, rows, cols, vals) -> None:
+        """The finished operator of entries from :meth:`entries` (of shards, concatenated in row order)."""
+        self.rows, self.cols = np.asarray(rows, np.int32), np.asarray(cols, np.int32)
+        self.vals = np.asarray(vals, np.float32)
+        self.has_entries = bool(self.rows.size)
+        self._parts = []
+
     @staticmethod
     def worst_bytes(V: int, samples: int) -> int:
         """Peak bytes of a fully populated operator (each row: up to 3 entries per ray)."""
@@ -151,6 +162,14 @@ class DenseBounce:
     @property
     def nnz(self) -> int:
         return int(np.count_nonzero(self.matrix))
+
+    def entries(self) -> tuple:
+        rows, cols = np.nonzero(self.matrix)
+        return rows.astype(np.int32), cols.astype(np.int32), self.matrix[rows, cols]
+
+    def set_entries(self, rows, cols, vals) -> None:
+        self.matrix[np.asarray(rows, np.int64), np.asarray(cols, np.int64)] = np.asarray(vals, np.float32)
+        self.has_entries = bool(len(rows))
 
     @staticmethod
     def worst_bytes(V: int, samples: int) -> int:
@@ -298,7 +317,7 @@ def bake_steps(verts=None, tris=None, normals=None, *, mode=DEFAULTS.mode, degre
                samples=DEFAULTS.samples, seed=DEFAULTS.seed, bounces=DEFAULTS.bounces, albedo=None,
                occluders=None, tolerance=DEFAULTS.tolerance, max_bounces=32,
                rays_per_chunk=raytrace.BATCH, workers=None, keep_operator=False, sampler="adaptive",
-               vertices=None, inputs: BakeInput | None = None, bounce_stride: int = 1):
+               vertices=None, inputs: BakeInput | None = None, bounce_stride: int = 1, bounce_pass: bool = True):
     """Generator of ``(fraction, phase)`` progress; its return value is a :class:`BakeResult`.
 
     ``verts`` (V,3) and ``tris`` (T,3) are the receivers in world space; ``normals``
@@ -314,7 +333,9 @@ def bake_steps(verts=None, tris=None, normals=None, *, mode=DEFAULTS.mode, degre
     ``"iid"`` / ``"grid"`` (:mod:`.baselines`). ``vertices``: trace only these vertex indices
     (pilot estimates); the other rows keep the unshadowed transport. ``rays_per_chunk`` bounds
     the rays of one work item. ``bounce_stride``: gather bounce light with every k-th ray only
-    (at least; the memory bound may raise it).
+    (at least; the memory bound may raise it). ``bounce_pass=False`` (INTERREFLECTED): stop after
+    the rays — ``transport`` is the direct (mono) transport and ``bounce_operator`` the finished
+    operator, for a sharded bake's part (:func:`bounce_result` runs the bounces after the merge).
     """
     t_start = time.perf_counter()
     mode = _check_settings(mode, samples, sampler)
@@ -363,15 +384,33 @@ def bake_steps(verts=None, tris=None, normals=None, *, mode=DEFAULTS.mode, degre
         inputs.close()  # the worker threads stop; the tracer stays for the estimates
     if bounce_op is not None:
         bounce_op.finish()
-        result.bounce_operator = bounce_op if keep_operator else None
-        yield 0.9, "bounces"
-        T = yield from bounce_series(bounce_op, T, rho, bounces=bounces, tolerance=tolerance,
-                                     max_bounces=max_bounces, result=result)
-    result.transport = T[:, :K].astype(np.float32)
+        result.bounce_operator = bounce_op if keep_operator or not bounce_pass else None
+        if bounce_pass:
+            yield 0.9, "bounces"
+            T = yield from bounce_series(bounce_op, T, rho, bounces=bounces, tolerance=tolerance,
+                                         max_bounces=max_bounces, result=result)
+    # a direct pass for shards keeps float64: the bounces after the merge start from the same numbers
+    result.transport = T[:, :K].astype(np.float32 if bounce_op is None or bounce_pass else np.float64)
     if mode == "GLOSSY":
         result.glossy = T[:, K:].astype(np.float32)
     result.seconds = time.perf_counter() - t_start
     yield 1.0, "done"
+    return result
+
+
+def bounce_result(direct: BakeResult, entries, albedo, *, bounces=DEFAULTS.bounces, tolerance=DEFAULTS.tolerance,
+                  max_bounces=32, bounce_stride: int = 1) -> BakeResult:
+    """The interreflected result of a direct pass (``bounce_pass=False``) and its bounce operator's
+    ``entries`` ``(rows, cols, vals)`` — gathered from shards, concatenated in row order: the
+    same operator and the same bounce series as one process, so the same transport bit for bit."""
+    V = direct.transport.shape[0]
+    op, _ = bounce_operator(V, gather_rays(direct.samples, direct.sampler), bounce_stride)
+    op.set_entries(*entries)
+    result = replace(direct, bounce_energy=[], bounces=0, bounce_operator=None)
+    rho = _checked_albedo(albedo, V, result.warnings)
+    result.transport = drain(bounce_series(op, direct.transport.astype(np.float64), rho, bounces=bounces,
+                                           tolerance=tolerance, max_bounces=max_bounces,
+                                           result=result)).astype(np.float32)
     return result
 
 

@@ -8,20 +8,23 @@
 //   {blender} {blenderArgs} <blendfile> --python <batch_script> -- --shard i/n --output <parts>/part_i.npz <settings>
 // and the merge task
 //   {blender} {blenderArgs} <blendfile> --python <batch_script> -- --merge <parts>/part_0.npz … --output <output>
-// (the parts carry their settings; see the README, "Sharded bakes").
+// (the parts carry their settings; see the README, "Sharded bakes"). Several .blend files
+// (`blendfile` = "a.blend;b.blend;…", e.g. a folder of assets) are each baked whole by their own
+// shard tasks and merge (tasks "prt-<name>-shard-i", "prt-<name>-merge"); `output` is then the
+// folder the baked files are saved in, under their own names.
 
 const JOB_TYPE = {
   label: "PRT Bake",
   description: "Bake precomputed radiance transfer in shards, then merge them into one .blend",
   settings: [
-    { key: "blendfile", type: "string", subtype: "file_path", required: true,
-      description: "The .blend to bake (on storage every worker can read)" },
+    { key: "blendfile", type: "string", required: true,
+      description: "The .blend to bake, or several separated by ';' (on storage every worker can read)" },
     { key: "batch_script", type: "string", subtype: "file_path", required: true,
       description: "operators/batch.py of the PRT Bake copy the workers use" },
     { key: "objects", type: "string", default: "",
       description: "Comma-separated objects to bake (empty: the file's selected meshes)" },
-    { key: "mode", type: "string", choices: ["SHADOWED", "UNSHADOWED"], default: "SHADOWED",
-      description: "What light the bake captures (interreflection is not sharded yet)" },
+    { key: "mode", type: "string", choices: ["SHADOWED", "UNSHADOWED", "INTERREFLECTED", "GLOSSY"], default: "SHADOWED",
+      description: "What light the bake captures (interreflected: the merge task runs the bounces)" },
     { key: "degree", type: "int32", default: 2, propargs: { min: 0, max: 8 },
       description: "Lighting detail" },
     { key: "samples", type: "int32", default: 256, propargs: { min: 1, max: 1048576 },
@@ -30,13 +33,21 @@ const JOB_TYPE = {
       description: "How many tasks share the bake" },
     { key: "parts_dir", type: "string", subtype: "dir_path", required: true,
       description: "Folder for the part files (shared storage)" },
-    { key: "output", type: "string", subtype: "file_path", required: true,
-      description: "Where the merged .blend is saved" },
+    { key: "output", type: "string", required: true,
+      description: "Where the merged .blend is saved (several files: the folder they are saved in)" },
   ],
 };
 
-function partFile(settings, i) {
-  return settings.parts_dir.replace(/\/+$/, "") + "/part_" + i + ".npz";
+function partFile(settings, tag, i) {
+  return settings.parts_dir.replace(/\/+$/, "") + "/part_" + tag + i + ".npz";
+}
+
+function blendFiles(settings) {
+  return String(settings.blendfile || "").split(";").map((s) => s.trim()).filter((s) => s.length > 0);
+}
+
+function fileName(path) {
+  return path.replace(/\\/g, "/").split("/").pop();
 }
 
 function bakeSettings(settings) {
@@ -47,14 +58,33 @@ function bakeSettings(settings) {
   return args;
 }
 
-function blenderCommand(settings, batchArgs) {
+function blenderCommand(settings, blendfile, batchArgs) {
   return author.Command("blender-render", {
     exe: "{blender}",
     exeArgs: "{blenderArgs}",
     argsBefore: [],
-    blendfile: settings.blendfile,
+    blendfile: blendfile,
     args: ["--python", settings.batch_script, "--"].concat(batchArgs),
   });
+}
+
+// One file's shard tasks and its merge task (names start with `prefix`, parts with `tag`).
+function compileFile(job, settings, blendfile, prefix, tag, output) {
+  const shardTasks = [];
+  for (let i = 0; i < settings.shards; i++) {
+    const task = author.Task(prefix + "shard-" + i, "blender");
+    const args = ["--shard", i + "/" + settings.shards, "--output", partFile(settings, tag, i)];
+    task.addCommand(blenderCommand(settings, blendfile, args.concat(bakeSettings(settings))));
+    job.addTask(task);
+    shardTasks.push(task);
+  }
+  const parts = shardTasks.map((_, i) => partFile(settings, tag, i));
+  const merge = author.Task(prefix + "merge", "blender");
+  merge.addCommand(blenderCommand(settings, blendfile, ["--merge"].concat(parts, ["--output", output])));
+  for (const task of shardTasks) {
+    merge.addDependency(task);
+  }
+  job.addTask(merge);
 }
 
 function compileJob(job) {
@@ -62,19 +92,21 @@ function compileJob(job) {
   if (!(settings.shards >= 1)) {
     throw "PRT Bake: shards must be at least 1";
   }
-  const shardTasks = [];
-  for (let i = 0; i < settings.shards; i++) {
-    const task = author.Task("prt-shard-" + i, "blender");
-    const args = ["--shard", i + "/" + settings.shards, "--output", partFile(settings, i)];
-    task.addCommand(blenderCommand(settings, args.concat(bakeSettings(settings))));
-    job.addTask(task);
-    shardTasks.push(task);
+  const files = blendFiles(settings);
+  if (files.length === 0) {
+    throw "PRT Bake: give the .blend file(s) to bake";
   }
-  const parts = shardTasks.map((_, i) => partFile(settings, i));
-  const merge = author.Task("prt-merge", "blender");
-  merge.addCommand(blenderCommand(settings, ["--merge"].concat(parts, ["--output", settings.output])));
-  for (const task of shardTasks) {
-    merge.addDependency(task);
+  if (files.length === 1) {
+    compileFile(job, settings, files[0], "prt-", "", settings.output);
+    return;
   }
-  job.addTask(merge);
+  const names = files.map(fileName);
+  if (new Set(names).size !== names.length) {
+    throw "PRT Bake: two of the files have the same name; their outputs would overwrite each other";
+  }
+  const folder = settings.output.replace(/\/+$/, "");
+  files.forEach((file, f) => {
+    const name = names[f].replace(/\.blend$/i, "");
+    compileFile(job, settings, file, "prt-" + name + "-", name + "_", folder + "/" + names[f]);
+  });
 }

@@ -91,13 +91,18 @@ def test_installed_extension_command_runs_a_batch_bake(blend, tmp_path, addon):
     assert cli.execute([str(blend), "--degree", "99"]) == 1
 
 
-@pytest.mark.parametrize("n, extra", [(1, []), (2, []), (7, []), (2, ["--no-plan"])])
-def test_sharded_bake_merges_bitwise_into_the_one_process_bake(blend, tmp_path, addon, n, extra):
+@pytest.mark.parametrize("mode, n, extra", [("shadowed", 1, []), ("shadowed", 2, []), ("shadowed", 7, []),
+                                             ("shadowed", 2, ["--no-plan"]), ("interreflected", 1, []),
+                                             ("interreflected", 2, []), ("interreflected", 7, []),
+                                             ("interreflected", 3, ["--samples", "600"]), ("glossy", 3, [])])
+def test_sharded_bake_merges_bitwise_into_the_one_process_bake(blend, tmp_path, addon, mode, n, extra):
     """Issue 16: ``--shard i/n`` parts merged with ``--merge`` give exactly (bitwise) the
     transport of the same bake run in one process, whatever n (with the plan, and without:
-    then every vertex is traced)."""
+    then every vertex is traced). Interreflected parts carry their direct transport and their
+    rows of the bounce operator, and the merge runs the bounces (600 samples: the adaptive
+    sampler's pilot gathers); glossy parts carry their matrices."""
     cli = addon.sub("operators.cli")
-    common = ["--mode", "shadowed", "--degree", "2", "--samples", "32", "--objects", "Ground,Monkey", *extra]
+    common = ["--mode", mode, "--degree", "2", "--samples", "32", "--objects", "Ground,Monkey", *extra]
     one = tmp_path / "one.blend"
     assert cli.execute([str(blend), *common, "--output", str(one)]) == 0
     parts = [tmp_path / f"part_{i}.npz" for i in range(n)]
@@ -113,8 +118,8 @@ def test_sharded_bake_merges_bitwise_into_the_one_process_bake(blend, tmp_path, 
 
 
 def test_a_bad_set_of_parts_is_refused_and_nothing_is_written(blend, tmp_path, addon, capsys):
-    """Issue 16: a missing shard, a part of another bake, a shard index out of range and a
-    sharded interreflection are one clear error each, and no .blend is written."""
+    """Issue 16: a missing shard, a part of another bake and a shard index out of range are one
+    clear error each, and no .blend is written."""
     cli = addon.sub("operators.cli")
     common = ["--mode", "shadowed", "--samples", "32", "--objects", "Ground,Monkey"]
     parts = [tmp_path / f"part_{i}.npz" for i in range(3)]
@@ -132,10 +137,6 @@ def test_a_bad_set_of_parts_is_refused_and_nothing_is_written(blend, tmp_path, a
     assert "from another bake" in err and "settings" in err  # its samples differ
     assert not out.exists()
     assert cli.execute([str(blend), *common, "--shard", "3/3", "--output", str(parts[0])]) == 1
-    assert cli.execute([str(blend), "--mode", "interreflected", "--shard", "0/2", "--output", str(parts[0])]) == 1
-    assert "interreflection" in capsys.readouterr().err
-    assert cli.execute([str(blend), "--mode", "glossy", "--shard", "0/2", "--output", str(parts[0])]) == 1
-    assert "sharded glossy bakes are not built yet" in capsys.readouterr().err
 
 
 def test_batch_texel_bake_and_its_shards(blend, tmp_path, addon):

@@ -77,3 +77,48 @@ def test_job_type_refuses_zero_shards():
     run = subprocess.run([node, str(STUB), str(SCRIPT), json.dumps({"shards": 0, "parts_dir": "/p"})],
                          capture_output=True, text=True, timeout=60)
     assert run.returncode != 0 and "shards must be at least 1" in run.stderr
+
+
+def test_job_type_bakes_a_list_of_files_each_whole(scene, addon, tmp_path):
+    """Several .blend files (assets): each gets its own shard tasks and merge (named after it),
+    merges depend only on their file's shards, and each baked file lands in the output folder
+    under its own name, equal to its one-process bake (interreflected: the merges bounce)."""
+    blends = []
+    for name, kind in (("rock", "ico_sphere"), ("crate", "cube")):
+        bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
+        uniform_world(bpy.context.scene)
+        add_mesh("grid", x_subdivisions=6, y_subdivisions=6, size=6).name = "Ground"
+        add_mesh(kind, location=(0, 0, 1.2)).name = "Asset"
+        select_only()
+        blends.append(tmp_path / f"{name}.blend")
+        bpy.ops.wm.save_as_mainfile(filepath=str(blends[-1]))
+    (tmp_path / "parts").mkdir()
+    (tmp_path / "baked").mkdir()
+    settings = {"blendfile": ";".join(map(str, blends)), "batch_script": str(BATCH), "objects": "Ground,Asset",
+                "mode": "INTERREFLECTED", "samples": 32, "shards": 2, "parts_dir": str(tmp_path / "parts"),
+                "output": str(tmp_path / "baked")}
+    tasks = _compile(settings)["tasks"]
+    assert [t["name"] for t in tasks] == ["prt-rock-shard-0", "prt-rock-shard-1", "prt-rock-merge",
+                                          "prt-crate-shard-0", "prt-crate-shard-1", "prt-crate-merge"]
+    assert tasks[5]["dependsOn"] == ["prt-crate-shard-0", "prt-crate-shard-1"]
+    env = {k: v for k, v in os.environ.items() if k != "BLENDER_USER_RESOURCES"}
+    for task in tasks:
+        run = subprocess.run(_as_worker(task["commands"][0]), capture_output=True, text=True, timeout=300, env=env)
+        assert run.returncode == 0, task["name"] + run.stderr[-2000:]
+    cli = addon.sub("operators.cli")
+    for blend in blends:
+        one = tmp_path / f"one_{blend.name}"
+        assert cli.execute([str(blend), "--mode", "INTERREFLECTED", "--samples", "32", "--objects", "Ground,Asset",
+                            "--output", str(one)]) == 0
+        want, got = prt_attributes(one), prt_attributes(tmp_path / "baked" / blend.name)
+        assert want.keys() == got.keys() and all(np.array_equal(want[o][a], got[o][a]) for o in want for a in want[o])
+
+
+def test_job_type_refuses_two_files_of_one_name(tmp_path):
+    node = shutil.which("node")
+    if node is None:
+        pytest.skip("Node is not installed")
+    settings = {"blendfile": "/a/scene.blend;/b/scene.blend", "shards": 1, "parts_dir": "/p", "output": "/o"}
+    run = subprocess.run([node, str(STUB), str(SCRIPT), json.dumps(settings)], capture_output=True, text=True,
+                         timeout=60)
+    assert run.returncode != 0 and "same name" in run.stderr

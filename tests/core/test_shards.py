@@ -25,6 +25,30 @@ def test_a_vertex_bakes_the_same_bits_in_any_work_item():
     assert np.array_equal(part.transport[rows], whole.transport[rows])
 
 
+@pytest.mark.parametrize("dense_limit", [10_000, 100])  # dense and sparse bounce operators
+@pytest.mark.parametrize("samples", [64, 600])  # uniform QMC, the adaptive sampler's pilot gather
+def test_interreflected_shards_merge_bitwise(monkeypatch, tmp_path, dense_limit, samples):
+    """Interreflection in shards: each shard's direct pass and bounce-operator rows, written to
+    part files, read back in any order and bounced after the merge, equal the one-process
+    interreflected bake bit for bit — with the dense and with the sparse operator."""
+    monkeypatch.setattr(transport.DenseBounce, "MAX_VERTICES", dense_limit)
+    v, t = uv_sphere(12, 24, inward=True, z_max=0.5)
+    kw = dict(mode="INTERREFLECTED", degree=2, samples=samples, seed=4, albedo=0.7, bounces=0)
+    whole = transport.bake(v, t, **kw)
+    meta = {"settings": {}, "objects": ["Bowl"], "vertices": len(v), "traced": len(v), "digest": "x", "count": 3}
+    for i in range(3):
+        rows = shards.split(np.arange(len(v)), i, 3)
+        part = transport.bake(v, t, vertices=rows, bounce_pass=False, **kw)
+        assert part.transport.dtype == np.float64 and part.bounce_operator is not None
+        shards.write_part(tmp_path / f"p{i}.npz", rows, part.transport[rows], dict(meta, shard=i, rays=part.rays),
+                          bounce=part.bounce_operator.entries())
+    merged = shards.read_parts([tmp_path / f"p{i}.npz" for i in (2, 0, 1)])
+    direct = transport.bake(v, t, vertices=np.zeros(0, np.int64), bounce_pass=False, **kw)
+    direct.transport[merged.rows] = merged.transport
+    result = transport.bounce_result(direct, merged.bounce, 0.7, bounces=0)
+    assert np.array_equal(result.transport, whole.transport) and result.bounces == whole.bounces > 1
+
+
 def test_parts_join_and_bad_sets_are_named(tmp_path):
     meta = {"settings": {"samples": 32}, "objects": ["A"], "vertices": 10, "traced": 10, "digest": "x", "count": 2}
     for i in range(2):

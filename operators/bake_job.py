@@ -245,13 +245,17 @@ def _glosses(meshes, cfg: BakeSettings, notes: list) -> list:
     """Each receiver's glossy lobe (GLOSSY bakes), with what its material or the degree changes."""
     if cfg.mode != "GLOSSY":
         return []
-    found = [gloss_mod.gloss_of(o) for o in meshes]
-    for o, g in zip(meshes, found):
-        notes += g.notes
-        warning = lobes.clamp(g.roughness, budgets.glossy_display_degree(cfg.degree))[1]
-        if warning and not cfg.auto_degree:
-            notes.append(f"'{o.name}': {warning}")
+    found = [gloss_mod.glosses_of(o) for o in meshes]
+    for o, slots in zip(meshes, found):
+        notes += slots[0].notes
+        if not cfg.auto_degree:
+            notes += [f"'{o.name}': {w}" for w in _clamp_warnings(slots, budgets.glossy_display_degree(cfg.degree))]
     return found
+
+
+def _clamp_warnings(slots, degree: int) -> list:
+    """What the glossy display's degree does to each distinct material lobe (none: [])."""
+    return list(dict.fromkeys(w for g in slots if (w := lobes.clamp(g.roughness, degree)[1])))
 
 
 def _texel_receivers(context, meshes, cfg: BakeSettings, notes: list) -> set:
@@ -478,18 +482,19 @@ def commit(job: BakeJob, result: transport.BakeResult, params: dict, error: floa
 def _gloss_fields(job: BakeJob, i: int, result: transport.BakeResult) -> dict:
     if result.glossy is None:
         return {}
-    g = job.gloss[i]
+    slots = job.gloss[i]
     return dict(matrix_attributes=packing.matrix_attribute_names(sh.sh_count(result.degree)),
-                roughness=float(g.roughness), specular=[float(c) for c in g.specular],
-                diffuse_weight=float(g.diffuse_weight))
+                roughness=[float(g.roughness) for g in slots],
+                specular=[[float(c) for c in g.specular] for g in slots],
+                diffuse_weight=[float(g.diffuse_weight) for g in slots])
 
 
 def _lobe_note(job: BakeJob, i: int, result: transport.BakeResult) -> str:
     """The glossy lobe's clamp, for the object's stored log ("" when none)."""
     if result.glossy is None:
         return ""
-    warning = lobes.clamp(job.gloss[i].roughness, budgets.glossy_display_degree(result.degree))[1]
-    return f"\nglossy: {warning}" if warning else ""
+    warnings = _clamp_warnings(job.gloss[i], budgets.glossy_display_degree(result.degree))
+    return "".join(f"\nglossy: {w}" for w in warnings)
 
 
 def summary(job: BakeJob, result: transport.BakeResult, error: float | None = None) -> str:

@@ -26,12 +26,14 @@ APPENDED_KEY = "prt_appended"
 DEFAULT_ALBEDO = (0.8, 0.8, 0.8, 1.0)
 
 
-def _set_gloss(node, meta) -> None:
-    """A glossy group's material inputs from the bake: glossy weight, diffuse weight, lobe per band."""
+def _set_gloss(node, meta, slot: int) -> None:
+    """A glossy group's material inputs from the bake's entry for this material slot: glossy weight,
+    diffuse weight, lobe per band, horizon share."""
     degree = int(node.node_tree["prt_glossy_degree"])
-    node.inputs["Specular"].default_value = (*meta.specular, 1.0)
-    node.inputs["Diffuse Weight"].default_value = meta.diffuse_weight
-    used = lobes.clamp(meta.roughness, degree)[0]
+    slot = min(slot, len(meta.roughness) - 1)  # a slot added after the bake: the last one's lobe
+    node.inputs["Specular"].default_value = (*meta.specular[slot], 1.0)
+    node.inputs["Diffuse Weight"].default_value = meta.diffuse_weight[slot]
+    used = lobes.clamp(meta.roughness[slot], degree)[0]
     for l, factor in enumerate(lobes.zonal(used, degree)):
         node.inputs[f"Lobe {l}"].default_value = float(factor)
     for i, h in enumerate(lobes.horizon_fit(used)):
@@ -151,11 +153,11 @@ def _apply_gloss(obj) -> None:
     meta = None if shows_texels(obj) else read_meta(obj.data)
     if meta is None or meta.mode != "GLOSSY":
         return
-    for slot in obj.material_slots:
+    for index, slot in enumerate(obj.material_slots):
         tree = slot.material.node_tree if is_prt_copy(slot.material) else None
         node = tree.nodes.get(NODE_NAME) if tree is not None else None
         if node is not None and node.node_tree is not None and "prt_glossy_degree" in node.node_tree:
-            _set_gloss(node, meta)
+            _set_gloss(node, meta, index)
     light = current_light(bpy.context.scene)
     if light is not None:
         glossy_light.write(obj, light)

@@ -1,7 +1,8 @@
 """The glossy part of an object's material, for glossy bakes: GGX roughness and weights.
 
-Read from the first material slot whose surface shader is a Principled BSDF or a Glossy BSDF
-(the user's original material, never a PRT copy), from the sockets' own values:
+Read per material slot (a multi-material mesh has a lobe per material) from the slot's surface
+shader — a Principled BSDF or a Glossy BSDF, the user's original material, never a PRT copy —
+and the sockets' own values:
 
 * Principled: roughness ``Roughness``; glossy weight ``metallic · Base Color + (1 − metallic)
   · F0`` with ``F0 = ((IOR − 1)/(IOR + 1))² · 2 · Specular IOR Level`` (Blender's dielectric
@@ -52,18 +53,26 @@ def _principled(node, material, notes) -> Gloss:
     return Gloss(rough, spec, 1.0 - metallic, notes)
 
 
-def gloss_of(obj) -> Gloss:
-    """The glossy lobe and weights of ``obj``'s material (see module doc)."""
+def _slot_gloss(material, notes) -> Gloss | None:
+    shader = surface_shader(material_tree(material))
+    if shader is None:
+        return None
+    if shader.bl_idname == "ShaderNodeBsdfPrincipled":
+        return _principled(shader, material, notes)
+    if shader.bl_idname in ("ShaderNodeBsdfAnisotropic", "ShaderNodeBsdfGlossy"):
+        color = _value(shader, "Color", (1.0, 1.0, 1.0), notes, material)
+        return Gloss(_value(shader, "Roughness", 0.5, notes, material), color, 0.0, notes)
+    return None
+
+
+def glosses_of(obj) -> list:
+    """The glossy lobe and weights of each of ``obj``'s material slots (one for an object without
+    slots), see the module doc; a slot without a usable shader gets :data:`DEFAULT`, said once."""
     notes: list = []
-    for slot in obj.material_slots:
-        material = original_of(slot.material)
-        shader = surface_shader(material_tree(material))
-        if shader is None:
-            continue
-        if shader.bl_idname == "ShaderNodeBsdfPrincipled":
-            return _principled(shader, material, notes)
-        if shader.bl_idname in ("ShaderNodeBsdfAnisotropic", "ShaderNodeBsdfGlossy"):
-            color = _value(shader, "Color", (1.0, 1.0, 1.0), notes, material)
-            return Gloss(_value(shader, "Roughness", 0.5, notes, material), color, 0.0, notes)
-    return Gloss(notes=[f"'{obj.name}': no Principled or Glossy BSDF; glossy part: roughness "
-                        f"{DEFAULT.roughness}, weight {DEFAULT.specular[0]}"])
+    found = [_slot_gloss(original_of(slot.material), notes) for slot in obj.material_slots] or [None]
+    if any(g is None for g in found):
+        notes.append(f"'{obj.name}': a material without a Principled or Glossy BSDF; its glossy part: "
+                     f"roughness {DEFAULT.roughness}, weight {DEFAULT.specular[0]}")
+    out = [g if g is not None else Gloss() for g in found]
+    out[0].notes = notes  # the notes travel once, with the first slot
+    return out

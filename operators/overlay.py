@@ -71,34 +71,36 @@ def _builder(obj_eval, names, rgb, domain):
     return build
 
 
-def _rows(obj_eval, names, rgb, domain) -> tuple:
-    """``(positions, groups, albedo, indices or None, normals)`` of an object's drawn vertices."""
+def _rows(obj_eval, names, rgb, domain, slot_weight=None) -> tuple:
+    """``(positions, groups, albedo, indices or None, normals, material slot of each drawn
+    triangle)`` of an object's drawn vertices; ``slot_weight`` (per material slot) scales the
+    albedo of each slot's corners (a glossy bake's diffuse weight) before vertices are shared."""
     original = obj_eval.original
     sources = [] if rgb else albedo_mod.sources_for(original)
     arrays = read_local(obj_eval.data, with_uv=any(s.kind == "image" for s in sources),
                         colors=albedo_mod.needed_attributes(sources))
     arrays.verts = arrays.verts.astype(np.float32)  # object space, as the shader takes it
-    V, tris = arrays.verts.shape[0], arrays.tris
+    V, tris, slots = arrays.verts.shape[0], arrays.tris, arrays.tri_material
     normals = arrays.normals.astype(np.float32)
     rows = len(obj_eval.data.loops) if domain == "CORNER" else V
     groups = np.empty((len(names), rows, 4), np.float32)
     for i, name in enumerate(names):
         obj_eval.data.attributes[name].data.foreach_get("color", groups[i].reshape(-1))
+    corner = (np.ones((tris.shape[0], 3, 3), np.float32) if rgb else
+              albedo_mod.corner_albedo(original, arrays, sources, []).astype(np.float32))
+    if slot_weight is not None:
+        corner = corner * np.asarray(slot_weight, np.float32)[np.clip(slots, 0, len(slot_weight) - 1)][:, None, None]
     if domain == "CORNER":
-        corner = (np.ones((tris.shape[0], 3, 3), np.float32) if rgb else
-                  albedo_mod.corner_albedo(original, arrays, sources, []).astype(np.float32))
         flat = arrays.tri_loops.ravel()
         return (arrays.verts[tris.ravel()], np.ascontiguousarray(groups[:, flat]), corner.reshape(-1, 3), None,
-                arrays.corner_normals[flat].astype(np.float32))
-    if rgb:
-        return arrays.verts, groups, np.ones((V, 3), np.float32), tris.astype(np.int32), normals
-    corner = albedo_mod.corner_albedo(original, arrays, sources, []).astype(np.float32)
+                arrays.corner_normals[flat].astype(np.float32), slots)
     per_vertex = np.zeros((V, 3), np.float32)
     per_vertex[tris.ravel()] = corner.reshape(-1, 3)
     if np.array_equal(per_vertex[tris], corner):  # one albedo per vertex: share vertices
-        return arrays.verts, groups, per_vertex, tris.astype(np.int32), normals
+        return arrays.verts, groups, per_vertex, tris.astype(np.int32), normals, slots
     flat = tris.ravel()
-    return (arrays.verts[flat], np.ascontiguousarray(groups[:, flat]), corner.reshape(-1, 3), None, normals[flat])
+    return (arrays.verts[flat], np.ascontiguousarray(groups[:, flat]), corner.reshape(-1, 3), None, normals[flat],
+            slots)
 
 
 def _texel_builder(obj_eval, uv_map, rgb):
@@ -182,9 +184,9 @@ def _describe_glossy(obj_eval, scene, meta):
     degree = budgets.glossy_display_degree(meta.degree)
     K = sh.sh_count(degree)
     names = meta.attributes[:packing.attribute_count(K, False)] + list(meta.matrix_attributes)
-    look = (meta.roughness, tuple(meta.specular), meta.diffuse_weight, meta.K)
-    notes = [f"shown at degree {degree} of {meta.degree} (glossy display limit)" if degree < meta.degree else "",
-             lobes.clamp(meta.roughness, degree)[1] or ""]
+    look = (tuple(meta.roughness), tuple(map(tuple, meta.specular)), tuple(meta.diffuse_weight), meta.K)
+    notes = [f"shown at degree {degree} of {meta.degree} (glossy display limit)" if degree < meta.degree else ""]
+    notes += list(dict.fromkeys(w for r in meta.roughness if (w := lobes.clamp(r, degree)[1])))
     key = (meta.bake_id, degree, meta.domain, len(obj_eval.data.vertices), len(obj_eval.data.polygons),
            _material_key(original), look)
     return degree, False, (names, look), meta.domain, "; ".join(n for n in notes if n), key, _deforms(original, scene)
@@ -200,16 +202,16 @@ def _glossy_builder(obj_eval, names, domain, look, K: int, light, base_key):
     def build():
         cached = _glossy_rows.get(identity)
         if cached is None or cached[0] != base_key:
-            positions, groups, albedo, indices, normals = _rows(obj_eval, names, False, domain)
+            positions, groups, albedo, indices, normals, slots = _rows(obj_eval, names, False, domain, look[2])
             n_diffuse = packing.attribute_count(K, False)
             T = packing.unpack(groups[:n_diffuse], K, False)
             packed = packing.unpack(groups[n_diffuse:], glossy.pair_count(look[3]), False)
             M = np.ascontiguousarray(glossy.unpack_symmetric(packed, look[3])[:, :K, :K])
-            cached = _glossy_rows[identity] = (base_key, (positions, T, M, look[2] * albedo, indices, normals))
-        positions, T, M, weighted_albedo, indices, normals = cached[1]
+            cached = _glossy_rows[identity] = (base_key, (positions, T, M, albedo, indices, normals, slots))
+        positions, T, M, weighted_albedo, indices, normals, slots = cached[1]
         L = np.asarray(light, np.float32)
         diffuse = (weighted_albedo * (T @ L)).astype(np.float32)
-        return positions, packing.pack(glossy.apply(M, L)), diffuse, indices, normals
+        return positions, packing.pack(glossy.apply(M, L)), diffuse, indices, normals, slots
     return build
 
 
@@ -240,8 +242,8 @@ def draw_item(obj_eval, scene, light=None):
         fitted = np.zeros((sh.sh_count(degree), 3), np.float32)
         fitted[:min(len(light), fitted.shape[0])] = np.asarray(light)[:fitted.shape[0]]
         build = _glossy_builder(obj_eval, names, domain, look, sh.sh_count(degree), fitted, key)
-        gloss = viewport.GlossyLook(lobes.band_factors(look[0], degree), look[1],
-                                    lobes.horizon_fit(lobes.clamp(look[0], degree)[0]))
+        gloss = viewport.GlossyLook(np.array([lobes.band_factors(r, degree) for r in look[0]]), np.array(look[1]),
+                                    np.array([lobes.horizon_fit(lobes.clamp(r, degree)[0]) for r in look[0]]))
         return viewport.DrawItem(identity, original.name, key + (fitted.tobytes(),), obj_eval.matrix_world, degree,
                                  False, build, note, glossy=gloss)
     return viewport.DrawItem(identity, original.name, key, obj_eval.matrix_world, degree, rgb,

@@ -52,9 +52,11 @@ class BakeMeta:
     uv_map: str = ""  # TEXEL only
     resolution: int = 0  # TEXEL only: texels per side
     matrix_attributes: list = field(default_factory=list)  # GLOSSY: the transfer matrices' attributes
-    roughness: float = 0.0  # GLOSSY: the material's GGX roughness (the lobe; :mod:`.lobes` clamps it per degree)
-    specular: list = field(default_factory=list)  # GLOSSY: the glossy part's RGB weight (from the material)
-    diffuse_weight: float = 1.0  # GLOSSY: the diffuse part's weight (1 − metallic; 0 for a Glossy BSDF)
+    # GLOSSY, one entry per material slot: the GGX roughness (the lobe; :mod:`.lobes` clamps it per
+    # degree), the glossy part's RGB weight and the diffuse part's weight (1 − metallic; 0: Glossy BSDF)
+    roughness: list = field(default_factory=list)
+    specular: list = field(default_factory=list)
+    diffuse_weight: list = field(default_factory=list)
     layout: str = packing.LAYOUT
     version: int = VERSION
 

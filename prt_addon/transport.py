@@ -281,6 +281,18 @@ def gather_rays(samples: int, sampler: str) -> int:
     return adaptive.pilot_size(samples) if effective_sampler(sampler, samples) == "adaptive" else samples
 
 
+def _gather_operator(V: int, samples: int, sampler: str, bounce_stride: int, warnings: list):
+    """The bounce operator of an interreflected bake and its gather stride (said when > 1)."""
+    gather = gather_rays(samples, sampler)
+    bounce_op, stride = bounce_operator(V, gather, bounce_stride)
+    if stride > 1:
+        which = "pilot rays" if gather < samples else "rays per vertex"
+        warnings.append(f"bounce light gathered with {bounce_rays(gather, stride)} of the {gather} "
+                        f"{which} (memory bound {SPARSE_BYTES_LIMIT / 2**30:.0f} GB); the direct "
+                        "light uses all of them")
+    return bounce_op, stride
+
+
 def _untraced(normals, valid, degree: int, mode: str) -> np.ndarray:
     """The transport of rows no ray reaches (a subset bake keeps it): unshadowed, and for GLOSSY
     the hemisphere's transfer matrix after it (V, K [+ P]) float64; invalid rows zero."""
@@ -356,13 +368,8 @@ def bake_steps(verts=None, tris=None, normals=None, *, mode=DEFAULTS.mode, degre
         yield 1.0, "done"
         return result
     rho = _checked_albedo(albedo, V, result.warnings) if mode == "INTERREFLECTED" else None
-    gather = gather_rays(samples, sampler)
-    bounce_op, stride = bounce_operator(V, gather, bounce_stride) if mode == "INTERREFLECTED" else (None, 1)
-    if stride > 1:
-        which = "pilot rays" if gather < samples else "rays per vertex"
-        result.warnings.append(f"bounce light gathered with {bounce_rays(gather, stride)} of the {gather} "
-                               f"{which} (memory bound {SPARSE_BYTES_LIMIT / 2**30:.0f} GB); the direct "
-                               "light uses all of them")
+    bounce_op, stride = _gather_operator(V, samples, sampler, bounce_stride, result.warnings) \
+        if mode == "INTERREFLECTED" else (None, 1)
     setup = TraceSetup(inputs, degree, samples, seed, bounce_op, stride)
     idx = np.flatnonzero(valid)
     if vertices is not None:

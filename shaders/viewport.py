@@ -49,13 +49,19 @@ class DrawItem:
 
 @dataclass
 class GlossyLook:
-    """What a glossy item draws with besides its arrays: its lobe's factor per coefficient (K,)
-    and glossy weight (RGB). Its ``build()`` gives ``(positions, incident groups (RGB stream of
-    M·L), diffuse radiance (N, 3), indices, normals (N, 3))``, object space."""
+    """What a glossy item draws with besides its arrays, per material slot: its lobe's factor per
+    coefficient (S, K), glossy weight (S, 3) and horizon share's quartic in n·v (S, 5,
+    :func:`prt_addon.lobes.horizon_fit`). Its ``build()`` gives ``(positions, incident groups (RGB
+    stream of M·L), diffuse radiance (N, 3), indices or None, normals (N, 3), slot of each drawn
+    triangle (T,))``, object space; each slot's triangles are drawn with its own lobe."""
 
     lobe: np.ndarray
-    specular: tuple
-    horizon: np.ndarray  # the lobe's horizon share as a quartic in n·v (prt_addon.lobes.horizon_fit)
+    specular: np.ndarray
+    horizon: np.ndarray
+
+    def slot(self, i: int) -> tuple:
+        i = min(max(i, 0), self.lobe.shape[0] - 1)  # a slot added after the bake: the last one's
+        return self.lobe[i], self.specular[i], self.horizon[i]
 
 
 def clear_cache() -> None:
@@ -93,12 +99,14 @@ def _batch(item: DrawItem):
     cached = _batches.get(item.identity)
     if cached is not None and cached[0] == item.key:
         return cached[1]
-    positions, groups, albedo, indices, *normals = item.build()
+    positions, groups, albedo, indices, *extra = item.build()
     if positions.shape[0] == 0:
         raise ValueError("its evaluated mesh is empty (a modifier or deletion removed every face)")
     content = {"pos": positions, "albedo": albedo}
     if item.glossy is not None:
-        content = {"pos": positions, "nor": normals[0], "diffuse": albedo}
+        batches = _glossy_batches(item, positions, groups, albedo, indices, *extra)
+        _batches[item.identity] = (item.key, batches)
+        return batches
     if item.texture is not None:
         content["uv"] = groups
     else:
@@ -108,6 +116,28 @@ def _batch(item: DrawItem):
     batch = batch_for_shader(shader, "TRIS", content, indices=indices)
     _batches[item.identity] = (item.key, batch)
     return batch
+
+
+def _glossy_batches(item, positions, groups, diffuse, indices, normals, slots) -> list:
+    """One vertex buffer, and per material slot present an index buffer and a batch: ``[(batch, slot)]``."""
+    import gpu
+
+    shader = _shader(sh.sh_count(item.degree), False, False, True)
+    content = {"pos": positions, "nor": normals, "diffuse": diffuse}
+    content.update({f"t{i}": group for i, group in enumerate(groups)})
+    fmt = gpu.types.GPUVertFormat()  # as gpu_extras.batch builds it (all inputs are float vectors here)
+    for name, kind in shader.attrs_info_get():
+        fmt.attr_add(id=name, comp_type="F32", len={"FLOAT": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4}[kind],
+                     fetch_mode="FLOAT")
+    vbo = gpu.types.GPUVertBuf(fmt, positions.shape[0])
+    for name, data in content.items():
+        vbo.attr_fill(name, np.ascontiguousarray(data, np.float32))
+    tris = indices if indices is not None else np.arange(positions.shape[0], dtype=np.int32).reshape(-1, 3)
+    out = []
+    for slot in np.unique(slots):
+        ibo = gpu.types.GPUIndexBuf(type="TRIS", seq=np.ascontiguousarray(tris[slots == slot], np.int32))
+        out.append((gpu.types.GPUBatch(type="TRIS", buf=vbo, elem=ibo), int(slot)))
+    return out
 
 
 def _uniform_block(block):
@@ -140,15 +170,21 @@ def _draw_layout(items, light, exposure: float, view_projection, eye) -> int:
     if ubo is not None:
         shader.uniform_block("light", ubo)
     vp = Matrix(view_projection)
-    drawn = 0
+    drawn, blocks = 0, []
     for item in items:
         try:
             batch = _batch(item)
-            if glossy:  # the light is inside the batch (M·L); the lobe, weight and eye per object
-                gloss_ubo = _uniform_block(glsl.gloss_buffer_data(item.glossy.lobe, item.glossy.specular, eye,
-                                                                  exposure, item.glossy.horizon))
-                shader.uniform_block("gloss", gloss_ubo)
+            if glossy:  # the light is inside the batch (M·L); the lobe, weight and eye per material slot
+                shader.uniform_float("ModelViewProjectionMatrix", vp @ item.matrix_world)
                 shader.uniform_float("ModelMatrix", item.matrix_world)
+                for slot_batch, slot in batch:
+                    lobe, specular, horizon = item.glossy.slot(slot)
+                    blocks.append(_uniform_block(glsl.gloss_buffer_data(lobe, specular, eye, exposure, horizon)))
+                    shader.uniform_block("gloss", blocks[-1])  # kept alive until the layout is drawn
+                    slot_batch.draw(shader)
+                set_problem(item.name, item.note or None)
+                drawn += 1
+                continue
             if texels:
                 shader.uniform_sampler("atlas", item.texture())
                 shader.uniform_float("resolution", float(item.resolution))

@@ -232,3 +232,26 @@ def prt_attributes(path):
     bpy.ops.wm.open_mainfile(filepath=str(path))
     return {o.name: {a.name: np.array([d.color[:] for d in a.data]) for a in o.data.attributes
                      if a.name.startswith("_prt_")} for o in bpy.data.objects if o.type == "MESH"}
+
+
+def two_material_islands(materials):
+    """One mesh of two separate 8×8 grids side by side (no shared vertices), the left one with
+    material slot 0, the right one slot 1; ``materials`` = two (roughness, metallic, base colour).
+    Returns the object and each vertex's slot."""
+    bpy.ops.mesh.primitive_grid_add(x_subdivisions=8, y_subdivisions=8, size=1.4, location=(-0.75, 0, 0))
+    left = bpy.context.active_object
+    bpy.ops.mesh.primitive_grid_add(x_subdivisions=8, y_subdivisions=8, size=1.4, location=(0.75, 0, 0))
+    right = bpy.context.active_object
+    for obj, (rough, metal, base) in zip((left, right), materials):
+        mat = new_material(f"Paint {rough}")
+        p = mat.node_tree.nodes["Principled BSDF"]
+        p.inputs["Roughness"].default_value, p.inputs["Metallic"].default_value = rough, metal
+        p.inputs["Base Color"].default_value = (*base, 1.0)
+        obj.data.materials.append(mat)
+    select_only(left, right)
+    bpy.ops.object.join()  # the active (left) object keeps its transform; slots 0 (left), 1 (right)
+    obj = bpy.context.active_object
+    slot = np.zeros(len(obj.data.vertices), np.int64)
+    for poly in obj.data.polygons:
+        slot[list(poly.vertices)] = poly.material_index
+    return obj, slot

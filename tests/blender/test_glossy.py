@@ -42,8 +42,8 @@ def test_glossy_bake_writes_matrices_the_core_reproduces(scene, core):
     V = len(monkey.data.vertices)
     assert M.shape == (V, 9, 9) and T.shape == (V, 9) and M.dtype == np.float32
     assert meta["mode"] == "GLOSSY" and meta["matrix_attributes"] == [f"_prt_m{i}" for i in range(12)]
-    assert meta["roughness"] == pytest.approx(0.7) and meta["diffuse_weight"] == pytest.approx(0.0)
-    np.testing.assert_allclose(meta["specular"], [0.8, 0.2, 0.1], rtol=1e-6)
+    assert meta["roughness"] == [pytest.approx(0.7)] and meta["diffuse_weight"] == [pytest.approx(0.0)]
+    np.testing.assert_allclose(meta["specular"], [[0.8, 0.2, 0.1]], rtol=1e-6)
     np.testing.assert_array_equal(M, M.transpose(0, 2, 1))
     verts, tris, _ = world_triangles([monkey])
     pv, pt, _ = world_triangles([plane])

@@ -341,9 +341,9 @@ def _glossy_scene(scene, mods, hdri):
         n = np.empty(len(o.data.vertices) * 3, np.float32)
         o.data.vertex_normals.foreach_get("vector", n)  # placed without rotation: world normals
         rows.append(np.hstack([(M.astype(np.float64) @ light).reshape(-1, 27), n.reshape(-1, 3),
-                               meta["diffuse_weight"] * np.asarray(albedo) * (T @ light),
-                               np.tile(meta["specular"], (M.shape[0], 1)),
-                               np.full((M.shape[0], 1), meta["roughness"])]))
+                               meta["diffuse_weight"][0] * np.asarray(albedo) * (T @ light),
+                               np.tile(meta["specular"][0], (M.shape[0], 1)),
+                               np.full((M.shape[0], 1), meta["roughness"][0])]))
     return verts, tris, np.vstack(rows)
 
 
@@ -379,3 +379,39 @@ def test_glossy_render_matches_cpu_from_two_cameras(scene, mods, bundled_hdri, t
         # Eevee: half-float output (2⁻¹¹ relative) and interpolated attributes, measured 1.0e-3;
         # Cycles: float32 through ~100 Math nodes, measured 2.8e-5
         assert err.max() < (1.5e-3 if engine != "CYCLES" else 1e-4), err.max()
+
+
+def test_eevee_glossy_render_gives_each_material_its_own_lobe(scene, mods, bundled_hdri, tmp_path):
+    """Two materials on one mesh (two islands): the PRT copies of each slot carry that material's
+    lobe and weights, so the Eevee render equals the CPU with each material's roughness."""
+    from bpy_scenes import two_material_islands
+
+    image_world(scene, bundled_hdri("sunset"))
+    scene.prt.degree = 2
+    bpy.ops.prt.project_world()
+    islands, slot = two_material_islands([(0.7, 1.0, (0.9, 0.6, 0.3)), (1.0, 0.3, (0.2, 0.5, 0.9))])
+    add_mesh("uv_sphere", segments=24, ring_count=12, radius=0.5, location=(0.2, 0.1, 0.9)).hide_render = True
+    select_only(islands)
+    bpy.ops.prt.bake(mode="GLOSSY", degree=2, samples=64)
+    assert bpy.ops.prt.assign_shading() == {"FINISHED"}
+    light = mods.light.current_light(scene, 9)
+    M, meta = mods.ops.read_transport(islands)
+    T, _ = mods.ops.read_transport(islands, part="diffuse")
+    n = np.empty(len(islands.data.vertices) * 3, np.float32)
+    islands.data.vertex_normals.foreach_get("vector", n)
+    base = np.array([[0.9, 0.6, 0.3], [0.2, 0.5, 0.9]])
+    values = np.hstack([(M.astype(np.float64) @ light).reshape(-1, 27), n.reshape(-1, 3).astype(np.float64),
+                        np.asarray(meta["diffuse_weight"])[slot, None] * base[slot] * (T @ light),
+                        np.asarray(meta["specular"])[slot], np.asarray(meta["roughness"])[slot, None]])
+    verts, tris, _ = world_triangles([islands])
+    cam = _camera(scene, 1.7, 64, (0.0, 0.0, 10.0), target=(0.0, 0.0, 0.0))
+    scene.render.engine = "BLENDER_EEVEE" if bpy.app.version >= (5, 0, 0) else "BLENDER_EEVEE_NEXT"
+    scene.eevee.taa_render_samples = 1
+    scene.render.filter_size = 0.0
+    px = _render(scene, tmp_path / "islands.exr")
+    interp, inner, back = _ortho_reference(verts, tris, values, cam, 1.7, 64)
+    ref = _glossy_reference(interp[inner], back, mods, exposure=1.0)
+    err = np.abs(px[..., :3][inner] - ref) / np.abs(ref).max()
+    print(f"Eevee two materials: {inner.sum()} pixels, max relative error {err.max():.2e}")
+    assert set(np.unique(interp[inner][:, 36].round(6))) == {0.7, 1.0}
+    assert err.max() < 1.5e-3  # half-float output, as above

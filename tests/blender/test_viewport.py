@@ -116,7 +116,7 @@ def test_offscreen_glossy_draw_matches_the_cpu_per_pixel(scene, gpu_mod, mods, b
     bpy.ops.prt.bake(mode="GLOSSY", degree=2, samples=64)
     scene.prt.exposure = 0.5
     n, px = _draw(gpu_mod, mods, scene, [sphere, plane], s=1.6, eye=eye)
-    assert n == 2
+    assert n == 2, mods.viewport.problems()
     verts, tris, _ = world_triangles([sphere, plane])
     light = mods.light.current_light(scene, 9)
     glossy = mods.ops.read_transport
@@ -125,9 +125,9 @@ def test_offscreen_glossy_draw_matches_the_cpu_per_pixel(scene, gpu_mod, mods, b
         M, meta = glossy(o)
         T, _ = glossy(o, part="diffuse")
         incident.append((M.astype(np.float64) @ light).reshape(-1, 27))
-        diffuse.append(meta["diffuse_weight"] * 0.8 * (T @ light))  # the plane: no material, grey 0.8
-        spec.append(np.tile(meta["specular"], (M.shape[0], 1)))
-        lobe.append(np.full((M.shape[0], 1), meta["roughness"]))  # the plane's is clamped (0.5 at degree 2)
+        diffuse.append(meta["diffuse_weight"][0] * 0.8 * (T @ light))  # the plane: no material, grey 0.8
+        spec.append(np.tile(meta["specular"][0], (M.shape[0], 1)))
+        lobe.append(np.full((M.shape[0], 1), meta["roughness"][0]))  # the plane's is clamped (0.5 at degree 2)
     values = np.hstack([np.vstack(incident), _world_normals([sphere, plane]), verts, np.vstack(diffuse),
                         np.vstack(spec), np.vstack(lobe)])
     ref_values, inner = top_view_reference(verts, tris, values, 1.6, 96, 96)
@@ -142,6 +142,42 @@ def test_offscreen_glossy_draw_matches_the_cpu_per_pixel(scene, gpu_mod, mods, b
     assert inner.sum() > 2000 and ref.max() > 0.05
     # float32 GPU arithmetic (Y at r, 27-term sums) vs float64; the rasteriser's barycentrics
     assert err.max() <= 2e-5 * ref.max(), err.max()  # measured 8.2e-6 of the brightest pixel
+
+
+def test_offscreen_glossy_draw_gives_each_material_its_own_lobe(scene, gpu_mod, mods, bundled_hdri):
+    """A multi-material mesh (two islands: a sharp-ish metal and a rough painted one) under a
+    sphere: each material's triangles are drawn with its own lobe, glossy and diffuse weights —
+    each pixel equals the CPU with that material's roughness."""
+    from bpy_scenes import two_material_islands
+
+    image_world(scene, bundled_hdri("sunset"))
+    scene.prt.degree = 2
+    bpy.ops.prt.project_world()
+    islands, slot = two_material_islands([(0.7, 1.0, (0.9, 0.6, 0.3)), (1.0, 0.3, (0.2, 0.5, 0.9))])
+    add_mesh("uv_sphere", segments=24, ring_count=12, radius=0.5, location=(0.2, 0.1, 0.9))
+    select_only(islands)
+    bpy.ops.prt.bake(mode="GLOSSY", degree=2, samples=64)
+    n, px = _draw(gpu_mod, mods, scene, [islands], s=1.6, eye=(1.5, -2.0, 3.0, 1.0))
+    assert n == 1, mods.viewport.problems()
+    verts, tris, _ = world_triangles([islands])
+    light = mods.light.current_light(scene, 9)
+    M, meta = mods.ops.read_transport(islands)
+    T, _ = mods.ops.read_transport(islands, part="diffuse")
+    base = np.array([[0.9, 0.6, 0.3], [0.2, 0.5, 0.9]])
+    assert meta["roughness"] == [pytest.approx(0.7), pytest.approx(1.0)]
+    diffuse = np.asarray(meta["diffuse_weight"])[slot, None] * base[slot] * (T @ light)
+    values = np.hstack([(M.astype(np.float64) @ light).reshape(-1, 27), _world_normals([islands]), verts, diffuse,
+                        np.asarray(meta["specular"])[slot], np.asarray(meta["roughness"])[slot, None]])
+    ref_values, inner = top_view_reference(verts, tris, values, 1.6, 96, 96)
+    flat = ref_values[inner]
+    normal = flat[:, 27:30] / np.linalg.norm(flat[:, 27:30], axis=1, keepdims=True)
+    view = np.array([1.5, -2.0, 3.0]) - flat[:, 30:33]
+    glossy_part = mods.shading.glossy_radiance(flat[:, :27].reshape(-1, 9, 3), normal, view, flat[:, 39].round(6))
+    ref = flat[:, 33:36] + flat[:, 36:39] * glossy_part
+    err = np.abs(px[..., :3][inner] - ref)
+    print(f"two materials: {inner.sum()} pixels, max |gpu - cpu| {err.max():.2e} of max {ref.max():.3f}")
+    assert set(np.unique(flat[:, 39].round(6))) == {0.7, 1.0}  # both materials are in view
+    assert err.max() <= 2e-5 * ref.max(), err.max()
 
 
 def test_layout_beyond_vertex_inputs_is_refused_not_drawn(mods):

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import bpy
 import numpy as np
+from bpy_scenes import new_material, new_world, smooth_suzanne
 from mathutils import Vector
 
 ROUGHNESS = 0.65  # sharper than degree 3 carries (0.60) would be clamped: a fair match
@@ -39,9 +40,7 @@ def _band_limited_world(scene, envmap, sh, out):
     coeffs = sh.apply_window(envmap.project_equirect(pixels, DEGREE), "nonneg")
     path = out / "courtyard_L3.exr"
     envmap.save_image(path, envmap.render_equirect(coeffs, 256, 512).astype(np.float32))
-    world = bpy.data.worlds.new("Band-limited courtyard")
-    if bpy.app.version < (5, 0, 0):
-        world.use_nodes = True
+    world = new_world("Band-limited courtyard")
     tex = world.node_tree.nodes.new("ShaderNodeTexEnvironment")
     tex.image = bpy.data.images.load(str(path))
     world.node_tree.links.new(tex.outputs["Color"], world.node_tree.nodes["Background"].inputs["Color"])
@@ -53,15 +52,9 @@ def _objects():
     bpy.ops.mesh.primitive_grid_add(x_subdivisions=20, y_subdivisions=20, size=6)
     floor = bpy.context.active_object
     floor.visible_camera = False  # it shadows, it is not compared
-    bpy.ops.mesh.primitive_monkey_add(location=(0, 0, 1.0), rotation=(-0.35, 0, 0))
-    monkey = bpy.context.active_object
-    mod = monkey.modifiers.new("Subdivision", "SUBSURF")
-    mod.levels = 2
-    bpy.ops.object.modifier_apply(modifier=mod.name)
-    bpy.ops.object.shade_smooth()
-    mat = bpy.data.materials.new("Glossy white")
-    if bpy.app.version < (5, 0, 0):
-        mat.use_nodes = True
+    monkey = smooth_suzanne(2, location=(0, 0, 1.0))
+    monkey.rotation_euler = (-0.35, 0, 0)
+    mat = new_material("Glossy white")
     nt = mat.node_tree
     glossy = nt.nodes.new("ShaderNodeBsdfAnisotropic")
     glossy.inputs["Roughness"].default_value = ROUGHNESS

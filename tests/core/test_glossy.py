@@ -61,7 +61,7 @@ def test_sharper_lobes_need_higher_degrees_and_are_clamped_with_a_message():
 def test_identity_transfer_gives_the_lobe_convolved_environment_exactly():
     """M = I (a point seeing the whole sphere): the glossy radiance is the band-limited environment
     integrated against the lobe around r — here by direct quadrature in the lobe's own polar
-    frame (4,000 Gauss nodes in θ × exact φ), not by Funk–Hecke — over the lobe's horizon share
+    frame (800 Gauss nodes in θ × exact φ), not by Funk–Hecke — over the lobe's horizon share
     E(n·v): equal to 1e-6."""
     L, rough = 4, 0.7
     light = project(sky, L)
@@ -70,7 +70,7 @@ def test_identity_transfer_gives_the_lobe_convolved_environment_exactly():
     v = np.where(np.einsum("vi,vi->v", n, v)[:, None] > 0, v, -v)
     out = shading.shade_glossy(np.broadcast_to(np.eye(25), (6, 25, 25)), light, n, v, rough)
     r = shading.reflect(n, v)
-    x, w = np.polynomial.legendre.leggauss(4000)
+    x, w = np.polynomial.legendre.leggauss(800)
     theta, wt = 0.25 * np.pi * (x + 1), 0.25 * np.pi * w  # the lobe is 0 beyond θ = π/2
     phi = (np.arange(2 * L + 1) + 0.5) * 2 * np.pi / (2 * L + 1)
     g = lobes.profile(np.cos(theta), rough) * np.sin(theta) * wt * (2 * np.pi / phi.size)

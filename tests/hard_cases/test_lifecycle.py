@@ -258,3 +258,52 @@ def test_h63_duplicates_get_their_own_bake_and_are_stale_where_they_moved(scene,
     meta = m.attributes.read_meta(copy.data)
     assert "moved, rotated or scaled" in m.panels.stale(copy, meta, bpy.context)
     assert m.panels.stale(monkey, m.attributes.read_meta(monkey.data), bpy.context) == []
+
+
+def test_h67_a_glossy_bake_through_mirroring_save_reopen_reload_and_clear(scene, m, addon, tmp_path):
+    """H67: a mirrored glossy Suzanne (scale −1) bakes the matrices of the geometry with the scale
+    applied (≤ 1e-5, same rays); shown in renders, it keeps its bake through save and reopen and
+    an add-on disable/enable — a turned environment still rewrites its display stream (M·L and
+    T·L as the light handler computes them) — and Clear removes every attribute of ours
+    (transport, matrices, display stream) and gives its material back."""
+    uniform_world(scene)
+    monkey = add_mesh("monkey", location=(0.3, -0.2, 1.0))
+    bpy.ops.object.shade_smooth()
+    paint = new_material("Lacquer")
+    paint.node_tree.nodes["Principled BSDF"].inputs["Roughness"].default_value = 0.7
+    monkey.data.materials.append(paint)
+    add_mesh("grid", size=6)
+    monkey.scale = (-1.0, 1.0, 1.0)
+    bake(monkey, mode="GLOSSY", seed=3, samples=128)
+    mirrored, _ = m.read(monkey)
+    bpy.ops.object.transform_apply(location=False, rotation=False, scale=True)
+    bake(monkey, mode="GLOSSY", seed=3, samples=128)
+    applied, meta = m.read(monkey)
+    np.testing.assert_allclose(mirrored, applied, atol=1e-5)
+    bpy.ops.prt.project_world()
+    select_only(monkey)
+    assert bpy.ops.prt.assign_shading() == {"FINISHED"}
+    path = tmp_path / "glossy.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    bpy.ops.wm.open_mainfile(filepath=str(path))
+    addon_utils.disable(addon.module_name, default_set=True)
+    addon_utils.enable(addon.module_name, default_set=True)
+    scene, monkey = bpy.context.scene, bpy.data.objects["Suzanne"]
+    np.testing.assert_array_equal(m.read(monkey)[0], applied)
+    env = scene.prt.environments[0]
+    c = env.get_coeffs()
+    c[1:4] = [[0.3, 0.2, 0.1], [0.5, 0.4, 0.3], [0.9, 0.6, 0.2]]  # a sky with a direction to turn
+    env.set_coeffs(c)
+    scene.prt.env_rotation = (0.0, 0.0, 1.2)
+    glossy_light = addon.sub("operators.glossy_light")
+    M, T = glossy_light._cache[(monkey.data.as_pointer(), meta["bake_id"])]
+    want = glossy_light.stream(M, T, m.light.current_light(scene))
+    names = [a.name for a in monkey.data.attributes if a.name.startswith("_prt_l")]
+    got = np.empty((len(names), len(monkey.data.vertices) * 4), np.float32)
+    for i, name in enumerate(sorted(names, key=lambda n: int(n[6:]))):
+        monkey.data.attributes[name].data.foreach_get("color", got[i])
+    stream = got.reshape(len(names), -1, 4).transpose(1, 0, 2).reshape(len(monkey.data.vertices), -1)
+    np.testing.assert_allclose(stream[:, :want.shape[1]], want, rtol=1e-6, atol=1e-7)
+    select_only(monkey)
+    assert bpy.ops.prt.clear_bake() == {"FINISHED"}
+    assert ours(monkey) == [] and monkey.material_slots[0].material.name == "Lacquer"

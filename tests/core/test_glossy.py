@@ -132,7 +132,7 @@ def test_rotating_the_environment_equals_rotating_its_coefficients():
     by_coeffs = rotation.rotate_coeffs(project(sky, 3), R)
     a = shading.shade_glossy(M, rotated, n, views, 0.7)
     b = shading.shade_glossy(M, by_coeffs, n, views, 0.7)
-    np.testing.assert_allclose(a, b, rtol=1e-4, atol=1e-6)  # the projection quadrature's round-off
+    np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)  # float64 precision: measured 6e-14
 
 
 def test_open_vertices_get_the_hemisphere_matrix_and_every_matrix_is_a_visibility_gram():

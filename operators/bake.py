@@ -18,7 +18,7 @@ import bpy
 from ..prt_addon import settings as bake_settings
 from ..prt_addon import sh
 from ..shaders import budgets
-from . import bake_job, display
+from . import bake_job, display, glossy_light
 from .light import current_light, light_degree_warning
 from .properties import add_settings, preferences, settings_of
 from .reporting import note_level
@@ -86,6 +86,8 @@ def finish(context, job, params, result) -> tuple:
     # noise measured under the light the bake will be seen in (None: a white sky)
     error = bake_job.measure_error(job, result, current_light(context.scene, sh.sh_count(result.degree)))
     bake_job.commit(job, result, params, error)
+    if result.mode == "GLOSSY":
+        glossy_light.mark_glossy(bpy.data.scenes)  # light changes now write its display stream
     reports: list = []
     for obj in job.receivers:
         display.rewire(obj, reports)  # PRT material copies follow the new layout

@@ -16,7 +16,7 @@ import numpy as np
 
 from ..prt_addon import glossy, packing, sh
 from ..shaders import budgets, glossy_nodes
-from .attributes import AttributeConflict, check_writable, meta_problem, read_meta, read_transport
+from .attributes import META_KEY, AttributeConflict, check_writable, meta_problem, read_meta, read_transport
 from .originals import is_prt_copy
 
 _cache: dict = {}  # (mesh pointer, bake id) → (M (N, K, K) shown degree, T (N, K)) float32
@@ -42,9 +42,26 @@ def stream(M, T, light) -> np.ndarray:
     return np.hstack([glossy.apply(M, L).reshape(M.shape[0], 3 * K), T @ L])
 
 
+FLAG = "prt_glossy_bakes"  # scene ID property: the file may hold glossy bakes (saved, undone with the data)
+
+
+def mark_glossy(scenes) -> None:
+    """A glossy bake was written: every scene's light changes look for glossy objects again."""
+    for scene in scenes:
+        if scene.library is None:
+            scene[FLAG] = True
+
+
+def _is_glossy(mesh) -> bool:
+    meta = mesh.get(META_KEY)  # the raw property: no schema parse for the (many) other bakes
+    return meta is not None and meta.get("mode") == "GLOSSY"
+
+
 def write(obj, light) -> bool:
     """Write ``obj``'s display stream under ``light``; False when it has no current glossy bake."""
     mesh = obj.data
+    if not _is_glossy(mesh):
+        return False
     meta = read_meta(mesh)
     if meta is None or meta.mode != "GLOSSY" or meta_problem(mesh) or len(mesh.vertices) == 0:
         return False
@@ -67,9 +84,18 @@ def write(obj, light) -> bool:
 
 
 def update(scene, light) -> int:
-    """Write the display stream of every glossy object of ``scene`` that shows PRT in renders."""
-    written = 0
+    """Write the display stream of every glossy object of ``scene`` that shows PRT in renders.
+    A scene without the :data:`FLAG` costs one property lookup (light changes stay flat in the
+    object count); a flagged scene found holding no glossy bake any more loses the flag."""
+    if not scene.get(FLAG):
+        return 0
+    written, glossy_meshes = 0, 0
     for obj in scene.objects:
-        if obj.type == "MESH" and obj.data.library is None and any(is_prt_copy(s.material) for s in obj.material_slots):
+        if obj.type != "MESH" or not _is_glossy(obj.data):
+            continue
+        glossy_meshes += 1
+        if obj.data.library is None and any(is_prt_copy(s.material) for s in obj.material_slots):
             written += write(obj, light)
+    if not glossy_meshes and scene.library is None:
+        scene[FLAG] = False
     return written

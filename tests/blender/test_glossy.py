@@ -72,3 +72,25 @@ def test_a_sharp_material_is_clamped_and_the_plan_says_so(scene, core):
     assert bpy.ops.prt.bake(mode="GLOSSY", degree=2, samples=64) == {"FINISHED"}
     _, meta = core.ops.read_transport(sphere)
     assert "roughness 0.20 needs degree" in meta["plan"] and "shown at degree 2" in meta["plan"]
+
+
+def test_light_changes_look_for_glossy_objects_only_where_a_glossy_bake_was_made(scene, core, addon):
+    """A scene of diffuse bakes never walks its objects on a light change (the flag is unset);
+    a glossy bake sets it in every scene; once Clear removed the last glossy bake, the next
+    light change finds none and unsets it."""
+    gl = addon.sub("operators.glossy_light")
+    uniform_world(scene)
+    bpy.ops.prt.project_world()
+    cube = add_mesh("cube")
+    select_only(cube)
+    bpy.ops.prt.bake(mode="SHADOWED", samples=16)
+    assert not scene.get(gl.FLAG)
+    sphere = add_mesh("uv_sphere", segments=16, ring_count=8, location=(3, 0, 0))
+    select_only(sphere)
+    bpy.ops.prt.bake(mode="GLOSSY", degree=2, samples=16)
+    bpy.ops.prt.assign_shading()
+    assert scene.get(gl.FLAG)
+    assert gl.update(scene, addon.sub("operators.light").current_light(scene)) == 1
+    bpy.ops.prt.clear_bake()
+    scene.prt.env_rotation = (0.0, 0.0, 0.5)  # a light change: nothing glossy is left
+    assert not scene.get(gl.FLAG)

@@ -6,8 +6,8 @@ that shows PRT in renders, :func:`update` writes the stream the "PRT Glossy" gro
 at the shown degree, as ``_prt_l0 …`` colour attributes in the bake's domain. It runs from
 :func:`.light.apply_light` — a light edit, an environment switch, every frame change (animated
 rotation renders right) — and when PRT shading is assigned. The matrices are read from the
-mesh once per bake and kept (:data:`_cache`); a light change costs one batched product and the
-attribute writes.
+mesh once per bake and kept (:data:`_cache`; the viewport draws from the same, :func:`arrays`);
+a light change costs one batched product and the attribute writes.
 """
 
 from __future__ import annotations
@@ -22,7 +22,8 @@ from .originals import is_prt_copy
 _cache: dict = {}  # (mesh pointer, bake id) → (M (N, K, K) shown degree, T (N, K)) float32
 
 
-def _arrays(obj, meta):
+def arrays(obj, meta):
+    """``(M, T)`` of a glossy bake at the shown degree, per stored row: read once per bake and kept."""
     key = (obj.data.as_pointer(), meta.bake_id)
     if key not in _cache:
         K = sh.sh_count(budgets.glossy_display_degree(meta.degree))
@@ -65,7 +66,7 @@ def write(obj, light) -> bool:
     meta = read_meta(mesh)
     if meta is None or meta.mode != "GLOSSY" or meta_problem(mesh) or len(mesh.vertices) == 0:
         return False
-    M, T = _arrays(obj, meta)
+    M, T = arrays(obj, meta)
     names = glossy_nodes.attribute_names(M.shape[1])
     try:
         check_writable(mesh, names)

@@ -18,9 +18,10 @@ import bpy
 import numpy as np
 from bpy.app.handlers import persistent
 
-from ..prt_addon import glossy, lobes, packing, sh
+from ..prt_addon import lobes, packing, sh
 from ..shaders import budgets, viewport
 from . import albedo as albedo_mod
+from . import glossy_light
 from .attributes import META_KEY, meta_problem, read_meta, renew_copied_bake_ids
 from .redraw import tag_redraw  # noqa: F401  (part of this module's interface)
 from .scene_data import read_local
@@ -73,8 +74,9 @@ def _builder(obj_eval, names, rgb, domain):
 
 def _rows(obj_eval, names, rgb, domain, slot_weight=None) -> tuple:
     """``(positions, groups, albedo, indices or None, normals, material slot of each drawn
-    triangle)`` of an object's drawn vertices; ``slot_weight`` (per material slot) scales the
-    albedo of each slot's corners (a glossy bake's diffuse weight) before vertices are shared."""
+    triangle, the stored row of each drawn vertex or None when they are the same)`` of an object's
+    drawn vertices; ``slot_weight`` (per material slot) scales the albedo of each slot's corners
+    (a glossy bake's diffuse weight) before vertices are shared."""
     original = obj_eval.original
     sources = [] if rgb else albedo_mod.sources_for(original)
     arrays = read_local(obj_eval.data, with_uv=any(s.kind == "image" for s in sources),
@@ -93,14 +95,14 @@ def _rows(obj_eval, names, rgb, domain, slot_weight=None) -> tuple:
     if domain == "CORNER":
         flat = arrays.tri_loops.ravel()
         return (arrays.verts[tris.ravel()], np.ascontiguousarray(groups[:, flat]), corner.reshape(-1, 3), None,
-                arrays.corner_normals[flat].astype(np.float32), slots)
+                arrays.corner_normals[flat].astype(np.float32), slots, flat)
     per_vertex = np.zeros((V, 3), np.float32)
     per_vertex[tris.ravel()] = corner.reshape(-1, 3)
     if np.array_equal(per_vertex[tris], corner):  # one albedo per vertex: share vertices
-        return arrays.verts, groups, per_vertex, tris.astype(np.int32), normals, slots
+        return arrays.verts, groups, per_vertex, tris.astype(np.int32), normals, slots, None
     flat = tris.ravel()
     return (arrays.verts[flat], np.ascontiguousarray(groups[:, flat]), corner.reshape(-1, 3), None, normals[flat],
-            slots)
+            slots, flat)
 
 
 def _texel_builder(obj_eval, uv_map, rgb):
@@ -178,40 +180,35 @@ def _describe(obj_eval, scene):
 
 
 def _describe_glossy(obj_eval, scene, meta):
-    """:func:`_describe` of a glossy bake: the diffuse transport's attributes at the shown degree,
-    then every matrix attribute; its lobe and weights ride in ``names`` (see :func:`draw_item`)."""
+    """:func:`_describe` of a glossy bake; its lobes, weights and metadata ride in ``names`` (see
+    :func:`draw_item`): its matrices are read once, by :mod:`.glossy_light`, for the renders and here."""
     original = obj_eval.original
     degree = budgets.glossy_display_degree(meta.degree)
-    K = sh.sh_count(degree)
-    names = meta.attributes[:packing.attribute_count(K, False)] + list(meta.matrix_attributes)
-    look = (tuple(meta.roughness), tuple(map(tuple, meta.specular)), tuple(meta.diffuse_weight), meta.K)
+    look = (tuple(meta.roughness), tuple(map(tuple, meta.specular)), tuple(meta.diffuse_weight), meta)
     notes = [f"shown at degree {degree} of {meta.degree} (glossy display limit)" if degree < meta.degree else ""]
     notes += list(dict.fromkeys(w for r in meta.roughness if (w := lobes.clamp(r, degree)[1])))
     key = (meta.bake_id, degree, meta.domain, len(obj_eval.data.vertices), len(obj_eval.data.polygons),
-           _material_key(original), look)
-    return degree, False, (names, look), meta.domain, "; ".join(n for n in notes if n), key, _deforms(original, scene)
+           _material_key(original), look[:3])
+    return degree, False, ([], look), meta.domain, "; ".join(n for n in notes if n), key, _deforms(original, scene)
 
 
-def _glossy_builder(obj_eval, names, domain, look, K: int, light, base_key):
-    """A glossy item's builder under ``light``: the incident radiance ``M·L`` per drawn vertex (the
-    matrices cut to the shown degree) and the diffuse radiance ``diffuse weight · albedo · T·L``.
-    What does not depend on the light — the arrays, T and M — is read once per ``base_key`` and
-    kept (:data:`_glossy_rows`), so a light change costs one product and the upload."""
+def _glossy_builder(obj_eval, domain, look, K: int, light, base_key):
+    """A glossy item's builder under ``light``: per drawn vertex the incident radiance ``M·L`` and the
+    diffuse radiance ``diffuse weight · albedo · T·L`` — the display stream the renders get
+    (:func:`.glossy_light.stream`, on the matrices it keeps), taken to the drawn vertices. The drawn
+    arrays do not depend on the light: read once per ``base_key`` (:data:`_glossy_rows`)."""
     identity = obj_eval.original.as_pointer()
 
     def build():
         cached = _glossy_rows.get(identity)
         if cached is None or cached[0] != base_key:
-            positions, groups, albedo, indices, normals, slots = _rows(obj_eval, names, False, domain, look[2])
-            n_diffuse = packing.attribute_count(K, False)
-            T = packing.unpack(groups[:n_diffuse], K, False)
-            packed = packing.unpack(groups[n_diffuse:], glossy.pair_count(look[3]), False)
-            M = np.ascontiguousarray(glossy.unpack_symmetric(packed, look[3])[:, :K, :K])
-            cached = _glossy_rows[identity] = (base_key, (positions, T, M, albedo, indices, normals, slots))
-        positions, T, M, weighted_albedo, indices, normals, slots = cached[1]
-        L = np.asarray(light, np.float32)
-        diffuse = (weighted_albedo * (T @ L)).astype(np.float32)
-        return positions, packing.pack(glossy.apply(M, L)), diffuse, indices, normals, slots
+            cached = _glossy_rows[identity] = (base_key, _rows(obj_eval, [], False, domain, look[2]))
+        positions, _, weighted_albedo, indices, normals, slots, stored = cached[1]
+        values = glossy_light.stream(*glossy_light.arrays(obj_eval.original, look[3]), light)
+        values = values if stored is None else values[stored]
+        incident = values[:, :3 * K].reshape(-1, K, 3)
+        diffuse = (weighted_albedo * values[:, 3 * K:]).astype(np.float32)
+        return positions, packing.pack(incident), diffuse, indices, normals, slots
     return build
 
 
@@ -241,7 +238,7 @@ def draw_item(obj_eval, scene, light=None):
         names, look = names
         fitted = np.zeros((sh.sh_count(degree), 3), np.float32)
         fitted[:min(len(light), fitted.shape[0])] = np.asarray(light)[:fitted.shape[0]]
-        build = _glossy_builder(obj_eval, names, domain, look, sh.sh_count(degree), fitted, key)
+        build = _glossy_builder(obj_eval, domain, look, sh.sh_count(degree), fitted, key)
         gloss = viewport.GlossyLook(np.array([lobes.band_factors(r, degree) for r in look[0]]), np.array(look[1]),
                                     np.array([lobes.horizon_fit(lobes.clamp(r, degree)[0]) for r in look[0]]))
         return viewport.DrawItem(identity, original.name, key + (fitted.tobytes(),), obj_eval.matrix_world, degree,

@@ -63,8 +63,8 @@ def relight_blender():
     from bpy_scenes import image_world, new_material, select_only
 
     name, _ = devext.enable_checkout(Path(os.environ["BLENDER_USER_RESOURCES"]).parent, "prt_bench")
-    overlay = devext.submodule(name, "operators.overlay")
-    light_mod = devext.submodule(name, "operators.light")
+    overlay = devext.submodule(name, "operators.show.viewport_draw")
+    light_mod = devext.submodule(name, "operators.show.light_state")
     try:
         gpu.init()
         can_draw = True

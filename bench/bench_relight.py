@@ -119,8 +119,8 @@ def main():
     name, _ = devext.enable_checkout(user, "prt_bench", root=Path(args.root) if args.root else ROOT)
 
     class Mods:
-        light = devext.submodule(name, "operators.light")
-        overlay = devext.submodule(name, "operators.overlay")
+        light = devext.submodule(name, "operators.show.light_state")
+        overlay = devext.submodule(name, "operators.show.viewport_draw")
     rows = {n: measure(bpy, gpu, Mods, n, args.repeats) for n in args.counts}
     cols = list(next(iter(rows.values())))
     print(f"{'objects':>8} " + " ".join(f"{c:>22}" for c in cols) + "   (ms, median)")

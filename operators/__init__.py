@@ -1,10 +1,12 @@
 """Blender glue: read scene data into arrays, call the core, write results. Thin."""
 
-from . import bake, clear, cli, display, interop, light, lightmap_uv, overlay, project, properties, texel_export
-from .attributes import read_transport  # noqa: F401  (public: decode a bake back to arrays)
-from .texel_target import read_texel_transport  # noqa: F401  (public: decode a texel bake)
+from . import bake, clear, cli, interop, lightmap_uv, project, properties, render_shading, texel_export
+from .show import light_state, viewport_draw
+from .store.texel_images import read_texel_transport  # noqa: F401  (public: decode a texel bake)
+from .store.vertex_attributes import read_transport  # noqa: F401  (public: decode a bake back to arrays)
 
-_modules = (properties, light, project, bake, clear, display, interop, texel_export, lightmap_uv, overlay, cli)
+_modules = (properties, light_state, project, bake, clear, render_shading, interop, texel_export, lightmap_uv,
+            viewport_draw, cli)
 
 
 def register():

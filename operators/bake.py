@@ -18,10 +18,11 @@ import bpy
 from ..prt_addon import settings as bake_settings
 from ..prt_addon import sh
 from ..shaders import budgets
-from . import bake_job, display, glossy_light
-from .light import current_light, light_degree_warning
+from .job import bake_job
 from .properties import add_settings, preferences, settings_of
 from .reporting import note_level
+from .show import glossy_streams, render_materials
+from .show.light_state import current_light, light_degree_warning
 
 REPORTED_OBJECTS = 10  # plan lines in the operator's report; the rest are summed up
 _RUNNING: dict = {}  # the modal bake in progress: fraction, phase, cancel (empty: none)
@@ -45,7 +46,7 @@ def bake_params(op) -> dict:
 def full_world_light(scene, degree: int = bake_settings.MAX_BAKE_DEGREE):
     """The World projected at the highest bake degree — to judge which bands matter (auto
     degree) — else the active environment's light. (What shading uses is ``current_light``.)"""
-    from .world import WorldError, world_light
+    from .scene.world_light import WorldError, world_light
 
     try:
         return world_light(scene, degree).coeffs
@@ -87,10 +88,10 @@ def finish(context, job, params, result) -> tuple:
     error = bake_job.measure_error(job, result, current_light(context.scene, sh.sh_count(result.degree)))
     bake_job.commit(job, result, params, error)
     if result.mode == "GLOSSY":
-        glossy_light.mark_glossy(bpy.data.scenes)  # light changes now write its display stream
+        glossy_streams.mark_glossy(bpy.data.scenes)  # light changes now write its display stream
     reports: list = []
     for obj in job.receivers:
-        display.rewire(obj, reports)  # PRT material copies follow the new layout
+        render_materials.rewire(obj, reports)  # PRT material copies follow the new layout
     return bake_job.result_warnings(job, result) + reports, bake_job.summary(job, result, error)
 
 
@@ -187,7 +188,7 @@ class PRT_OT_bake(bpy.types.Operator):
         return {"RUNNING_MODAL"}
 
     def _end(self, context):
-        from .redraw import tag_redraw
+        from .show.redraw import tag_redraw
 
         wm = context.window_manager
         wm.event_timer_remove(self._timer)
@@ -218,7 +219,7 @@ class PRT_OT_bake(bpy.types.Operator):
             self._end(context)
             self.report({"ERROR"}, str(exc) if isinstance(exc, ValueError) else f"PRT bake failed: {exc!r}")
             return {"CANCELLED"}
-        from .redraw import tag_redraw
+        from .show.redraw import tag_redraw
 
         tag_redraw()  # the panel's progress bar
         return {"RUNNING_MODAL"}

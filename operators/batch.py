@@ -203,8 +203,8 @@ def _drain(steps):
 
 def _stale_report(bpy, module, objects) -> None:
     """Warn about existing bakes in the file that no longer match their scene."""
-    attributes = importlib.import_module(f"{module}.operators.attributes")
-    freshness = importlib.import_module(f"{module}.operators.freshness")
+    attributes = importlib.import_module(f"{module}.operators.store.vertex_attributes")
+    freshness = importlib.import_module(f"{module}.operators.store.freshness")
     depsgraph = bpy.context.evaluated_depsgraph_get()
     by_name = {o.name_full: o for o in bpy.data.objects}
     for obj in objects:
@@ -225,7 +225,7 @@ def run(argv, user_dir: Path) -> int:
     _open(bpy, args)
     module = installed_module() or enable_this_checkout(user_dir)
     bake = importlib.import_module(f"{module}.operators.bake")
-    bake_job = importlib.import_module(f"{module}.operators.bake_job")
+    bake_job = importlib.import_module(f"{module}.operators.job.bake_job")
     settings = importlib.import_module(f"{module}.prt_addon.settings")
     shards = importlib.import_module(f"{module}.prt_addon.shards")
     merged = None

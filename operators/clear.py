@@ -3,10 +3,10 @@
 import bpy
 from bpy.props import BoolProperty
 
-from .attributes import has_ours, remove_ours
-from .display import has_prt_shading
-from .display import remove as restore_materials
-from .texel_target import has_texel_bake, remove_texel_bake
+from .show.render_materials import has_prt_shading
+from .show.render_materials import remove as restore_materials
+from .store.texel_images import has_texel_bake, remove_texel_bake
+from .store.vertex_attributes import has_ours, remove_ours
 
 
 def _holds_bake(obj) -> bool:

@@ -12,11 +12,11 @@ import numpy as np
 from bpy.props import BoolProperty, EnumProperty, StringProperty
 
 from ..prt_addon import envmap, games202, sh
-from .attributes import is_baked, read_transport
 from .compat import ensure_node_tree
-from .light import apply_light, current_light
 from .properties import store_environment
-from .scene_data import evaluated_mesh
+from .scene.geometry import evaluated_mesh
+from .show.light_state import apply_light, current_light
+from .store.vertex_attributes import is_baked, read_transport
 
 NORMALISATION_ITEMS = [
     ("games202", "GAMES202", "The assignment's normalisation: transport × π (it omits the 1/π of the irradiance), "
@@ -155,7 +155,7 @@ def _triangles(obj):
 def write_imported_bake(obj, T, kind: str, path: str) -> None:
     from ..prt_addon import packing
     from ..prt_addon.bake_meta import BakeMeta
-    from .attributes import write_transport
+    from .store.vertex_attributes import write_transport
 
     degree = sh.degree_of_count(T.shape[1])
     meta = BakeMeta(mode=kind, degree=degree, rgb=False, attributes=packing.attribute_names(T.shape[1], False),

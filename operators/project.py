@@ -7,9 +7,9 @@ import numpy as np
 from bpy.props import StringProperty
 
 from ..prt_addon import envmap, sh
-from .light import apply_light
 from .properties import store_environment
-from .world import WorldError, world_light
+from .scene.world_light import WorldError, world_light
+from .show.light_state import apply_light
 
 
 class PRT_OT_project_world(bpy.types.Operator):

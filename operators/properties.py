@@ -76,14 +76,14 @@ class PRT_PG_environment(bpy.types.PropertyGroup):
 
 
 def _light_changed(self, context):
-    from .light import apply_light
+    from .show.light_state import apply_light
 
     apply_light(self.id_data)  # the scene that owns this setting, not the active one
 
 
 def _display_changed(self, context):
-    from .overlay import sync_handler
-    from .redraw import tag_redraw
+    from .show.redraw import tag_redraw
+    from .show.viewport_draw import sync_handler
 
     sync_handler()
     tag_redraw()
@@ -141,7 +141,7 @@ class PRT_AP_preferences(bpy.types.AddonPreferences):
                                  description="Lighting detail of bakes in new scenes")
 
     def draw(self, context):
-        from .display import in_use
+        from .show.render_materials import in_use
 
         col = self.layout.column()
         col.prop(self, "worker_threads")

@@ -18,8 +18,8 @@ from bpy.props import StringProperty
 
 from ..prt_addon import texels
 from .interop import OpensFileBrowser
-from .texel_target import IMAGE_KEY, has_texel_bake
-from .texel_target import read_meta as read_texel_meta
+from .store.texel_images import IMAGE_KEY, has_texel_bake
+from .store.texel_images import read_meta as read_texel_meta
 
 
 def header(meta) -> dict:

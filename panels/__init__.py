@@ -2,14 +2,14 @@
 
 import bpy
 
-from ..operators.attributes import read_meta
 from ..operators.bake import running_bake
-from ..operators.display import in_use
-from ..operators.freshness import stale_reasons
 from ..operators.properties import settings_of
-from ..operators.scene_data import mesh_users, shared_mesh_message, topology_modifiers
-from ..operators.texel_target import read_meta as read_texel_meta
-from ..operators.texel_target import shown_meta, storage_text
+from ..operators.scene.geometry import mesh_users, shared_mesh_message, topology_modifiers
+from ..operators.show.render_materials import in_use
+from ..operators.store.freshness import stale_reasons
+from ..operators.store.texel_images import read_meta as read_texel_meta
+from ..operators.store.texel_images import shown_meta, storage_text
+from ..operators.store.vertex_attributes import read_meta
 from ..prt_addon.bake_meta import BakeMetaError
 from ..shaders import viewport
 from . import presets

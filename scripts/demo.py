@@ -57,7 +57,7 @@ def main(argv=None):
     out.mkdir(parents=True, exist_ok=True)
 
     name, _ = devext.enable_checkout(USER_DIR)
-    world = devext.submodule(name, "operators.world")
+    world = devext.submodule(name, "operators.scene.world_light")
     envmap = devext.submodule(name, "prt_addon.envmap")
 
     report = ["# PRT Bake demo", "", f"Blender {bpy.app.version_string}, World: bundled `{args.hdri}.exr`", ""]

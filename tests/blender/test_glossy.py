@@ -78,7 +78,7 @@ def test_light_changes_look_for_glossy_objects_only_where_a_glossy_bake_was_made
     """A scene of diffuse bakes never walks its objects on a light change (the flag is unset);
     a glossy bake sets it in every scene; once Clear removed the last glossy bake, the next
     light change finds none and unsets it."""
-    gl = addon.sub("operators.glossy_light")
+    gl = addon.sub("operators.show.glossy_streams")
     uniform_world(scene)
     bpy.ops.prt.project_world()
     cube = add_mesh("cube")
@@ -90,7 +90,7 @@ def test_light_changes_look_for_glossy_objects_only_where_a_glossy_bake_was_made
     bpy.ops.prt.bake(mode="GLOSSY", degree=2, samples=16)
     bpy.ops.prt.assign_shading()
     assert scene.get(gl.FLAG)
-    assert gl.update(scene, addon.sub("operators.light").current_light(scene)) == 1
+    assert gl.update(scene, addon.sub("operators.show.light_state").current_light(scene)) == 1
     bpy.ops.prt.clear_bake()
     scene.prt.env_rotation = (0.0, 0.0, 0.5)  # a light change: nothing glossy is left
     assert not scene.get(gl.FLAG)

@@ -16,7 +16,7 @@ def mods(addon):
         games202 = addon.sub("prt_addon.games202")
         shading = addon.sub("prt_addon.shading")
         ops = addon.sub("operators")
-        light = addon.sub("operators.light")
+        light = addon.sub("operators.show.light_state")
     return M
 
 

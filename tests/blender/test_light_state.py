@@ -11,10 +11,10 @@ from bpy_scenes import add_mesh, image_world, select_only, uniform_world
 @pytest.fixture
 def mods(addon):
     class M:
-        light = addon.sub("operators.light")
+        light = addon.sub("operators.show.light_state")
         nodes = addon.sub("shaders.nodes")
         rotation = addon.sub("prt_addon.rotation")
-        world = addon.sub("operators.world")
+        world = addon.sub("operators.scene.world_light")
     return M
 
 

@@ -14,7 +14,7 @@ def mods(addon):
         shading = addon.sub("prt_addon.shading")
         envmap = addon.sub("prt_addon.envmap")
         ops = addon.sub("operators")
-        light = addon.sub("operators.light")
+        light = addon.sub("operators.show.light_state")
         nodes = addon.sub("shaders.nodes")
         texels = addon.sub("prt_addon.texels")
         sh = addon.sub("prt_addon.sh")

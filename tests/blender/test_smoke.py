@@ -18,7 +18,7 @@ def test_install_bake_and_node_group(scene, addon):
     T, meta = addon.sub("operators").read_transport(plane)
     assert T.shape == (len(plane.data.vertices), 9, 3) and np.all(np.isfinite(T))
     shade = addon.sub("prt_addon.shading").shade
-    light = addon.sub("operators.light").current_light(scene, 9)
+    light = addon.sub("operators.show.light_state").current_light(scene, 9)
     s = shade(T, light)
     assert np.all(s >= 0) and s.mean() > 0.1
     assert bpy.ops.prt.assign_shading() == {"FINISHED"}

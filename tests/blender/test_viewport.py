@@ -23,11 +23,11 @@ def gpu_mod():
 def mods(addon):
     class M:
         viewport = addon.sub("shaders.viewport")
-        overlay = addon.sub("operators.overlay")
+        overlay = addon.sub("operators.show.viewport_draw")
         glsl = addon.sub("shaders.glsl")
         shading = addon.sub("prt_addon.shading")
         ops = addon.sub("operators")
-        light = addon.sub("operators.light")
+        light = addon.sub("operators.show.light_state")
         lobes = addon.sub("prt_addon.lobes")
         sh = addon.sub("prt_addon.sh")
     return M

@@ -9,7 +9,7 @@ import pytest
 
 @pytest.fixture
 def world_mod(addon):
-    return addon.sub("operators.world")
+    return addon.sub("operators.scene.world_light")
 
 
 @pytest.fixture

@@ -16,23 +16,30 @@ def addon_modules():
     """Module name (``operators.bake``) → parsed source, for every add-on module."""
     out = {}
     for package in PACKAGES:
-        for path in sorted((ROOT / package).glob("*.py")):
-            name = package if path.stem == "__init__" else f"{package}.{path.stem}"
+        for path in sorted((ROOT / package).rglob("*.py")):
+            parts = path.relative_to(ROOT).with_suffix("").parts
+            name = ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
             out[name] = ast.parse(path.read_text(), str(path))
     return out
 
 
+def is_package(name: str) -> bool:
+    return (ROOT / name.replace(".", "/") / "__init__.py").exists()
+
+
 def imports_of(name, tree):
     """Add-on modules that ``name`` imports (relative imports, at any depth, lazy ones included)."""
-    package = name if name in PACKAGES else name.rsplit(".", 1)[0]
+    package = (name if is_package(name) else name.rsplit(".", 1)[0]).split(".")
     found = set()
     for node in ast.walk(tree):
         if not isinstance(node, ast.ImportFrom) or node.level == 0:
             continue
-        base = package if node.level == 1 else ""  # level 2 (``..``) is the extension's root
-        target = ".".join(p for p in (base, node.module or "") if p)
-        if target in PACKAGES:  # ``from . import x`` / ``from ..shaders import x``: x is a module
-            found |= {f"{target}.{alias.name}" for alias in node.names}
+        base = package[:len(package) - (node.level - 1)]  # each extra dot climbs one package
+        target = ".".join(base + ([node.module] if node.module else []))
+        if target and is_package(target):  # ``from . import x`` / ``from ..shaders import x``: x may be a module
+            found |= {f"{target}.{alias.name}" for alias in node.names
+                      if (ROOT / target.replace(".", "/") / f"{alias.name}.py").exists()
+                      or is_package(f"{target}.{alias.name}")} or {target}
         else:
             found.add(target)
     return {m for m in found if m.split(".")[0] in PACKAGES and m != name}

@@ -137,7 +137,7 @@ def test_b10_user_attribute_with_our_name(baked_world_scene):
 def test_b11_cancel_mid_bake_writes_nothing(baked_world_scene, addon):
     """B11: cancelling (closing the bake generator, as ESC does) writes nothing."""
     scene, plane = baked_world_scene
-    bake_job = addon.sub("operators.bake_job")
+    bake_job = addon.sub("operators.job.bake_job")
     cfg = addon.sub("prt_addon.settings").check(dict(mode="SHADOWED", samples=4096))
     before = blend_state()
     job = bake_job.check_and_gather(bpy.context, [plane], cfg)
@@ -299,7 +299,7 @@ def test_b21_receiver_edited_during_a_modal_bake_writes_nothing(baked_world_scen
     """B21: a receiver edited while the bake runs (its vertex count changes between steps, as the
     live UI allows): the finish writes nothing and says which object changed."""
     scene, plane = baked_world_scene
-    bake, bake_job = addon.sub("operators.bake"), addon.sub("operators.bake_job")
+    bake, bake_job = addon.sub("operators.bake"), addon.sub("operators.job.bake_job")
     cfg = addon.sub("prt_addon.settings").check(dict(mode="SHADOWED", samples=64))
     job, params, _ = bake.prepare(bpy.context, [plane], cfg)
     steps = bake_job.job_steps(job, params)

@@ -118,13 +118,13 @@ def test_h51_flat_cube_in_the_viewport_matches_the_cpu(scene, addon, m):
     if bpy.app.version < (5, 2, 0) or not hasattr(gpu, "init"):
         pytest.skip("the gpu module cannot draw in background before Blender 5.2")
     gpu.init()
-    overlay = addon.sub("operators.overlay")
+    overlay = addon.sub("operators.show.viewport_draw")
     world = uniform_world(scene)
     world.node_tree.nodes["Background"].inputs["Color"].default_value = (1, 1, 1, 1)
     bpy.ops.prt.project_world()
     cube = add_mesh("cube")
     bake(cube, mode="UNSHADOWED", degree=2)
-    light = addon.sub("operators.light").current_light(scene, 9)
+    light = addon.sub("operators.show.light_state").current_light(scene, 9)
     T, _ = m.read(cube)
     top = [i for i, loop in enumerate(cube.data.loops) if corner_normals(cube)[i][2] > 0.99]
     expected = 0.8 * m.shading.shade(T[top], light)  # mono × the default grey

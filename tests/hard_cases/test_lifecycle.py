@@ -13,13 +13,13 @@ from bpy_scenes import add_mesh, blend_state, new_material, select_only, uniform
 @pytest.fixture
 def m(addon):
     class M:
-        attributes = addon.sub("operators.attributes")
-        overlay = addon.sub("operators.overlay")
+        attributes = addon.sub("operators.store.vertex_attributes")
+        overlay = addon.sub("operators.show.viewport_draw")
         viewport = addon.sub("shaders.viewport")
         read = addon.sub("operators").read_transport
         panels = addon.sub("panels")
         nodes = addon.sub("shaders.nodes")
-        light = addon.sub("operators.light")
+        light = addon.sub("operators.show.light_state")
     return M
 
 
@@ -192,7 +192,7 @@ def test_h60_display_follows_the_settings_of_every_scene(scene, m, addon):
     assert m.overlay.has_handler()
     addon_utils.disable(addon.module_name, default_set=True)
     addon_utils.enable(addon.module_name, default_set=True)
-    overlay = addon.sub("operators.overlay")
+    overlay = addon.sub("operators.show.viewport_draw")
     assert bpy.context.scene.prt.display and overlay.has_handler()
     other = bpy.data.scenes.new("Other")
     other.prt.display = True
@@ -295,7 +295,7 @@ def test_h67_a_glossy_bake_through_mirroring_save_reopen_reload_and_clear(scene,
     c[1:4] = [[0.3, 0.2, 0.1], [0.5, 0.4, 0.3], [0.9, 0.6, 0.2]]  # a sky with a direction to turn
     env.set_coeffs(c)
     scene.prt.env_rotation = (0.0, 0.0, 1.2)
-    glossy_light = addon.sub("operators.glossy_light")
+    glossy_light = addon.sub("operators.show.glossy_streams")
     M, T = glossy_light._cache[(monkey.data.as_pointer(), meta["bake_id"])]
     want = glossy_light.stream(M, T, m.light.current_light(scene))
     names = [a.name for a in monkey.data.attributes if a.name.startswith("_prt_l")]

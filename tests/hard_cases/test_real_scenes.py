@@ -194,7 +194,7 @@ def test_h31_world_read_as_diffuse_rays_see_it(scene, bundled_hdri, addon):
     warns."""
     from bpy_scenes import blend_state
 
-    world_mod = addon.sub("operators.world")
+    world_mod = addon.sub("operators.scene.world_light")
     _light_path_world(scene, bundled_hdri("forest"))
     before = blend_state()
     trick = world_mod.world_light(scene, 2)
@@ -270,8 +270,8 @@ def test_h34_material_seams_weighted_by_corner_angle(addon):
     """H34: at a material seam the per-vertex albedo weights each face by its corner angle, not
     by how many triangles it was cut into: a vertex between a red quad (two 45° corners) and a
     blue quad (one 90° corner) is exactly half red, half blue (≤ 1e-12; 2:1 before)."""
-    albedo = addon.sub("operators.albedo")
-    scene_data = addon.sub("operators.scene_data")
+    albedo = addon.sub("operators.scene.albedo")
+    scene_data = addon.sub("operators.scene.geometry")
     verts = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [-1, 0, 0], [-1, 1, 0.0]])
     # red quad 0-1-2-3 fanned at vertex 0 (45° + 45°); blue quad 0-3-5-4 cut along 3-4 (90° in one corner)
     tris = np.array([[0, 1, 2], [0, 2, 3], [0, 3, 4], [3, 5, 4]])
@@ -288,7 +288,7 @@ def test_h35_stale_bakes_are_reported(scene, addon):
     """H35: moving the baked object, editing its mesh, or moving an object that shadows it makes
     the panel say 'Bake is out of date' with the reason; a fresh bake is up to date."""
     panels = addon.sub("panels")
-    meta_of = addon.sub("operators.attributes").read_meta
+    meta_of = addon.sub("operators.store.vertex_attributes").read_meta
     uniform_world(scene)
     plane = add_mesh("grid", size=4)
     cube = add_mesh("cube", location=(0, 0, 1.5))
@@ -393,7 +393,7 @@ def test_h40_viewport_shows_each_material_and_falls_back_in_degree(scene, addon)
         gpu.init()
     except Exception as exc:  # noqa: BLE001
         pytest.skip(f"gpu.init() failed: {exc}")
-    overlay, viewport = addon.sub("operators.overlay"), addon.sub("shaders.viewport")
+    overlay, viewport = addon.sub("operators.show.viewport_draw"), addon.sub("shaders.viewport")
     uniform_world(scene)
     bpy.ops.prt.project_world()
     plane = add_mesh("grid", x_subdivisions=3, y_subdivisions=2, size=2)  # 2 × 1 faces

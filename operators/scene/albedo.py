@@ -17,9 +17,9 @@ from dataclasses import dataclass
 import bpy
 import numpy as np
 
-from .originals import original_of
-from .scene_data import MeshArrays
-from .world import image_pixels
+from ..store.originals import original_of
+from .geometry import MeshArrays
+from .world_light import image_pixels
 
 DEFAULT_ALBEDO = (0.8, 0.8, 0.8)
 _SHADERS = {"ShaderNodeBsdfPrincipled": "Base Color", "ShaderNodeBsdfDiffuse": "Color"}

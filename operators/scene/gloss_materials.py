@@ -17,8 +17,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from ..store.originals import original_of
 from .albedo import material_tree, surface_shader
-from .originals import original_of
 
 
 @dataclass

@@ -25,7 +25,7 @@ import bpy
 import numpy as np
 from mathutils import Euler
 
-from ..prt_addon import envmap
+from ...prt_addon import envmap
 
 
 class WorldError(ValueError):

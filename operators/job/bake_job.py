@@ -18,17 +18,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..prt_addon import estimate, lobes, packing, planning, sh, target_choice, texels, transport
-from ..prt_addon.bake_input import BakeInput
-from ..prt_addon.bake_meta import BakeMeta
-from ..prt_addon.settings import BakeSettings
-from ..shaders import budgets
-from . import albedo as albedo_mod
-from . import bounce_surfaces, freshness, texel_target
-from . import gloss as gloss_mod
-from .attributes import check_writable, write_transport
-from .reporting import PlanNote
-from .scene_data import (
+from ...prt_addon import estimate, lobes, packing, planning, sh, target_choice, texels, transport
+from ...prt_addon.bake_input import BakeInput
+from ...prt_addon.bake_meta import BakeMeta
+from ...prt_addon.settings import BakeSettings
+from ...shaders import budgets
+from ..reporting import PlanNote
+from ..scene import albedo as albedo_mod
+from ..scene import bounce_surfaces, texel_points
+from ..scene import gloss_materials as gloss_mod
+from ..scene.geometry import (
     SceneDataError,
     apply_topology_modifiers,
     check_receiver,
@@ -41,6 +40,8 @@ from .scene_data import (
     shared_mesh_message,
     subdivision_notes,
 )
+from ..store import freshness, texel_images
+from ..store.vertex_attributes import check_writable, write_transport
 
 WHITE_SKY_L00 = 2.0 * math.sqrt(math.pi)  # ∫ Y00 over the sphere: a unit sky's first coefficient
 BLACK = 1e-3  # mean shading under a white sky below which a bake is reported as black
@@ -63,7 +64,7 @@ class BakeJob:
     notes: list = field(default_factory=list)
     nodes: list = field(default_factory=list)  # scene_data.ShadingNodes per receiver (None: per vertex)
     stored: list = field(default_factory=list)  # rows written per receiver (the parts after them only bounce)
-    targets: list = field(default_factory=list)  # texel_target.TexelTarget per receiver (None: per vertex)
+    targets: list = field(default_factory=list)  # texel_points.TexelTarget per receiver (None: per vertex)
     gloss: list = field(default_factory=list)  # gloss.Gloss per receiver (GLOSSY bakes)
     scale: np.ndarray | None = None  # (rows,) feature size where given (texel points), else 0
     usable: dict = field(default_factory=dict)  # receiver index → its texel points not inside geometry
@@ -158,7 +159,7 @@ def check_receivers(context, meshes, cfg: BakeSettings, texel_names=None) -> lis
         if shared:
             fixes.append((make_single_user, o))
         if o.name in texel_names:  # the image follows the evaluated mesh: modifiers stay, attributes untouched
-            texel_target.check_target(o, cfg, cfg.degree)
+            texel_points.check_target(o, cfg, cfg.degree)
             continue
         evaluated = len(o.evaluated_get(depsgraph).data.vertices)
         if evaluated != len(o.data.vertices):
@@ -296,13 +297,13 @@ def _texel_receiver(obj, depsgraph, cfg: BakeSettings, notes: list) -> tuple:
     TexelTarget, the albedo of every row or None)``. Interreflected, the vertices carry the
     bounce solution and each point gathers from it; a point's albedo is its triangle's corner
     albedo interpolated."""
-    uv_map = texel_target.uv_map_name(obj, cfg.uv_map)
+    uv_map = texel_points.uv_map_name(obj, cfg.uv_map)
     sources = albedo_mod.sources_for(obj) if cfg.mode == "INTERREFLECTED" else []
-    with texel_target.render_levels(obj, depsgraph):
+    with texel_points.render_levels(obj, depsgraph):
         arrays = evaluated_mesh(obj, depsgraph, with_uv=any(s.kind == "image" for s in sources),
                                 colors=albedo_mod.needed_attributes(sources), texel_uv=uv_map)
-    part, target = texel_target.texel_part(arrays, uv_map, cfg.resolution)
-    notes += texel_target.notes_for(obj, target)
+    part, target = texel_points.texel_part(arrays, uv_map, cfg.resolution)
+    notes += texel_points.notes_for(obj, target)
     if cfg.mode != "INTERREFLECTED":
         return part, target, None
     corner = albedo_mod.corner_albedo(obj, arrays, sources, notes)
@@ -342,7 +343,7 @@ def plan_job(job: BakeJob, cfg: BakeSettings, params: dict, light=None) -> dict:
             check_writable(obj.data, packing.attribute_names(sh.sh_count(updated["degree"]),
                                                              params["mode"] == "INTERREFLECTED"))
         else:
-            texel_target.check_target(obj, cfg, updated["degree"])
+            texel_points.check_target(obj, cfg, updated["degree"])
     return updated
 
 
@@ -359,12 +360,12 @@ def job_steps(job: BakeJob, params: dict):
 
 
 def probe_texels(job: BakeJob, seed: int) -> None:
-    """Mark each texel receiver's points that sit inside geometry (see :func:`texel_target.usable_points`)."""
+    """Mark each texel receiver's points that sit inside geometry (see :func:`texel_points.usable_points`)."""
     inputs = job.inputs()
     try:
         for i, target in enumerate(job.targets):
             if target is not None and i not in job.usable:
-                job.usable[i] = texel_target.usable_points(inputs, job.texel_rows(i), seed)
+                job.usable[i] = texel_points.usable_points(inputs, job.texel_rows(i), seed)
     finally:
         inputs.close()
 
@@ -431,7 +432,7 @@ def _own_depends(job: BakeJob, obj, depends: dict) -> dict:
 def changed_during_bake(job: BakeJob, depsgraph) -> str | None:
     """Why the receivers no longer match what was baked (deleted, edited, swapped meshes while a
     modal bake ran), or None: checked before anything is written."""
-    from .attributes import domain_size
+    from ..store.vertex_attributes import domain_size
 
     for obj, depends, count, split, target in zip(job.receivers, job.depends, job.stored, job.nodes, job.targets):
         try:
@@ -475,8 +476,8 @@ def commit(job: BakeJob, result: transport.BakeResult, params: dict, error: floa
             continue
         meta = dataclasses.replace(meta, attributes=[], domain="TEXEL", rows=target.points.P, uv_map=target.uv_map,
                                    resolution=target.points.H, layout=texels.TEXEL_LAYOUT)
-        image, _ = texel_target.complete_image(rows[target.rows], target, job.usable.get(i))
-        texel_target.write_image(obj, image, meta)
+        image, _ = texel_images.complete_image(rows[target.rows], target, job.usable.get(i))
+        texel_images.write_image(obj, image, meta)
 
 
 def _gloss_fields(job: BakeJob, i: int, result: transport.BakeResult) -> dict:

@@ -10,15 +10,14 @@ from __future__ import annotations
 
 import bpy
 
-from ..prt_addon import lobes
-from ..shaders import budgets, glossy_nodes, nodes, texel_nodes
-from .albedo import surface_color_socket
-from .attributes import read_meta
-from .compat import ensure_node_tree
-from .light import apply_light
-from .originals import is_prt_copy, mark_copy, original_of
-from .texel_target import IMAGE_KEY, is_baked_any, shown_meta, shows_texels, storage_text
-from .texel_target import read_meta as read_texel_meta
+from ...prt_addon import lobes
+from ...shaders import budgets, glossy_nodes, nodes, texel_nodes
+from ..compat import ensure_node_tree
+from ..scene.albedo import surface_color_socket
+from ..store.originals import is_prt_copy, mark_copy, original_of
+from ..store.texel_images import IMAGE_KEY, is_baked_any, shows_texels
+from ..store.texel_images import read_meta as read_texel_meta
+from ..store.vertex_attributes import read_meta
 
 NODE_NAME = "PRT Shading"
 SOURCE_NODE_NAME = "PRT Texels"
@@ -147,8 +146,8 @@ def assign(obj, reports: list) -> bool:
 def _apply_gloss(obj) -> None:
     """A glossy bake's PRT copies: the lobe and weights of this bake on their group nodes, and
     the display stream under the current light (:mod:`.glossy_light`)."""
-    from . import glossy_light
-    from .light import current_light
+    from . import glossy_streams
+    from .light_state import current_light
 
     meta = None if shows_texels(obj) else read_meta(obj.data)
     if meta is None or meta.mode != "GLOSSY":
@@ -160,7 +159,7 @@ def _apply_gloss(obj) -> None:
             _set_gloss(node, meta, index)
     light = current_light(bpy.context.scene)
     if light is not None:
-        glossy_light.write(obj, light)
+        glossy_streams.write(obj, light)
 
 
 def _wired_copy(obj, original, group, source):
@@ -245,51 +244,6 @@ def has_prt_shading(obj) -> bool:
     return any(is_prt_copy(s.material) for s in obj.material_slots)
 
 
-class PRT_OT_assign_shading(bpy.types.Operator):
-    """Show the PRT result in Eevee/Cycles renders: give the selected baked objects copies of their \
-materials wired through the PRT Shading node group (the originals are kept)"""
-
-    bl_idname = "prt.assign_shading"
-    bl_label = "Use PRT in Renders"
-    bl_options = {"REGISTER", "UNDO"}
-
-    @classmethod
-    def poll(cls, context):
-        if not any(is_baked_any(o) for o in context.selected_objects):
-            cls.poll_message_set("Select a baked object")
-            return False
-        return True
-
-    def execute(self, context):
-        reports: list = []
-        try:
-            done = [o.name for o in context.selected_objects if o.type == "MESH" and assign(o, reports)]
-        except Exception as exc:  # noqa: BLE001 — reported, never a traceback
-            self.report({"ERROR"}, f"PRT shading failed: {exc}")
-            return {"CANCELLED"}
-        for r in reports:
-            self.report({"WARNING"}, r)
-        if not done:
-            self.report({"ERROR"}, "no selected object could get PRT shading" + (f": {reports[-1]}" if reports else ""))
-            return {"CANCELLED"}
-        apply_light(context.scene)
-        self.report({"INFO"}, f"PRT shading on {len(done)} object(s)")
-        return {"FINISHED"}
-
-
-class PRT_OT_remove_shading(bpy.types.Operator):
-    """Put the selected objects' original materials back and delete the PRT copies"""
-
-    bl_idname = "prt.remove_shading"
-    bl_label = "Restore Materials"
-    bl_options = {"REGISTER", "UNDO"}
-
-    def execute(self, context):
-        n = sum(1 for o in context.selected_objects if o.type == "MESH" and remove(o))
-        self.report({"INFO"}, f"Restored the materials of {n} object(s)")
-        return {"FINISHED"}
-
-
 def in_use() -> dict:
     """What PRT Bake has changed in this file and can give back: objects with PRT material
     copies, Worlds turned by *Rotate World*."""
@@ -311,46 +265,3 @@ def restore_everything() -> tuple:
     n_obj = sum(1 for o in used["objects"] if remove(o))
     n_world = sum(1 for w in used["worlds"] if restore_world(w))
     return n_obj, n_world
-
-
-class PRT_OT_restore_all(bpy.types.Operator):
-    """Give back every object's original materials and every World turned by Rotate World (bakes stay)"""
-
-    bl_idname = "prt.restore_all"
-    bl_label = "Restore Everything"
-    bl_options = {"REGISTER", "UNDO"}
-
-    def execute(self, context):
-        n_obj, n_world = restore_everything()
-        self.report({"INFO"}, f"Restored the materials of {n_obj} object(s) and {n_world} World(s)")
-        return {"FINISHED"}
-
-
-class PRT_OT_copy_bake_log(bpy.types.Operator):
-    """Copy the active object's bake report (settings, figures and the plan) into a Text block"""
-
-    bl_idname = "prt.copy_bake_log"
-    bl_label = "Copy Log to Text"
-    bl_options = {"REGISTER", "UNDO"}
-
-    @classmethod
-    def poll(cls, context):
-        return context.active_object is not None and is_baked_any(context.active_object)
-
-    def execute(self, context):
-        obj = context.active_object
-        meta = shown_meta(obj)
-        text = bpy.data.texts.get(f"PRT Bake log {obj.name}") or bpy.data.texts.new(f"PRT Bake log {obj.name}")
-        text.from_string("\n".join([
-            f"{obj.name}: {meta.mode.lower()} bake, degree {meta.degree}, {meta.samples} samples, {meta.bounces} "
-            f"bounce(s), stored {storage_text(meta)}",
-            f"{meta.rays:,} rays in {meta.seconds:.2f} s on {meta.baked_at}; measured noise "
-            + (f"{100 * meta.error_estimate:.2g}%" if meta.error_estimate >= 0 else "not measured"),
-            "", meta.plan or "(no plan stored)"]) + "\n")
-        self.report({"INFO"}, f"Bake log in the Text block '{text.name}'")
-        return {"FINISHED"}
-
-
-classes = (PRT_OT_assign_shading, PRT_OT_remove_shading, PRT_OT_restore_all, PRT_OT_copy_bake_log)
-
-register, unregister = bpy.utils.register_classes_factory(classes)

@@ -17,10 +17,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..prt_addon import planning, refine
+from ...prt_addon import planning, refine
+from ..reporting import PlanNote
 from . import albedo as albedo_mod
-from .reporting import PlanNote
-from .scene_data import MeshArrays, evaluated_mesh, shading_nodes, to_world
+from .geometry import MeshArrays, evaluated_mesh, shading_nodes, to_world
 
 BUDGET_FACTOR = 2  # bounce nodes added by refinement: at most this × the receivers' nodes …
 MIN_BUDGET = 20_000  # … or this many, whichever is more
@@ -102,7 +102,7 @@ def gather(context, depsgraph, receiver_parts, sources, tolerance: float, notes:
 
 def _without(source, kept_names):
     """``source`` with only the instances that were not kept as bounce parts (they still block)."""
-    from .scene_data import OccluderSource
+    from .geometry import OccluderSource
 
     rest = [(t, p) for i, (t, p) in enumerate(zip(source.triangles, source.placed))
             if f"{source.name} #{i + 1}" not in kept_names]

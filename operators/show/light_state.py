@@ -19,7 +19,7 @@ import numpy as np
 from bpy.app.handlers import persistent
 from mathutils import Euler
 
-from ..prt_addon import rotation
+from ...prt_addon import rotation
 
 
 def active_environment(scene):
@@ -61,15 +61,15 @@ def apply_light(scene) -> int:
     """Push the current light to the node groups and redraw the viewports; returns how many
     light values were written (the same whatever the number of PRT-shaded objects; 0 when
     nothing changed)."""
-    from ..shaders import nodes
-    from . import glossy_light
+    from ...shaders import nodes
+    from . import glossy_streams
     from .redraw import tag_redraw
     from .world_sync import restore_world, sync_world_mapping
 
     light = current_light(scene)
     written = 0 if light is None else nodes.update_light_values(scene, light, scene.prt.exposure)
     if light is not None:
-        glossy_light.update(scene, light)  # glossy objects in renders: their per-vertex M·L
+        glossy_streams.update(scene, light)  # glossy objects in renders: their per-vertex M·L
     if scene.prt.sync_world and light is not None:
         problem = sync_world_mapping(scene, active_environment(scene), rotation_matrix(scene))
         scene.prt["sync_problem"] = problem or ""
@@ -89,7 +89,7 @@ def _on_frame_change(scene, *_args):
 def refresh_stored_light() -> None:
     """Files saved by older versions: rebuild their PRT groups (the light moved to the scene)
     and write each scene's light properties."""
-    from ..shaders import nodes
+    from ...shaders import nodes
 
     nodes.upgrade_groups()
     for scene in bpy.data.scenes:

@@ -16,8 +16,8 @@ import re
 
 import numpy as np
 
-from ..prt_addon import glossy, packing
-from ..prt_addon.bake_meta import BakeMeta, BakeMetaError
+from ...prt_addon import glossy, packing
+from ...prt_addon.bake_meta import BakeMeta, BakeMetaError
 
 META_KEY = "prt_bake"
 OWNER = ".prt_owner"  # internal (dot) name: hidden in the UI, not exported, kept by join and save

@@ -14,10 +14,17 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..prt_addon import glossy, packing, sh
-from ..shaders import budgets, glossy_nodes
-from .attributes import META_KEY, AttributeConflict, check_writable, meta_problem, read_meta, read_transport
-from .originals import is_prt_copy
+from ...prt_addon import glossy, packing, sh
+from ...shaders import budgets, glossy_nodes
+from ..store.originals import is_prt_copy
+from ..store.vertex_attributes import (
+    META_KEY,
+    AttributeConflict,
+    check_writable,
+    meta_problem,
+    read_meta,
+    read_transport,
+)
 
 _cache: dict = {}  # (mesh pointer, bake id) → (M (N, K, K) shown degree, T (N, K)) float32
 

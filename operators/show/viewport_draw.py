@@ -18,16 +18,16 @@ import bpy
 import numpy as np
 from bpy.app.handlers import persistent
 
-from ..prt_addon import lobes, packing, sh
-from ..shaders import budgets, viewport
-from . import albedo as albedo_mod
-from . import glossy_light
-from .attributes import META_KEY, meta_problem, read_meta, renew_copied_bake_ids
+from ...prt_addon import lobes, packing, sh
+from ...shaders import budgets, viewport
+from ..scene import albedo as albedo_mod
+from ..scene.geometry import read_local
+from ..store.texel_images import IMAGE_KEY, is_baked_any, shows_texels
+from ..store.texel_images import META_KEY as TEXEL_META_KEY
+from ..store.texel_images import read_meta as read_texel_meta
+from ..store.vertex_attributes import META_KEY, meta_problem, read_meta, renew_copied_bake_ids
+from . import glossy_streams
 from .redraw import tag_redraw  # noqa: F401  (part of this module's interface)
-from .scene_data import read_local
-from .texel_target import IMAGE_KEY, is_baked_any, shows_texels
-from .texel_target import META_KEY as TEXEL_META_KEY
-from .texel_target import read_meta as read_texel_meta
 
 _handle = None
 _items: dict = {}  # object identity → (fingerprint, description or problem): see draw_item
@@ -132,7 +132,7 @@ def _describe_texels(obj_eval, scene):
 
 
 def _material_key(obj) -> tuple:
-    from .originals import original_of
+    from ..store.originals import original_of
 
     key = []
     for slot in obj.material_slots:
@@ -204,7 +204,7 @@ def _glossy_builder(obj_eval, domain, look, K: int, light, base_key):
         if cached is None or cached[0] != base_key:
             cached = _glossy_rows[identity] = (base_key, _rows(obj_eval, [], False, domain, look[2]))
         positions, _, weighted_albedo, indices, normals, slots, stored = cached[1]
-        values = glossy_light.stream(*glossy_light.arrays(obj_eval.original, look[3]), light)
+        values = glossy_streams.stream(*glossy_streams.arrays(obj_eval.original, look[3]), light)
         values = values if stored is None else values[stored]
         incident = values[:, :3 * K].reshape(-1, K, 3)
         diffuse = (weighted_albedo * values[:, 3 * K:]).astype(np.float32)
@@ -263,7 +263,7 @@ def clear_cache() -> None:
 def draw_objects(objects, scene, view_projection, eye=(0.0, 0.0, 1.0, 0.0)) -> int:
     """Draw evaluated ``objects`` with ``scene``'s light; returns how many were drawn (tests use
     this with a ``GPUOffScreen``). ``eye``: the viewer of glossy bakes (:func:`shaders.viewport.draw_items`)."""
-    from .light import current_light
+    from .light_state import current_light
 
     light = current_light(scene)
     if light is None:

@@ -1,9 +1,9 @@
 """Blender glue: read scene data into arrays, call the core, write results. Thin."""
 
 from . import bake, clear, cli, interop, lightmap_uv, project, properties, render_shading, texel_export
+from .kinds import read_transport  # noqa: F401  (public: decode a bake back to arrays)
 from .show import light_state, viewport_draw
 from .store.texel_images import read_texel_transport  # noqa: F401  (public: decode a texel bake)
-from .store.vertex_attributes import read_transport  # noqa: F401  (public: decode a bake back to arrays)
 
 _modules = (properties, light_state, project, bake, clear, render_shading, interop, texel_export, lightmap_uv,
             viewport_draw, cli)

@@ -18,10 +18,11 @@ import bpy
 from ..prt_addon import settings as bake_settings
 from ..prt_addon import sh
 from ..shaders import budgets
+from . import guard, kinds
 from .job import bake_job
 from .properties import add_settings, preferences, settings_of
 from .reporting import note_level
-from .show import glossy_streams, render_materials
+from .show import render_materials
 from .show.light_state import current_light, light_degree_warning
 
 REPORTED_OBJECTS = 10  # plan lines in the operator's report; the rest are summed up
@@ -87,8 +88,7 @@ def finish(context, job, params, result) -> tuple:
     # noise measured under the light the bake will be seen in (None: a white sky)
     error = bake_job.measure_error(job, result, current_light(context.scene, sh.sh_count(result.degree)))
     bake_job.commit(job, result, params, error)
-    if result.mode == "GLOSSY":
-        glossy_streams.mark_glossy(bpy.data.scenes)  # light changes now write its display stream
+    kinds.after_bake(result.mode, bpy.data.scenes)  # a glossy bake: light changes now write its display stream
     reports: list = []
     for obj in job.receivers:
         render_materials.rewire(obj, reports)  # PRT material copies follow the new layout
@@ -117,6 +117,7 @@ class PRT_OT_bake(bpy.types.Operator):
     _params = None
     _steps = None
     _job = None
+    _change = None  # the guarded change: the fixes before the bake, its writes after (guard.Change)
 
     @classmethod
     def poll(cls, context):
@@ -129,9 +130,11 @@ class PRT_OT_bake(bpy.types.Operator):
         return True
 
     def _prepare(self, context) -> bool:
+        self._change = guard.Change()
         try:
             cfg = bake_settings.check(settings_of(self))
-            self._job, self._params, notes = prepare(context, context.selected_objects, cfg)
+            with self._change.step():  # the fixes the settings ask for (put back if the bake stops)
+                self._job, self._params, notes = prepare(context, context.selected_objects, cfg)
         except ValueError as exc:
             self.report({"ERROR"}, str(exc))
             return False
@@ -146,7 +149,7 @@ class PRT_OT_bake(bpy.types.Operator):
 
     def _finish(self, context, result):
         try:
-            warnings, text = finish(context, self._job, self._params, result)
+            warnings, text = self._change.finish(lambda: finish(context, self._job, self._params, result))
         except ValueError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
@@ -164,6 +167,7 @@ class PRT_OT_bake(bpy.types.Operator):
         try:
             result = bake_job.transport.drain(bake_job.job_steps(self._job, self._params))
         except Exception as exc:  # noqa: BLE001
+            self._change.abandon()
             self.report({"ERROR"}, str(exc) if isinstance(exc, ValueError) else f"PRT bake failed: {exc!r}")
             return {"CANCELLED"}
         return self._finish(context, result)
@@ -201,6 +205,7 @@ class PRT_OT_bake(bpy.types.Operator):
         if event.type == "ESC" or _RUNNING.get("cancel"):
             self._steps.close()
             self._end(context)
+            self._change.abandon()
             self.report({"WARNING"}, "PRT bake cancelled: nothing was written")
             return {"CANCELLED"}
         if event.type != "TIMER":
@@ -217,6 +222,7 @@ class PRT_OT_bake(bpy.types.Operator):
             return self._finish(context, stop.value)
         except Exception as exc:  # noqa: BLE001 — the timer and progress bar always end
             self._end(context)
+            self._change.abandon()
             self.report({"ERROR"}, str(exc) if isinstance(exc, ValueError) else f"PRT bake failed: {exc!r}")
             return {"CANCELLED"}
         from .show.redraw import tag_redraw

@@ -228,6 +228,7 @@ def run(argv, user_dir: Path) -> int:
     bake_job = importlib.import_module(f"{module}.operators.job.bake_job")
     settings = importlib.import_module(f"{module}.prt_addon.settings")
     shards = importlib.import_module(f"{module}.prt_addon.shards")
+    change = importlib.import_module(f"{module}.operators.guard").Change()  # the fixes, then the writes
     merged = None
     if args.merge:
         try:
@@ -242,7 +243,8 @@ def run(argv, user_dir: Path) -> int:
         bpy.ops.object.mode_set(mode="OBJECT")
     _stale_report(bpy, module, [o for o in bpy.data.objects if args.dry_run or o not in objects])
     try:
-        job, params, notes = bake.prepare(bpy.context, objects, cfg, dry_run=args.dry_run)
+        with change.step():
+            job, params, notes = bake.prepare(bpy.context, objects, cfg, dry_run=args.dry_run)
     except ValueError as exc:
         raise BatchError(str(exc)) from None
     note_level = importlib.import_module(f"{module}.operators.reporting").note_level
@@ -264,7 +266,7 @@ def run(argv, user_dir: Path) -> int:
         return _bake_shard(args, job, params, values, shards, bake_job)
     result = (_merged_result(job, params, merged, shards, bake_job) if merged
               else _drain(bake_job.job_steps(job, params)))
-    warnings, text = bake.finish(bpy.context, job, params, result)
+    warnings, text = change.finish(lambda: bake.finish(bpy.context, job, params, result))
     for w in warnings:
         _log(f"warning: {w}")
     out = os.path.abspath(args.output) if args.output else bpy.data.filepath
@@ -298,7 +300,7 @@ def _bake_shard(args, job, params, values, shards, bake_job) -> int:
     out = os.path.abspath(args.output)
     bounce = None if result.bounce_operator is None else result.bounce_operator.entries()
     shards.write_part(out, rows, result.transport[rows], meta,
-                      glossy=None if result.glossy is None else result.glossy[rows], bounce=bounce)
+                      glossy=result.glossy_rows(rows), bounce=bounce)
     extra = "" if bounce is None else f", {bounce[0].size:,} bounce entries ({sum(a.nbytes for a in bounce):,} bytes)"
     _log(f"shard {i}/{n}: {rows.size:,} of {meta['traced']:,} traced vertices, {result.rays:,} rays{extra}; "
          f"wrote {out}")
@@ -317,10 +319,7 @@ def _merged_result(job, params, merged, shards, bake_job):
         raise BatchError("the parts do not cover the traced vertices exactly: bake the shards again")
     result = _drain(bake_job.transport.bake_steps(inputs=job.inputs(), vertices=np.zeros(0, np.int64),
                                                   bounce_pass=False, **params))
-    result.transport[merged.rows] = merged.transport
-    if merged.glossy is not None:
-        result.glossy[merged.rows] = merged.glossy
-    result.rays = merged.rays
+    shards.fill(result, merged)
     if params["mode"] != "INTERREFLECTED":
         return result
     if merged.bounce is None:

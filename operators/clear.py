@@ -3,6 +3,7 @@
 import bpy
 from bpy.props import BoolProperty
 
+from . import guard
 from .show.render_materials import has_prt_shading
 from .show.render_materials import remove as restore_materials
 from .store.texel_images import has_texel_bake, remove_texel_bake
@@ -34,23 +35,26 @@ images are kept)"""
         return context.mode == "OBJECT"
 
     def execute(self, context):
-        done, shaded, restored = 0, [], 0
-        for obj in context.selected_objects:
-            if _holds_bake(obj) and obj.data.library is None:
-                if has_prt_shading(obj):
-                    shaded.append(obj.name)
-                    restored += bool(self.restore_materials and restore_materials(obj))
-                if has_ours(obj):
-                    remove_ours(obj.data)
-                remove_texel_bake(obj)  # after the materials: their copies used its image
-                obj.data.update()
-                done += 1
+        objects = [o for o in context.selected_objects if _holds_bake(o) and o.data.library is None]
+        shaded = [o.name for o in objects if has_prt_shading(o)]
+        restored = sum(guard.change(lambda: [self._clear(o) for o in objects]))
+        done = len(objects)
         self.report({"INFO"}, f"Cleared the PRT bake of {done} mesh(es)"
                               + (f"; restored the materials of {restored}" if restored else ""))
         if shaded and not self.restore_materials:
             self.report({"WARNING"}, f"{', '.join(shaded)} still use PRT shading and now render black: "
                                      "Restore Materials to put the originals back")
         return {"FINISHED"}
+
+
+    def _clear(self, obj) -> bool:
+        """Clear ``obj``'s bakes; True if its materials were restored."""
+        restored = bool(self.restore_materials and has_prt_shading(obj) and restore_materials(obj))
+        if has_ours(obj):
+            remove_ours(obj.data)
+        remove_texel_bake(obj)  # after the materials: their copies used its image
+        obj.data.update()
+        return restored
 
 
 classes = (PRT_OT_clear_bake,)

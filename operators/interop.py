@@ -12,11 +12,13 @@ import numpy as np
 from bpy.props import BoolProperty, EnumProperty, StringProperty
 
 from ..prt_addon import envmap, games202, sh
+from . import guard, kinds
 from .compat import ensure_node_tree
+from .kinds import read_transport
 from .properties import store_environment
 from .scene.geometry import evaluated_mesh
 from .show.light_state import apply_light, current_light
-from .store.vertex_attributes import is_baked, read_transport
+from .store.vertex_attributes import is_baked
 
 NORMALISATION_ITEMS = [
     ("games202", "GAMES202", "The assignment's normalisation: transport × π (it omits the 1/π of the irradiance), "
@@ -37,11 +39,7 @@ def _export_arrays(obj, meta, T, depsgraph):
     """Vertices, triangles, normals and per-corner transport rows for the GAMES202 files."""
     arrays = evaluated_mesh(obj, depsgraph)
     mono = games202.mono_transport(T)
-    if meta.get("domain") == "CORNER":  # hard edges: rows and normals per face corner
-        per_corner = mono[arrays.tri_loops.reshape(-1)]
-        normals = arrays.corner_normals[arrays.tri_loops.reshape(-1)]
-        return arrays.verts, arrays.tris, normals, True, per_corner
-    return arrays.verts, arrays.tris, arrays.normals, False, mono[arrays.tris.reshape(-1)]
+    return kinds.storage(meta["domain"]).export_arrays(arrays, mono)
 
 
 class PRT_OT_export_games202(OpensFileBrowser, bpy.types.Operator):
@@ -130,7 +128,7 @@ triangles: the assignment's mesh.obj imported into Blender, or the object it was
             raise games202.FormatError(f"{os.path.basename(path)} is for a mesh of {header} vertices; "
                                        f"'{obj.name}' has {len(obj.data.vertices)}")
         T, spread = games202.to_vertices(T_corners, faces, len(obj.data.vertices))
-        write_imported_bake(obj, T, self.kind, path)
+        guard.change(lambda: write_imported_bake(obj, T, self.kind, path))
         if spread > 1e-6:
             self.report({"INFO"}, f"corners of one vertex differed by up to {spread:.3g} and were averaged")
         if self.kind == "INTERREFLECTED":
@@ -227,21 +225,7 @@ file, so Eevee and Cycles see the same light; also projects it"""
         N = faces["posx"].shape[0]
         equi = envmap.cubemap_to_equirect(faces, max(2 * N, 64)).astype(np.float32)
         name = os.path.basename(folder.rstrip("/\\")) or "Cubemap"
-        fd, path = tempfile.mkstemp(suffix=".exr", prefix="prt_cubemap_")
-        os.close(fd)
-        try:
-            envmap.save_image(path, equi)
-            image = bpy.data.images.load(path)
-            image.name = f"{name} (equirect)"
-            image.pack()
-        finally:
-            os.remove(path)
-        world = bpy.data.worlds.new(f"{name} cubemap")
-        nt = ensure_node_tree(world)
-        env = nt.nodes.new("ShaderNodeTexEnvironment")
-        env.image = image
-        nt.links.new(env.outputs["Color"], nt.nodes["Background"].inputs["Color"])
-        context.scene.world = world
+        world = guard.change(lambda: _cubemap_world(context.scene, name, equi))
         degree = context.scene.prt.degree
         store_environment(context.scene, world.name, envmap.project_cubemap(faces, degree), f"Cubemap {folder}")
         apply_light(context.scene)
@@ -249,6 +233,27 @@ file, so Eevee and Cycles see the same light; also projects it"""
             self.report({"WARNING"}, w)
         self.report({"INFO"}, f"World '{world.name}' from {folder} ({N}×{N} faces)")
         return {"FINISHED"}
+
+
+def _cubemap_world(scene, name: str, equi):
+    """A new World showing the equirect image ``equi`` (packed), made the scene's World."""
+    guard.keep_value(scene, "world")
+    fd, path = tempfile.mkstemp(suffix=".exr", prefix="prt_cubemap_")
+    os.close(fd)
+    try:
+        envmap.save_image(path, equi)
+        image = bpy.data.images.load(path)
+        image.name = f"{name} (equirect)"
+        image.pack()
+    finally:
+        os.remove(path)
+    world = bpy.data.worlds.new(f"{name} cubemap")
+    nt = ensure_node_tree(world)
+    env = nt.nodes.new("ShaderNodeTexEnvironment")
+    env.image = image
+    nt.links.new(env.outputs["Color"], nt.nodes["Background"].inputs["Color"])
+    scene.world = world
+    return world
 
 
 classes = (PRT_OT_export_games202, PRT_OT_import_games202_light, PRT_OT_import_games202_transport,

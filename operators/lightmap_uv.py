@@ -3,6 +3,8 @@ new UV map; the user's UV maps, and which one is active or rendered, stay as the
 
 import bpy
 
+from . import guard
+
 LIGHTMAP_UV = "PRT Lightmap"
 MARGIN = 0.2  # Lightmap Pack's margin (a division of the UV square): room for the texel gutters
 
@@ -12,11 +14,14 @@ def add_lightmap_uv(obj) -> bool:
     me = obj.data
     if me.library is not None:
         return False
+    guard.keep(me)
     layer = me.uv_layers.get(LIGHTMAP_UV) or me.uv_layers.new(name=LIGHTMAP_UV, do_init=False)
     previous = me.uv_layers.active_index
     me.uv_layers.active = layer
     try:
-        with bpy.context.temp_override(selected_editable_objects=[obj], active_object=obj, object=obj):
+        # Lightmap Pack packs every *selected* object's active UV map: only this one, on its new map
+        with bpy.context.temp_override(selected_objects=[obj], selected_editable_objects=[obj], active_object=obj,
+                                       object=obj):
             bpy.ops.uv.lightmap_pack(PREF_CONTEXT="ALL_FACES", PREF_PACK_IN_ONE=True, PREF_NEW_UVLAYER=False,
                                      PREF_MARGIN_DIV=MARGIN)
     finally:
@@ -40,10 +45,11 @@ Lightmap Pack) and bake through it; existing UV maps are not changed"""
         return True
 
     def execute(self, context):
-        done = [o.name for o in context.selected_objects if o.type == "MESH" and add_lightmap_uv(o)]
-        if not done:
+        local = [o for o in context.selected_objects if o.type == "MESH" and o.data.library is None]
+        if not local:
             self.report({"ERROR"}, "no selected mesh is local (linked data cannot get a UV map)")
             return {"CANCELLED"}
+        done = guard.change(lambda: [o.name for o in local if add_lightmap_uv(o)])
         context.scene.prt.bake.uv_map = LIGHTMAP_UV
         self.report({"INFO"}, f"UV map '{LIGHTMAP_UV}' packed on {len(done)} object(s); texel bakes use it")
         return {"FINISHED"}

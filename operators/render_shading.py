@@ -5,9 +5,11 @@ from __future__ import annotations
 
 import bpy
 
+from . import guard
+from .kinds import shown_meta
 from .show.light_state import apply_light
 from .show.render_materials import assign, has_prt_shading, remove, restore_everything  # noqa: F401
-from .store.texel_images import is_baked_any, shown_meta, storage_text
+from .store.texel_images import is_baked_any
 
 
 class PRT_OT_assign_shading(bpy.types.Operator):
@@ -27,9 +29,10 @@ materials wired through the PRT Shading node group (the originals are kept)"""
 
     def execute(self, context):
         reports: list = []
+        objects = [o for o in context.selected_objects if o.type == "MESH"]
         try:
-            done = [o.name for o in context.selected_objects if o.type == "MESH" and assign(o, reports)]
-        except Exception as exc:  # noqa: BLE001 — reported, never a traceback
+            done = guard.change(lambda: [o.name for o in objects if assign(o, reports)])
+        except Exception as exc:  # noqa: BLE001 — reported, never a traceback; nothing was changed
             self.report({"ERROR"}, f"PRT shading failed: {exc}")
             return {"CANCELLED"}
         for r in reports:
@@ -50,7 +53,8 @@ class PRT_OT_remove_shading(bpy.types.Operator):
     bl_options = {"REGISTER", "UNDO"}
 
     def execute(self, context):
-        n = sum(1 for o in context.selected_objects if o.type == "MESH" and remove(o))
+        objects = [o for o in context.selected_objects if o.type == "MESH"]
+        n = sum(guard.change(lambda: [remove(o) for o in objects]))
         self.report({"INFO"}, f"Restored the materials of {n} object(s)")
         return {"FINISHED"}
 
@@ -63,7 +67,7 @@ class PRT_OT_restore_all(bpy.types.Operator):
     bl_options = {"REGISTER", "UNDO"}
 
     def execute(self, context):
-        n_obj, n_world = restore_everything()
+        n_obj, n_world = guard.change(restore_everything)
         self.report({"INFO"}, f"Restored the materials of {n_obj} object(s) and {n_world} World(s)")
         return {"FINISHED"}
 
@@ -82,15 +86,24 @@ class PRT_OT_copy_bake_log(bpy.types.Operator):
     def execute(self, context):
         obj = context.active_object
         meta = shown_meta(obj)
-        text = bpy.data.texts.get(f"PRT Bake log {obj.name}") or bpy.data.texts.new(f"PRT Bake log {obj.name}")
-        text.from_string("\n".join([
+        log = "\n".join([
             f"{obj.name}: {meta.mode.lower()} bake, degree {meta.degree}, {meta.samples} samples, {meta.bounces} "
-            f"bounce(s), stored {storage_text(meta)}",
+            f"bounce(s), stored {meta.stored_where()}",
             f"{meta.rays:,} rays in {meta.seconds:.2f} s on {meta.baked_at}; measured noise "
             + (f"{100 * meta.error_estimate:.2g}%" if meta.error_estimate >= 0 else "not measured"),
-            "", meta.plan or "(no plan stored)"]) + "\n")
+            "", meta.plan or "(no plan stored)"]) + "\n"
+        text = guard.change(lambda: _write_text(f"PRT Bake log {obj.name}", log))
         self.report({"INFO"}, f"Bake log in the Text block '{text.name}'")
         return {"FINISHED"}
+
+
+def _write_text(name: str, body: str):
+    """The Text block ``name`` (made, or kept and rewritten) holding ``body``."""
+    text = bpy.data.texts.get(name)
+    guard.keep(text)
+    text = text or bpy.data.texts.new(name)
+    text.from_string(body)
+    return text
 
 
 classes = (PRT_OT_assign_shading, PRT_OT_remove_shading, PRT_OT_restore_all, PRT_OT_copy_bake_log)

@@ -3,14 +3,15 @@
 import bpy
 
 from ..operators.bake import running_bake
+from ..operators.kinds import shown_meta
 from ..operators.properties import settings_of
 from ..operators.scene.geometry import mesh_users, shared_mesh_message, topology_modifiers
 from ..operators.show.render_materials import in_use
 from ..operators.store.freshness import stale_reasons
 from ..operators.store.texel_images import read_meta as read_texel_meta
-from ..operators.store.texel_images import shown_meta, storage_text
 from ..operators.store.vertex_attributes import read_meta
 from ..prt_addon.bake_meta import BakeMetaError
+from ..prt_addon.settings import BY_NAME
 from ..shaders import viewport
 from . import presets
 
@@ -95,7 +96,7 @@ def _bake_info(layout, context, obj) -> None:
         box = layout.box()
         spread = " (spent at shadow edges)" if meta.sampler == "adaptive" else ""
         box.label(text=f"{meta.mode.title()}, lighting detail {meta.degree}, {meta.samples} samples{spread}, "
-                       f"stored {storage_text(meta)}")
+                       f"stored {meta.stored_where()}")
         box.label(text=f"{meta.rays:,} rays, {meta.seconds:.2f} s, {meta.bounces} bounce(s)")
         if meta.error_estimate >= 0:
             box.label(text=f"measured noise ≈ {100 * meta.error_estimate:.2g}% of the brightness")
@@ -144,10 +145,10 @@ class _BakeSubPanel(_PRTPanel):
     def draw(self, context):
         col = _split(self.layout)
         bake = context.scene.prt.bake
+        values = settings_of(bake)
         for name in self.names:
             row = col.row()
-            row.active = ((name not in ("bounces", "tolerance") or bake.mode == "INTERREFLECTED")
-                          and (name not in ("resolution", "uv_map") or bake.target != "VERTICES"))
+            row.active = BY_NAME[name].applies(values)
             obj = context.active_object
             if name == "uv_map" and obj is not None and obj.type == "MESH":
                 row.prop_search(bake, name, obj.data, "uv_layers", text=bake.bl_rna.properties[name].name)
@@ -174,7 +175,7 @@ class PRT_PT_bake_storage(_BakeSubPanel, bpy.types.Panel):
 
     def draw(self, context):
         _BakeSubPanel.draw(self, context)
-        if context.scene.prt.bake.target != "VERTICES":  # Texels, or Auto (which may pick texels)
+        if BY_NAME["uv_map"].applies(settings_of(context.scene.prt.bake)):
             self.layout.operator("prt.add_lightmap_uv", icon="UV")
 
 

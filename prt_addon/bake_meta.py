@@ -23,6 +23,21 @@ VERSION = 5  # 2: domain, depends, per-object plan text; 3: texel bakes (uv_map,
 READABLE_VERSIONS = (1, 2, 3, 4, 5)  # same attribute layout; v1 lacks the stale-bake record
 
 
+@dataclass(frozen=True)
+class Domain:
+    """Where a bake's rows live, in words: ``rows`` names them ("vertices"), ``where`` says how
+    the bake is stored (a template over the metadata's fields: "in {resolution}² texels")."""
+
+    name: str
+    rows: str
+    where: str
+
+
+DOMAINS = {d.name: d for d in (Domain("POINT", "vertices", "per vertex"),
+                               Domain("CORNER", "corners", "per face corner"),
+                               Domain("TEXEL", "texel points", "in {resolution}² texels (UV map '{uv_map}')"))}
+
+
 class BakeMetaError(ValueError):
     """Stored metadata this version cannot read; the message says what to do."""
 
@@ -66,6 +81,10 @@ class BakeMeta:
 
     def to_dict(self) -> dict:
         return asdict(self)
+
+    def stored_where(self) -> str:
+        """Where the bake is stored, in words: "per vertex", "in 256² texels (UV map 'UVMap')"."""
+        return DOMAINS[self.domain].where.format(resolution=self.resolution, uv_map=self.uv_map)
 
     @classmethod
     def from_dict(cls, data: dict, owner: str = "") -> BakeMeta:

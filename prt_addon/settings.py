@@ -29,6 +29,7 @@ TARGET_ITEMS = (
     ("AUTO", "Auto", "Texels for objects whose faces are too large for the shadows the others cast on them "
      "(a 4-vertex floor under a character), vertices for the rest; the plan says why"),
 )
+_MAY_STORE_TEXELS = ("target", ("TEXELS", "AUTO"))  # Texels, or Auto (which may pick texels)
 MAX_BAKE_DEGREE = 8  # 81 coefficients (243 floats RGB): the largest layout worth storing per vertex
 
 
@@ -46,6 +47,14 @@ class Setting:
     items: tuple = ()
     auto: str = ""  # the CLI also takes 'auto' for this setting: it sets the bool setting named here
     auto_means: object = None  # ... or, when no bool is named, this value
+    only_with: tuple = ()  # (setting, values): the setting matters only when that one is among the values
+
+    def applies(self, values: dict) -> bool:
+        """Does this setting change the bake under ``values`` (the others' values; missing: defaults)?"""
+        if not self.only_with:
+            return True
+        other, allowed = self.only_with
+        return values.get(other, BY_NAME[other].default) in allowed
 
     @property
     def flag(self) -> str:
@@ -80,9 +89,9 @@ BAKE_SETTINGS = (
             "each vertex spends them where its shadows have edges (open sky and solid walls need few)",
             1, 1 << 20, auto="auto_samples"),
     Setting("bounces", "Bounces", int, 0, "Interreflection bounces; 0 = until a bounce adds less than "
-            "the tolerance", 0, 64, auto_means=0),
+            "the tolerance", 0, 64, auto_means=0, only_with=("mode", ("INTERREFLECTED",))),
     Setting("tolerance", "Tolerance", float, 1e-3, "Stop bouncing when a bounce adds less than this "
-            "fraction of the energy", 1e-6, 0.5),
+            "fraction of the energy", 1e-6, 0.5, only_with=("mode", ("INTERREFLECTED",))),
     Setting("seed", "Seed", int, 0, "Another seed gives another, equally good pattern of noise",
             0, (1 << 31) - 1),
     Setting("occluders", "Occluders", "enum", "VISIBLE", "Which other objects cast shadows on the baked "
@@ -91,9 +100,9 @@ BAKE_SETTINGS = (
     Setting("target", "Store In", "enum", "VERTICES", "Where the bake is stored: per vertex, or per texel of "
             "a float image over a UV map", items=TARGET_ITEMS),
     Setting("resolution", "Resolution", int, 256, "Texels per side of each object's transport image "
-            "(Store In: Texels)", 8, 8192),
+            "(Store In: Texels)", 8, 8192, only_with=_MAY_STORE_TEXELS),
     Setting("uv_map", "UV Map", str, "", "The UV map the texels follow (Store In: Texels); empty: the map "
-            "used for rendering"),
+            "used for rendering", only_with=_MAY_STORE_TEXELS),
     Setting("plan", "Plan", bool, True, "Skip work that cannot change the result: parts nothing can "
             "shadow get their exact light without rays, objects that cannot shadow are left out"),
     Setting("auto_degree", "Auto Degree", bool, False, "Pick the smallest degree the lighting needs for "

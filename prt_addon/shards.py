@@ -74,6 +74,15 @@ class Merged:
     bounce: tuple | None = None  # INTERREFLECTED parts: the operator's entries, in shard (= row) order
 
 
+def fill(result, merged: Merged) -> None:
+    """Write the merged parts' rows into ``result`` (a :class:`prt_addon.transport.BakeResult` of
+    the untraced rows): their transport, their matrices where glossy, and the rays they traced."""
+    result.transport[merged.rows] = merged.transport
+    if merged.glossy is not None:
+        result.glossy[merged.rows] = merged.glossy
+    result.rays = merged.rays
+
+
 def read_parts(paths) -> Merged:
     """Check that ``paths`` are every shard of one bake, once each, and join them; ValueError
     (naming the part) otherwise."""

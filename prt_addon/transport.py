@@ -61,6 +61,10 @@ class BakeResult:
     sampler: str = "adaptive"  # the direction sampler used (``"qmc"`` where adaptive fell back: see :func:`bake_steps`)
     glossy: np.ndarray | None = None  # GLOSSY: packed transfer matrices (V, K(K+1)/2) float32 (:mod:`.glossy`)
 
+    def glossy_rows(self, rows) -> np.ndarray | None:
+        """The packed transfer matrices of ``rows`` (an index or a slice); None for a diffuse bake."""
+        return None if self.glossy is None else self.glossy[rows]
+
 
 def unshadowed(normals: np.ndarray, L: int) -> np.ndarray:
     """Analytic unshadowed transport (V, K) float64 for unit ``normals``."""

@@ -1,4 +1,4 @@
-"""Viewport PRT drawing: GPU batches of baked meshes drawn with :mod:`.glsl`'s shader.
+"""Viewport PRT drawing: GPU batches of baked meshes, each drawn by its kind's :mod:`.viewport_programs`.
 
 Takes everything as values — the light, the exposure, and for each object a :class:`DrawItem`
 (its identity, a content key, its world matrix and a function building its arrays) — and
@@ -16,10 +16,10 @@ from typing import Callable
 import numpy as np
 
 from ..prt_addon import sh
-from . import glsl
+from . import viewport_programs
+from .viewport_programs import ATTRIBUTES
 
 _batches: dict = {}  # object identity → (key, batch)
-_shaders: dict = {}  # (K, rgb) → GPUShader
 _problems: dict = {}  # object name → why it is not drawn (in full)
 
 
@@ -41,10 +41,11 @@ class DrawItem:
     texture: Callable | None = None
     resolution: int = 0
     glossy: GlossyLook | None = None  # a glossy bake: ``build()`` gives the incident stream (see GlossyLook)
+    program: viewport_programs.Program = ATTRIBUTES  # how it is drawn (TEXELS, GLOSSY: the kinds set it)
 
     @property
     def layout(self) -> tuple:
-        return self.degree, self.rgb, self.texture is not None, self.glossy is not None
+        return self.program, self.degree, self.rgb
 
 
 @dataclass
@@ -85,111 +86,32 @@ def set_problem(name: str, why: str | None) -> None:
         _problems.pop(name, None)
 
 
-def _shader(K: int, rgb: bool, texels: bool = False, glossy: bool = False):
-    key = (K, rgb, texels, glossy)
-    if key not in _shaders:
-        _shaders[key] = (glsl.create_glossy_shader(K) if glossy else
-                         glsl.create_texel_shader(K, rgb) if texels else glsl.create_shader(K, rgb))
-    return _shaders[key]
-
-
 def _batch(item: DrawItem):
-    from gpu_extras.batch import batch_for_shader
-
     cached = _batches.get(item.identity)
     if cached is not None and cached[0] == item.key:
         return cached[1]
-    positions, groups, albedo, indices, *extra = item.build()
-    if positions.shape[0] == 0:
+    arrays = item.build()
+    if arrays[0].shape[0] == 0:
         raise ValueError("its evaluated mesh is empty (a modifier or deletion removed every face)")
-    content = {"pos": positions, "albedo": albedo}
-    if item.glossy is not None:
-        batches = _glossy_batches(item, positions, groups, albedo, indices, *extra)
-        _batches[item.identity] = (item.key, batches)
-        return batches
-    if item.texture is not None:
-        content["uv"] = groups
-    else:
-        for i, group in enumerate(groups):
-            content[f"t{i}"] = group
-    shader = _shader(sh.sh_count(item.degree), item.rgb, item.texture is not None, item.glossy is not None)
-    batch = batch_for_shader(shader, "TRIS", content, indices=indices)
+    batch = item.program.batch(item, sh.sh_count(item.degree), arrays)
     _batches[item.identity] = (item.key, batch)
     return batch
 
 
-def _glossy_batches(item, positions, groups, diffuse, indices, normals, slots) -> list:
-    """One vertex buffer, and per material slot present an index buffer and a batch: ``[(batch, slot)]``."""
-    import gpu
-
-    shader = _shader(sh.sh_count(item.degree), False, False, True)
-    content = {"pos": positions, "nor": normals, "diffuse": diffuse}
-    content.update({f"t{i}": group for i, group in enumerate(groups)})
-    fmt = gpu.types.GPUVertFormat()  # as gpu_extras.batch builds it (all inputs are float vectors here)
-    for name, kind in shader.attrs_info_get():
-        fmt.attr_add(id=name, comp_type="F32", len={"FLOAT": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4}[kind],
-                     fetch_mode="FLOAT")
-    vbo = gpu.types.GPUVertBuf(fmt, positions.shape[0])
-    for name, data in content.items():
-        vbo.attr_fill(name, np.ascontiguousarray(data, np.float32))
-    tris = indices if indices is not None else np.arange(positions.shape[0], dtype=np.int32).reshape(-1, 3)
-    out = []
-    for slot in np.unique(slots):
-        ibo = gpu.types.GPUIndexBuf(type="TRIS", seq=np.ascontiguousarray(tris[slots == slot], np.int32))
-        out.append((gpu.types.GPUBatch(type="TRIS", buf=vbo, elem=ibo), int(slot)))
-    return out
-
-
-def _uniform_block(block):
-    import gpu
-
-    return gpu.types.GPUUniformBuf(gpu.types.Buffer("FLOAT", block.size, block.ravel().tolist()))
-
-
-def _light_block(light, exposure: float, K: int):
-    return _uniform_block(glsl.light_buffer_data(_fit(light, K), exposure))
-
-
-def _fit(light, K: int) -> np.ndarray:
-    out = np.zeros((K, 3))
-    n = min(K, len(light))
-    out[:n] = np.asarray(light)[:n]
-    return out
-
-
 def _draw_layout(items, light, exposure: float, view_projection, eye) -> int:
-    """All ``items`` of one layout: one shader bind and one light buffer, then per object only
-    its batch and matrix. One that fails is reported and never hides the others."""
+    """All ``items`` of one layout: one shader bind and what they share (the light), then per
+    object only its batch and matrix. One that fails is reported and never hides the others."""
     from mathutils import Matrix
 
-    degree, rgb, texels, glossy = items[0].layout
+    program, degree, rgb = items[0].layout
     K = sh.sh_count(degree)
-    shader = _shader(K, rgb, texels, glossy)
-    ubo = None if glossy else _light_block(light, exposure, K)  # kept alive until the draws below are done
-    shader.bind()
-    if ubo is not None:
-        shader.uniform_block("light", ubo)
+    shader = program.shader(K, rgb)
+    keep = [program.bind(shader, light, exposure, K)]  # kept alive until the draws below are done
     vp = Matrix(view_projection)
-    drawn, blocks = 0, []
+    drawn = 0
     for item in items:
         try:
-            batch = _batch(item)
-            if glossy:  # the light is inside the batch (M·L); the lobe, weight and eye per material slot
-                shader.uniform_float("ModelViewProjectionMatrix", vp @ item.matrix_world)
-                shader.uniform_float("ModelMatrix", item.matrix_world)
-                for slot_batch, slot in batch:
-                    lobe, specular, horizon = item.glossy.slot(slot)
-                    blocks.append(_uniform_block(glsl.gloss_buffer_data(lobe, specular, eye, exposure, horizon)))
-                    shader.uniform_block("gloss", blocks[-1])  # kept alive until the layout is drawn
-                    slot_batch.draw(shader)
-                set_problem(item.name, item.note or None)
-                drawn += 1
-                continue
-            if texels:
-                shader.uniform_sampler("atlas", item.texture())
-                shader.uniform_float("resolution", float(item.resolution))
-            shader.uniform_float("ModelViewProjectionMatrix", vp @ item.matrix_world)
-            batch.draw(shader)
+            program.draw(shader, item, _batch(item), vp, eye, exposure, keep)
         except Exception as exc:  # noqa: BLE001 — one broken object never hides the others
             _batches.pop(item.identity, None)
             set_problem(item.name, f"not drawn: {exc}")
@@ -200,7 +122,7 @@ def _draw_layout(items, light, exposure: float, view_projection, eye) -> int:
 
 
 def layouts(items) -> dict:
-    """``items`` grouped by drawn layout ``(degree, rgb, texels)``, in first-seen order."""
+    """``items`` grouped by drawn layout ``(program, degree, rgb)``, in first-seen order."""
     groups: dict = {}
     for item in items:
         groups.setdefault(item.layout, []).append(item)
@@ -228,4 +150,5 @@ def draw_items(items, light, exposure: float, view_projection, eye=(0.0, 0.0, 1.
 
 def unregister() -> None:
     clear_cache()
-    _shaders.clear()
+    for program in viewport_programs.PROGRAMS:
+        program.clear()

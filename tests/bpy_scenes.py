@@ -207,6 +207,45 @@ def blend_state():
     }
 
 
+def _props(idblock) -> tuple:
+    """An ID's custom properties as plain values (ID references by name)."""
+    out = []
+    for key in sorted(idblock.keys()):
+        value = idblock[key]
+        value = value.to_dict() if hasattr(value, "to_dict") else value
+        value = value.name if isinstance(value, bpy.types.ID) else value
+        out.append((key, repr(value.to_list() if hasattr(value, "to_list") else value)))
+    return tuple(out)
+
+
+def file_state():
+    """:func:`blend_state` and everything else a change to user data could leave behind: every
+    datablock's name and custom properties, geometry sizes, UV maps, shape keys, modifiers, object
+    data, selection and the active object, images' pixels, node groups, texts, scene properties."""
+    state = blend_state()
+    images = {}
+    for im in bpy.data.images:
+        buf = np.empty(len(im.pixels), np.float32) if im.has_data else np.empty(0, np.float32)
+        if im.has_data:
+            im.pixels.foreach_get(buf)
+        images[im.name] = (tuple(im.size), buf.tobytes(), _props(im))
+    layer = bpy.context.view_layer
+    state.update(
+        mesh_props={m.name: (_props(m), len(m.vertices), len(m.loops), tuple(u.name for u in m.uv_layers),
+                             m.uv_layers.active.name if m.uv_layers.active else None,
+                             tuple(k.name for k in m.shape_keys.key_blocks) if m.shape_keys else ())
+                    for m in bpy.data.meshes},
+        objects={o.name: (o.data.name if o.data else None, _props(o), tuple((m.name, m.type) for m in o.modifiers),
+                          o.select_get(), layer.objects.active == o, tuple(o.matrix_world.col[3]))
+                 for o in bpy.data.objects},
+        images=images, node_groups=sorted(g.name for g in bpy.data.node_groups),
+        texts={t.name: t.as_string() for t in bpy.data.texts},
+        material_props={m.name: _props(m) for m in bpy.data.materials},
+        world_props={w.name: _props(w) for w in bpy.data.worlds},
+        scenes={sc.name: _props(sc) for sc in bpy.data.scenes})
+    return state
+
+
 def sphere_grid(count: int, radius: float = 0.4):
     """A fresh scene of ``count`` ico spheres (42 vertices) on a unit grid resting on z = 0,
     lit by a projected uniform World, all selected (the many-objects scene)."""

@@ -9,7 +9,6 @@ after a finished bake. Failure or cancel writes nothing.
 
 from __future__ import annotations
 
-import dataclasses
 import itertools
 import math
 import time
@@ -18,15 +17,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ...prt_addon import estimate, lobes, packing, planning, sh, target_choice, texels, transport
+from ...prt_addon import estimate, packing, planning, sh, target_choice, transport
 from ...prt_addon.bake_input import BakeInput
 from ...prt_addon.bake_meta import BakeMeta
 from ...prt_addon.settings import BakeSettings
-from ...shaders import budgets
+from .. import kinds
 from ..reporting import PlanNote
 from ..scene import albedo as albedo_mod
 from ..scene import bounce_surfaces, texel_points
-from ..scene import gloss_materials as gloss_mod
 from ..scene.geometry import (
     SceneDataError,
     apply_topology_modifiers,
@@ -40,8 +38,8 @@ from ..scene.geometry import (
     shared_mesh_message,
     subdivision_notes,
 )
-from ..store import freshness, texel_images
-from ..store.vertex_attributes import check_writable, write_transport
+from ..store import freshness
+from ..store.vertex_attributes import check_writable
 
 WHITE_SKY_L00 = 2.0 * math.sqrt(math.pi)  # ∫ Y00 over the sphere: a unit sky's first coefficient
 BLACK = 1e-3  # mean shading under a white sky below which a bake is reported as black
@@ -65,7 +63,8 @@ class BakeJob:
     nodes: list = field(default_factory=list)  # scene_data.ShadingNodes per receiver (None: per vertex)
     stored: list = field(default_factory=list)  # rows written per receiver (the parts after them only bounce)
     targets: list = field(default_factory=list)  # texel_points.TexelTarget per receiver (None: per vertex)
-    gloss: list = field(default_factory=list)  # gloss.Gloss per receiver (GLOSSY bakes)
+    gloss: list = field(default_factory=list)  # gloss_materials.Gloss per receiver (GLOSSY bakes)
+    kinds: list = field(default_factory=list)  # operators.kinds.Kind per receiver: its storage and transfer
     scale: np.ndarray | None = None  # (rows,) feature size where given (texel points), else 0
     usable: dict = field(default_factory=dict)  # receiver index → its texel points not inside geometry
     plan: planning.Plan | None = None
@@ -150,7 +149,7 @@ def check_receivers(context, meshes, cfg: BakeSettings, texel_names=None) -> lis
     fixes = []
     names = packing.attribute_names(sh.sh_count(cfg.degree), cfg.mode == "INTERREFLECTED")
     if texel_names is None:
-        texel_names = {o.name for o in meshes} if cfg.target == "TEXELS" else set()
+        texel_names = kinds.fixed_texel_receivers(cfg, meshes, []) or set()
     for o in meshes:
         check_receiver(o)
         shared = shared_mesh_message(o, users, meshes)
@@ -239,37 +238,17 @@ def check_and_gather(context, objects, cfg: BakeSettings, *, dry_run: bool = Fal
                    np.concatenate([p.normals for p in parts]),
                    np.concatenate(albedos) if albedos else np.zeros((0, 3)), receivers, occ,
                    depends, notes, nodes=nodes, stored=stored, targets=targets, scale=scale,
-                   gloss=_glosses(meshes, cfg, notes))
-
-
-def _glosses(meshes, cfg: BakeSettings, notes: list) -> list:
-    """Each receiver's glossy lobe (GLOSSY bakes), with what its material or the degree changes."""
-    if cfg.mode != "GLOSSY":
-        return []
-    found = [gloss_mod.glosses_of(o) for o in meshes]
-    for o, slots in zip(meshes, found):
-        notes += slots[0].notes
-        if not cfg.auto_degree:
-            notes += [f"'{o.name}': {w}" for w in _clamp_warnings(slots, budgets.glossy_display_degree(cfg.degree))]
-    return found
-
-
-def _clamp_warnings(slots, degree: int) -> list:
-    """What the glossy display's degree does to each distinct material lobe (none: [])."""
-    return list(dict.fromkeys(w for g in slots if (w := lobes.clamp(g.roughness, degree)[1])))
+                   gloss=kinds.transfer(cfg.mode).material_lobes(meshes, cfg, notes),
+                   kinds=[kinds.for_receiver(cfg.mode, n, t) for n, t in zip(nodes, targets)])
 
 
 def _texel_receivers(context, meshes, cfg: BakeSettings, notes: list) -> set:
     """The names of the receivers stored per texel: all, none, or (Store In: Auto) those whose
     faces are too large for the shadow detail the other objects cast on them
     (:mod:`prt_addon.target_choice`; each choice is said in the plan)."""
-    if cfg.mode == "GLOSSY" and cfg.target != "VERTICES":
-        if cfg.target == "TEXELS":
-            raise SceneDataError("glossy bakes are stored per vertex for now: set Store In to Vertices")
-        notes.append(PlanNote("Store In Auto: glossy bakes are stored per vertex"))
-        return set()
-    if cfg.target != "AUTO":
-        return {o.name for o in meshes} if cfg.target == "TEXELS" else set()
+    fixed = kinds.fixed_texel_receivers(cfg, meshes, notes)
+    if fixed is not None:
+        return fixed
     if cfg.mode == "UNSHADOWED":
         notes.append(PlanNote("Store In Auto: an unshadowed bake has no shadows to resolve: vertices"))
         return set()
@@ -432,22 +411,20 @@ def _own_depends(job: BakeJob, obj, depends: dict) -> dict:
 def changed_during_bake(job: BakeJob, depsgraph) -> str | None:
     """Why the receivers no longer match what was baked (deleted, edited, swapped meshes while a
     modal bake ran), or None: checked before anything is written."""
-    from ..store.vertex_attributes import domain_size
-
-    for obj, depends, count, split, target in zip(job.receivers, job.depends, job.stored, job.nodes, job.targets):
+    for obj, depends, count, split, kind in zip(job.receivers, job.depends, job.stored, job.nodes, job.kinds):
         try:
             name, mesh = obj.name, obj.data
         except ReferenceError:
             return "a baked object was deleted during the bake; nothing was written — bake again"
-        rows = domain_size(mesh, "CORNER" if split is not None else "POINT")
-        expected = rows if target is not None else count if split is None else split.loop_node.size
-        if rows != expected or freshness.geometry_digest(obj.evaluated_get(depsgraph)) != depends["geometry"]:
+        if (not kind.storage.unchanged(mesh, count, split)
+                or freshness.geometry_digest(obj.evaluated_get(depsgraph)) != depends["geometry"]):
             return f"'{name}' changed during the bake; nothing was written — bake again"
     return None
 
 
 def commit(job: BakeJob, result: transport.BakeResult, params: dict, error: float | None = None):
-    """Write every receiver's slice of the result (called only after a finished bake)."""
+    """Write every receiver's slice of the result (called only after a finished bake), each as its
+    kind stores it."""
     kept = {s.name for s in job.kept_sources}
     stamp = time.strftime("%Y-%m-%d %H:%M:%S")
     if result.mode != "UNSHADOWED":
@@ -455,47 +432,21 @@ def commit(job: BakeJob, result: transport.BakeResult, params: dict, error: floa
     rgb = result.transport.ndim == 3
     for i, (obj, start, depends, count, split) in enumerate(zip(job.receivers, job.offsets, job.depends,
                                                                 job.stored, job.nodes)):
-        target = job.targets[i] if job.targets else None
-        rows = result.transport[start:start + count]
-        matrices = None if result.glossy is None else result.glossy[start:start + count]
-        if split is not None:
-            rows = rows[split.loop_node]  # every face corner gets its node's transport
-            matrices = None if matrices is None else matrices[split.loop_node]
+        kind = job.kinds[i]
+        lobes_of = job.gloss[i] if job.gloss else []
+        rows = kind.storage.node_rows(result.transport[start:start + count], split)
+        matrices = result.glossy_rows(slice(start, start + count))
+        matrices = None if matrices is None else kind.storage.node_rows(matrices, split)
         meta = BakeMeta(
             mode=result.mode, degree=result.degree, rgb=rgb,
             attributes=packing.attribute_names(sh.sh_count(result.degree), rgb), samples=result.samples,
             sampler=result.sampler, seed=result.seed, bounces=result.bounces, bounce_energy=list(result.bounce_energy),
             tolerance=params["tolerance"], seconds=round(result.seconds, 4), rays=result.rays,
             occluders=sorted(kept), error_estimate=-1.0 if error is None else float(error),
-            plan=_object_plan(job.plan, obj.name) + _lobe_note(job, i, result), baked_at=stamp,
-            bake_id=uuid.uuid4().hex,
-            depends=_own_depends(job, obj, depends), domain="POINT" if split is None else "CORNER",
-            rows=rows.shape[0], **_gloss_fields(job, i, result))
-        if target is None:
-            write_transport(obj.data, rows, meta, matrices)
-            continue
-        meta = dataclasses.replace(meta, attributes=[], domain="TEXEL", rows=target.points.P, uv_map=target.uv_map,
-                                   resolution=target.points.H, layout=texels.TEXEL_LAYOUT)
-        image, _ = texel_images.complete_image(rows[target.rows], target, job.usable.get(i))
-        texel_images.write_image(obj, image, meta)
-
-
-def _gloss_fields(job: BakeJob, i: int, result: transport.BakeResult) -> dict:
-    if result.glossy is None:
-        return {}
-    slots = job.gloss[i]
-    return dict(matrix_attributes=packing.matrix_attribute_names(sh.sh_count(result.degree)),
-                roughness=[float(g.roughness) for g in slots],
-                specular=[[float(c) for c in g.specular] for g in slots],
-                diffuse_weight=[float(g.diffuse_weight) for g in slots])
-
-
-def _lobe_note(job: BakeJob, i: int, result: transport.BakeResult) -> str:
-    """The glossy lobe's clamp, for the object's stored log ("" when none)."""
-    if result.glossy is None:
-        return ""
-    warnings = _clamp_warnings(job.gloss[i], budgets.glossy_display_degree(result.degree))
-    return "".join(f"\nglossy: {w}" for w in warnings)
+            plan=_object_plan(job.plan, obj.name) + kind.transfer.log_note(lobes_of, result.degree),
+            baked_at=stamp, bake_id=uuid.uuid4().hex, depends=_own_depends(job, obj, depends),
+            domain=kind.storage.domain, rows=rows.shape[0], **kind.transfer.meta_fields(lobes_of, result))
+        kind.storage.write(obj, rows, matrices, meta, job.targets[i] if job.targets else None, job.usable.get(i))
 
 
 def summary(job: BakeJob, result: transport.BakeResult, error: float | None = None) -> str:

@@ -6,6 +6,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .. import guard
+
 MESH_LIKE = {"MESH", "CURVE", "SURFACE", "FONT", "META", "CURVES"}
 
 
@@ -249,6 +251,7 @@ def make_single_user(obj) -> None:
     """Give ``obj`` its own copy of its mesh (what Object › Relations › Make Single User does);
     the last object still using the mesh keeps it."""
     if obj.data.users > 1:
+        guard.keep(obj)
         obj.data = obj.data.copy()
 
 
@@ -261,6 +264,7 @@ def apply_topology_modifiers(obj, depsgraph) -> list:
     topo = topology_modifiers(obj)
     if not topo:
         return []
+    guard.keep(obj)
     last = max(stack.index(m) for m in topo)
     applied = [m.name for m in stack[:last + 1] if m.show_viewport]
     later = {m.name: m.show_viewport for m in stack[last + 1:]}
@@ -277,7 +281,7 @@ def apply_topology_modifiers(obj, depsgraph) -> list:
     for name, shown in later.items():
         obj.modifiers[name].show_viewport = shown
     if old.users == 0:
-        bpy.data.meshes.remove(old)
+        guard.remove(old)
     depsgraph.update()
     return applied
 

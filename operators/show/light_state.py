@@ -62,14 +62,14 @@ def apply_light(scene) -> int:
     light values were written (the same whatever the number of PRT-shaded objects; 0 when
     nothing changed)."""
     from ...shaders import nodes
-    from . import glossy_streams
+    from .. import kinds
     from .redraw import tag_redraw
     from .world_sync import restore_world, sync_world_mapping
 
     light = current_light(scene)
     written = 0 if light is None else nodes.update_light_values(scene, light, scene.prt.exposure)
     if light is not None:
-        glossy_streams.update(scene, light)  # glossy objects in renders: their per-vertex M·L
+        kinds.on_light_change(scene, light)  # glossy objects in renders: their per-vertex M·L
     if scene.prt.sync_world and light is not None:
         problem = sync_world_mapping(scene, active_environment(scene), rotation_matrix(scene))
         scene.prt["sync_problem"] = problem or ""

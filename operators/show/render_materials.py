@@ -10,33 +10,16 @@ from __future__ import annotations
 
 import bpy
 
-from ...prt_addon import lobes
-from ...shaders import budgets, glossy_nodes, nodes, texel_nodes
+from .. import guard, kinds
 from ..compat import ensure_node_tree
 from ..scene.albedo import surface_color_socket
 from ..store.originals import is_prt_copy, mark_copy, original_of
-from ..store.texel_images import IMAGE_KEY, is_baked_any, shows_texels
-from ..store.texel_images import read_meta as read_texel_meta
-from ..store.vertex_attributes import read_meta
+from ..store.texel_images import is_baked_any
 
 NODE_NAME = "PRT Shading"
 SOURCE_NODE_NAME = "PRT Texels"
 APPENDED_KEY = "prt_appended"
 DEFAULT_ALBEDO = (0.8, 0.8, 0.8, 1.0)
-
-
-def _set_gloss(node, meta, slot: int) -> None:
-    """A glossy group's material inputs from the bake's entry for this material slot: glossy weight,
-    diffuse weight, lobe per band, horizon share."""
-    degree = int(node.node_tree["prt_glossy_degree"])
-    slot = min(slot, len(meta.roughness) - 1)  # a slot added after the bake: the last one's lobe
-    node.inputs["Specular"].default_value = (*meta.specular[slot], 1.0)
-    node.inputs["Diffuse Weight"].default_value = meta.diffuse_weight[slot]
-    used = lobes.clamp(meta.roughness[slot], degree)[0]
-    for l, factor in enumerate(lobes.zonal(used, degree)):
-        node.inputs[f"Lobe {l}"].default_value = float(factor)
-    for i, h in enumerate(lobes.horizon_fit(used)):
-        node.inputs[f"Horizon {i}"].default_value = float(h)
 
 
 def _link_albedo(tree, node) -> None:
@@ -86,25 +69,8 @@ def _wire(material, group, source=None) -> None:
 
 def _groups_for(obj, reports) -> tuple:
     """``(layout group, texel source group or None)`` of the bake ``obj`` shows."""
-    if shows_texels(obj):
-        meta = read_texel_meta(obj.data)
-        return (texel_nodes.build_layout_group(meta.degree, meta.rgb),
-                texel_nodes.build_source_group(obj, obj.data[IMAGE_KEY], meta.uv_map, meta))
-    return _group_for(obj, reports), None
-
-
-def _group_for(obj, reports):
-    meta = read_meta(obj.data)
-    if meta.mode == "GLOSSY":
-        shown = budgets.glossy_display_degree(meta.degree)
-        if shown < meta.degree:
-            reports.append(f"'{obj.name}': renders show glossy degree {shown} of {meta.degree} (attribute budget)")
-        return glossy_nodes.build_group(shown)
-    fit = nodes.fitting_degree(meta.degree, meta.rgb)
-    if fit < meta.degree:
-        reports.append(f"'{obj.name}': degree {meta.degree} {'RGB' if meta.rgb else 'mono'} exceeds Eevee's "
-                       f"attribute budget; the node group shades degree {fit}")
-    return nodes.build_group(fit, meta.rgb)
+    kind, meta = kinds.shown(obj)
+    return kind.storage.render_groups(obj, meta, kind.transfer, reports)
 
 
 def linked_problem(obj) -> str | None:
@@ -123,6 +89,7 @@ def assign(obj, reports: list) -> bool:
     if problem:
         reports.append(problem)
         return False
+    guard.keep(obj)
     group, source = _groups_for(obj, reports)
     if not obj.material_slots:
         mat = bpy.data.materials.new(f"PRT Display {obj.name}")
@@ -130,7 +97,7 @@ def assign(obj, reports: list) -> bool:
         mat[APPENDED_KEY] = True  # the object had no slot: restore removes the slot again
         _wire(mat, group, source)
         obj.data.materials.append(mat)
-        _apply_gloss(obj)
+        _apply_transfer(obj)
         return True
     for slot in obj.material_slots:
         original = slot.material
@@ -139,27 +106,26 @@ def assign(obj, reports: list) -> bool:
                 _repoint(obj, slot, group, source)
             continue
         slot.material = _wired_copy(obj, original, group, source)
-    _apply_gloss(obj)
+    _apply_transfer(obj)
     return True
 
 
-def _apply_gloss(obj) -> None:
-    """A glossy bake's PRT copies: the lobe and weights of this bake on their group nodes, and
-    the display stream under the current light (:mod:`.glossy_light`)."""
-    from . import glossy_streams
+def _apply_transfer(obj) -> None:
+    """The shown bake's per-material inputs on its PRT copies' group nodes (a glossy bake: lobe and
+    weights) and what renders read under the current light besides the bake (its display stream)."""
     from .light_state import current_light
 
-    meta = None if shows_texels(obj) else read_meta(obj.data)
-    if meta is None or meta.mode != "GLOSSY":
+    kind, meta = kinds.shown(obj)
+    if kind is None:
         return
     for index, slot in enumerate(obj.material_slots):
         tree = slot.material.node_tree if is_prt_copy(slot.material) else None
         node = tree.nodes.get(NODE_NAME) if tree is not None else None
-        if node is not None and node.node_tree is not None and "prt_glossy_degree" in node.node_tree:
-            _set_gloss(node, meta, index)
+        if node is not None and node.node_tree is not None:
+            kind.transfer.set_render_inputs(node, meta, index)
     light = current_light(bpy.context.scene)
     if light is not None:
-        glossy_streams.write(obj, light)
+        kind.transfer.write_render_stream(obj, light)
 
 
 def _wired_copy(obj, original, group, source):
@@ -179,10 +145,11 @@ def rewire(obj, reports: list) -> int:
     copies = [s.material for s in obj.material_slots if is_prt_copy(s.material)]
     if not copies or not is_baked_any(obj):
         return 0
+    guard.keep(*copies)
     group, source = _groups_for(obj, reports)
     for mat in copies:
         _point(mat, group, source)
-    _apply_gloss(obj)
+    _apply_transfer(obj)
     return len(copies)
 
 
@@ -212,7 +179,8 @@ def _repoint(obj, slot, group, source) -> None:
     """A PRT copy that shows another bake: re-pointed when only this slot uses it, else this slot
     gets its own copy of the user's original (the other objects keep theirs)."""
     mat = slot.material
-    if mat.users <= 1:
+    if guard.users(mat) <= 1:
+        guard.keep(mat)
         _point(mat, group, source)
         return
     copy = _wired_copy(obj, original_of(mat), group, source)
@@ -224,6 +192,8 @@ def _repoint(obj, slot, group, source) -> None:
 def remove(obj) -> bool:
     """Restore the original materials of ``obj`` and delete unused PRT copies."""
     changed = False
+    if has_prt_shading(obj):
+        guard.keep(obj)
     for index in reversed(range(len(obj.material_slots))):
         slot = obj.material_slots[index]
         mat = slot.material
@@ -234,8 +204,8 @@ def remove(obj) -> bool:
             obj.data.materials.pop(index=index)
         else:
             slot.material = original  # None for a slot that was empty
-        if mat.users == 0:
-            bpy.data.materials.remove(mat)
+        if guard.users(mat) == 0:
+            guard.remove(mat)
         changed = True
     return changed
 
@@ -261,6 +231,7 @@ def restore_everything() -> tuple:
     used = in_use()
     for scene in bpy.data.scenes:
         if getattr(scene, "prt", None) is not None and scene.prt.sync_world:
+            guard.keep_property(scene.prt, "sync_world")
             scene.prt["sync_world"] = False  # no update callback: the World is restored below
     n_obj = sum(1 for o in used["objects"] if remove(o))
     n_world = sum(1 for w in used["worlds"] if restore_world(w))

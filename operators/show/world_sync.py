@@ -16,6 +16,8 @@ from __future__ import annotations
 import numpy as np
 from mathutils import Euler, Matrix
 
+from .. import guard
+
 BACKUP_KEY = "prt_world_backup"
 ADDED = ("PRT Mapping", "PRT Texture Coordinate")
 
@@ -63,6 +65,7 @@ def _mapping_for(world, tex):
     tree = world.node_tree
     mapping = _user_mapping(tex)
     if BACKUP_KEY not in world:
+        guard.keep(world)  # the first turn records the World and may add nodes
         if mapping is None:
             world[BACKUP_KEY] = {"added": list(ADDED)}
         else:
@@ -83,11 +86,17 @@ def _mapping_for(world, tex):
 def sync_world_mapping(scene, env, rotation: np.ndarray) -> str | None:
     """Turn ``scene.world``'s background by ``rotation`` (R) for environment ``env``; returns the
     reason when it cannot (nothing is changed then)."""
-    world = scene.world
-    problem = sync_problem(world)
+    problem = sync_problem(scene.world)
     if problem:
         return problem
+    guard.change(lambda: _turn(scene.world, env, rotation))
+    return None
+
+
+def _turn(world, env, rotation: np.ndarray) -> None:
     mapping = _mapping_for(world, _environment_texture(world.node_tree))
+    guard.keep_value(mapping, "vector_type")
+    guard.keep_value(mapping.inputs["Rotation"], "default_value")
     M0 = np.array(env.get("mapping_rotation", np.eye(3).ravel().tolist()), dtype=np.float64).reshape(3, 3)
     M = M0 @ rotation.T
     if mapping.vector_type == "TEXTURE":  # TEXTURE looks up at Rᵀ d
@@ -97,13 +106,18 @@ def sync_world_mapping(scene, env, rotation: np.ndarray) -> str | None:
     else:
         mapping.vector_type = "POINT"
     mapping.inputs["Rotation"].default_value = Matrix(M.tolist()).to_euler("XYZ")
-    return None
 
 
 def restore_world(world) -> bool:
     """Give ``world`` back exactly as it was before *Rotate World*; False if nothing to do."""
     if world is None or BACKUP_KEY not in world:
         return False
+    guard.change(lambda: _restore(world))
+    return True
+
+
+def _restore(world) -> None:
+    guard.keep(world)
     backup = world[BACKUP_KEY].to_dict()
     tree = world.node_tree
     if tree is not None:
@@ -116,4 +130,3 @@ def restore_world(world) -> bool:
             mapping.vector_type = backup["vector_type"]
             mapping.inputs["Rotation"].default_value = Euler(backup["rotation"], "XYZ")
     del world[BACKUP_KEY]
-    return True

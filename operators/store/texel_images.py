@@ -21,6 +21,7 @@ import numpy as np
 
 from ...prt_addon import seams, texels
 from ...prt_addon.bake_meta import BakeMeta
+from .. import guard
 from ..scene.geometry import SceneDataError
 from .vertex_attributes import META_KEY as VERTEX_META_KEY
 from .vertex_attributes import OWNER_MARK
@@ -70,8 +71,9 @@ def write_image(obj, image_values: np.ndarray, meta: BakeMeta):
     if image is not None and not is_ours(image):
         raise SceneDataError(f"an image named '{name}' exists that PRT Bake did not write: nothing written")
     if image is not None and tuple(image.size) != (w, h):
-        bpy.data.images.remove(image)
+        guard.remove(image)
         image = None
+    guard.keep(obj.data, image)
     if image is None:
         image = bpy.data.images.new(name, w, h, alpha=True, float_buffer=True)
     image.colorspace_settings.is_data = True  # transport, not colour: no view transform
@@ -97,28 +99,6 @@ def read_meta(mesh) -> BakeMeta | None:
 def is_baked_any(obj) -> bool:
     """Does ``obj`` hold a vertex or a texel bake?"""
     return obj.type == "MESH" and (obj.data.get(VERTEX_META_KEY) is not None or obj.data.get(META_KEY) is not None)
-
-
-def shows_texels(obj) -> bool:
-    """Is the bake shown (renders, viewport) the texel one? (The newer, when a mesh holds both.)"""
-    texel = read_meta(obj.data)
-    if texel is None or obj.data.get(IMAGE_KEY) is None:
-        return False
-    vertex = read_any_meta(obj.data)
-    return vertex is None or texel.baked_at >= vertex.baked_at
-
-
-def shown_meta(obj):
-    """The metadata of the bake ``obj`` shows (its texel bake when that is the newer), or None."""
-    if obj is None or obj.type != "MESH":
-        return None
-    return read_meta(obj.data) if shows_texels(obj) else read_any_meta(obj.data)
-
-
-def storage_text(meta) -> str:
-    """Where a bake is stored, in words: "per vertex", "in 256² texels (UV map 'UVMap')"."""
-    return {"CORNER": "per face corner", "POINT": "per vertex"}.get(
-        meta.domain, f"in {meta.resolution}² texels (UV map '{meta.uv_map}')")
 
 
 def read_texel_transport(obj):
@@ -161,14 +141,15 @@ def remove_texel_bake(obj) -> bool:
 
     mesh = obj.data
     group = bpy.data.node_groups.get(source_group_name(obj))
-    if group is not None and group.get("prt_texel_source") and group.users == 0:
-        bpy.data.node_groups.remove(group)
+    guard.keep(mesh)
+    if group is not None and group.get("prt_texel_source") and guard.users(group) == 0:
+        guard.remove(group)
     image = mesh.get(IMAGE_KEY)
     found = META_KEY in mesh or image is not None
     for key in (META_KEY, IMAGE_KEY):
         if key in mesh:
             del mesh[key]
     image = image if image is not None and image.name in bpy.data.images else None
-    if image is not None and hasattr(image, "pixels") and is_ours(image) and image.users == 0:
-        bpy.data.images.remove(image)
+    if image is not None and hasattr(image, "pixels") and is_ours(image) and guard.users(image) == 0:
+        guard.remove(image)
     return found

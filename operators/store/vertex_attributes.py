@@ -16,8 +16,9 @@ import re
 
 import numpy as np
 
-from ...prt_addon import glossy, packing
-from ...prt_addon.bake_meta import BakeMeta, BakeMetaError
+from ...prt_addon import packing
+from ...prt_addon.bake_meta import DOMAINS, BakeMeta, BakeMetaError
+from .. import guard
 
 META_KEY = "prt_bake"
 OWNER = ".prt_owner"  # internal (dot) name: hidden in the UI, not exported, kept by join and save
@@ -71,6 +72,7 @@ def check_writable(mesh, names) -> None:
 
 
 def remove_ours(mesh) -> None:
+    guard.keep(mesh)
     roles = color_roles(mesh)
     for name in owned_names(mesh):
         attr = mesh.attributes.get(name)
@@ -81,9 +83,12 @@ def remove_ours(mesh) -> None:
     set_color_roles(mesh, tuple(r if r in mesh.color_attributes else "" for r in roles))
 
 
+ELEMENTS = {"POINT": "vertices", "CORNER": "loops"}  # the mesh elements of an attribute domain, one row each
+
+
 def domain_size(mesh, domain: str) -> int:
-    """Rows of a bake stored in ``domain``: one per vertex (POINT) or per face corner (CORNER)."""
-    return len(mesh.loops) if domain == "CORNER" else len(mesh.vertices)
+    """Rows of a bake stored in attribute ``domain``: one per vertex (POINT) or per face corner (CORNER)."""
+    return len(getattr(mesh, ELEMENTS[domain]))
 
 
 def color_roles(mesh) -> tuple:
@@ -121,7 +126,7 @@ def meta_problem(mesh) -> str | None:
                 "Clear PRT Bake removes them" if marks is not None else "not baked")
     if meta.rows and domain_size(mesh, meta.domain) != meta.rows or (marks is not None and not marks.all()):
         return ("its geometry was joined or edited after the bake (the bake covers "
-                f"{meta.rows:,} {'corners' if meta.domain == 'CORNER' else 'vertices'}, the mesh has "
+                f"{meta.rows:,} {DOMAINS[meta.domain].rows}, the mesh has "
                 f"{domain_size(mesh, meta.domain):,}): Clear PRT Bake and bake again")
     missing = [n for n in meta.attributes + meta.matrix_attributes if n not in mesh.attributes]
     if missing:
@@ -148,6 +153,7 @@ def write_transport(mesh, transport: np.ndarray, meta: BakeMeta, matrices: np.nd
                          f"{domain_size(mesh, meta.domain)} in the {meta.domain.lower()} domain")
     if meta.attributes != names or meta.rgb != rgb or meta.K != K or list(meta.matrix_attributes) != matrix_names:
         raise ValueError(f"metadata of '{mesh.name}' does not describe the transport written")
+    guard.keep(mesh)
     roles = color_roles(mesh)
     remove_ours(mesh)
     _write_stream(mesh, names, transport, meta.domain)
@@ -161,7 +167,8 @@ def write_transport(mesh, transport: np.ndarray, meta: BakeMeta, matrices: np.nd
     return names + matrix_names
 
 
-def _read_stream(mesh, names, rows: int) -> np.ndarray:
+def read_stream(mesh, names, rows: int) -> np.ndarray:
+    """The float groups (G, rows, 4) of the packing stream in attributes ``names`` (KeyError if one is missing)."""
     groups = np.empty((len(names), rows * 4), np.float32)
     for i, name in enumerate(names):
         attr = mesh.attributes.get(name)
@@ -171,40 +178,15 @@ def _read_stream(mesh, names, rows: int) -> np.ndarray:
     return groups.reshape(-1, rows, 4)
 
 
-def read_transport(obj, part: str = "auto"):
-    """Decode an object's baked attributes: ``(T, meta)`` with T (N, K) or (N, K, 3) float32
-    and ``meta`` the bake's metadata as a dict (:class:`prt_addon.bake_meta.BakeMeta` fields).
-    N is the vertex count when ``meta["domain"] == "POINT"``, and the face-corner count, in
-    Blender's loop order, when it is ``"CORNER"`` (meshes with split normals).
-
-    A GLOSSY bake gives its transfer matrices M (N, K, K) float32 (rows: transferred-radiance
-    coefficients, columns: light coefficients, world frame: :mod:`prt_addon.glossy`);
-    ``part="diffuse"`` gives its diffuse shadowed transport (N, K) instead.
-
-    Raises ``KeyError`` if the mesh holds no PRT bake or its attributes are missing, and
-    :class:`BakeMetaError` (a ``ValueError``) for metadata this version cannot read.
-    """
-    mesh = obj.data if hasattr(obj, "data") else obj
-    meta = read_meta(mesh)
-    if meta is None:
-        raise KeyError(f"'{mesh.name}' has no PRT bake")
-    problem = meta_problem(mesh)
-    if problem and "missing" not in problem:
-        raise KeyError(f"'{mesh.name}': {problem}")
-    V = domain_size(mesh, meta.domain)
-    if meta.mode == "GLOSSY" and part == "auto":
-        packed = packing.unpack(_read_stream(mesh, meta.matrix_attributes, V), glossy.pair_count(meta.K), False)
-        return glossy.unpack_symmetric(packed, meta.K), meta.to_dict()
-    return packing.unpack(_read_stream(mesh, meta.attributes, V), meta.K, meta.rgb), meta.to_dict()
-
-
 def renew_copied_bake_ids(meshes) -> int:
     """Give every copy of a baked mesh (Duplicate, copy-paste, append twice) its own bake id; the
-    first mesh (by name) keeps the id. Returns how many ids changed."""
+    first mesh (by name) keeps the id; a running change's copies are not copies of a bake. Returns
+    how many ids changed."""
     import uuid
 
     seen, changed = set(), 0
-    for mesh in sorted((m for m in meshes if META_KEY in m and m.library is None), key=lambda m: m.name):
+    originals = (m for m in meshes if META_KEY in m and m.library is None and not guard.is_kept_copy(m))
+    for mesh in sorted(originals, key=lambda m: m.name):
         bake_id = mesh[META_KEY].get("bake_id", "")
         if bake_id in seen:
             mesh[META_KEY]["bake_id"] = uuid.uuid4().hex

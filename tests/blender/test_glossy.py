@@ -78,7 +78,7 @@ def test_light_changes_look_for_glossy_objects_only_where_a_glossy_bake_was_made
     """A scene of diffuse bakes never walks its objects on a light change (the flag is unset);
     a glossy bake sets it in every scene; once Clear removed the last glossy bake, the next
     light change finds none and unsets it."""
-    gl = addon.sub("operators.show.glossy_streams")
+    gl = addon.sub("operators.kinds.glossy_streams")
     uniform_world(scene)
     bpy.ops.prt.project_world()
     cube = add_mesh("cube")

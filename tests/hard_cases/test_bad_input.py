@@ -309,7 +309,7 @@ def test_b21_receiver_edited_during_a_modal_bake_writes_nothing(baked_world_scen
     before = blend_state()
     result = bake_job.transport.drain(steps)
     with pytest.raises(ValueError, match="'Grid' changed during the bake; nothing was written"):
-        bake.finish(bpy.context, job, params, result)
+        addon.sub("operators.guard").change(lambda: bake.finish(bpy.context, job, params, result))
     assert blend_state() == before
 
 

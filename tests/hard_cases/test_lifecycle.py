@@ -295,7 +295,7 @@ def test_h67_a_glossy_bake_through_mirroring_save_reopen_reload_and_clear(scene,
     c[1:4] = [[0.3, 0.2, 0.1], [0.5, 0.4, 0.3], [0.9, 0.6, 0.2]]  # a sky with a direction to turn
     env.set_coeffs(c)
     scene.prt.env_rotation = (0.0, 0.0, 1.2)
-    glossy_light = addon.sub("operators.show.glossy_streams")
+    glossy_light = addon.sub("operators.kinds.glossy_streams")
     M, T = glossy_light._cache[(monkey.data.as_pointer(), meta["bake_id"])]
     want = glossy_light.stream(M, T, m.light.current_light(scene))
     names = [a.name for a in monkey.data.attributes if a.name.startswith("_prt_l")]

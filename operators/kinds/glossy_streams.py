@@ -4,7 +4,7 @@ Eevee and Cycles cannot multiply a per-vertex matrix by the light, so for every 
 that shows PRT in renders, :func:`update` writes the stream the "PRT Glossy" group reads
 (:mod:`shaders.glossy_nodes`): the incident radiance ``M·L`` (K × 3) then the diffuse ``T·L``,
 at the shown degree, as ``_prt_l0 …`` colour attributes in the bake's domain. It runs from
-:func:`.light.apply_light` — a light edit, an environment switch, every frame change (animated
+:func:`..show.light_state.apply_light` — a light edit, an environment switch, every frame change (animated
 rotation renders right) — and when PRT shading is assigned. The matrices are read from the
 mesh once per bake and kept (:data:`_cache`; the viewport draws from the same, :func:`arrays`);
 a light change costs one batched product and the attribute writes.
@@ -16,17 +16,31 @@ import numpy as np
 
 from ...prt_addon import glossy, packing, sh
 from ...shaders import budgets, glossy_nodes
+from .. import guard
 from ..store.originals import is_prt_copy
 from ..store.vertex_attributes import (
     META_KEY,
     AttributeConflict,
     check_writable,
+    domain_size,
     meta_problem,
     read_meta,
-    read_transport,
+    read_stream,
 )
 
 _cache: dict = {}  # (mesh pointer, bake id) → (M (N, K, K) shown degree, T (N, K)) float32
+
+
+def read_matrices(mesh, meta) -> np.ndarray:
+    """A glossy bake's transfer matrices M (N, K, K) float32, per stored row."""
+    packed = packing.unpack(read_stream(mesh, meta.matrix_attributes, domain_size(mesh, meta.domain)),
+                            glossy.pair_count(meta.K), False)
+    return glossy.unpack_symmetric(packed, meta.K)
+
+
+def read_diffuse(mesh, meta) -> np.ndarray:
+    """The diffuse transport (N, K) or (N, K, 3) float32 of a bake stored per vertex or face corner."""
+    return packing.unpack(read_stream(mesh, meta.attributes, domain_size(mesh, meta.domain)), meta.K, meta.rgb)
 
 
 def arrays(obj, meta):
@@ -34,8 +48,7 @@ def arrays(obj, meta):
     key = (obj.data.as_pointer(), meta.bake_id)
     if key not in _cache:
         K = sh.sh_count(budgets.glossy_display_degree(meta.degree))
-        M, _ = read_transport(obj)
-        T, _ = read_transport(obj, part="diffuse")
+        M, T = read_matrices(obj.data, meta), read_diffuse(obj.data, meta)
         if len(_cache) > 64:  # bakes replaced many times over: start again
             _cache.clear()
         _cache[key] = (np.ascontiguousarray(M[:, :K, :K]), np.ascontiguousarray(T[:, :K]))
@@ -57,6 +70,7 @@ def mark_glossy(scenes) -> None:
     """A glossy bake was written: every scene's light changes look for glossy objects again."""
     for scene in scenes:
         if scene.library is None:
+            guard.keep_property(scene, FLAG)
             scene[FLAG] = True
 
 

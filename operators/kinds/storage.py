@@ -1,0 +1,144 @@
+"""Where a bake's rows live: per vertex, per face corner, per texel — one :class:`Storage` each.
+
+A storage knows its metadata's ``domain``, how many rows a mesh gives it, how a finished bake's
+rows are written into the file and how they are checked and drawn; what each row holds is the
+bake's :class:`.transfer.Transfer`, which it is handed where that matters.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+from ...prt_addon import texels
+from ...shaders import texel_nodes
+from ..store import texel_images, vertex_attributes
+from . import viewport_items
+
+
+class Storage:
+    """The interface; see :data:`VERTICES`, :data:`CORNERS`, :data:`TEXELS`."""
+
+    domain = ""
+    meta_key = vertex_attributes.META_KEY
+
+    def read_meta(self, mesh):
+        """The checked metadata of ``mesh``'s bake of this storage, or None."""
+        return vertex_attributes.read_meta(mesh, self.meta_key)
+
+    def holds(self, mesh) -> bool:
+        return self.meta_key in mesh
+
+    def node_rows(self, rows, split):
+        """The stored rows of a receiver's bake-node rows (face corners take their node's)."""
+        return rows
+
+    def unchanged(self, mesh, count: int, split) -> bool:
+        """Does ``mesh`` still have the rows gathered for the bake (checked before writing)?"""
+        raise NotImplementedError
+
+    def write(self, obj, rows, matrices, meta, target=None, usable=None) -> None:
+        """Write a finished bake's ``rows`` (one per bake node) of ``obj``; ``meta`` is the common part."""
+        raise NotImplementedError
+
+    def problem(self, mesh) -> str | None:
+        """Why ``mesh``'s bake of this storage cannot be used, or None."""
+        raise NotImplementedError
+
+    def render_groups(self, obj, meta, transfer, reports) -> tuple:
+        """``(layout group, texel source group or None)`` that render copies of ``obj`` show."""
+        raise NotImplementedError
+
+    def viewport_entry(self, obj_eval, scene, meta, transfer):
+        """The :class:`.viewport_items.Entry` of ``obj_eval``'s bake, or why it cannot be drawn (str)."""
+        raise NotImplementedError
+
+
+class AttributeStorage(Storage):
+    """Mesh attributes, one row per element of an attribute domain (:mod:`..store.vertex_attributes`)."""
+
+    def __init__(self, domain: str):
+        self.domain = domain
+
+    def rows(self, mesh) -> int:
+        return vertex_attributes.domain_size(mesh, self.domain)
+
+    def drawn_corners(self, arrays):
+        """``(stored row, normal)`` of each drawn triangle corner where the rows are per corner, else None."""
+        return None
+
+    def unchanged(self, mesh, count: int, split) -> bool:
+        return self.rows(mesh) == count
+
+    def write(self, obj, rows, matrices, meta, target=None, usable=None) -> None:
+        vertex_attributes.write_transport(obj.data, rows, dataclasses.replace(meta, rows=rows.shape[0]), matrices)
+
+    def problem(self, mesh) -> str | None:
+        return vertex_attributes.meta_problem(mesh)
+
+    def render_groups(self, obj, meta, transfer, reports) -> tuple:
+        return transfer.render_group(obj, meta, reports), None
+
+    def viewport_entry(self, obj_eval, scene, meta, transfer):
+        if any(n not in obj_eval.data.attributes for n in meta.attributes):
+            return "its baked attributes are missing from the evaluated mesh (a modifier removed them)"
+        return transfer.viewport_entry(obj_eval, scene, meta, self)
+
+    def export_arrays(self, arrays, mono) -> tuple:
+        """GAMES202 export: ``(verts, tris, normals, per_corner, rows per triangle corner)``."""
+        return arrays.verts, arrays.tris, arrays.normals, False, mono[arrays.tris.reshape(-1)]
+
+
+class CornerStorage(AttributeStorage):
+    """Face-corner attributes: meshes with hard edges, a row per (vertex, corner normal) node."""
+
+    def __init__(self):
+        super().__init__("CORNER")
+
+    def node_rows(self, rows, split):
+        return rows[split.loop_node]  # every face corner gets its node's transport
+
+    def drawn_corners(self, arrays):
+        flat = arrays.tri_loops.ravel()
+        return flat, arrays.corner_normals[flat]
+
+    def unchanged(self, mesh, count: int, split) -> bool:
+        return self.rows(mesh) == split.loop_node.size
+
+    def export_arrays(self, arrays, mono) -> tuple:
+        flat = arrays.tri_loops.reshape(-1)  # hard edges: rows and normals per face corner
+        return arrays.verts, arrays.tris, arrays.corner_normals[flat], True, mono[flat]
+
+
+class TexelStorage(Storage):
+    """A float atlas image over a UV map (:mod:`..store.texel_images`); its rows are texel points."""
+
+    domain = "TEXEL"
+    meta_key = texel_images.META_KEY
+
+    def holds(self, mesh) -> bool:
+        return mesh.get(texel_images.META_KEY) is not None and mesh.get(texel_images.IMAGE_KEY) is not None
+
+    def unchanged(self, mesh, count: int, split) -> bool:
+        return True  # the points follow the evaluated surface; the geometry digest says if it changed
+
+    def write(self, obj, rows, matrices, meta, target=None, usable=None) -> None:
+        meta = dataclasses.replace(meta, attributes=[], domain=self.domain, rows=target.points.P,
+                                   uv_map=target.uv_map, resolution=target.points.H, layout=texels.TEXEL_LAYOUT)
+        image, _ = texel_images.complete_image(rows[target.rows], target, usable)
+        texel_images.write_image(obj, image, meta)
+
+    def problem(self, mesh) -> str | None:
+        image = mesh.get(texel_images.IMAGE_KEY)
+        return None if image is not None and hasattr(image, "pixels") else "the image of its texel bake is missing"
+
+    def render_groups(self, obj, meta, transfer, reports) -> tuple:
+        return (texel_nodes.build_layout_group(meta.degree, meta.rgb),
+                texel_nodes.build_source_group(obj, obj.data[texel_images.IMAGE_KEY], meta.uv_map, meta))
+
+    def viewport_entry(self, obj_eval, scene, meta, transfer):
+        return viewport_items.texel_entry(obj_eval, scene, meta, obj_eval.original.data.get(texel_images.IMAGE_KEY))
+
+
+VERTICES = AttributeStorage("POINT")
+CORNERS = CornerStorage()
+TEXELS = TexelStorage()

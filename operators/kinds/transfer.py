@@ -1,0 +1,154 @@
+"""What a bake's rows hold: the diffuse transport vector or the glossy transfer matrix — one
+:class:`Transfer` each.
+
+A transfer knows the storages it can be kept in, the material inputs it needs from the scene
+(glossy lobes), the metadata fields and log lines it adds, how its rows are read back, the node
+group that shows it in renders, its viewport entry and what a light change must rewrite.
+"""
+
+from __future__ import annotations
+
+from ...prt_addon import lobes, packing, sh
+from ...shaders import budgets, glossy_nodes, nodes
+from ..scene import gloss_materials
+from ..scene.geometry import SceneDataError
+from . import glossy_streams, viewport_items
+
+
+class Transfer:
+    """The interface; see :data:`DIFFUSE` and :data:`GLOSSY`."""
+
+    modes: tuple = ()
+
+    def storage_choice(self, target: str, notes: list):
+        """The storage the *Store In* setting ``target`` fixes for every receiver (None: Auto, the
+        job chooses per receiver); refuses a storage this transfer cannot be kept in."""
+        from .storage import TEXELS, VERTICES
+
+        return {"VERTICES": VERTICES, "TEXELS": TEXELS}.get(target)
+
+    def material_lobes(self, meshes, cfg, notes: list) -> list:
+        """Per receiver what its materials give the bake besides albedo ([] for none)."""
+        return []
+
+    def meta_fields(self, lobes_of_receiver, result) -> dict:
+        """The metadata fields this transfer adds for one receiver."""
+        return {}
+
+    def log_note(self, lobes_of_receiver, degree: int) -> str:
+        """What the object's stored log adds for this transfer ("" for nothing)."""
+        return ""
+
+    def read_rows(self, mesh, meta, part: str):
+        """The stored rows of a bake kept in mesh attributes (see :func:`operators.kinds.read_transport`)."""
+        return glossy_streams.read_diffuse(mesh, meta)
+
+    def render_group(self, obj, meta, reports: list):
+        """The node group that shades a bake kept in mesh attributes, within the renderers' budget."""
+        fit = nodes.fitting_degree(meta.degree, meta.rgb)
+        if fit < meta.degree:
+            reports.append(f"'{obj.name}': degree {meta.degree} {'RGB' if meta.rgb else 'mono'} exceeds Eevee's "
+                           f"attribute budget; the node group shades degree {fit}")
+        return nodes.build_group(fit, meta.rgb)
+
+    def set_render_inputs(self, node, meta, slot: int) -> None:
+        """A render copy's group node: this bake's per-material inputs (none for diffuse)."""
+
+    def write_render_stream(self, obj, light) -> bool:
+        """What renders read besides the bake under ``light`` (nothing for diffuse: the node group
+        multiplies by the scene's light itself)."""
+        return False
+
+    def after_bake(self, scenes) -> None:
+        """What a finished bake of this transfer tells the file."""
+
+    def on_light_change(self, scene, light) -> int:
+        return 0
+
+    def viewport_entry(self, obj_eval, scene, meta, storage):
+        return viewport_items.attribute_entry(obj_eval, scene, meta, storage)
+
+
+class DiffuseTransfer(Transfer):
+    modes = ("UNSHADOWED", "SHADOWED", "INTERREFLECTED")
+
+
+class GlossyTransfer(Transfer):
+    """Per-row transfer matrices ``M`` (packed upper triangles) beside the diffuse shadowed ``T``."""
+
+    modes = ("GLOSSY",)
+
+    def storage_choice(self, target: str, notes: list):
+        from .storage import VERTICES
+
+        if target == "TEXELS":
+            raise SceneDataError("glossy bakes are stored per vertex for now: set Store In to Vertices")
+        if target == "AUTO":
+            from ..reporting import PlanNote
+
+            notes.append(PlanNote("Store In Auto: glossy bakes are stored per vertex"))
+        return VERTICES
+
+    def material_lobes(self, meshes, cfg, notes: list) -> list:
+        found = [gloss_materials.glosses_of(o) for o in meshes]
+        for o, slots in zip(meshes, found):
+            notes += slots[0].notes
+            if not cfg.auto_degree:
+                notes += [f"'{o.name}': {w}" for w in clamp_warnings(slots, budgets.glossy_display_degree(cfg.degree))]
+        return found
+
+    def meta_fields(self, lobes_of_receiver, result) -> dict:
+        return dict(matrix_attributes=packing.matrix_attribute_names(sh.sh_count(result.degree)),
+                    roughness=[float(g.roughness) for g in lobes_of_receiver],
+                    specular=[[float(c) for c in g.specular] for g in lobes_of_receiver],
+                    diffuse_weight=[float(g.diffuse_weight) for g in lobes_of_receiver])
+
+    def log_note(self, lobes_of_receiver, degree: int) -> str:
+        warnings = clamp_warnings(lobes_of_receiver, budgets.glossy_display_degree(degree))
+        return "".join(f"\nglossy: {w}" for w in warnings)
+
+    def read_rows(self, mesh, meta, part: str):
+        if part == "auto":
+            return glossy_streams.read_matrices(mesh, meta)
+        return glossy_streams.read_diffuse(mesh, meta)
+
+    def render_group(self, obj, meta, reports: list):
+        shown = budgets.glossy_display_degree(meta.degree)
+        if shown < meta.degree:
+            reports.append(f"'{obj.name}': renders show glossy degree {shown} of {meta.degree} (attribute budget)")
+        return glossy_nodes.build_group(shown)
+
+    def set_render_inputs(self, node, meta, slot: int) -> None:
+        """Glossy weight, diffuse weight, lobe per band and horizon share of this material slot's entry."""
+        if "prt_glossy_degree" not in node.node_tree:
+            return
+        degree = int(node.node_tree["prt_glossy_degree"])
+        slot = min(slot, len(meta.roughness) - 1)  # a slot added after the bake: the last one's lobe
+        node.inputs["Specular"].default_value = (*meta.specular[slot], 1.0)
+        node.inputs["Diffuse Weight"].default_value = meta.diffuse_weight[slot]
+        used = lobes.clamp(meta.roughness[slot], degree)[0]
+        for l, factor in enumerate(lobes.zonal(used, degree)):
+            node.inputs[f"Lobe {l}"].default_value = float(factor)
+        for i, h in enumerate(lobes.horizon_fit(used)):
+            node.inputs[f"Horizon {i}"].default_value = float(h)
+
+    def write_render_stream(self, obj, light) -> bool:
+        return glossy_streams.write(obj, light)
+
+    def after_bake(self, scenes) -> None:
+        glossy_streams.mark_glossy(scenes)  # light changes now write its display stream
+
+    def on_light_change(self, scene, light) -> int:
+        return glossy_streams.update(scene, light)
+
+    def viewport_entry(self, obj_eval, scene, meta, storage):
+        return viewport_items.glossy_entry(obj_eval, scene, meta, storage)
+
+
+def clamp_warnings(slots, degree: int) -> list:
+    """What the glossy display's degree does to each distinct material lobe (none: [])."""
+    return list(dict.fromkeys(w for g in slots if (w := lobes.clamp(g.roughness, degree)[1])))
+
+
+DIFFUSE = DiffuseTransfer()
+GLOSSY = GlossyTransfer()

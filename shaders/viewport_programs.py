@@ -1,0 +1,130 @@
+"""How each kind of viewport item is drawn: one :class:`Program` per kind of bake.
+
+* :data:`ATTRIBUTES` — per-vertex (or per-corner) SH groups as vertex inputs, the light in a
+  uniform block (:func:`.glsl.create_shader`);
+* :data:`TEXELS` — the bake's UVs as a vertex input, the atlas as a sampler
+  (:func:`.glsl.create_texel_shader`);
+* :data:`GLOSSY` — the incident radiance ``M·L`` per vertex, the lobe, weight and eye per
+  material slot (:func:`.glsl.create_glossy_shader`); one vertex buffer, an index buffer per slot.
+
+A program compiles its shader per layout ``(K, rgb)`` once, builds an item's batch from the
+arrays its ``build()`` gives, and draws it; :mod:`.viewport` groups items by program and layout
+and never asks which kind an item is.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import glsl
+
+
+def _uniform_block(block):
+    import gpu
+
+    return gpu.types.GPUUniformBuf(gpu.types.Buffer("FLOAT", block.size, block.ravel().tolist()))
+
+
+def _fit(light, K: int) -> np.ndarray:
+    out = np.zeros((K, 3))
+    n = min(K, len(light))
+    out[:n] = np.asarray(light)[:n]
+    return out
+
+
+class Program:
+    """The attribute program; the others change what differs."""
+
+    def __init__(self):
+        self._shaders: dict = {}
+
+    def create(self, K: int, rgb: bool):
+        return glsl.create_shader(K, rgb)
+
+    def shader(self, K: int, rgb: bool):
+        if (K, rgb) not in self._shaders:
+            self._shaders[(K, rgb)] = self.create(K, rgb)
+        return self._shaders[(K, rgb)]
+
+    def clear(self) -> None:
+        self._shaders.clear()
+
+    def content(self, groups) -> dict:
+        return {f"t{i}": group for i, group in enumerate(groups)}
+
+    def batch(self, item, K: int, arrays):
+        from gpu_extras.batch import batch_for_shader
+
+        positions, groups, albedo, indices, *_ = arrays
+        content = {"pos": positions, "albedo": albedo, **self.content(groups)}
+        return batch_for_shader(self.shader(K, item.rgb), "TRIS", content, indices=indices)
+
+    def bind(self, shader, light, exposure: float, K: int):
+        """Bind ``shader`` with what every item of a layout shares; returns what must stay alive."""
+        ubo = _uniform_block(glsl.light_buffer_data(_fit(light, K), exposure))
+        shader.bind()
+        shader.uniform_block("light", ubo)
+        return ubo
+
+    def draw(self, shader, item, batch, view_projection, eye, exposure: float, keep: list) -> None:
+        shader.uniform_float("ModelViewProjectionMatrix", view_projection @ item.matrix_world)
+        batch.draw(shader)
+
+
+class TexelProgram(Program):
+    def create(self, K: int, rgb: bool):
+        return glsl.create_texel_shader(K, rgb)
+
+    def content(self, uvs) -> dict:
+        return {"uv": uvs}
+
+    def draw(self, shader, item, batch, view_projection, eye, exposure: float, keep: list) -> None:
+        shader.uniform_sampler("atlas", item.texture())
+        shader.uniform_float("resolution", float(item.resolution))
+        super().draw(shader, item, batch, view_projection, eye, exposure, keep)
+
+
+class GlossyProgram(Program):
+    def create(self, K: int, rgb: bool):
+        return glsl.create_glossy_shader(K)
+
+    def batch(self, item, K: int, arrays) -> list:
+        """One vertex buffer, and per material slot present an index buffer and a batch: ``[(batch, slot)]``."""
+        import gpu
+
+        positions, groups, diffuse, indices, normals, slots = arrays
+        shader = self.shader(K, False)
+        content = {"pos": positions, "nor": normals, "diffuse": diffuse, **self.content(groups)}
+        fmt = gpu.types.GPUVertFormat()  # as gpu_extras.batch builds it (all inputs are float vectors here)
+        for name, kind in shader.attrs_info_get():
+            fmt.attr_add(id=name, comp_type="F32", len={"FLOAT": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4}[kind],
+                         fetch_mode="FLOAT")
+        vbo = gpu.types.GPUVertBuf(fmt, positions.shape[0])
+        for name, data in content.items():
+            vbo.attr_fill(name, np.ascontiguousarray(data, np.float32))
+        tris = indices if indices is not None else np.arange(positions.shape[0], dtype=np.int32).reshape(-1, 3)
+        out = []
+        for slot in np.unique(slots):
+            ibo = gpu.types.GPUIndexBuf(type="TRIS", seq=np.ascontiguousarray(tris[slots == slot], np.int32))
+            out.append((gpu.types.GPUBatch(type="TRIS", buf=vbo, elem=ibo), int(slot)))
+        return out
+
+    def bind(self, shader, light, exposure: float, K: int):
+        shader.bind()  # the light is inside the batch (M·L)
+        return None
+
+    def draw(self, shader, item, batch, view_projection, eye, exposure: float, keep: list) -> None:
+        """The lobe, weight and eye per material slot."""
+        shader.uniform_float("ModelViewProjectionMatrix", view_projection @ item.matrix_world)
+        shader.uniform_float("ModelMatrix", item.matrix_world)
+        for slot_batch, slot in batch:
+            lobe, specular, horizon = item.glossy.slot(slot)
+            keep.append(_uniform_block(glsl.gloss_buffer_data(lobe, specular, eye, exposure, horizon)))
+            shader.uniform_block("gloss", keep[-1])  # kept alive until the layout is drawn
+            slot_batch.draw(shader)
+
+
+ATTRIBUTES = Program()
+TEXELS = TexelProgram()
+GLOSSY = GlossyProgram()
+PROGRAMS = (ATTRIBUTES, TEXELS, GLOSSY)

@@ -19,7 +19,7 @@ from ..prt_addon import settings as bake_settings
 from ..prt_addon import sh
 from ..shaders import budgets
 from . import guard, kinds
-from .job import bake_job
+from .job import bake_job, commit, gather
 from .properties import add_settings, preferences, settings_of
 from .reporting import note_level
 from .show import render_materials
@@ -65,7 +65,7 @@ def prepare(context, objects, cfg, *, dry_run=False):
         if active is None or active.type != "MESH":
             raise ValueError("Bake Active Only needs an active mesh object: click the one to bake last")
         objects = [active]
-    job = bake_job.check_and_gather(context, objects, cfg, dry_run=dry_run)
+    job = gather.check_and_gather(context, objects, cfg, dry_run=dry_run)
     job.workers = worker_threads()
     params = bake_job.core_params(cfg, job.workers)
     if cfg.plan or cfg.auto_degree or cfg.auto_samples:
@@ -87,7 +87,7 @@ def finish(context, job, params, result) -> tuple:
         raise ValueError(problem)
     # noise measured under the light the bake will be seen in (None: a white sky)
     error = bake_job.measure_error(job, result, current_light(context.scene, sh.sh_count(result.degree)))
-    bake_job.commit(job, result, params, error)
+    commit.commit(job, result, params, error)
     kinds.after_bake(result.mode, bpy.data.scenes)  # a glossy bake: light changes now write its display stream
     reports: list = []
     for obj in job.receivers:

@@ -174,14 +174,14 @@ def test_an_overlapping_uv_map_is_named_with_the_way_forward(scene, addon):
         uv[idx] = (uv[idx] - lo) / (hi - lo)
     me.uv_layers.active.uv.foreach_set("vector", uv.ravel())
     cfg = addon.sub("prt_addon.settings").check({"mode": "UNSHADOWED", "target": "TEXELS", "resolution": 32})
-    job = addon.sub("operators.job.bake_job").check_and_gather(bpy.context, [grid], cfg, dry_run=True)
+    job = addon.sub("operators.job.gather").check_and_gather(bpy.context, [grid], cfg, dry_run=True)
     note = " ".join(job.notes)
     assert "overlaps itself (100% of the covered texels" in note and "Add Lightmap UV" in note
     select_only(grid)
     assert bpy.ops.prt.add_lightmap_uv() == {"FINISHED"}
     cfg = addon.sub("prt_addon.settings").check({"mode": "UNSHADOWED", "target": "TEXELS", "resolution": 32,
                                                   "uv_map": "PRT Lightmap"})
-    assert not addon.sub("operators.job.bake_job").check_and_gather(bpy.context, [grid], cfg, dry_run=True).notes
+    assert not addon.sub("operators.job.gather").check_and_gather(bpy.context, [grid], cfg, dry_run=True).notes
 
 
 def test_a_subdivision_surface_mesh_bakes_per_texel_without_applying_it(scene, ops, texels):
@@ -324,7 +324,7 @@ def test_store_in_auto_gives_the_coarse_floor_texels_and_suzanne_vertices(scene,
     select_only(plane, monkey)
     cfg = addon.sub("prt_addon.settings").check({"mode": "SHADOWED", "target": "AUTO", "resolution": 32,
                                                   "samples": 32})
-    job = addon.sub("operators.job.bake_job").check_and_gather(bpy.context, [plane, monkey], cfg, dry_run=True)
+    job = addon.sub("operators.job.gather").check_and_gather(bpy.context, [plane, monkey], cfg, dry_run=True)
     said = "\n".join(job.notes)
     assert "'Plane': faces" in said and "texels (its vertices are too far apart" in said
     assert "'Suzanne': faces" in said and "vertices (they are close enough" in said

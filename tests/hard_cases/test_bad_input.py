@@ -140,7 +140,7 @@ def test_b11_cancel_mid_bake_writes_nothing(baked_world_scene, addon):
     bake_job = addon.sub("operators.job.bake_job")
     cfg = addon.sub("prt_addon.settings").check(dict(mode="SHADOWED", samples=4096))
     before = blend_state()
-    job = bake_job.check_and_gather(bpy.context, [plane], cfg)
+    job = addon.sub("operators.job.gather").check_and_gather(bpy.context, [plane], cfg)
     steps = bake_job.job_steps(job, dict(bake_job.core_params(cfg), rays_per_chunk=4096))
     progress = [next(steps) for _ in range(3)]
     assert progress[-1][1] == "rays" and progress[-1][0] < 0.9  # cancelled while tracing, not after it
@@ -230,6 +230,15 @@ def test_b17_subdivision_refused_naming_it_then_applied(baked_world_scene, addon
     assert plane.material_slots[0].material.name == "User material"  # the materials came along
 
 
+def _own_temp_folder(tmp_path):
+    """The batch run's environment with a temporary folder of its own (parallel test workers run
+    other batches at the same time), and that folder."""
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    env = {k: v for k, v in os.environ.items() if k != "BLENDER_USER_RESOURCES"}
+    return dict(env, TMPDIR=str(tmp)), tmp
+
+
 @pytest.mark.parametrize("args, message", [
     (["--degree", "99"], "degree must be between 0 and 8, got 99"),
     (["--bounces", "-3"], "bounces must be between 0 and 64, got -3"),
@@ -246,16 +255,14 @@ def test_b18_batch_checks_every_setting_before_any_work(scene, tmp_path, args, m
     temporary folder behind."""
     path = tmp_path / "scene.blend"
     path.write_bytes(b"not opened: the settings are checked first")
-    tmp = Path(os.environ.get("TMPDIR", "/tmp"))
-    before = {p.name for p in tmp.glob("prt_batch_*")}
-    env = {k: v for k, v in os.environ.items() if k != "BLENDER_USER_RESOURCES"}
+    env, tmp = _own_temp_folder(tmp_path)
     run = subprocess.run([sys.executable, str(ROOT / "operators" / "batch.py"), str(path), *args],
                          capture_output=True, text=True, env=env, timeout=300)
     assert run.returncode == 1
     lines = run.stderr.strip().splitlines()
     assert lines == [lines[-1]] and lines[-1].startswith("prt-bake: error:"), run.stderr
     assert message in lines[-1]
-    assert {p.name for p in tmp.glob("prt_batch_*")} == before
+    assert not [p.name for p in tmp.iterdir() if p.name.startswith("prt_batch_")]
 
 
 def test_b19_duplicate_object_names_and_no_temporary_folders(scene, tmp_path, addon):
@@ -265,14 +272,12 @@ def test_b19_duplicate_object_names_and_no_temporary_folders(scene, tmp_path, ad
     add_mesh("grid", size=2).name = "Ground"
     path = tmp_path / "dup.blend"
     bpy.ops.wm.save_as_mainfile(filepath=str(path))
-    tmp = Path(os.environ.get("TMPDIR", "/tmp"))
-    before = {p.name for p in tmp.glob("prt_batch_*")}
-    env = {k: v for k, v in os.environ.items() if k != "BLENDER_USER_RESOURCES"}
+    env, tmp = _own_temp_folder(tmp_path)
     run = subprocess.run([sys.executable, str(ROOT / "operators" / "batch.py"), str(path), "--objects",
                           "Ground,Ground", "--samples", "8"], capture_output=True, text=True, env=env, timeout=300)
     assert run.returncode == 0, run.stderr
     assert "1 object(s) (Ground)" in run.stderr
-    assert {p.name for p in tmp.glob("prt_batch_*")} == before
+    assert not [p.name for p in tmp.iterdir() if p.name.startswith("prt_batch_")]
 
 
 def test_b20_use_in_renders_refuses_linked_data(scene, tmp_path):

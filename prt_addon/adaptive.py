@@ -196,13 +196,13 @@ def _traced_pairs(lvl: Level, mixed: np.ndarray):
     return np.repeat(cv, lens), lvl.members[at], np.bincount(cv, lens, minlength=mixed.shape[1]).astype(np.int64)
 
 
-def _level_transport(lvl: Level, frames, origins, pilot_vis, mixed, tracer):
-    """Local transport (C, K) of vertices on one level, and the rays traced."""
+def _level_transport(lvl: Level, frames, rows, pilot_vis, mixed, inputs):
+    """Local transport (C, K) of vertices (bake rows ``rows``) on one level, and the rays traced."""
     t_local = np.einsum("cs,sk->ck", pilot_vis.astype(np.float64), lvl.Y_inferred)  # einsum: no BLAS threads
     cv, cj, per_vertex = _traced_pairs(lvl, mixed)
-    if cv.size:  # np.repeat, not gathers, for the per-vertex frames and origins: faster here
+    if cv.size:  # np.repeat, not gathers, for the per-vertex frames: faster here
         dirs = np.einsum("fij,fj->fi", np.repeat(frames.astype(np.float32), per_vertex, axis=0), lvl.dirs[cj])
-        traced = ~tracer.occluded_here(np.repeat(origins, per_vertex, axis=0), dirs)
+        traced = ~inputs.occluded(np.repeat(rows, per_vertex), dirs)
         change = traced.astype(np.int8) - pilot_vis[cv, lvl.nearest[cj]]
         hit = np.flatnonzero(change)
         if hit.size:
@@ -225,7 +225,7 @@ def gather_scale(t_local, pilot_vis, open_00: float) -> np.ndarray:
 def work(setup, trace_pilot, scale_hits, open_00: float):
     """The adaptive work function ``vid → (vid, T_world, blocked, hits, rays)``.
 
-    ``trace_pilot(vid, origins, dirs)`` traces the pilot rays (vertex-major, ``N0`` per vertex)
+    ``trace_pilot(vid, dirs)`` traces the pilot rays (vertex-major, ``N0`` per vertex)
     and returns ``(blocked, bounce hits or None)``; ``scale_hits(hits, vid, factor)`` scales the
     hits of each vertex by :func:`gather_scale` (with ``open_00``).
     """
@@ -235,8 +235,7 @@ def work(setup, trace_pilot, scale_hits, open_00: float):
     def trace(vid):
         frames = sampling.random_frames(setup.normals[vid], setup.seed, indices=vid)
         dirs = (tab.pilot_dirs @ frames.transpose(0, 2, 1).astype(np.float32)).reshape(-1, 3)
-        origins = setup.origins[vid]
-        blocked, hits = trace_pilot(vid, np.repeat(origins, N0, axis=0), dirs)
+        blocked, hits = trace_pilot(vid, dirs)
         pilot_vis = ~blocked.reshape(vid.size, N0)
         t_local = np.zeros((vid.size, tab.pilot_Y.shape[1]))
         seen = pilot_vis.sum(axis=1)
@@ -246,7 +245,7 @@ def work(setup, trace_pilot, scale_hits, open_00: float):
         vis_t = np.ascontiguousarray(pilot_vis[edged].T).view(np.int8)
         for lvl, rows, mixed in choose_levels(tab, vis_t, budget):
             at = edged[rows]
-            t_local[at], n = _level_transport(lvl, frames[at], origins[at], pilot_vis[at], mixed, setup.tracer)
+            t_local[at], n = _level_transport(lvl, frames[at], vid[at], pilot_vis[at], mixed, setup.inputs)
             rays += n
             alone[rows] = False
         if alone.any():  # hemispheres all edges: the pilot's own estimate

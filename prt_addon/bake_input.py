@@ -2,9 +2,11 @@
 
 :class:`BakeInput` holds, for the receivers in world space: unit vertex normals and their
 validity (:func:`vertex_normals`), face normals (winding gives the front side), the local
-edge scale, the trace frame's centre and the offset ray origins (:mod:`.raytrace`), and the
-occluders; its tracer (the embree scene of receivers + occluders in the trace frame) is built
-on first use and kept, so pilot runs, the bake and the error estimate share one BVH.
+edge scale, the trace frame's centre and the offset ray origins (:mod:`.raytrace`), the
+occluders and the contacts between parts (:mod:`.contacts`); its tracer (the embree scene of
+receivers + occluders in the trace frame) is built on first use and kept, so pilot runs, the
+bake and the error estimate share one BVH. Every ray of a bake starts and is decided through it
+(:meth:`BakeInput.occluded`, :meth:`BakeInput.intersect`): one rule for every kind of bake point.
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import raytrace
+from . import contacts, raytrace
 
 
 def face_normals(verts: np.ndarray, tris: np.ndarray) -> np.ndarray:
@@ -79,25 +81,32 @@ class BakeInput:
     centre: np.ndarray  # (3,) the trace frame's origin
     origins: np.ndarray  # (V, 3) float32 offset ray origins in the trace frame
     occluders: np.ndarray  # (M, 3, 3) float64 world-space triangles that only block light
+    lead: np.ndarray | None = None  # (V,) float32 how far along its rays each point's rays start
+    radius: np.ndarray | None = None  # (V,) its contact radius (trace frame)
+    parts: np.ndarray | None = None  # (V,) the part (object) of each row; occluders are part −1
     workers: int | None = None
     seconds: float = 0.0  # what building these cost (a prediction's set-up time)
     bvh_seconds: float | None = None  # what building the tracer cost, once built
     _tracer: object = None
     _scene_normals: np.ndarray | None = None
+    _contacts: object = None
 
     @classmethod
-    def build(cls, verts, tris, normals=None, occluders=None, workers=None, scale=None) -> BakeInput:
+    def build(cls, verts, tris, normals=None, occluders=None, workers=None, scale=None, parts=None) -> BakeInput:
         """``scale`` (V,): the local feature size where > 0 (texel points: a texel's side),
-        else the mean incident edge length."""
+        else the mean incident edge length; ``parts`` (V,): the object of each row (default: one)."""
         t = time.perf_counter()
         verts, tris = check_geometry(verts, tris)
         n, valid = vertex_normals(verts, tris, normals)
         edges = raytrace.edge_scale(verts, tris)
         scale = edges if scale is None else np.where(np.asarray(scale, np.float64) > 0, scale, edges)
         centre = raytrace.trace_centre(verts)
-        origins = raytrace.offset_origins(verts - centre, n, scale).astype(np.float32)
+        parts = np.zeros(verts.shape[0], np.int64) if parts is None else np.asarray(parts, np.int64)
+        unit = raytrace.rounding_unit(verts - centre, scale, raytrace.part_extents(verts, parts))
+        origins = raytrace.offset_origins(verts - centre, n, unit).astype(np.float32)
         occ = np.zeros((0, 3, 3)) if occluders is None else np.asarray(occluders, np.float64).reshape(-1, 3, 3)
-        return cls(verts, tris, n, valid, face_normals(verts, tris), scale, centre, origins, occ, workers,
+        return cls(verts, tris, n, valid, face_normals(verts, tris), scale, centre, origins, occ,
+                   (raytrace.LEAD_ULPS * unit).astype(np.float32), raytrace.CONTACT_ULPS * unit, parts, workers,
                    time.perf_counter() - t)
 
     @property
@@ -130,7 +139,49 @@ class BakeInput:
         occ = np.zeros((0, 3, 3)) if occluders is None else np.asarray(occluders, np.float64).reshape(-1, 3, 3)
         if occ.shape == self.occluders.shape and np.array_equal(occ, self.occluders):
             return self
-        return dataclasses.replace(self, occluders=occ, _tracer=None, bvh_seconds=None, _scene_normals=None)
+        return dataclasses.replace(self, occluders=occ, _tracer=None, bvh_seconds=None, _scene_normals=None,
+                                   _contacts=None)
+
+    def contacts(self) -> contacts.Contacts:
+        """Every row's contacts with other parts' and occluders' triangles (found once)."""
+        if self._contacts is None:
+            tri_part = self.parts[self.tris[:, 0]] if self.tris.size else np.zeros(0, np.int64)
+            if not len(self.occluders) and (tri_part.size == 0 or tri_part.min() == tri_part.max() ==
+                                            (self.parts.min() if self.parts.size else 0) == self.parts.max()):
+                self._contacts = contacts.none(self.V, self.radius)  # one part, nothing else: no contacts
+                return self._contacts
+            corners = (self.verts - self.centre)[self.tris]
+            if len(self.occluders):
+                corners = np.concatenate([corners, self.occluders - self.centre])
+                tri_part = np.concatenate([tri_part, np.full(len(self.occluders), -1)])
+            rows = np.flatnonzero(self.valid)
+            self._contacts = contacts.find(self.verts - self.centre, self.radius, self.parts, corners, tri_part,
+                                           rows)
+        return self._contacts
+
+    def starts(self, rows: np.ndarray, dirs: np.ndarray) -> np.ndarray:
+        """Where rays of ``rows`` (N,) with directions ``dirs`` (N, 3) start (:mod:`.raytrace`)."""
+        out = self.origins[rows]
+        out += dirs * self.lead[rows][:, None]
+        return out
+
+    def occluded(self, rows: np.ndarray, dirs: np.ndarray) -> np.ndarray:
+        """Bool (N,): is the ray of row ``rows[i]`` in direction ``dirs[i]`` blocked — by the
+        tracer past its start, or by a contact (in the calling thread: work items run on the pool)."""
+        dirs = np.ascontiguousarray(dirs, np.float32)
+        starts = self.starts(rows, dirs)
+        touching = self.contacts().resolve(rows, dirs, starts)
+        return self.tracer().occluded_here(starts, dirs) | touching
+
+    def intersect(self, rows: np.ndarray, dirs: np.ndarray):
+        """Closest hits ``(prim, u, v, t, contact)`` of the rays of ``rows``: ``prim`` −1 where the
+        tracer finds nothing or a contact blocks the ray first (``contact`` True: blocked, no surface
+        seen from its front)."""
+        dirs = np.ascontiguousarray(dirs, np.float32)
+        starts = self.starts(rows, dirs)
+        touching = self.contacts().resolve(rows, dirs, starts)
+        prim, u, v, t = self.tracer().intersect_here(starts, dirs)
+        return np.where(touching, -1, prim), u, v, t, touching
 
     def close(self) -> None:
         """Stop the tracer's worker threads (it can be used again)."""

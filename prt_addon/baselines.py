@@ -33,8 +33,7 @@ def work(setup, sampler: str):
     def trace(vid):
         frames = sampling.random_frames(setup.normals[vid], setup.seed, indices=vid)
         dirs, owner, weights, Y_rays = _rays(setup, vid, frames, sampler)
-        origins = setup.origins[vid][owner]
-        blocked, hits = trace_rays(setup, vid, owner, origins, dirs, weights)
+        blocked, hits = trace_rays(setup, vid, owner, dirs, weights)
         t_local = np.zeros((vid.size, K))
         np.add.at(t_local, owner, Y_rays * (weights * ~blocked)[:, None])
         return vid, rotation.rotate_batch(t_local, frames), int(np.count_nonzero(blocked)), hits, dirs.shape[0]

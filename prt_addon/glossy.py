@@ -119,8 +119,7 @@ def work(setup: TraceSetup):
     def trace(vid):
         frames = sampling.random_frames(setup.normals[vid], setup.seed, indices=vid)
         dirs = (local32 @ frames.transpose(0, 2, 1).astype(np.float32)).reshape(-1, 3)
-        origins = np.repeat(setup.origins[vid], S, axis=0)
-        blocked, _ = trace_rays(setup, vid, None, origins, dirs, 0.0)
+        blocked, _ = trace_rays(setup, vid, None, dirs, 0.0)
         vis = (~blocked).reshape(vid.size, S).astype(np.float64)
         # einsum, not `@`: BLAS threads would fight the ray workers (see transport.qmc_work)
         T = rotation.rotate_batch(np.einsum("cs,sk->ck", vis, Ycos), frames)

@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import raytrace, sh, tangent_proof, transport
+from .bake_input import BakeInput
 from .settings import DEFAULTS
 
 # proof work units (box or point tests of :mod:`.tangent_proof`) that cost as much time as one
@@ -146,25 +147,44 @@ class _Prepared:
     tris: np.ndarray
     n: np.ndarray
     valid: np.ndarray
-    eps: np.ndarray
+    eps: np.ndarray  # own geometry lower than this above a vertex's tangent plane cannot be hit
+    reach: np.ndarray  # other objects' geometry higher than this (< 0: touching counts) may block
     used: np.ndarray
     offset: int
 
 
-def _prepare(r: Receiver, offset: int, inputs=None) -> _Prepared:
+def _contact_inputs(receivers, occluders, inputs):
+    """The bake's derived inputs, for their contacts (:mod:`.contacts`): the bake's own, or built
+    from the receivers (one part each) and occluders when the plan is made without them."""
+    if inputs is not None:
+        return inputs
+    verts = [np.asarray(r.verts, np.float64).reshape(-1, 3) for r in receivers]
+    offsets = np.cumsum([0] + [v.shape[0] for v in verts])
+    tris = [np.asarray(r.tris, np.int64).reshape(-1, 3) + o for r, o in zip(receivers, offsets)]
+    occ = [np.asarray(o.triangles, np.float64).reshape(-1, 3, 3) for o in occluders]
+    parts = np.repeat(np.arange(len(verts)), np.diff(offsets))
+    return BakeInput.build(np.concatenate(verts) if verts else np.zeros((0, 3)),
+                           np.concatenate(tris) if tris else np.zeros((0, 3), np.int64),
+                           occluders=np.concatenate(occ) if occ else None, parts=parts)
+
+
+def _prepare(r: Receiver, offset: int, inputs=None, touching=None) -> _Prepared:
     verts = np.asarray(r.verts, np.float64)
     tris = np.asarray(r.tris, np.int64).reshape(-1, 3)
+    rows = slice(offset, offset + verts.shape[0])
     if inputs is not None:  # the bake's derived inputs: this receiver's rows of them
-        rows = slice(offset, offset + verts.shape[0])
         n, valid, scale = inputs.normals[rows], inputs.valid[rows], inputs.scale[rows]
     else:
         n, valid = transport.vertex_normals(verts, tris, r.normals)
         scale = raytrace.edge_scale(verts, tris)
-    # half the smallest origin offset the tracer ever uses: geometry lower than that
+    # half the smallest origin offset the tracer ever uses: its own geometry lower than that
     # cannot be hit by a ray leaving the vertex (so the proofs stay exact if it changes)
-    eps = 0.5 * raytrace.OFFSET_FRACTION * scale
+    eps = 0.5 * raytrace.min_offset(scale)
+    # another object touching a vertex blocks rays at t = 0 (prt_addon.contacts): anything of it
+    # not below the tangent plane by more than the contact radius reaches
+    reach = eps if touching is None else np.where(touching.has[rows], -2.0 * touching.radius_of(rows), eps)
     used = np.unique(tris) if tris.size else np.zeros(0, np.int64)
-    return _Prepared(r, verts, tris, n, valid, eps, used, offset)
+    return _Prepared(r, verts, tris, n, valid, eps, reach, used, offset)
 
 
 def _own_proof(p: _Prepared, idx, samples: int):
@@ -200,7 +220,7 @@ def _shadowers(p: _Prepared, idx, others, owner: int):
     tree, names = others
     if tree is None:
         return np.zeros(idx.size, bool), []
-    found = tangent_proof.witnesses(tree, p.verts[idx], p.n[idx], p.eps[idx], owner=owner)
+    found = tangent_proof.witnesses(tree, p.verts[idx], p.n[idx], p.reach[idx], owner=owner)
     ids = np.unique(found[found >= 0])
     return found != -3, [names[i] for i in ids]
 
@@ -215,7 +235,7 @@ def _plan_object(p: _Prepared, others, owner, occ, mode, bounce_tolerance, sampl
         own[~shadowed] = free
     needed = set()
     if occ[0].size and idx.size:
-        mask = _needed_occluders(occ[0], p.verts[idx], p.n[idx], p.eps[idx])
+        mask = _needed_occluders(occ[0], p.verts[idx], p.n[idx], p.reach[idx])
         needed = {name for name, m in zip(occ[1], mask) if m}
     proven = own & ~shadowed
     n_proven = int(proven.sum())
@@ -298,8 +318,9 @@ def make_plan(receivers, occluders=(), *, mode=DEFAULTS.mode, degree=DEFAULTS.de
         notes.append(f"degree {degree}: the lighting's energy beyond it is {100 * tail[degree]:.2g}% of the shading "
                      f"(target {100 * target_error:.2g}%)")
     prepared, offset = [], 0
+    touching = _contact_inputs(receivers, occluders, inputs).contacts()
     for r in receivers:
-        prepared.append(_prepare(r, offset, inputs))
+        prepared.append(_prepare(r, offset, inputs, touching))
         offset += prepared[-1].verts.shape[0]
     others, occ = _object_boxes(prepared, occluders)
     owners = {name: i for i, name in enumerate(others[1])}

@@ -8,12 +8,22 @@ Frame: rays are traced in a frame centred on the receivers (:func:`trace_centre`
 object far from the world origin keeps its float32 precision: the tracer's triangles and ray
 origins are world positions minus that centre (directions and results do not change).
 
-Self-intersection: embreex has no ``tnear``, so ray origins are moved off the surface by
-:func:`offset_origins`: along the normal by ``ε = OFFSET_FRACTION·h + 32·ulp(|p − c|)``, where
-``h`` is the mean length of the edges at the vertex (the local feature size: scale-invariant
-from 1e-4 to 1e4) and the ulp term covers float32 rounding of coordinates in the trace frame.
-``OFFSET_FRACTION·h`` is the smallest offset any origin gets; the planner's exact proofs rely
-on it. Axis-aligned triangles need nothing special: the offset is along the normal.
+Where rays start (one rule for vertices, face-corner nodes, texel points, bounce nodes and
+glossy bakes): embreex has no ``tnear``, and a fixed fraction of the object's size would carry
+origins through a floor the object rests on. So every offset follows the float32 rounding of
+the point instead: with ``u = ulp_f32(max(|p − c|∞, h, e))`` (:func:`rounding_unit`; ``h`` the
+local feature size and ``e`` the size of the point's object — Blender stores its coordinates in
+float32, so its faces are that far from flat — keep it from vanishing at the frame's centre;
+it is scale-free), a ray of direction ``d`` from point ``p`` with unit normal ``n`` starts at
+
+    ``p + ORIGIN_ULPS·u·n + LEAD_ULPS·u·d``
+
+— just past its own surface, and a little along the ray, so that a surface through ``p``
+parallel to the normal (a wall on a grid line) is not hit at t ≈ 0. Hits closer than
+``CONTACT_ULPS·u`` to the point are not the tracer's to decide: surfaces of other objects
+passing that close are contacts (:mod:`.contacts`), decided exactly by one rule, and a ray that
+leaves a contact surface starts in front of it. Back faces block like front faces: a ray leaving
+through the back of an open floor is under it.
 """
 
 from __future__ import annotations
@@ -39,7 +49,9 @@ def edge_scale(verts: np.ndarray, tris: np.ndarray) -> np.ndarray:
     return np.divide(total, count, out=np.zeros(V), where=count > 0)
 
 
-OFFSET_FRACTION = 1e-4  # the smallest ray-origin offset, as a fraction of the local edge length
+ORIGIN_ULPS = 16.0  # the origin's offset along the normal, in float32 rounding units at the point
+LEAD_ULPS = 8.0  # … and along the ray
+CONTACT_ULPS = 32.0  # surfaces of other objects this close to a point are contacts (:mod:`.contacts`)
 
 
 def trace_centre(points: np.ndarray) -> np.ndarray:
@@ -50,13 +62,39 @@ def trace_centre(points: np.ndarray) -> np.ndarray:
     return 0.5 * (points.min(axis=0) + points.max(axis=0))
 
 
-def offset_origins(points: np.ndarray, normals: np.ndarray, scale: np.ndarray) -> np.ndarray:
-    """Points (in the trace frame) moved by ``OFFSET_FRACTION·scale + 32·ulp`` along their
-    unit normals (float64 in)."""
-    mag = np.abs(points).max(axis=1)
-    ulp = np.spacing(mag.astype(np.float32)).astype(np.float64)
-    eps = OFFSET_FRACTION * scale + 32.0 * ulp
-    return points + normals * eps[:, None]
+def rounding_unit(points: np.ndarray, scale: np.ndarray, extent=0.0) -> np.ndarray:
+    """Per point (in the trace frame): the float32 spacing at its largest coordinate, its local
+    feature size ``scale`` or its object's size ``extent``, whichever is largest (V,) float64."""
+    mag = np.maximum(np.abs(np.asarray(points, np.float64)).max(axis=1), np.asarray(scale, np.float64))
+    mag = np.maximum(mag, np.asarray(extent, np.float64))
+    return np.spacing(mag.astype(np.float32)).astype(np.float64)
+
+
+def part_extents(points: np.ndarray, parts: np.ndarray) -> np.ndarray:
+    """Per point, the largest side of the bounding box of its part (object) (V,)."""
+    points = np.asarray(points, np.float64)
+    if points.shape[0] == 0:
+        return np.zeros(0)
+    parts = np.asarray(parts)
+    if parts.min() == parts.max():  # one object: one size
+        return np.full(points.shape[0], float((points.max(axis=0) - points.min(axis=0)).max()))
+    labels, inverse = np.unique(parts, return_inverse=True)
+    lo = np.full((labels.size, 3), np.inf)
+    hi = np.full((labels.size, 3), -np.inf)
+    np.minimum.at(lo, inverse, points)
+    np.maximum.at(hi, inverse, points)
+    return (hi - lo).max(axis=1)[inverse]
+
+
+def min_offset(scale: np.ndarray) -> np.ndarray:
+    """A lower bound, in any trace frame, of the height above its tangent plane at which every ray
+    of a point with feature size ``scale`` starts (the planner's exact proofs rely on it)."""
+    return ORIGIN_ULPS * np.spacing(np.asarray(scale, np.float32)).astype(np.float64)
+
+
+def offset_origins(points: np.ndarray, normals: np.ndarray, unit: np.ndarray) -> np.ndarray:
+    """Points (in the trace frame) moved by ``ORIGIN_ULPS·unit`` along their unit normals (float64 in)."""
+    return points + normals * (ORIGIN_ULPS * unit)[:, None]
 
 
 def worker_count(workers: int | None = None) -> int:

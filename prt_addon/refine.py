@@ -21,6 +21,8 @@ import math
 
 import numpy as np
 
+TEXEL_FACTOR = 2.0  # bounce-node spacing near a texel receiver, in texels
+
 
 def target_edge(edge_lengths: np.ndarray, factor: float = 2.0) -> float:
     """The bounce-node spacing: ``factor`` × the median edge of the receivers (their own detail)."""

@@ -34,7 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import packing, sampling
+from . import packing, raytrace, sampling
 
 SUB = 4  # sub-samples per texel side
 GUTTER = 4  # rings of texels around the covered ones filled from their neighbours
@@ -149,17 +149,25 @@ def texel_size(points: TexelPoints, verts, tris, tri_uv) -> np.ndarray:
     return np.sqrt(np.divide(area, texels, out=np.zeros_like(area), where=texels > 0))
 
 
-def backfacing(tracer, face_normals, origins, normals, seed: int = 0, probes: int = PROBES) -> np.ndarray:
-    """Per point (P,): the fraction of ``probes`` cosine-distributed closest-hit rays about its
-    normal that hit a back face (``face_normals`` (N, 3) of the tracer's triangles, in order).
-    A point inside a wall or under an object sunk into the surface sees back faces only."""
+def backfacing(inputs, rows, seed: int = 0, probes: int = PROBES) -> np.ndarray:
+    """Per point of bake rows ``rows`` (P,) of ``inputs`` (:class:`.bake_input.BakeInput`): the
+    fraction of ``probes`` cosine-distributed closest-hit rays about its normal that hit a back
+    face. A point inside a wall or under an object sunk into the surface sees back faces only (a
+    ray a contact blocks is a back face: it crosses to a surface's back at the point)."""
     local = sampling.cosine_fibonacci(probes)
-    frames = sampling.random_frames(normals, seed)
-    dirs = np.einsum("sj,pij->psi", local, frames).reshape(-1, 3)
-    prim, _, _, _ = tracer.intersect(np.repeat(np.asarray(origins, np.float32), probes, axis=0), dirs)
-    hit = prim >= 0
-    back = np.zeros(prim.size, bool)
-    back[hit] = np.einsum("ij,ij->i", np.asarray(face_normals)[prim[hit]], dirs[hit]) > 0
+    frames = sampling.random_frames(inputs.normals[rows], seed)
+    dirs = np.einsum("sj,pij->psi", local, frames).reshape(-1, 3).astype(np.float32)
+    ray_rows = np.repeat(np.asarray(rows, np.int64), probes)
+    face_normals = inputs.scene_face_normals()
+
+    def probe(span):
+        prim, _, _, _, back = inputs.intersect(ray_rows[span], dirs[span])
+        hit = prim >= 0
+        back[hit] = np.einsum("ij,ij->i", face_normals[prim[hit]], dirs[span][hit]) > 0
+        return back
+
+    spans = [slice(a, a + raytrace.BATCH) for a in range(0, dirs.shape[0], raytrace.BATCH)]
+    back = np.concatenate(list(inputs.tracer().map_ordered(probe, spans))) if spans else np.zeros(0, bool)
     return back.reshape(-1, probes).mean(axis=1)
 
 

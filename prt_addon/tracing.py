@@ -41,9 +41,10 @@ class TraceSetup:
     def normals(self) -> np.ndarray:
         return self.inputs.normals
 
-    @property
-    def origins(self) -> np.ndarray:
-        return self.inputs.origins
+    def ray_rows(self, vid, owner) -> np.ndarray:
+        """The bake row of each ray of a work item: ``samples`` per vertex of ``vid`` in order
+        (``owner`` None), else ``vid[owner]``."""
+        return np.repeat(vid, self.samples) if owner is None else vid[owner]
 
 
 def record_hits(setup: TraceSetup, vid, owner, dirs, prim, u, v, weight):
@@ -66,13 +67,15 @@ def record_hits(setup: TraceSetup, vid, owner, dirs, prim, u, v, weight):
     return coalesce(inp.V, np.repeat(vid[ray_vertex], 3), inp.tris[p].reshape(-1), bary.reshape(-1))
 
 
-def trace_rays(setup: TraceSetup, vid, owner, origins, dirs, weight):
-    """One work item's rays: ``(blocked (N,) bool, coalesced bounce hits or None)`` — occlusion
-    only, or the closest hits when a bounce operator records them (see :func:`record_hits`)."""
+def trace_rays(setup: TraceSetup, vid, owner, dirs, weight):
+    """One work item's rays (:meth:`TraceSetup.ray_rows` of ``vid``, ``owner``): ``(blocked (N,)
+    bool, coalesced bounce hits or None)`` — occlusion only, or the closest hits when a bounce
+    operator records them (see :func:`record_hits`; a ray a contact blocks records nothing)."""
+    rows = setup.ray_rows(vid, owner)
     if setup.bounce is None:
-        return setup.tracer.occluded_here(origins, dirs), None
-    prim, u, v, _ = setup.tracer.intersect_here(origins, dirs)
-    return prim >= 0, record_hits(setup, vid, owner, dirs, prim, u, v, weight)
+        return setup.inputs.occluded(rows, dirs), None
+    prim, u, v, _, touching = setup.inputs.intersect(rows, dirs)
+    return (prim >= 0) | touching, record_hits(setup, vid, owner, dirs, prim, u, v, weight)
 
 
 def scale_rows(hits, V: int, vid, factor):

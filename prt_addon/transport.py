@@ -239,9 +239,7 @@ def qmc_work(setup: TraceSetup):
         frames = sampling.random_frames(setup.normals[vid], setup.seed, indices=vid)
         # Frame columns are (t, b, n): world direction = F · local.
         dirs = (local @ frames.transpose(0, 2, 1).astype(np.float32)).reshape(-1, 3)
-        # np.repeat, not a gather: it is measurably faster on the hot path
-        origins = np.repeat(setup.origins[vid], S, axis=0)
-        blocked, hits = trace_rays(setup, vid, None, origins, dirs, 1.0 / bounce_rays(S, setup.stride))
+        blocked, hits = trace_rays(setup, vid, None, dirs, 1.0 / bounce_rays(S, setup.stride))
         vis = (~blocked).reshape(vid.size, S).astype(np.float64)  # float64 accumulation
         # einsum, not `@`: a BLAS call here would start BLAS threads that fight the ray workers
         t_local = np.einsum("cs,sk->ck", vis, Y_local) / S
@@ -255,8 +253,8 @@ def adaptive_work(setup: TraceSetup):
     N0 = adaptive.pilot_size(setup.samples)
     pilot_setup = replace(setup, samples=N0)
 
-    def trace_pilot(vid, origins, dirs):
-        return trace_rays(pilot_setup, vid, None, origins, dirs, 1.0 / bounce_rays(N0, setup.stride))
+    def trace_pilot(vid, dirs):
+        return trace_rays(pilot_setup, vid, None, dirs, 1.0 / bounce_rays(N0, setup.stride))
 
     return adaptive.work(setup, trace_pilot, lambda hits, vid, factor: scale_rows(hits, setup.inputs.V, vid, factor),
                          unshadowed(np.array([[0.0, 0.0, 1.0]]), 0)[0, 0])

@@ -1,4 +1,4 @@
-"""Print the README's hard-case table from the docstrings of tests/hard_cases/ (H…, B…).
+"""Print the README's hard-case table from the docstrings of tests/hard_cases/ (H…, B…, C…, V…).
 
     python scripts/hard_case_table.py            # the table, in number order
 A test checks that the README holds exactly this table, so the README cannot drift from the
@@ -12,11 +12,12 @@ import re
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-CASE = re.compile(r"^([HB])(\d+)(?: \([^)]*\))?: (.*)$", re.S)
+CASE = re.compile(r"^([HBCV])(\d+)(?: \([^)]*\))?: (.*)$", re.S)
+ORDER = "HBCV"  # hard cases, bad input, contacts, visibility
 
 
 def cases() -> list:
-    """``(tag, text)`` for every numbered case, sorted (H before B, by number)."""
+    """``(tag, text)`` for every numbered case, sorted (H, B, C, V; by number)."""
     found = {}
     for path in sorted((ROOT / "tests").rglob("test_*.py")):
         for node in ast.walk(ast.parse(path.read_text())):
@@ -26,7 +27,7 @@ def cases() -> list:
                 if match:
                     text = " ".join(match.group(3).split())
                     found[(match.group(1), int(match.group(2)))] = text
-    order = sorted(found, key=lambda k: (k[0] != "H", k[1]))
+    order = sorted(found, key=lambda k: (ORDER.index(k[0]), k[1]))
     return [(f"{k[0]}{k[1]:02d}", found[k]) for k in order]
 
 

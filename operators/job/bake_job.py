@@ -37,7 +37,7 @@ class BakeJob:
     normals: np.ndarray
     albedo: np.ndarray
     parts: list  # planning.Receiver per receiver
-    sources: list  # scene_data.OccluderSource per shadow-casting source
+    sources: list  # scene.occluders.OccluderSource per shadow-casting source
     depends: list  # freshness record per receiver
     notes: list = field(default_factory=list)
     nodes: list = field(default_factory=list)  # scene_data.ShadingNodes per receiver (None: per vertex)
@@ -58,9 +58,14 @@ class BakeJob:
         if key not in self._inputs:
             base = next(iter(self._inputs.values()), None)
             self._inputs[key] = (BakeInput.build(self.verts, self.tris, self.normals, self.occluders, self.workers,
-                                                 self.scale)
+                                                 self.scale, self.row_parts())
                                  if base is None else base.with_occluders(self.occluders))
         return self._inputs[key]
+
+    def row_parts(self) -> np.ndarray:
+        """The part (receiver or bounce surface) of every row: other parts' surfaces are contacts."""
+        sizes = np.diff(np.r_[self.offsets, self.verts.shape[0]]).astype(np.int64)
+        return np.repeat(np.arange(len(self.offsets)), sizes)
 
     @property
     def occluder_parts(self) -> list:

@@ -24,11 +24,11 @@ from ..scene.geometry import (
     check_topology,
     evaluated_mesh,
     mesh_users,
-    occluder_sources,
     shading_nodes,
     shared_mesh_message,
     subdivision_notes,
 )
+from ..scene.occluders import occluder_sources
 from ..store import freshness
 from ..store.vertex_attributes import check_writable
 from .bake_job import BakeJob
@@ -134,13 +134,16 @@ def check_and_gather(context, objects, cfg: BakeSettings, *, dry_run: bool = Fal
             names.append(name)
             parts.append(arrays)
             albedos.append(rho)
-        parts, albedos = bounce_surfaces.refine_parts(parts, albedos, stored, names, notes)
+        sides = [float(np.median(t.scale)) for t in targets if t is not None and t.scale.size]
+        parts, albedos = bounce_surfaces.refine_parts(parts, albedos, stored, names, notes,
+                                                      min(sides, default=np.inf))
     offsets = list(np.cumsum([0] + [p.verts.shape[0] for p in parts])[:-1])
     receivers = [planning.Receiver(n, p.verts, p.tris, p.normals, albedos[i] if albedos else None)
                  for i, (n, p) in enumerate(zip(names, parts))]
     scale = None  # texel points: a texel's side; vertices: their edges (0 here); bounce parts have none
     if any(targets):
-        scale = np.concatenate([np.zeros(p.verts.shape[0]) if t is None else np.r_[np.zeros(t.first), t.scale]
+        scale = np.concatenate([np.zeros(p.verts.shape[0]) if t is None else  # bounce nodes after the points
+                                np.r_[np.zeros(t.first), t.scale, np.zeros(p.verts.shape[0] - t.first - t.points.P)]
                                 for p, t in itertools.zip_longest(parts, targets)])
     return BakeJob(meshes, offsets, np.concatenate([p.verts for p in parts]),
                    np.concatenate([p.tris + off for p, off in zip(parts, offsets)]),

@@ -102,18 +102,21 @@ def gather(context, depsgraph, receiver_parts, sources, tolerance: float, notes:
 
 def _without(source, kept_names):
     """``source`` with only the instances that were not kept as bounce parts (they still block)."""
-    from .geometry import OccluderSource
+    from .occluders import OccluderSource
 
     rest = [(t, p) for i, (t, p) in enumerate(zip(source.triangles, source.placed))
             if f"{source.name} #{i + 1}" not in kept_names]
     return OccluderSource(source.name, [t for t, _ in rest], source.objects, [p for _, p in rest])
 
 
-def refine_parts(parts, albedos, stored, names, notes: list):
-    """Every part with bounce nodes where it is coarser than the receivers' detail; the first
-    rows of each part stay its own nodes."""
+def refine_parts(parts, albedos, stored, names, notes: list, texel_side: float = np.inf):
+    """Every part with bounce nodes where it is coarser than the receivers' detail — their edges,
+    or the texels of a texel receiver (``texel_side``: its texels gather the bounce light its own
+    vertices carry, so a 4-vertex floor baked per texel needs nodes at its texels' spacing too);
+    the first rows of each part stay its own nodes."""
     receivers = parts[:len(stored)]
     target = refine.target_edge(np.concatenate([refine.edge_lengths(p.verts, p.tris).ravel() for p in receivers]))
+    target = min(target, refine.TEXEL_FACTOR * texel_side)
     budget = max(MIN_BUDGET, BUDGET_FACTOR * sum(stored))
     every = np.concatenate([p.verts for p in receivers])
     near = (every.min(axis=0), every.max(axis=0))  # spacing grows with the distance from them

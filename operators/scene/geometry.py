@@ -3,11 +3,9 @@ checks a receiver passes before anything is baked (what would refuse it, and the
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
-
-MESH_LIKE = {"MESH", "CURVE", "SURFACE", "FONT", "META", "CURVES"}
 
 
 class SceneDataError(ValueError):
@@ -244,75 +242,3 @@ def shared_mesh_message(obj, users, receivers) -> str | None:
     return (f"mesh '{obj.data.name}' is shared by {names} (linked duplicates): one bake in world space "
             "cannot be right for all of them. Enable 'Make Single User' (bake option, or --single-user) "
             "to give each selected object its own copy, or bake a copy")
-
-
-def casts_shadow(obj) -> bool:
-    return getattr(obj, "visible_shadow", True) and not obj.hide_render
-
-
-@dataclass
-class OccluderSource:
-    """One shadow-casting source: an object, or every instance of one object by one instancer."""
-
-    name: str
-    triangles: list  # world-space (M, 3, 3) arrays, one per instance
-    objects: list  # the original objects it depends on (for the stale-bake record)
-    placed: list = field(default_factory=list)  # (object-space MeshArrays, 4×4 matrix, is_instance) each
-
-
-def _chosen(obj, which: str, selected: set) -> bool:
-    return which != "SELECTED" or obj.name_full in selected
-
-
-def _local_mesh(obj_eval, cache: dict) -> MeshArrays | None:
-    """Evaluated object-space arrays, cached per evaluated geometry (None: no geometry)."""
-    key = obj_eval.data.as_pointer() if obj_eval.data is not None else obj_eval.as_pointer()
-    if key not in cache:
-        try:
-            me = obj_eval.to_mesh()
-        except RuntimeError:
-            me = None  # an object without geometry (empty text, a curve with no extrusion)
-        if me is None:
-            cache[key] = None
-        else:
-            local = read_local(me)
-            cache[key] = local if local.tris.size else None
-            obj_eval.to_mesh_clear()
-    return cache[key]
-
-
-def occluder_sources(context, depsgraph, receivers, which: str) -> list:
-    """Everything that blocks light besides the receivers, from the evaluated depsgraph:
-    visible (or selected) shadow-casting objects and every instance — collection instances,
-    geometry-nodes instances, particles, vertex/face instancing — with its own matrix
-    (mirrored ones included). Instances of a receiver are occluders too."""
-    if which == "NONE":
-        return []
-    receiver_names = {o.name_full for o in receivers}
-    visible = {o.name_full for o in context.view_layer.objects if o.visible_get()}
-    selected = {o.name_full for o in context.selected_objects}
-    sources, cache = {}, {}
-    for inst in depsgraph.object_instances:
-        obj = inst.object.original
-        if obj.type not in MESH_LIKE or not casts_shadow(obj):
-            continue
-        if inst.is_instance:  # the instancer (an empty, a mesh, a particle system's object) decides
-            owner = inst.parent.original if inst.parent is not None else obj
-            if owner.name_full not in visible or not casts_shadow(owner) or not _chosen(owner, which, selected):
-                continue
-            name = f"{owner.name} › {obj.name}"
-            depends = [owner, obj]
-        else:
-            if (obj.name_full in receiver_names or obj.name_full not in visible or not inst.show_self
-                    or not _chosen(obj, which, selected)):
-                continue
-            name, depends = obj.name, [obj]
-        local = _local_mesh(inst.object, cache)
-        if local is None:
-            continue
-        matrix = np.array(inst.matrix_world, dtype=np.float64)
-        A, t, _, _ = world_transform(matrix)
-        src = sources.setdefault(name, OccluderSource(name, [], depends))
-        src.triangles.append(local.verts[local.tris] @ A.T + t)
-        src.placed.append((local, matrix, inst.is_instance))
-    return list(sources.values())

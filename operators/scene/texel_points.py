@@ -119,8 +119,7 @@ def notes_for(obj, target: TexelTarget) -> list:
 def usable_points(inputs, rows: np.ndarray, seed: int) -> np.ndarray:
     """Per point of ``rows`` (global rows of the bake input): False where its probes see mostly
     back faces (it sits inside a wall or under an object sunk into the surface)."""
-    fraction = texels.backfacing(inputs.tracer(), inputs.scene_face_normals(), inputs.origins[rows],
-                                 inputs.normals[rows], seed)
+    fraction = texels.backfacing(inputs, rows, seed)
     return fraction <= texels.BACKFACE_LIMIT
 
 

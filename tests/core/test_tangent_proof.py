@@ -38,7 +38,7 @@ def test_reaches_matches_brute_force_with_owners(P, Q):
 def _sphere_work(n_lat):
     v, t = uv_sphere(n_lat, 2 * n_lat)
     n, _ = transport.vertex_normals(v, t, None)
-    eps = 0.5 * raytrace.OFFSET_FRACTION * raytrace.edge_scale(v, t)
+    eps = 0.5 * raytrace.min_offset(raytrace.edge_scale(v, t))
     work = tangent_proof.Work()
     reached = tangent_proof.reaches(tangent_proof.Tree.build(v), v, n, eps, work=work)
     return v.shape[0], work.total, int(reached.sum())

@@ -121,7 +121,7 @@ def test_h29_geometry_nodes_and_vertex_instances_cast_shadows(scene, read):
         tree.links.new(inst.outputs["Instances"], g_out.inputs[0])
         holder.modifiers.new("Instances", "NODES").node_group = tree
         cube.location = (0, 0, 0)  # Object Info (original space) places the instance at each point
-        cube.hide_set(True)  # the source is hidden: only the instances shadow
+        cube.hide_render = True  # the source is disabled in renders: only the instances shadow
 
     def real_cubes():
         for x, y in ((-0.5, -0.5), (0.5, -0.5), (-0.5, 0.5), (0.5, 0.5)):

@@ -6,7 +6,7 @@ from ..operators.bake import running_bake
 from ..operators.kinds import shown_meta
 from ..operators.properties import settings_of
 from ..operators.scene.geometry import mesh_users, shared_mesh_message, topology_modifiers
-from ..operators.show.render_materials import in_use
+from ..operators.show.render_materials import in_use, shown_problem
 from ..operators.store.freshness import stale_reasons
 from ..operators.store.texel_images import read_meta as read_texel_meta
 from ..operators.store.vertex_attributes import read_meta
@@ -92,6 +92,9 @@ def _bake_info(layout, context, obj) -> None:
     except BakeMetaError as exc:
         layout.label(text=str(exc), icon="ERROR")
         return
+    problem = shown_problem(obj)
+    if metas and problem:
+        layout.label(text=problem, icon="ERROR")
     for meta in metas:
         box = layout.box()
         spread = " (spent at shadow edges)" if meta.sampler == "adaptive" else ""

@@ -13,9 +13,10 @@ matrix (16 floats, row-major) and geometry digest, and one digest of the occlude
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field
 
 from . import packing, sh
+from .settings import BY_NAME, MAX_BAKE_DEGREE
 from .texels import TEXEL_LAYOUT
 
 VERSION = 5  # 2: domain, depends, per-object plan text; 3: texel bakes (uv_map, resolution); 4: sampler;
@@ -87,32 +88,98 @@ class BakeMeta:
         return DOMAINS[self.domain].where.format(resolution=self.resolution, uv_map=self.uv_map)
 
     @classmethod
-    def from_dict(cls, data: dict, owner: str = "") -> BakeMeta:
+    def from_dict(cls, data, owner: str = "") -> BakeMeta:
+        """The checked metadata of a stored dict — its every field's type and range, then its
+        layout — or :class:`BakeMetaError` with one message saying what to do. Stored data is
+        untrusted input (a user may have edited or damaged it): nothing is computed from a field
+        before it is checked (a degree of 100000 never builds 10¹⁰ attribute names)."""
         where = f"'{owner}': " if owner else ""
+        if not isinstance(data, dict):
+            raise BakeMetaError(f"{where}bake data damaged (its metadata is {type(data).__name__!r} data, not "
+                                "a record): Clear PRT Bake and bake again")
         version = data.get("version")
         layout = TEXEL_LAYOUT if data.get("domain") == "TEXEL" else packing.LAYOUT
         if version not in READABLE_VERSIONS or data.get("layout") != layout:
             raise BakeMetaError(f"{where}the PRT bake was written by another version of PRT Bake (metadata "
-                                f"v{version}, layout {data.get('layout')!r}; this one reads layout "
+                                f"v{version!r:.40}, layout {data.get('layout')!r:.40}; this one reads layout "
                                 f"{layout!r}): clear it and bake again")
-        known = {f.name for f in fields(cls)}
-        values = {k: v for k, v in data.items() if k in known}
+        values = {k: v for k, v in data.items() if k in FIELD_CHECKS}
+        for name, value in values.items():
+            problem = FIELD_CHECKS[name](value)
+            if problem:
+                raise BakeMetaError(f"{where}bake data damaged ({name} {problem}): Clear PRT Bake and bake again")
         try:
             meta = cls(**values)
         except TypeError as exc:
             raise BakeMetaError(f"{where}the PRT bake metadata is incomplete ({exc}): clear it and bake "
                                 "again") from None
-        if meta.domain == "TEXEL":
-            meta.version = VERSION
-            return meta
-        if meta.domain not in ("POINT", "CORNER"):
-            raise BakeMetaError(f"{where}the PRT bake is stored in an unknown domain {meta.domain!r}: clear it "
-                                "and bake again")
-        expected = packing.attribute_names(meta.K, meta.rgb)
-        matrices = packing.matrix_attribute_names(meta.K) if meta.mode == "GLOSSY" else []
-        if list(meta.attributes) != expected or list(meta.matrix_attributes) != matrices:
-            raise BakeMetaError(f"{where}the PRT bake lists attributes {list(meta.attributes)} "
-                                f"{list(meta.matrix_attributes)}, its layout needs {expected} {matrices}: "
-                                "clear it and bake again")
+        meta._check_layout(where)
         meta.version = VERSION
         return meta
+
+    def _check_layout(self, where: str) -> None:
+        if self.domain == "TEXEL":
+            if not (TEXEL_RESOLUTION[0] <= self.resolution <= TEXEL_RESOLUTION[1]) or not self.uv_map:
+                raise BakeMetaError(f"{where}bake data damaged (a texel bake of resolution {self.resolution} on UV "
+                                    f"map {self.uv_map!r:.40}): Clear PRT Bake and bake again")
+            return
+        expected = packing.attribute_names(self.K, self.rgb)
+        matrices = packing.matrix_attribute_names(self.K) if self.mode == "GLOSSY" else []
+        if list(self.attributes) != expected or list(self.matrix_attributes) != matrices:
+            raise BakeMetaError(f"{where}the PRT bake lists attributes {list(self.attributes)[:8]} "
+                                f"{list(self.matrix_attributes)[:8]}, its layout needs {expected[:8]} {matrices[:8]}: "
+                                "clear it and bake again")
+
+
+MODES = ("UNSHADOWED", "SHADOWED", "INTERREFLECTED", "GLOSSY")
+MAX_DEGREE = MAX_BAKE_DEGREE  # no bake is made at a higher degree
+TEXEL_RESOLUTION = (int(BY_NAME["resolution"].min), int(BY_NAME["resolution"].max))
+MAX_ITEMS = 1 << 20  # a stored list longer than this is damage, not a bake
+
+
+def _whole(lo, hi=None):
+    def check(v):
+        if isinstance(v, bool) or not isinstance(v, int):
+            return f"is {type(v).__name__} {v!r:.40}, not a whole number"
+        if v < lo or (hi is not None and v > hi):
+            return f"is {v}, outside {lo}…{hi if hi is not None else '∞'}"
+        return None
+    return check
+
+
+def _number(v):
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or v != v or v in (float("inf"), float("-inf")):
+        return f"is {v!r:.40}, not a finite number"
+    return None
+
+
+def _text(v):
+    return None if isinstance(v, str) else f"is {type(v).__name__}, not text"
+
+
+def _one_of(options):
+    return lambda v: None if v in options else f"is {v!r:.40}, not one of {', '.join(options)}"
+
+
+def _list_of(item, length=None):
+    def check(v):
+        if not isinstance(v, (list, tuple)) or len(v) > MAX_ITEMS:
+            return f"is {type(v).__name__}, not a list"
+        if length is not None and len(v) != length:
+            return f"has {len(v)} items, not {length}"
+        bad = next((p for p in map(item, v) if p), None)
+        return f"holds an item that {bad}" if bad else None
+    return check
+
+
+FIELD_CHECKS = {  # every stored field's type and range (the schema's one statement of them)
+    "mode": _one_of(MODES), "degree": _whole(0, MAX_DEGREE), "rgb": lambda v: None if isinstance(v, bool) else
+    f"is {v!r:.40}, not true or false", "attributes": _list_of(_text), "samples": _whole(0),
+    "sampler": _text, "seed": _whole(-(1 << 63)), "bounces": _whole(0), "bounce_energy": _list_of(_number),
+    "tolerance": _number, "seconds": _number, "rays": _whole(0), "occluders": _list_of(_text),
+    "error_estimate": _number, "plan": _text, "baked_at": _text, "bake_id": _text,
+    "domain": _one_of(tuple(DOMAINS)), "rows": _whole(0), "depends": lambda v: None if isinstance(v, dict) else
+    f"is {type(v).__name__}, not a record", "uv_map": _text, "resolution": _whole(0),
+    "matrix_attributes": _list_of(_text), "roughness": _list_of(_number), "specular": _list_of(_list_of(_number, 3)),
+    "diffuse_weight": _list_of(_number), "layout": _text, "version": _whole(0),
+}

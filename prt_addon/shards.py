@@ -83,17 +83,49 @@ def fill(result, merged: Merged) -> None:
     result.rays = merged.rays
 
 
+META_FIELDS = {"shard": int, "count": int, "rays": int, "version": int, "settings": dict, "objects": list}
+
+
+def _read_part(path):
+    """One part file, checked as untrusted input: ``(path, rows, transport, meta, extra)`` or one
+    ValueError naming the file (a damaged, truncated or foreign file; never an internal error)."""
+    import zipfile
+
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            extra = {k: np.asarray(data[k]) for k in EXTRA if k in data}
+            rows, transport = np.asarray(data["rows"]), np.asarray(data["transport"])
+            meta = json.loads(str(data["meta"]))
+    except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile, UnicodeDecodeError) as exc:
+        raise ValueError(f"{path}: not a PRT Bake part file ({type(exc).__name__}: {str(exc)[:120]})") from None
+    problem = _part_problem(rows, transport, meta, extra)
+    if problem:
+        raise ValueError(f"{path}: a damaged PRT Bake part file ({problem}): bake the shard again")
+    return str(path), rows, transport, meta, extra
+
+
+def _part_problem(rows, transport, meta, extra) -> str | None:
+    if not isinstance(meta, dict):
+        return f"its meta is {type(meta).__name__}, not a record"
+    for key, kind in META_FIELDS.items():
+        if not isinstance(meta.get(key), kind) or isinstance(meta.get(key), bool):
+            return f"meta {key} is {meta.get(key)!r:.40}, not {kind.__name__}"
+    if not 0 <= meta["shard"] < meta["count"]:
+        return f"shard {meta['shard']} of {meta['count']}"
+    if rows.ndim != 1 or rows.dtype.kind not in "iu" or transport.shape[:1] != rows.shape:
+        return f"rows {rows.dtype} {rows.shape} and transport {transport.shape} do not match"
+    if transport.dtype.kind != "f" or not np.all(np.isfinite(transport)):
+        return "its transport is not all finite numbers"
+    glossy = extra.get("glossy")
+    if glossy is not None and (glossy.shape[:1] != rows.shape or not np.all(np.isfinite(glossy))):
+        return "its glossy matrices do not match its rows or are not finite"
+    return None
+
+
 def read_parts(paths) -> Merged:
     """Check that ``paths`` are every shard of one bake, once each, and join them; ValueError
     (naming the part) otherwise."""
-    parts = []
-    for path in paths:
-        try:
-            with np.load(path, allow_pickle=False) as data:
-                extra = {k: data[k] for k in EXTRA if k in data}
-                parts.append((str(path), data["rows"], data["transport"], json.loads(str(data["meta"])), extra))
-        except (OSError, KeyError, ValueError) as exc:
-            raise ValueError(f"{path}: not a PRT Bake part file ({exc})") from None
+    parts = [_read_part(path) for path in paths]
     if not parts:
         raise ValueError("--merge needs the part files")
     common = {k: v for k, v in parts[0][3].items() if k not in ("shard", "rays")}

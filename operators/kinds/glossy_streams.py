@@ -76,16 +76,16 @@ def mark_glossy(scenes) -> None:
 
 def _is_glossy(mesh) -> bool:
     meta = mesh.get(META_KEY)  # the raw property: no schema parse for the (many) other bakes
-    return meta is not None and meta.get("mode") == "GLOSSY"
+    return hasattr(meta, "get") and meta.get("mode") == "GLOSSY"
 
 
 def write(obj, light) -> bool:
     """Write ``obj``'s display stream under ``light``; False when it has no current glossy bake."""
     mesh = obj.data
-    if not _is_glossy(mesh):
-        return False
+    if not _is_glossy(mesh) or meta_problem(mesh) or len(mesh.vertices) == 0:
+        return False  # a damaged bake is shown as damaged (meta_problem), never stops the others
     meta = read_meta(mesh)
-    if meta is None or meta.mode != "GLOSSY" or meta_problem(mesh) or len(mesh.vertices) == 0:
+    if meta is None or meta.mode != "GLOSSY":
         return False
     M, T = arrays(obj, meta)
     names = glossy_nodes.attribute_names(M.shape[1])

@@ -128,8 +128,7 @@ class TexelStorage(Storage):
         texel_images.write_image(obj, image, meta)
 
     def problem(self, mesh) -> str | None:
-        image = mesh.get(texel_images.IMAGE_KEY)
-        return None if image is not None and hasattr(image, "pixels") else "the image of its texel bake is missing"
+        return texel_images.texel_problem(mesh)
 
     def render_groups(self, obj, meta, transfer, reports) -> tuple:
         return (texel_nodes.build_layout_group(meta.degree, meta.rgb),

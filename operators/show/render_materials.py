@@ -73,6 +73,15 @@ def _groups_for(obj, reports) -> tuple:
     return kind.storage.render_groups(obj, meta, kind.transfer, reports)
 
 
+def shown_problem(obj) -> str | None:
+    """Why the bake ``obj`` shows cannot be shown in renders (damaged, incomplete), or None."""
+    try:
+        kind, _ = kinds.shown(obj)
+    except ValueError as exc:  # damaged or foreign metadata
+        return str(exc)
+    return "not baked" if kind is None else kind.storage.problem(obj.data)
+
+
 def linked_problem(obj) -> str | None:
     if obj.library is not None or obj.data.library is not None or obj.override_library is not None:
         return (f"'{obj.name}' uses linked library data: PRT shading would change the library's "
@@ -86,6 +95,8 @@ def assign(obj, reports: list) -> bool:
     if not is_baked_any(obj):
         return False
     problem = linked_problem(obj)
+    if problem is None and (problem := shown_problem(obj)) is not None and not problem.startswith("'"):
+        problem = f"'{obj.name}': {problem}"
     if problem:
         reports.append(problem)
         return False

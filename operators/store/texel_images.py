@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from ...prt_addon import seams, texels
-from ...prt_addon.bake_meta import BakeMeta
+from ...prt_addon.bake_meta import BakeMeta, BakeMetaError
 from .. import guard
 from ..scene.geometry import SceneDataError
 from .vertex_attributes import META_KEY as VERTEX_META_KEY
@@ -101,6 +101,28 @@ def is_baked_any(obj) -> bool:
     return obj.type == "MESH" and (obj.data.get(VERTEX_META_KEY) is not None or obj.data.get(META_KEY) is not None)
 
 
+def texel_problem(mesh) -> str | None:
+    """Why ``mesh``'s texel bake cannot be used (damaged metadata, its image or UV map gone or of
+    another size), or None — checked before anything reads it."""
+    import bpy
+
+    try:
+        meta = read_meta(mesh)
+    except BakeMetaError as exc:
+        return str(exc)
+    if meta is None:
+        return "not baked per texel"
+    image = mesh.get(IMAGE_KEY)
+    if not isinstance(image, bpy.types.Image) or image.name not in bpy.data.images:
+        return "the image of its texel bake is missing: bake again"
+    h, w = texels.Atlas(meta.resolution, meta.resolution, texels.stream_floats(meta.K, meta.rgb)).size
+    if tuple(image.size) != (w, h):
+        return f"image '{image.name}' is {image.size[0]}×{image.size[1]}, its bake needs {w}×{h}: bake again"
+    if meta.uv_map not in mesh.uv_layers:
+        return f"its UV map '{meta.uv_map}' is gone: bake again (or bring the UV map back)"
+    return None
+
+
 def read_texel_transport(obj):
     """An object's texel bake: ``(T, valid, meta)`` — T (H, W, K) float32 mono or (H, W, K, 3) RGB,
     row 0 at the image's bottom (texel ``(r, c)`` at UV ``((c + 0.5)/W, (r + 0.5)/H)``); ``valid``
@@ -110,17 +132,15 @@ def read_texel_transport(obj):
     Raises ``KeyError`` if the object holds no texel bake or its image is missing."""
     mesh = obj.data if hasattr(obj, "data") else obj
     meta = read_meta(mesh)
-    image = mesh.get(IMAGE_KEY)
     if meta is None:
         raise KeyError(f"'{mesh.name}' has no PRT texel bake")
-    if image is None or not hasattr(image, "pixels"):
-        raise KeyError(f"'{mesh.name}': the image of its texel bake is missing: bake again")
+    problem = texel_problem(mesh)
+    if problem and "UV map" not in problem:  # the values stand without their UV map
+        raise KeyError(f"'{mesh.name}': {problem}")
+    image = mesh.get(IMAGE_KEY)
     R, floats = meta.resolution, texels.stream_floats(meta.K, meta.rgb)
     atlas = texels.Atlas(R, R, floats)
     h, w = atlas.size
-    if tuple(image.size) != (w, h):
-        raise KeyError(f"'{mesh.name}': image '{image.name}' is {image.size[0]}×{image.size[1]}, its bake "
-                       f"needs {w}×{h}: bake again")
     pixels = np.empty(w * h * 4, np.float32)
     image.pixels.foreach_get(pixels)
     values = atlas.unpack(pixels.reshape(h, w, 4))
@@ -149,7 +169,7 @@ def remove_texel_bake(obj) -> bool:
     for key in (META_KEY, IMAGE_KEY):
         if key in mesh:
             del mesh[key]
-    image = image if image is not None and image.name in bpy.data.images else None
+    image = image if isinstance(image, bpy.types.Image) and image.name in bpy.data.images else None
     if image is not None and hasattr(image, "pixels") and is_ours(image) and guard.users(image) == 0:
         guard.remove(image)
     return found

@@ -50,11 +50,25 @@ def owner_marks(mesh) -> np.ndarray | None:
     return values == OWNER_MARK
 
 
+def _listed(meta) -> list:
+    """The attribute names a stored metadata record lists — read as untrusted data: only names of
+    our pattern, whatever else the (perhaps damaged) record holds."""
+    if not hasattr(meta, "get"):
+        return []
+    names = []
+    for key in ("attributes", "matrix_attributes"):
+        value = meta.get(key, [])
+        if hasattr(value, "__iter__") and not isinstance(value, str):
+            names += [n for n in value if isinstance(n, str) and _OUR_NAME.match(n)]
+    return names
+
+
 def owned_names(mesh) -> list:
-    """Every attribute of ours on ``mesh``: those the metadata lists and, where the ownership
-    attribute exists, every ``_prt_<n>`` colour attribute and the ownership attribute itself."""
-    meta = mesh.get(META_KEY)
-    names = list(meta.get("attributes", [])) + list(meta.get("matrix_attributes", [])) if meta is not None else []
+    """Every attribute of ours on ``mesh``: those the metadata lists (of our naming pattern: a
+    damaged record never names the user's) and, where the ownership attribute exists, every
+    ``_prt_<n>`` colour attribute and the ownership attribute itself — so Clear works from the
+    ownership marks alone when the metadata is unreadable."""
+    names = _listed(mesh.get(META_KEY))
     if owner_marks(mesh) is not None:
         names += [a.name for a in mesh.attributes if _OUR_NAME.match(a.name) and a.data_type == "FLOAT_COLOR"]
         names.append(OWNER)
@@ -110,8 +124,7 @@ def read_meta(mesh, key: str = META_KEY) -> BakeMeta | None:
     prop = mesh.get(key)
     if prop is None:
         return None
-    data = prop.to_dict() if hasattr(prop, "to_dict") else dict(prop)
-    return BakeMeta.from_dict(data, mesh.name)
+    return BakeMeta.from_dict(prop.to_dict() if hasattr(prop, "to_dict") else prop, mesh.name)
 
 
 def meta_problem(mesh) -> str | None:
@@ -131,6 +144,11 @@ def meta_problem(mesh) -> str | None:
     missing = [n for n in meta.attributes + meta.matrix_attributes if n not in mesh.attributes]
     if missing:
         return f"its baked attribute(s) {', '.join(missing)} are missing: bake again"
+    changed = [f"{a.name} ({a.data_type}, {a.domain.lower()})" for a in map(mesh.attributes.get, meta.attributes +
+               meta.matrix_attributes) if a.data_type != "FLOAT_COLOR" or a.domain != meta.domain]
+    if changed:
+        return (f"bake data damaged: its attribute(s) {', '.join(changed)} were changed (they must be FLOAT_COLOR "
+                f"in the {meta.domain.lower()} domain): Clear PRT Bake and bake again")
     return None
 
 
@@ -187,6 +205,8 @@ def renew_copied_bake_ids(meshes) -> int:
     seen, changed = set(), 0
     originals = (m for m in meshes if META_KEY in m and m.library is None and not guard.is_kept_copy(m))
     for mesh in sorted(originals, key=lambda m: m.name):
+        if not hasattr(mesh[META_KEY], "get"):
+            continue  # damaged metadata: shown as such, never stops the others
         bake_id = mesh[META_KEY].get("bake_id", "")
         if bake_id in seen:
             mesh[META_KEY]["bake_id"] = uuid.uuid4().hex

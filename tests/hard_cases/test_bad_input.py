@@ -342,3 +342,118 @@ def test_b23_bake_active_only_keeps_the_other_selected_as_shadow_casters(scene, 
     assert (T[:, 0] * 2 * np.sqrt(np.pi)).min() < 0.9  # the cube's shadow
     bpy.context.view_layer.objects.active = None
     refused(bpy.ops.prt.bake, "needs an active mesh object", mode="SHADOWED", samples=8, active_only=True)
+
+
+# ------------------------------------------------------------------- stored data is untrusted
+def _baked(scene, mode="SHADOWED", name="Grid", location=(0.0, 0.0, 0.0)):
+    plane = add_mesh("grid", x_subdivisions=4, y_subdivisions=4, size=2, location=location)
+    plane.name = name
+    plane.data.attributes.new("user_weight", "FLOAT", "POINT")
+    select_only(plane)
+    bpy.ops.prt.bake(mode=mode, samples=8)
+    return plane
+
+
+def _damage(mesh, **changes):
+    data = mesh["prt_bake"].to_dict()
+    data.update(changes)
+    mesh["prt_bake"] = data
+
+
+DAMAGE = {  # what a user's edit or a damaged file can leave in the metadata, and the message
+    "not a record": ("{not json", "metadata is 'str' data, not a record"),
+    "a number": (42, "metadata is 'int' data, not a record"),
+    "attribute list of numbers": (dict(attributes=[1, 2, 3]), "attributes holds an item that is int"),
+    "huge degree": (dict(degree=100000), "degree is 100000, outside 0…8"),
+    "degree as text": (dict(degree="2"), "degree is str '2', not a whole number"),
+    "rows as text": (dict(rows="abc"), "rows is str 'abc', not a whole number"),
+}
+
+
+@pytest.mark.parametrize("case", list(DAMAGE))
+def test_b24_a_damaged_bake_is_shown_as_damaged_and_clear_always_removes_it(scene, addon, case):
+    """B24: damaged metadata (not a record, a number, wrong field types, a degree of 100000) is
+    one message — 'bake data damaged (…): Clear PRT Bake and bake again' — where the panel, the
+    viewport, Use PRT in Renders and read_transport look; Clear removes every PRT attribute from
+    the ownership marks alone (the user's attribute stays), and the object bakes again."""
+    uniform_world(scene)
+    plane = _baked(scene)
+    damage, message = DAMAGE[case]
+    if isinstance(damage, dict):
+        _damage(plane.data, **damage)
+    else:
+        plane.data["prt_bake"] = damage
+    problem = addon.sub("operators.show.render_materials").shown_problem(plane)
+    assert "bake data damaged" in problem and message in problem and "Clear PRT Bake and bake again" in problem
+    with pytest.raises(ValueError, match="bake data damaged"):
+        addon.sub("operators").read_transport(plane)
+    refused(bpy.ops.prt.assign_shading, "bake data damaged")
+    assert bpy.ops.prt.clear_bake() == {"FINISHED"}
+    assert "prt_bake" not in plane.data
+    assert not [a.name for a in plane.data.attributes if a.name.startswith(("_prt_", ".prt"))]
+    assert "user_weight" in plane.data.attributes
+    assert bpy.ops.prt.bake(mode="SHADOWED", samples=8) == {"FINISHED"}
+
+
+@pytest.mark.parametrize("how", ["FLOAT", "FACE", "BYTE_COLOR"])
+def test_b25_a_retyped_baked_attribute_is_detected_not_read_wrong(scene, addon, how):
+    """B25: a baked attribute turned into a FLOAT, moved to the face domain or converted to
+    BYTE_COLOR (which clamps and quantises: read back it gave wrong coefficients, silently) is
+    reported as damaged, never read."""
+    uniform_world(scene)
+    plane = _baked(scene)
+    attrs = plane.data.attributes
+    attrs.remove(attrs["_prt_1"])
+    data_type, domain = {"FLOAT": ("FLOAT", "POINT"), "FACE": ("FLOAT_COLOR", "FACE"),
+                         "BYTE_COLOR": ("BYTE_COLOR", "POINT")}[how]
+    attrs.new("_prt_1", data_type, domain)
+    problem = addon.sub("operators.store.vertex_attributes").meta_problem(plane.data)
+    assert problem.startswith("bake data damaged: its attribute(s) _prt_1") and "were changed" in problem
+    with pytest.raises(KeyError, match="were changed"):
+        addon.sub("operators").read_transport(plane)
+    assert bpy.ops.prt.clear_bake() == {"FINISHED"}
+
+
+def test_b26_one_damaged_object_never_stops_the_others(scene, addon):
+    """B26: one mesh with damaged metadata beside good ones: duplicates still get their own bake
+    id on a depsgraph update, the other glossy object's display stream still follows the light,
+    and the viewport draws the others (the damaged one is listed with its message)."""
+    uniform_world(scene)
+    bpy.ops.prt.project_world()
+    bad = _baked(scene, "GLOSSY", "Bad")
+    good = _baked(scene, "GLOSSY", "Good", location=(3.0, 0.0, 0.0))
+    select_only(bad, good)
+    assert bpy.ops.prt.assign_shading() == {"FINISHED"}
+    _damage(bad.data, degree=100000)
+    twin = good.data.copy()
+    attributes = addon.sub("operators.store.vertex_attributes")
+    assert attributes.renew_copied_bake_ids(bpy.data.meshes) == 1
+    assert twin["prt_bake"]["bake_id"] != good.data["prt_bake"]["bake_id"]
+    light = addon.sub("operators.show.light_state")
+    assert addon.sub("operators.kinds.glossy_streams").update(scene, light.current_light(scene)) == 1
+    scene.prt.env_rotation = (0.0, 0.0, 1.0)  # the light handler runs over both: no exception
+    problem = addon.sub("operators.show.render_materials").shown_problem(bad)
+    assert "degree is 100000" in problem
+
+
+@pytest.mark.parametrize("damage, message", [
+    (dict(resolution="32"), "resolution is str '32', not a whole number"),
+    (dict(resolution=-4), "resolution is -4, outside 0…∞"),
+    (dict(resolution=0), "a texel bake of resolution 0"),
+    (dict(resolution=10 ** 6), "a texel bake of resolution 1000000"),
+    (dict(uv_map="Gone"), "its UV map 'Gone' is gone"),
+])
+def test_b27_damaged_texel_metadata_is_refused_where_it_is_used(scene, addon, damage, message):
+    """B27: a texel bake's resolution as text, negative, 0 or a million, or its UV map gone: Use
+    PRT in Renders refuses with the reason (it divided by zero, or wired a bake that reading
+    called broken) and nothing is written; Clear still removes the bake and its image."""
+    uniform_world(scene)
+    plane = add_mesh("grid", x_subdivisions=4, y_subdivisions=4, size=2)
+    select_only(plane)
+    assert bpy.ops.prt.bake(mode="SHADOWED", samples=8, target="TEXELS", resolution=16) == {"FINISHED"}
+    data = plane.data["prt_texel_bake"].to_dict()
+    data.update(damage)
+    plane.data["prt_texel_bake"] = data
+    refused(bpy.ops.prt.assign_shading, message)
+    assert bpy.ops.prt.clear_bake() == {"FINISHED"}
+    assert "PRT Grid" not in bpy.data.images and "prt_texel_bake" not in plane.data

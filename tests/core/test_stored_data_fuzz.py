@@ -1,0 +1,83 @@
+"""Stored data is untrusted input: every read of a bake's metadata and of a shard part either
+gives validated values or fails with one clear message — never an internal exception (issue 35).
+
+Hypothesis draws records of random field types, sizes, missing and extra fields (metadata), and
+part files with random meta, truncations and flipped bytes (parts). Bounded and clock-free:
+a fixed number of examples, derandomised.
+"""
+
+import io
+import json
+import math
+
+import numpy as np
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from prt_addon import bake_meta, shards
+from prt_addon.bake_meta import BakeMeta, BakeMetaError
+
+VALID = BakeMeta(mode="SHADOWED", degree=2, rgb=False, attributes=["_prt_0", "_prt_1", "_prt_2"]).to_dict()
+ANY = st.recursive(st.none() | st.booleans() | st.integers() | st.floats() | st.text(max_size=8),
+                   lambda inner: st.lists(inner, max_size=4) | st.dictionaries(st.text(max_size=4), inner, max_size=3),
+                   max_leaves=8)
+SETTINGS = settings(max_examples=150, derandomize=True, deadline=None, suppress_health_check=list(HealthCheck))
+
+
+@SETTINGS
+@given(changes=st.dictionaries(st.sampled_from(sorted(bake_meta.FIELD_CHECKS) + ["extra"]), ANY, max_size=4),
+       dropped=st.sets(st.sampled_from(sorted(VALID)), max_size=3))
+def test_a_metadata_read_is_validated_or_one_clear_message(changes, dropped):
+    data = {k: v for k, v in dict(VALID, **changes).items() if k not in dropped}
+    try:
+        meta = BakeMeta.from_dict(data, "Fuzz")
+    except BakeMetaError as exc:
+        assert str(exc).startswith("'Fuzz': ") and "\n" not in str(exc) and len(str(exc)) < 400
+        return
+    assert 0 <= meta.degree <= bake_meta.MAX_DEGREE and meta.mode in bake_meta.MODES
+    assert meta.attributes == [f"_prt_{i}" for i in range(len(meta.attributes))]
+    assert all(isinstance(getattr(meta, f), int) and not isinstance(getattr(meta, f), bool)
+               for f in ("rows", "samples", "rays", "bounces")) and isinstance(meta.plan, str)
+    assert all(math.isfinite(x) for x in meta.bounce_energy)
+
+
+def test_the_metadata_fuzz_sees_both_answers():
+    """Not vacuous: the valid record reads, a damaged one is refused."""
+    assert BakeMeta.from_dict(VALID).degree == 2
+    for bad in ("{not json", 42, dict(VALID, degree=100000), dict(VALID, rows="abc")):
+        try:
+            BakeMeta.from_dict(bad, "X")
+        except BakeMetaError:
+            continue
+        raise AssertionError(f"accepted {bad!r}")
+
+
+def _part_bytes(meta, rows, transport) -> bytes:
+    buf = io.BytesIO()
+    np.savez(buf, rows=np.asarray(rows), transport=np.asarray(transport), meta=np.array(json.dumps(meta)))
+    return buf.getvalue()
+
+
+GOOD_META = dict(version=shards.PART_VERSION, shard=0, count=1, rays=10, settings={}, objects=["A"], vertices=4,
+                 traced=4, digest="x")
+
+
+@SETTINGS
+@given(meta=st.dictionaries(st.sampled_from(sorted(GOOD_META)), ANY, max_size=3) | ANY,
+       cut=st.integers(0, 2000), flip=st.integers(0, 2000), nan=st.booleans())
+def test_a_part_read_is_validated_or_one_clear_message(tmp_path_factory, meta, cut, flip, nan):
+    merged = dict(GOOD_META, **meta) if isinstance(meta, dict) else meta
+    transport = np.ones((4, 9), np.float32)
+    if nan:
+        transport[1, 2] = np.nan
+    data = bytearray(_part_bytes(merged, np.arange(4), transport))
+    if flip < len(data):
+        data[flip] ^= 0x5A
+    path = tmp_path_factory.mktemp("parts") / "p.npz"
+    path.write_bytes(bytes(data[:len(data) - cut % 64]))
+    try:
+        part = shards.read_parts([path])
+    except ValueError as exc:
+        assert "\n" not in str(exc) and str(path) in str(exc) or "shards" in str(exc)
+        return
+    assert np.all(np.isfinite(part.transport)) and part.rows.shape[0] == part.transport.shape[0]

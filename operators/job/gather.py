@@ -32,7 +32,7 @@ from ..scene.occluders import occluder_sources
 from ..store import freshness
 from ..store.vertex_attributes import check_writable
 from .bake_job import BakeJob
-from .fixes import apply_topology_modifiers, make_single_user
+from .fixes import apply_problem, apply_topology_modifiers, make_single_user
 
 
 def _receivers(objects, notes) -> list:
@@ -73,6 +73,9 @@ def check_receivers(context, meshes, cfg: BakeSettings, texel_names=None) -> lis
         if evaluated != len(o.data.vertices):
             if not cfg.apply_modifiers:
                 check_topology(o, evaluated)
+            problem = apply_problem(o)
+            if problem:
+                raise SceneDataError(problem)
             fixes.append((_applier(depsgraph), o))
         check_writable(o.data, names)
     return fixes

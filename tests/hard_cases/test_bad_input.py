@@ -457,3 +457,58 @@ def test_b27_damaged_texel_metadata_is_refused_where_it_is_used(scene, addon, da
     refused(bpy.ops.prt.assign_shading, message)
     assert bpy.ops.prt.clear_bake() == {"FINISHED"}
     assert "PRT Grid" not in bpy.data.images and "prt_texel_bake" not in plane.data
+
+
+# ------------------------------------------------------------- the fixes never destroy work
+def _modifier_state(obj) -> list:
+    return [(m.name, m.type, m.show_viewport) for m in obj.modifiers]
+
+
+def test_b28_apply_modifiers_refuses_a_mesh_with_shape_keys_and_offers_texels(scene):
+    """B28: *Apply Modifiers* on a mesh with shape keys (Basis and one at 0.5) and a Subdivision:
+    refused before any work, as Blender's own Apply refuses — it deleted both keys and froze the
+    mix — with the way that loses nothing (a texel bake, which then works and leaves the keys)."""
+    uniform_world(scene)
+    grid = add_mesh("grid", x_subdivisions=4, y_subdivisions=4, size=2)
+    grid.shape_key_add(name="Basis")
+    key = grid.shape_key_add(name="Lift")
+    key.data[0].co.z = 0.3
+    key.value = 0.5
+    grid.modifiers.new("Subdivision", "SUBSURF").levels = 1
+    select_only(grid)
+    refused(bpy.ops.prt.bake, "has shape keys, which applying 'Subdivision' would delete.*Store In: Texels",
+            samples=8, apply_modifiers=True)
+    assert [k.name for k in grid.data.shape_keys.key_blocks] == ["Basis", "Lift"]
+    bpy.ops.prt.add_lightmap_uv()
+    assert bpy.ops.prt.bake(samples=8, target="TEXELS", resolution=16) == {"FINISHED"}
+    assert [k.name for k in grid.data.shape_keys.key_blocks] == ["Basis", "Lift"] and key.value == 0.5
+    assert _modifier_state(grid) == [("Subdivision", "SUBSURF", True)]
+
+
+def test_b29_apply_modifiers_keeps_disabled_modifiers_the_rig_the_name_and_properties(scene):
+    """B29: a Bevel disabled in the viewport before an Array stays (it was deleted unapplied); a
+    Mirror → Armature → Subdivision stack keeps its Armature deforming the applied mesh (the stack
+    became empty, the pose frozen); the mesh keeps its name, custom properties, UV maps and
+    attributes (it became 'Grid.001' without them) — as clicking Apply on each would."""
+    uniform_world(scene)
+    grid = add_mesh("grid", x_subdivisions=4, y_subdivisions=4, size=2)
+    grid.data["user_note"] = "keep me"
+    grid.data.attributes.new("user_weight", "FLOAT", "POINT")
+    bpy.ops.object.armature_add(location=(0, 0, 0))
+    rig = bpy.context.active_object
+    bevel = grid.modifiers.new("Bevel", "BEVEL")
+    bevel.show_viewport = False
+    grid.modifiers.new("Mirror", "MIRROR")
+    grid.modifiers.new("Armature", "ARMATURE").object = rig
+    grid.modifiers.new("Array", "ARRAY").count = 2
+    grid.modifiers.new("Subdivision", "SUBSURF").levels = 1
+    grid.modifiers.new("Displace", "DISPLACE")
+    name = grid.data.name
+    select_only(grid)
+    assert bpy.ops.prt.bake(samples=8, apply_modifiers=True) == {"FINISHED"}
+    assert _modifier_state(grid) == [("Bevel", "BEVEL", False), ("Armature", "ARMATURE", True),
+                                     ("Displace", "DISPLACE", True)]
+    assert grid.modifiers["Armature"].object == rig
+    assert grid.data.name == name and grid.data["user_note"] == "keep me"
+    assert "user_weight" in grid.data.attributes and "UVMap" in grid.data.uv_layers
+    assert name + ".001" not in bpy.data.meshes

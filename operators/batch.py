@@ -54,21 +54,33 @@ def _core_module(name: str):
     return module
 
 
+def _check_output(output: str) -> None:
+    """Refuse an output that cannot be written before any work (the bake would be lost)."""
+    folder = os.path.dirname(os.path.abspath(output))
+    if not os.path.isdir(folder):
+        raise BatchError(f"--output {output!r}: the folder {folder!r} does not exist")
+    if os.path.isdir(output):
+        raise BatchError(f"--output {output!r} is a folder: give a file name in it")
+    if not os.access(folder, os.W_OK):
+        raise BatchError(f"--output {output!r}: the folder {folder!r} is not writable")
+
+
 def _settings_table():
     return _core_module("settings")
 
 
 def _add_setting(p, s) -> None:
+    text = s.description.replace("%", "%%")  # argparse formats help with %: "1%" must stay text
     if s.kind is bool:
-        p.add_argument(s.flag, action=argparse.BooleanOptionalAction, default=s.default, help=s.description)
+        p.add_argument(s.flag, action=argparse.BooleanOptionalAction, default=s.default, help=text)
     elif s.kind == "enum":
         ids = [i for i, _, _ in s.items]
-        p.add_argument(s.flag, default=s.default, type=str.upper, choices=ids, help=s.description)
+        p.add_argument(s.flag, default=s.default, type=str.upper, choices=ids, help=text)
     elif s.kind is str:
-        p.add_argument(s.flag, default=s.default, help=s.description)
+        p.add_argument(s.flag, default=s.default, help=text)
     else:
         extra = " (or 'auto')" if s.auto or s.auto_means is not None else ""
-        p.add_argument(s.flag, default=str(s.default), help=f"{s.description}; {s.min:g}…{s.max:g}{extra}")
+        p.add_argument(s.flag, default=str(s.default), help=f"{text}; {s.min:g}…{s.max:g}{extra}")
 
 
 def _value(s, text: str):
@@ -119,9 +131,7 @@ def parse(argv):
     except ValueError as exc:
         raise BatchError(str(exc).replace("_", "-")) from None
     if args.output:
-        folder = os.path.dirname(os.path.abspath(args.output))
-        if not os.path.isdir(folder):
-            raise BatchError(f"--output {args.output!r}: the folder {folder!r} does not exist")
+        _check_output(args.output)
     if args.shard:
         try:
             _core_module("shards").parse_shard(args.shard)

@@ -16,13 +16,17 @@ transport is bitwise the one-process bake whatever ``n``, interreflected too.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
+import os
+import tempfile
 from dataclasses import dataclass
 
 import numpy as np
 
 PART_VERSION = 1
+MAX_SHARDS = 1 << 16  # more shards than this is a typo, not a farm
 
 
 def parse_shard(text: str) -> tuple[int, int]:
@@ -33,6 +37,8 @@ def parse_shard(text: str) -> tuple[int, int]:
         raise ValueError(f"--shard takes i/n (e.g. 0/4), got {text!r}") from None
     if not 0 <= i < n:
         raise ValueError(f"--shard {text}: i must be 0 … n−1")
+    if n > MAX_SHARDS:
+        raise ValueError(f"--shard {text}: at most {MAX_SHARDS:,} shards")
     return i, n
 
 
@@ -60,8 +66,16 @@ def write_part(path, rows, transport, meta: dict, glossy=None, bounce=None) -> N
         arrays["glossy"] = np.asarray(glossy, np.float32)
     if bounce is not None:
         arrays.update(bounce_rows=bounce[0], bounce_cols=bounce[1], bounce_vals=bounce[2])
-    with open(path, "wb") as f:  # an open file: numpy adds no ".npz" to the name
-        np.savez(f, **arrays)
+    path = os.path.abspath(path)
+    fd, temporary = tempfile.mkstemp(prefix=".part-", suffix=".npz", dir=os.path.dirname(path))
+    try:  # written whole under a temporary name in the same folder, then renamed: never half a part
+        with os.fdopen(fd, "wb") as f:  # an open file: numpy adds no ".npz" to the name
+            np.savez(f, **arrays)
+        os.replace(temporary, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.remove(temporary)
+        raise
 
 
 @dataclass

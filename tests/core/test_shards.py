@@ -67,3 +67,24 @@ def test_parts_join_and_bad_sets_are_named(tmp_path):
         shards.read_parts([tmp_path / "junk.npz"])
     with pytest.raises(ValueError):
         shards.parse_shard("2/2")
+
+
+def test_a_part_is_written_whole_or_not_at_all(tmp_path, monkeypatch):
+    """A write that fails half-way (a full disk) leaves neither a half part at the final path nor a
+    temporary file (it left a 48 KiB half part that the merge then choked on); a good write reads back."""
+    path = tmp_path / "p.npz"
+    meta = dict(shard=0, count=1, rays=0, settings={}, objects=["A"])
+
+    def full_disk(f, **arrays):
+        f.write(b"PK\x03\x04 half a zip")
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(shards.np, "savez", full_disk)
+    try:
+        shards.write_part(path, np.arange(3), np.ones((3, 4), np.float32), meta)
+    except OSError:
+        pass
+    assert not path.exists() and list(tmp_path.iterdir()) == []
+    monkeypatch.undo()
+    shards.write_part(path, np.arange(3), np.ones((3, 4), np.float32), meta)
+    assert shards.read_parts([path]).rows.tolist() == [0, 1, 2]

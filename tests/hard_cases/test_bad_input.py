@@ -248,11 +248,14 @@ def _own_temp_folder(tmp_path):
     (["--samples", "0"], "samples must be between 1 and 1048576, got 0"),
     (["--frobnicate"], "unrecognized arguments: --frobnicate"),
     (["--output", "/nonexistent-folder/out.blend"], "the folder '/nonexistent-folder' does not exist"),
+    (["--output", "/tmp"], "--output '/tmp' is a folder"),
+    (["--shard", "0/99999999999", "--output", "/tmp/p.npz"], "at most 65,536 shards"),
 ])
 def test_b18_batch_checks_every_setting_before_any_work(scene, tmp_path, args, message):
-    """B18: the batch script refuses out-of-range settings, unknown options and an output folder
-    that does not exist with one line and exit 1, before opening the file — and leaves no
-    temporary folder behind."""
+    """B18: the batch script refuses out-of-range settings, unknown options, an output folder
+    that does not exist, an output that is a folder and a shard count past 65,536 (a MemoryError
+    before) with one line and exit 1, before opening the file — and leaves no temporary folder
+    behind."""
     path = tmp_path / "scene.blend"
     path.write_bytes(b"not opened: the settings are checked first")
     env, tmp = _own_temp_folder(tmp_path)
@@ -512,3 +515,12 @@ def test_b29_apply_modifiers_keeps_disabled_modifiers_the_rig_the_name_and_prope
     assert grid.data.name == name and grid.data["user_note"] == "keep me"
     assert "user_weight" in grid.data.attributes and "UVMap" in grid.data.uv_layers
     assert name + ".001" not in bpy.data.meshes
+
+
+def test_b30_the_batch_help_prints_every_setting(tmp_path):
+    """B30: ``operators/batch.py --help`` prints every setting's option and exits 0 (it crashed
+    with "unsupported format character ')'" on the '%' of a setting's description)."""
+    run = subprocess.run([sys.executable, str(ROOT / "operators" / "batch.py"), "--help"], capture_output=True,
+                         text=True, timeout=120, env=_own_temp_folder(tmp_path)[0])
+    assert run.returncode == 0, run.stderr
+    assert "--target-error" in run.stdout and "1%" in run.stdout.replace("\n", " ")

@@ -350,10 +350,23 @@ def main():
     except BatchError as exc:
         print(f"prt-bake: error: {exc}", file=sys.stderr)
         code = 1
+    except Exception as exc:  # noqa: BLE001 — one line and exit 1, never a traceback and status 0
+        print(f"prt-bake: error: {type(exc).__name__}: {exc}", file=sys.stderr)
+        code = 1
     sys.stdout.flush()
     sys.stderr.flush()
     shutil.rmtree(user_dir, ignore_errors=True)
+    _remove_session_folder()
     os._exit(code)  # ends a `blender -b` session with this status, before Blender re-creates user files
+
+
+def _remove_session_folder() -> None:
+    """Blender's own temporary folder of this session (``blender_XXXXXX``): ``os._exit`` skips the
+    clean-up that would remove it."""
+    bpy = sys.modules.get("bpy")
+    folder = getattr(getattr(bpy, "app", None), "tempdir", "") if bpy is not None else ""
+    if folder and os.path.basename(os.path.normpath(folder)).startswith("blender_"):
+        shutil.rmtree(folder, ignore_errors=True)
 
 
 if __name__ == "__main__":

@@ -270,7 +270,7 @@ def test_b18_batch_checks_every_setting_before_any_work(scene, tmp_path, args, m
 
 def test_b19_duplicate_object_names_and_no_temporary_folders(scene, tmp_path, addon):
     """B19: --objects Ground,Ground bakes Ground once (it does not share a mesh with itself); a
-    successful run leaves no prt_batch_* folder behind."""
+    successful run leaves no temporary folder behind (Blender's own blender_* was left by every run)."""
     uniform_world(scene)
     add_mesh("grid", size=2).name = "Ground"
     path = tmp_path / "dup.blend"
@@ -280,7 +280,7 @@ def test_b19_duplicate_object_names_and_no_temporary_folders(scene, tmp_path, ad
                           "Ground,Ground", "--samples", "8"], capture_output=True, text=True, env=env, timeout=300)
     assert run.returncode == 0, run.stderr
     assert "1 object(s) (Ground)" in run.stderr
-    assert not [p.name for p in tmp.iterdir() if p.name.startswith("prt_batch_")]
+    assert not list(tmp.iterdir())  # neither prt_batch_* nor Blender's own blender_* (os._exit skipped it)
 
 
 def test_b20_use_in_renders_refuses_linked_data(scene, tmp_path):

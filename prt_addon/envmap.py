@@ -388,11 +388,22 @@ def load_cubemap_folder(folder: str) -> tuple[dict, list]:
 
     if not os.path.isdir(folder):
         raise ValueError(f"cubemap folder {folder!r} does not exist")
-    names = {os.path.splitext(n)[0].lower(): n for n in os.listdir(folder)
-             if os.path.splitext(n)[1].lower() in _EXTENSIONS}
+    found: dict = {}
+    for n in sorted(os.listdir(folder)):
+        stem, ext = os.path.splitext(n)
+        if ext.lower() in _EXTENSIONS and stem.lower() in FACE_NAMES:
+            found.setdefault(stem.lower(), []).append(n)
+    twice = {f: ns for f, ns in found.items() if len(ns) > 1}
+    if twice:  # which one was read depended on the folder's listing order
+        detail = "; ".join(f"{f}: {', '.join(ns)}" for f, ns in sorted(twice.items()))
+        raise ValueError(f"cubemap folder {folder!r} holds a face more than once ({detail}): keep one file per face")
+    names = {f: ns[0] for f, ns in found.items()}
     missing = [f for f in FACE_NAMES if f not in names]
     if missing:
         raise ValueError(f"cubemap folder {folder!r} is missing face(s): {', '.join(missing)}")
+    odd = [names[f] for f in FACE_NAMES if not os.path.isfile(os.path.join(folder, names[f]))]
+    if odd:  # a FIFO or a device would block the image reader
+        raise ValueError(f"cubemap folder {folder!r}: {', '.join(odd)} is not a regular file")
     faces, warnings = {}, []
     for f in FACE_NAMES:
         img = load_image(os.path.join(folder, names[f]))

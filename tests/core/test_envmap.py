@@ -174,6 +174,26 @@ def test_cubemap_folder_errors(tmp_path):
         envmap.load_cubemap_folder(str(tmp_path))
 
 
+def test_a_cubemap_folder_with_a_face_twice_or_a_fifo_is_refused(tmp_path):
+    """Issue 35: ``posx.exr`` and ``posx.hdr`` side by side chose one by listing order (now: refused
+    as ambiguous); a FIFO named ``negz.exr`` blocked inside the image reader (now: not a file)."""
+    import os
+
+    pytest.importorskip("OpenImageIO")
+    face = np.ones((4, 4, 3), np.float32)
+    for name in envmap.FACE_NAMES:
+        envmap.save_image(tmp_path / f"{name}.exr", face)
+    envmap.save_image(tmp_path / "posx.hdr", face)
+    with pytest.raises(ValueError, match=r"more than once \(posx: posx.exr, posx.hdr\)"):
+        envmap.load_cubemap_folder(str(tmp_path))
+    os.remove(tmp_path / "posx.hdr")
+    assert envmap.load_cubemap_folder(str(tmp_path))[0]["posx"].shape == (4, 4, 3)
+    os.remove(tmp_path / "negz.exr")
+    os.mkfifo(tmp_path / "negz.exr")
+    with pytest.raises(ValueError, match="negz.exr is not a regular file"):
+        envmap.load_cubemap_folder(str(tmp_path))
+
+
 def test_reconstruct_roundtrip_random_dirs(known_coeffs):
     d = random_dirs(500, seed=2)
     np.testing.assert_allclose(envmap.reconstruct(known_coeffs, d),

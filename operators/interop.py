@@ -122,7 +122,8 @@ triangles: the assignment's mesh.obj imported into Blender, or the object it was
         if not self.properties.is_property_set("kind"):
             self.kind = _guess_kind(path)
         obj = context.active_object
-        T_corners, header = games202.read_transport_file(path, self.normalisation)
+        rows = max(len(obj.data.vertices), 3 * sum(len(p.vertices) - 2 for p in obj.data.polygons))
+        T_corners, header = games202.read_transport_file(path, self.normalisation, max_rows=rows)
         faces = _triangles(obj)
         if header not in (len(obj.data.vertices), T_corners.shape[0]):
             raise games202.FormatError(f"{os.path.basename(path)} is for a mesh of {header} vertices; "

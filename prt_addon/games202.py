@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from . import rotation
+from .settings import MAX_BAKE_DEGREE
 
 BLENDER_TO_GL = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
 ASSIGNMENT_SCALE = math.pi  # the assignment's transport = π × PRT Bake's
@@ -55,13 +56,27 @@ def write_light(path, light_blender) -> None:
     Path(path).write_text("".join(f"{r:.9g} {g:.9g} {b:.9g}\n" for r, g, b in c))
 
 
-def _rows(path, what):
+MAX_LIGHT_DEGREE = 12  # the largest environment degree the add-on projects (scene.prt.degree's maximum)
+MAX_TRANSPORT_DEGREE = MAX_BAKE_DEGREE
+FLOAT32_MAX = float(np.finfo(np.float32).max)
+
+
+def _rows(path, what, max_rows=None):
+    """The non-empty lines of a text file, read as a stream: a file with more than ``max_rows``
+    of them is refused once that many are read, not after reading it whole."""
     path = Path(path)
+    lines = []
     try:
-        text = path.read_text()
+        with open(path, encoding="utf-8") as f:
+            for line in f:
+                if line.strip():
+                    lines.append(line)
+                    if max_rows is not None and len(lines) > max_rows:
+                        raise FormatError(f"{what} {path.name}: more than {max_rows - 1:,} rows, more than the "
+                                          "mesh or the add-on can hold")
     except (OSError, UnicodeDecodeError) as exc:
         raise FormatError(f"{what} {path.name}: cannot read ({exc})") from None
-    return [ln for ln in text.splitlines() if ln.strip()], path.name
+    return lines, path.name
 
 
 def _floats(line, name, number, count=None):
@@ -71,14 +86,14 @@ def _floats(line, name, number, count=None):
         raise FormatError(f"{name} line {number}: not numbers: {line[:60]!r}") from None
     if count is not None and len(values) != count:
         raise FormatError(f"{name} line {number}: expected {count} numbers, found {len(values)}")
-    if not all(math.isfinite(v) for v in values):
-        raise FormatError(f"{name} line {number}: NaN or infinite value")
+    if not all(math.isfinite(v) and abs(v) <= FLOAT32_MAX for v in values):
+        raise FormatError(f"{name} line {number}: a NaN, infinite or out-of-range value (beyond float32)")
     return values
 
 
 def read_light(path) -> np.ndarray:
     """``light.txt`` → Blender-frame coefficients (K, 3); raises :class:`FormatError`."""
-    lines, name = _rows(path, "light file")
+    lines, name = _rows(path, "light file", max_rows=(MAX_LIGHT_DEGREE + 1) ** 2)
     if not lines:
         raise FormatError(f"{name}: empty")
     K = len(lines)
@@ -100,11 +115,12 @@ def write_transport(path, transport_per_corner_blender, vertex_count: int | None
             f.write(" ".join(map(repr, row)) + "\n")
 
 
-def read_transport_file(path, normalisation: str = "games202"):
+def read_transport_file(path, normalisation: str = "games202", max_rows: int | None = None):
     """``transport.txt`` → ``(T, header)``: Blender-frame transport per row (N, K) in PRT Bake's
-    normalisation, and the first line (the assignment's vertex count, or the row count)."""
+    normalisation, and the first line (the assignment's vertex count, or the row count).
+    ``max_rows``: the most rows the target can take (the file is refused once it has more)."""
     scale = _scale(normalisation)
-    lines, name = _rows(path, "transport file")
+    lines, name = _rows(path, "transport file", None if max_rows is None else max_rows + 1)
     if not lines:
         raise FormatError(f"{name}: empty")
     try:
@@ -120,6 +136,9 @@ def read_transport_file(path, normalisation: str = "games202"):
     K = len(first)
     if math.isqrt(K) ** 2 != K:
         raise FormatError(f"{name} line 2: {K} values is not an SH coefficient count (L+1)²")
+    if K > (MAX_TRANSPORT_DEGREE + 1) ** 2:
+        raise FormatError(f"{name} line 2: degree {math.isqrt(K) - 1}, above the largest bake degree "
+                          f"{MAX_TRANSPORT_DEGREE}")
     T_gl = np.array([first] + [_floats(ln, name, i + 3, K) for i, ln in enumerate(lines[2:])])
     return rotation.rotate_coeffs(T_gl.T, BLENDER_TO_GL.T).T / scale, n
 

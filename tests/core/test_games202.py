@@ -146,3 +146,25 @@ def test_cubemap_to_equirect_preserves_the_light():
     eq = envmap.cubemap_to_equirect(faces, 128)
     assert eq.shape == (128, 256, 3)
     np.testing.assert_allclose(envmap.project_equirect(eq, 3), c, atol=2e-2 * np.abs(c).max())
+
+
+def test_damaged_or_oversized_games202_files_are_refused_early(tmp_path):
+    """Issue 35: a value beyond float32 (1e300 became +inf with only a console warning), a
+    10,000-row light.txt (taken as degree 99: 245 s to import), a transport of degree 9 (above any
+    bake) and a transport with more rows than the mesh can take (read whole first: 2 GB, +4.2 GB
+    of memory) are refused with one message, the last two as soon as the file shows it."""
+    light = tmp_path / "light.txt"
+    light.write_text("1e300 0 0\n" + "0 0 0\n" * 8)
+    with pytest.raises(games202.FormatError, match="beyond float32"):
+        games202.read_light(light)
+    light.write_text("0.1 0.2 0.3\n" * 10_000)
+    with pytest.raises(games202.FormatError, match="more than 168 rows"):
+        games202.read_light(light)
+    transport = tmp_path / "transport.txt"
+    transport.write_text("3\n" + ("0 " * 100 + "\n") * 3)
+    with pytest.raises(games202.FormatError, match="degree 9, above the largest bake degree 8"):
+        games202.read_transport_file(transport)
+    transport.write_text("4\n" + "1 0 0 0\n" * 1000)
+    with pytest.raises(games202.FormatError, match="more than 12 rows"):
+        games202.read_transport_file(transport, max_rows=12)
+    assert games202.read_transport_file(transport)[0].shape == (1000, 4)

@@ -177,6 +177,8 @@ def check_receiver(obj) -> None:
     if obj.data.library is not None or obj.library is not None:
         raise SceneDataError(f"'{obj.name}' uses linked library data, which is read-only: "
                              "make it local to bake it")
+    if len(obj.data.vertices) == 0:
+        raise SceneDataError(f"'{obj.name}' has no vertices: nothing to bake (add geometry, or deselect it)")
 
 
 # Modifiers that move vertices but keep the topology: baking through them is fine.

@@ -524,3 +524,20 @@ def test_b30_the_batch_help_prints_every_setting(tmp_path):
                          text=True, timeout=120, env=_own_temp_folder(tmp_path)[0])
     assert run.returncode == 0, run.stderr
     assert "--target-error" in run.stdout and "1%" in run.stdout.replace("\n", " ")
+
+
+def test_b31_an_empty_mesh_or_uvs_that_cover_nothing_are_refused_before_work(scene):
+    """B31: a mesh without vertices, and a texel bake through a UV map collapsed to one point, are
+    refused with the reason and the way forward before any work (both ended in numpy's "cannot
+    reshape array of size 0 into shape (0,newaxis)" after the bake)."""
+    uniform_world(scene)
+    empty = bpy.data.objects.new("Empty mesh", bpy.data.meshes.new("Empty mesh"))
+    scene.collection.objects.link(empty)
+    select_only(empty)
+    refused(bpy.ops.prt.bake, "'Empty mesh' has no vertices: nothing to bake", samples=8)
+    grid = add_mesh("grid", x_subdivisions=4, y_subdivisions=4, size=2)
+    for loop_uv in grid.data.uv_layers.active.uv:
+        loop_uv.vector = (0.5, 0.5)
+    select_only(grid)
+    refused(bpy.ops.prt.bake, "UV map 'UVMap' covers no texel.*Add Lightmap UV", samples=8, target="TEXELS",
+            resolution=16)

@@ -123,6 +123,9 @@ def read_local(me, *, with_uv: bool = False, colors=(), texel_uv: str = "") -> M
         if values is not None:
             corner_colors[name] = values
     corner_normals, loop_vertex = _corner_normals(me)
+    loose = np.ones(verts.shape[0], bool)
+    loose[tris.ravel()] = False
+    normals[loose] = 0.0  # Blender gives a loose vertex its position as normal: it has no surface to bake
     layer = me.uv_layers.get(texel_uv) if texel_uv else None
     texel = None if layer is None else _foreach(layer.uv, "vector", np.float32, 2).astype(np.float64)[tri_loops]
     return MeshArrays(None, verts, tris, normals, tri_material, corner_uv, tri_loops, corner_colors,

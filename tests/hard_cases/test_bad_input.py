@@ -541,3 +541,18 @@ def test_b31_an_empty_mesh_or_uvs_that_cover_nothing_are_refused_before_work(sce
     select_only(grid)
     refused(bpy.ops.prt.bake, "UV map 'UVMap' covers no texel.*Add Lightmap UV", samples=8, target="TEXELS",
             resolution=16)
+
+
+def test_b32_loose_vertices_get_zero_transport_and_are_counted(scene, addon, capfd):
+    """B32: ten loose vertices beside a triangle: all ten get zero transport and the report says
+    ten (it said one: nine had been baked from the normals Blender derives from their positions)."""
+    uniform_world(scene)
+    me = bpy.data.meshes.new("Loose")
+    me.from_pydata([(0, 0, 0), (1, 0, 0), (0, 1, 0)] + [(2 + i, 2, 0.5) for i in range(10)], [], [(0, 1, 2)])
+    obj = bpy.data.objects.new("Loose", me)
+    scene.collection.objects.link(obj)
+    select_only(obj)
+    bpy.ops.prt.bake(samples=8)
+    T, _ = addon.sub("operators").read_transport(obj)
+    assert np.all(T[3:] == 0) and np.all(T[:3, 0] > 0)
+    assert "10 vertex/vertices without faces or a usable normal get zero transport" in capfd.readouterr().out

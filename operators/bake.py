@@ -31,7 +31,7 @@ _RUNNING: dict = {}  # the modal bake in progress: fraction, phase, cancel (empt
 
 def running_bake() -> dict:
     """``{"fraction", "phase", "cancel"}`` of the modal bake in progress, or {} (for the panel)."""
-    return dict(_RUNNING)
+    return {k: v for k, v in _RUNNING.items() if k != "change"}
 
 
 def worker_threads() -> int | None:
@@ -183,7 +183,7 @@ class PRT_OT_bake(bpy.types.Operator):
             return {"CANCELLED"}
         if not self._prepare(context):
             return {"CANCELLED"}
-        _RUNNING.update(fraction=0.0, phase="starting", cancel=False)
+        _RUNNING.update(fraction=0.0, phase="starting", cancel=False, change=self._change)
         self._steps = bake_job.job_steps(self._job, self._params)
         wm = context.window_manager
         self._timer = wm.event_timer_add(0.05, window=context.window)
@@ -202,6 +202,9 @@ class PRT_OT_bake(bpy.types.Operator):
         tag_redraw()
 
     def modal(self, context, event):
+        if not hasattr(context.scene, "prt") or not _RUNNING:  # the add-on was disabled: cancelled
+            self._steps.close()
+            return {"CANCELLED"}
         if event.type == "ESC" or _RUNNING.get("cancel"):
             self._steps.close()
             self._end(context)
@@ -298,4 +301,18 @@ add_settings(PRT_OT_bake)
 add_settings(PRT_OT_predict)
 classes = (PRT_OT_bake, PRT_OT_cancel_bake, PRT_OT_predict, PRT_OT_bake_preset)
 
-register, unregister = bpy.utils.register_classes_factory(classes)
+_register, _unregister = bpy.utils.register_classes_factory(classes)
+
+
+def register():
+    _register()
+
+
+def unregister():
+    """Disabling the add-on during a modal bake cancels it: Blender drops the operator's modal
+    handler with its class, so what the bake changed so far (its fixes) is put back here."""
+    change = _RUNNING.get("change")
+    if change is not None:
+        change.abandon()
+    _RUNNING.clear()
+    _unregister()

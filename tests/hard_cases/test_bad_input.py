@@ -556,3 +556,30 @@ def test_b32_loose_vertices_get_zero_transport_and_are_counted(scene, addon, cap
     T, _ = addon.sub("operators").read_transport(obj)
     assert np.all(T[3:] == 0) and np.all(T[:3, 0] > 0)
     assert "10 vertex/vertices without faces or a usable normal get zero transport" in capfd.readouterr().out
+
+
+def test_b33_disabling_the_add_on_during_a_bake_puts_its_fixes_back(scene, addon):
+    """B33: disabling the add-on while a modal bake runs (it ended in "'Scene' object has no
+    attribute 'prt'"): the bake's change — here its Make Single User fix — is put back and the
+    running state cleared. (The modal operator itself cannot run headless; this is its hook.)"""
+    uniform_world(scene)
+    a = add_mesh("uv_sphere", location=(0, 0, 1))
+    b = bpy.data.objects.new("Copy", a.data)
+    scene.collection.objects.link(b)
+    select_only(a)
+    bake, guard = addon.sub("operators.bake"), addon.sub("operators.guard")
+    cfg = addon.sub("prt_addon.settings").check(dict(samples=8, single_user=True))
+    meshes = sorted(m.name for m in bpy.data.meshes)
+    change = guard.Change()
+    with change.step():
+        bake.prepare(bpy.context, [a], cfg)
+    assert bpy.data.objects["Sphere"].data is not bpy.data.objects["Copy"].data  # the fix is made
+    bake._RUNNING.update(fraction=0.2, phase="rays", cancel=False, change=change)
+    import addon_utils
+
+    addon_utils.disable(addon.module_name, default_set=False)
+    try:
+        assert bpy.data.objects["Sphere"].data is bpy.data.objects["Copy"].data  # put back
+        assert sorted(m.name for m in bpy.data.meshes) == meshes and not bake._RUNNING
+    finally:
+        addon_utils.enable(addon.module_name, default_set=False)

@@ -35,7 +35,7 @@ def _own_depends(job: BakeJob, obj, depends: dict) -> dict:
     for name in mine.occluders:  # receivers, bounce surfaces and occluder sources that may shadow it
         relevant |= {o.name_full for o in sources[name].objects} if name in sources else {name}
     keep = [i for i, n in enumerate(depends["casting_names"]) if n in relevant]
-    return dict(depends, casting_names=[depends["casting_names"][i] for i in keep],
+    return dict(depends, casting_names=[depends["casting_names"][i] for i in keep], casting_complete=False,
                 casting_digests=[depends["casting_digests"][i] for i in keep])
 
 

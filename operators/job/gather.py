@@ -128,7 +128,7 @@ def check_and_gather(context, objects, cfg: BakeSettings, *, dry_run: bool = Fal
         if interreflected:
             albedos.append(albedo_mod.vertex_albedo(o, arrays, sources, notes))
     occ = occluder_sources(context, depsgraph, meshes, cfg.occluders) if cfg.mode != "UNSHADOWED" else []
-    depends = _depends(meshes, occ, depsgraph)
+    depends = _depends(meshes, occ, depsgraph, cfg.occluders == "VISIBLE" and cfg.mode != "UNSHADOWED")
     names = [o.name for o in meshes]
     stored = [p.verts.shape[0] for p in parts]
     if interreflected:  # every visible surface reflects: the others join as bounce-only nodes
@@ -209,15 +209,16 @@ def _texel_receiver(obj, depsgraph, cfg: BakeSettings, notes: list) -> tuple:
     return part, target, np.concatenate([albedo_mod.vertex_albedo(obj, arrays, sources, notes), at_points])
 
 
-def _depends(meshes, sources, depsgraph) -> list:
+def _depends(meshes, sources, depsgraph, every_caster: bool) -> list:
     """Each receiver's stale-bake record, taken before baking; the shadow-casting state is
-    every source's objects and every receiver (one digest for the whole bake)."""
+    every source's objects and every receiver (one digest for the whole bake). ``every_caster``:
+    the sources are every object that blocks light (so one appearing later is news)."""
     casting = {o.name_full: o for s in sources for o in s.objects}
     casting.update({o.name_full: o for o in meshes})
     names = sorted(casting)  # parallel lists: ID-property keys could not hold every object name
-    shared = {"casting_names": names,
+    shared = {"casting_names": names, "casting_complete": every_caster,
               "casting_digests": [freshness.object_digest(casting[n], depsgraph) for n in names]}
     return [{"matrix": freshness.matrix_list(o), "geometry": freshness.geometry_digest(o.evaluated_get(depsgraph)),
-             **shared} for o in meshes]
+             "world": freshness.world_moments(o, depsgraph), **shared} for o in meshes]
 
 

@@ -43,14 +43,58 @@ def object_digest(obj, depsgraph) -> str:
     return f"{crc:08x}"
 
 
+WORLD_TOLERANCE = 1e-5  # of the object's size: float32 round-off of re-expressed coordinates, not a change
+
+
+def world_moments(obj, depsgraph) -> list:
+    """The evaluated geometry's world-space count, mean, covariance (upper triangle) and box:
+    what the bake saw, whatever matrix and object-space coordinates express it."""
+    co = _positions(obj.evaluated_get(depsgraph)).reshape(-1, 3).astype(np.float64)
+    if co.shape[0] == 0:
+        return [0.0]
+    m = np.array(obj.matrix_world, np.float64)
+    p = co @ m[:3, :3].T + m[:3, 3]
+    c = np.cov(p.T, bias=True) if p.shape[0] > 1 else np.zeros((3, 3))
+    return [float(p.shape[0]), *p.mean(axis=0), *c[np.triu_indices(3)], *p.min(axis=0), *p.max(axis=0)]
+
+
+def _same_world(recorded, current) -> bool:
+    if not recorded or len(recorded) != len(current) or recorded[0] != current[0]:
+        return False
+    size = max(float(np.max(np.subtract(current[-3:], current[-6:-3]))), 1e-12) if len(current) > 1 else 1.0
+    scale = np.array([1.0] * 4 + [size] * 6 + [1.0] * 6)[:len(current)]  # covariances are size²
+    return bool(np.all(np.abs(np.subtract(recorded, current)) <= WORLD_TOLERANCE * size * scale))
+
+
+def _new_casters(obj, depends, objects_by_name) -> list:
+    """Objects that block light now but were not recorded (added, or switched back on), when the
+    record listed every one; named for the message."""
+    if not depends.get("casting_complete"):
+        return []
+    import bpy
+
+    from ..scene.occluders import MESH_LIKE
+    from ..scene.visibility import blocks_light, rendered_objects
+
+    recorded = set(depends.get("casting_names", []))
+    rendered = rendered_objects(bpy.context.view_layer)
+    return sorted(n for n in rendered - recorded - {obj.name_full}
+                  if (o := objects_by_name.get(n)) is not None and o.type in MESH_LIKE and blocks_light(o))
+
+
 def stale_reasons(obj, depends: dict, depsgraph, objects_by_name) -> list:
-    """What changed since the bake (empty: up to date, or nothing was recorded)."""
+    """What changed since the bake (empty: up to date, or nothing was recorded). A transform
+    applied into the mesh changes its matrix and coordinates but not its world geometry: not stale."""
     if not depends:
         return []
     reasons = []
-    if np.max(np.abs(np.subtract(matrix_list(obj), depends["matrix"]))) > MATRIX_TOLERANCE:
+    moved = np.max(np.abs(np.subtract(matrix_list(obj), depends["matrix"]))) > MATRIX_TOLERANCE
+    edited = geometry_digest(obj.evaluated_get(depsgraph)) != depends["geometry"]
+    if (moved or edited) and _same_world(depends.get("world"), world_moments(obj, depsgraph)):
+        moved = edited = False
+    if moved:
         reasons.append("moved, rotated or scaled")
-    if geometry_digest(obj.evaluated_get(depsgraph)) != depends["geometry"]:
+    if edited:
         reasons.append("its geometry changed (edit, modifier or deformation)")
     for name, digest in zip(depends.get("casting_names", []), depends.get("casting_digests", [])):
         if name == obj.name_full:
@@ -59,4 +103,8 @@ def stale_reasons(obj, depends: dict, depsgraph, objects_by_name) -> list:
         if other is None or object_digest(other, depsgraph) != digest:
             reasons.append("an object that shadows it moved or changed")
             break
+    new = _new_casters(obj, depends, objects_by_name)
+    if new:
+        reasons.append(f"{'an object' if len(new) == 1 else f'{len(new)} objects'} that may shadow it "
+                       f"appeared ({', '.join(new[:3])}{' …' if len(new) > 3 else ''})")
     return reasons

@@ -137,7 +137,9 @@ def meta_problem(mesh) -> str | None:
     if meta is None:
         return ("holds PRT attributes without a bake (joined into an object that was not baked): "
                 "Clear PRT Bake removes them" if marks is not None else "not baked")
-    if meta.rows and domain_size(mesh, meta.domain) != meta.rows or (marks is not None and not marks.all()):
+    separated = marks is not None and marks.all() and domain_size(mesh, meta.domain) < meta.rows
+    if (meta.rows and domain_size(mesh, meta.domain) != meta.rows and not separated) or (
+            marks is not None and not marks.all()):  # a separated part keeps its rows: each still carries its mark
         return ("its geometry was joined or edited after the bake (the bake covers "
                 f"{meta.rows:,} {DOMAINS[meta.domain].rows}, the mesh has "
                 f"{domain_size(mesh, meta.domain):,}): Clear PRT Bake and bake again")

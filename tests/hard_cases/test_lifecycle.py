@@ -257,7 +257,9 @@ def test_h63_duplicates_get_their_own_bake_and_are_stale_where_they_moved(scene,
     assert len(ids) == 2
     meta = m.attributes.read_meta(copy.data)
     assert "moved, rotated or scaled" in m.panels.stale(copy, meta, bpy.context)
-    assert m.panels.stale(monkey, m.attributes.read_meta(monkey.data), bpy.context) == []
+    # the original did not move; the copy beside it is new, and it does shadow it a little (H69)
+    assert m.panels.stale(monkey, m.attributes.read_meta(monkey.data), bpy.context) == [
+        "an object that may shadow it appeared (Suzanne.001)"]
 
 
 def test_h67_a_glossy_bake_through_mirroring_save_reopen_reload_and_clear(scene, m, addon, tmp_path):
@@ -307,3 +309,64 @@ def test_h67_a_glossy_bake_through_mirroring_save_reopen_reload_and_clear(scene,
     select_only(monkey)
     assert bpy.ops.prt.clear_bake() == {"FINISHED"}
     assert ours(monkey) == [] and monkey.material_slots[0].material.name == "Lacquer"
+
+
+def test_h68_separated_parts_keep_their_bake_and_applied_transforms_are_not_stale(scene, m):
+    """H68: *Separate › By Loose Parts* of a baked mesh: each part still reads its own rows (both
+    failed: "joined or edited after the bake (covers 124 vertices, the mesh has 62)") and says it
+    is out of date where its geometry changed; *Apply All Transforms* of a baked, moved object is
+    not reported out of date (the world-space surface the bake saw is the same)."""
+    uniform_world(scene)
+    a = add_mesh("cube", size=1.0, location=(0, 0, 0.5))
+    b = add_mesh("cube", size=1.0, location=(3, 0, 0.5))
+    select_only(a, b)
+    bpy.context.view_layer.objects.active = a
+    bpy.ops.object.join()
+    joined = bpy.context.active_object
+    bpy.ops.object.shade_smooth()
+    bake(joined, mode="SHADOWED")
+    T, _ = m.read(joined)
+    bpy.ops.object.mode_set(mode="EDIT")
+    bpy.ops.mesh.select_all(action="SELECT")
+    bpy.ops.mesh.separate(type="LOOSE")
+    bpy.ops.object.mode_set(mode="OBJECT")
+    parts = [o for o in bpy.data.objects if o.type == "MESH"]
+    assert len(parts) == 2
+    for part in parts:
+        rows, _ = m.read(part)
+        assert rows.shape[0] == len(part.data.vertices) == 8
+        assert m.attributes.meta_problem(part.data) is None
+        assert "its geometry changed (edit, modifier or deformation)" in m.panels.stale(
+            part, m.attributes.read_meta(part.data), bpy.context)
+    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
+    uniform_world(bpy.context.scene)
+    monkey = add_mesh("monkey", location=(1, 2, 1), rotation=(0.3, 0, 0.5))
+    monkey.scale = (1.5, 1.5, 1.5)
+    bake(monkey, mode="SHADOWED")
+    select_only(monkey)
+    bpy.ops.object.transform_apply(location=True, rotation=True, scale=True)
+    meta = m.attributes.read_meta(monkey.data)
+    assert m.panels.stale(monkey, meta, bpy.context) == []
+    monkey.location.z += 0.01  # a real move still is one
+    bpy.context.view_layer.update()
+    assert "moved, rotated or scaled" in m.panels.stale(monkey, meta, bpy.context)
+
+
+def test_h69_an_occluder_added_or_switched_back_on_makes_the_bake_stale(scene, m):
+    """H69: a cube added over a baked floor, or a render-disabled cube switched back on, is
+    reported ("an object that may shadow it appeared (Cube)"; it said nothing); deleting one
+    already was."""
+    uniform_world(scene)
+    floor = add_mesh("grid", x_subdivisions=4, y_subdivisions=4, size=4)
+    hidden = add_mesh("cube", size=0.5, location=(1, 0, 1))
+    hidden.name = "Off"
+    hidden.hide_render = True
+    bake(floor, mode="SHADOWED")
+    meta = m.attributes.read_meta(floor.data)
+    assert m.panels.stale(floor, meta, bpy.context) == []
+    add_mesh("cube", size=0.5, location=(0, 0, 1))
+    assert m.panels.stale(floor, meta, bpy.context) == ["an object that may shadow it appeared (Cube)"]
+    bpy.data.objects.remove(bpy.data.objects["Cube"])
+    hidden.hide_render = False
+    bpy.context.view_layer.update()
+    assert m.panels.stale(floor, meta, bpy.context) == ["an object that may shadow it appeared (Off)"]

@@ -37,7 +37,10 @@ images are kept)"""
     def execute(self, context):
         objects = [o for o in context.selected_objects if _holds_bake(o) and o.data.library is None]
         shaded = [o.name for o in objects if has_prt_shading(o)]
+        self._lost = []  # slots whose original material was deleted meanwhile
         restored = sum(guard.change(lambda: [self._clear(o) for o in objects]))
+        for lost in self._lost:
+            self.report({"WARNING"}, lost)
         done = len(objects)
         self.report({"INFO"}, f"Cleared the PRT bake of {done} mesh(es)"
                               + (f"; restored the materials of {restored}" if restored else ""))
@@ -49,7 +52,7 @@ images are kept)"""
 
     def _clear(self, obj) -> bool:
         """Clear ``obj``'s bakes; True if its materials were restored."""
-        restored = bool(self.restore_materials and has_prt_shading(obj) and restore_materials(obj))
+        restored = bool(self.restore_materials and has_prt_shading(obj) and restore_materials(obj, self._lost))
         if has_ours(obj):
             remove_ours(obj.data)
         remove_texel_bake(obj)  # after the materials: their copies used its image

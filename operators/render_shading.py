@@ -54,7 +54,10 @@ class PRT_OT_remove_shading(bpy.types.Operator):
 
     def execute(self, context):
         objects = [o for o in context.selected_objects if o.type == "MESH"]
-        n = sum(guard.change(lambda: [remove(o) for o in objects]))
+        reports: list = []
+        n = sum(guard.change(lambda: [remove(o, reports) for o in objects]))
+        for r in reports:
+            self.report({"WARNING"}, r)
         self.report({"INFO"}, f"Restored the materials of {n} object(s)")
         return {"FINISHED"}
 
@@ -67,7 +70,10 @@ class PRT_OT_restore_all(bpy.types.Operator):
     bl_options = {"REGISTER", "UNDO"}
 
     def execute(self, context):
-        n_obj, n_world = guard.change(restore_everything)
+        reports: list = []
+        n_obj, n_world = guard.change(lambda: restore_everything(reports))
+        for r in reports:
+            self.report({"WARNING"}, r)
         self.report({"INFO"}, f"Restored the materials of {n_obj} object(s) and {n_world} World(s)")
         return {"FINISHED"}
 

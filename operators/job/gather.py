@@ -197,9 +197,6 @@ def _texel_receiver(obj, depsgraph, cfg: BakeSettings, notes: list) -> tuple:
         arrays = evaluated_mesh(obj, depsgraph, with_uv=any(s.kind == "image" for s in sources),
                                 colors=albedo_mod.needed_attributes(sources), texel_uv=uv_map)
     part, target = texel_points.texel_part(arrays, uv_map, cfg.resolution)
-    if target.points.P == 0:
-        raise SceneDataError(f"'{obj.name}': UV map '{uv_map}' covers no texel of the 0–1 UV square (its faces' UVs "
-                             "collapse or lie outside it): Add Lightmap UV (PRT › Bake › Storage) makes one that does")
     notes += texel_points.notes_for(obj, target)
     if cfg.mode != "INTERREFLECTED":
         return part, target, None

@@ -15,6 +15,7 @@ from ..store.texel_images import image_name, is_ours
 from .geometry import MeshArrays, SceneDataError
 
 OVERLAP_NOTE = 0.01  # report UV overlaps above this fraction of the covered texels
+UV_SLACK = 1e-4  # UVs this far past the 0–1 square are its edge (float32 unwrapping), not outside it
 
 
 @dataclass
@@ -89,7 +90,16 @@ def texel_part(arrays: MeshArrays, uv_map: str, resolution: int) -> tuple:
     if arrays.texel_uv is None:
         raise SceneDataError(f"'{arrays.obj.name}': UV map '{uv_map}' has no data on the evaluated mesh (a "
                              "modifier removed it): pick another UV map")
+    lo, hi = float(arrays.texel_uv.min(initial=0.0)), float(arrays.texel_uv.max(initial=1.0))
+    if lo < -UV_SLACK or hi > 1.0 + UV_SLACK:  # wrapped UVs or UDIM tiles: the atlas holds the 0–1 square only
+        raise SceneDataError(f"'{arrays.obj.name}': UV map '{uv_map}' reaches outside the 0–1 square ({lo:.3g} … "
+                             f"{hi:.3g}: wrapped UVs or UDIM tiles), where a texel bake would shade the wrong place: "
+                             "Add Lightmap UV (PRT › Bake › Storage) makes one inside it")
     points = texels.rasterize(arrays.texel_uv, resolution, resolution)
+    if points.P == 0:
+        raise SceneDataError(f"'{arrays.obj.name}': UV map '{uv_map}' covers no texel of the 0–1 UV square (its "
+                             "faces' UVs collapse to a point): Add Lightmap UV (PRT › Bake › Storage) makes one "
+                             "that does")
     corner = None
     if arrays.corner_normals is not None and arrays.tri_loops is not None:
         corner = arrays.corner_normals[arrays.tri_loops]

@@ -13,7 +13,7 @@ import bpy
 from .. import guard, kinds
 from ..compat import ensure_node_tree
 from ..scene.albedo import surface_color_socket
-from ..store.originals import is_prt_copy, mark_copy, original_of
+from ..store.originals import ORIGINAL_KEY, is_prt_copy, mark_copy, original_of
 from ..store.texel_images import is_baked_any
 
 NODE_NAME = "PRT Shading"
@@ -200,8 +200,9 @@ def _repoint(obj, slot, group, source) -> None:
     slot.material = copy
 
 
-def remove(obj) -> bool:
-    """Restore the original materials of ``obj`` and delete unused PRT copies."""
+def remove(obj, reports: list | None = None) -> bool:
+    """Restore the original materials of ``obj`` and delete unused PRT copies; a slot whose
+    original was deleted meanwhile is left empty, and ``reports`` says so."""
     changed = False
     if has_prt_shading(obj):
         guard.keep(obj)
@@ -211,6 +212,9 @@ def remove(obj) -> bool:
         if not is_prt_copy(mat):
             continue
         original = original_of(mat)
+        if original is None and ORIGINAL_KEY in mat and reports is not None:
+            reports.append(f"'{obj.name}': slot {index + 1} held '{mat.name}', whose original material was "
+                           "deleted: the slot is left empty (assign a material to it)")
         if mat.get(APPENDED_KEY) and slot.link == "DATA":
             obj.data.materials.pop(index=index)
         else:
@@ -235,7 +239,7 @@ def in_use() -> dict:
             "worlds": [w for w in bpy.data.worlds if BACKUP_KEY in w]}
 
 
-def restore_everything() -> tuple:
+def restore_everything(reports: list | None = None) -> tuple:
     """Every object's original materials and every World as it was → (objects, worlds) restored."""
     from .world_sync import restore_world
 
@@ -244,6 +248,6 @@ def restore_everything() -> tuple:
         if getattr(scene, "prt", None) is not None and scene.prt.sync_world:
             guard.keep_property(scene.prt, "sync_world")
             scene.prt["sync_world"] = False  # no update callback: the World is restored below
-    n_obj = sum(1 for o in used["objects"] if remove(o))
+    n_obj = sum(1 for o in used["objects"] if remove(o, reports))
     n_world = sum(1 for w in used["worlds"] if restore_world(w))
     return n_obj, n_world

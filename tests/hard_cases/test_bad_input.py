@@ -583,3 +583,17 @@ def test_b33_disabling_the_add_on_during_a_bake_puts_its_fixes_back(scene, addon
         assert sorted(m.name for m in bpy.data.meshes) == meshes and not bake._RUNNING
     finally:
         addon_utils.enable(addon.module_name, default_set=False)
+
+
+@pytest.mark.parametrize("shift", [0.5, 1.0])
+def test_b34_uvs_outside_the_unit_square_are_refused_before_work(scene, shift):
+    """B34: a texel bake through UVs reaching 1.5 (it finished silently, shading the wrong place
+    beyond 1: 0.797 where the vertex bake gave 0.424) or on UDIM tile 1002 (a numpy error) is
+    refused before any work with the way forward."""
+    uniform_world(scene)
+    grid = add_mesh("grid", x_subdivisions=4, y_subdivisions=4, size=2)
+    for loop_uv in grid.data.uv_layers.active.uv:
+        loop_uv.vector = (loop_uv.vector[0] + shift, loop_uv.vector[1])
+    select_only(grid)
+    refused(bpy.ops.prt.bake, r"reaches outside the 0–1 square .*wrapped UVs or UDIM tiles.*Add Lightmap UV",
+            samples=8, target="TEXELS", resolution=16)

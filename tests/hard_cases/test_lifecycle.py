@@ -370,3 +370,21 @@ def test_h69_an_occluder_added_or_switched_back_on_makes_the_bake_stale(scene, m
     hidden.hide_render = False
     bpy.context.view_layer.update()
     assert m.panels.stale(floor, meta, bpy.context) == ["an object that may shadow it appeared (Off)"]
+
+
+def test_h70_restore_says_which_original_material_was_deleted(scene, capfd):
+    """H70: a PRT copy whose original material was deleted since: *Restore Materials* leaves that
+    slot empty and says so, naming the object and slot (it said nothing); the other slot gets its
+    original back."""
+    uniform_world(scene)
+    grid = add_mesh("grid", x_subdivisions=4, y_subdivisions=4, size=2)
+    keep, gone = new_material("Keep"), new_material("Gone")
+    grid.data.materials.append(keep)
+    grid.data.materials.append(gone)
+    bake(grid, mode="SHADOWED")
+    assert bpy.ops.prt.assign_shading() == {"FINISHED"}
+    bpy.data.materials.remove(gone)
+    assert bpy.ops.prt.remove_shading() == {"FINISHED"}
+    out = capfd.readouterr().out
+    assert "'Grid': slot 2 held 'Gone PRT', whose original material was deleted: the slot is left empty" in out
+    assert [s.material.name if s.material else None for s in grid.material_slots] == ["Keep", None]

@@ -6,7 +6,7 @@ PY := $(VENV)/bin/python
 RUN := PYTHONPATH=.:tests:scripts $(PY)
 STAMP := $(VENV)/.installed
 
-.PHONY: test test-core test-lts demo bench study clean validate package
+.PHONY: test test-core test-lts demo bench study clean validate package fuzz
 
 # Python 3.13: bpy >= 5.1 ships cp313 wheels only. Look it up on PATH, then through pyenv.
 PYTHON313 := $(shell \
@@ -36,6 +36,10 @@ test: $(STAMP)
 
 test-core: $(STAMP)
 	$(PY) -m pytest tests/core
+
+# the generated-scene and stored-data suites with many more examples than make test's fixed corpus
+fuzz: $(STAMP)
+	PRT_FUZZ_EXAMPLES=200 $(PY) -m pytest tests/hard_cases/test_generated_scenes.py tests/core/test_stored_data_fuzz.py
 
 $(LTS_STAMP): requirements-lts.txt
 	@if [ -z "$(PYTHON311)" ]; then \

@@ -56,12 +56,13 @@ class Journal:
     def keep(self, id_) -> None:
         if id_ is None or id_.session_uid in self._kept or id_.library is not None:
             return  # linked data is never written, so never kept
-        if id_.session_uid not in self._before[_collection_name(id_)]:
+        collection = _collection_name(id_)
+        if id_.session_uid not in self._before[collection]:
             return  # made by this change: removed if it fails
-        data = getattr(id_, "data", None) if _collection_name(id_) == "objects" else None
+        data = getattr(id_, "data", None) if collection == "objects" else None
         if data is not None:
             self.keep(data)
-        tree = id_ if _collection_name(id_) == "node_groups" else getattr(id_, "node_tree", None)
+        tree = id_ if collection == "node_groups" else getattr(id_, "node_tree", None)
         for group in _groups_in(tree):  # rebuilt groups change the sockets of every node using them
             self.keep(group)
         copy = id_.copy()

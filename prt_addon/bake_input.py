@@ -145,11 +145,10 @@ class BakeInput:
     def contacts(self) -> contacts.Contacts:
         """Every row's contacts with other parts' and occluders' triangles (found once)."""
         if self._contacts is None:
-            tri_part = self.parts[self.tris[:, 0]] if self.tris.size else np.zeros(0, np.int64)
-            if not len(self.occluders) and (tri_part.size == 0 or tri_part.min() == tri_part.max() ==
-                                            (self.parts.min() if self.parts.size else 0) == self.parts.max()):
-                self._contacts = contacts.none(self.V, self.radius)  # one part, nothing else: no contacts
+            if not len(self.occluders) and (self.parts.size == 0 or self.parts.min() == self.parts.max()):
+                self._contacts = contacts.none(self.V)  # one part, nothing else: no contacts
                 return self._contacts
+            tri_part = self.parts[self.tris[:, 0]] if self.tris.size else np.zeros(0, np.int64)
             corners = (self.verts - self.centre)[self.tris]
             if len(self.occluders):
                 corners = np.concatenate([corners, self.occluders - self.centre])

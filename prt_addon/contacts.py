@@ -37,7 +37,6 @@ class Contacts:
     """Per bake row, up to ``kmax`` contact triangles (padded with NaN normals)."""
 
     has: np.ndarray  # (V,) bool: the row has a contact
-    row_radius: np.ndarray  # (V,) every row's contact radius
     slot: np.ndarray  # (V,) int: its index into the per-contact-row arrays (−1: none)
     points: np.ndarray  # (C, 3) float64 the contact rows' points
     radius: np.ndarray  # (C,)
@@ -47,9 +46,6 @@ class Contacts:
     @property
     def count(self) -> int:
         return int(self.points.shape[0])
-
-    def radius_of(self, rows) -> np.ndarray:
-        return self.row_radius[rows]
 
     def resolve(self, rows: np.ndarray, dirs: np.ndarray, starts: np.ndarray | None = None) -> np.ndarray:
         """Bool per ray: a contact triangle of its row blocks it (the module's rule). ``starts``
@@ -82,13 +78,9 @@ class Contacts:
         out[at] = blocked
         return out
 
-    def blocks(self, rows: np.ndarray, dirs: np.ndarray) -> np.ndarray:
-        return self.resolve(rows, dirs)
 
-
-def none(V: int, radius=None) -> Contacts:
-    radius = np.zeros(V) if radius is None else np.asarray(radius, np.float64)
-    return Contacts(np.zeros(V, bool), radius, np.full(V, -1), np.zeros((0, 3)), np.zeros(0), np.zeros((0, 1, 3)),
+def none(V: int) -> Contacts:
+    return Contacts(np.zeros(V, bool), np.full(V, -1), np.zeros((0, 3)), np.zeros(0), np.zeros((0, 1, 3)),
                     np.zeros((0, 1, 3, 3)))
 
 
@@ -167,7 +159,7 @@ def find(points, radius, point_part, corners, tri_part, rows=None, kmax: int = 8
     radius = np.asarray(radius, np.float64)
     corners = np.asarray(corners, np.float64).reshape(-1, 3, 3)
     if V == 0 or corners.shape[0] == 0:
-        return none(V, radius)
+        return none(V)
     rows = np.arange(V) if rows is None else np.asarray(rows, np.int64)
     point_part, tri_part = np.asarray(point_part, np.int64), np.asarray(tri_part, np.int64)
     t_lo, t_hi = corners.min(axis=1), corners.max(axis=1)
@@ -185,13 +177,13 @@ def find(points, radius, point_part, corners, tri_part, rows=None, kmax: int = 8
         found_p.append(p_idx[keep])
         found_t.append(t_idx[keep])
     if not found_p:
-        return none(V, radius)
+        return none(V)
     return _pack(V, points, radius, corners, np.concatenate(found_p), np.concatenate(found_t), kmax)
 
 
 def _pack(V, points, radius, corners, p_idx, t_idx, kmax) -> Contacts:
     if p_idx.size == 0:
-        return none(V, radius)
+        return none(V)
     order = np.lexsort((t_idx, p_idx))
     p_idx, t_idx = p_idx[order], t_idx[order]
     rows, first, count = np.unique(p_idx, return_index=True, return_counts=True)
@@ -208,4 +200,4 @@ def _pack(V, points, radius, corners, p_idx, t_idx, kmax) -> Contacts:
     has_row[rows] = True
     slot = np.full(V, -1)
     slot[rows] = np.arange(rows.size)
-    return Contacts(has_row, radius, slot, points[rows], radius[rows], normal, tri_corners)
+    return Contacts(has_row, slot, points[rows], radius[rows], normal, tri_corners)

@@ -168,7 +168,7 @@ def _contact_inputs(receivers, occluders, inputs):
                            occluders=np.concatenate(occ) if occ else None, parts=parts)
 
 
-def _prepare(r: Receiver, offset: int, inputs=None, touching=None) -> _Prepared:
+def _prepare(r: Receiver, offset: int, inputs=None, contact_inputs=None) -> _Prepared:
     verts = np.asarray(r.verts, np.float64)
     tris = np.asarray(r.tris, np.int64).reshape(-1, 3)
     rows = slice(offset, offset + verts.shape[0])
@@ -182,7 +182,11 @@ def _prepare(r: Receiver, offset: int, inputs=None, touching=None) -> _Prepared:
     eps = 0.5 * raytrace.min_offset(scale)
     # another object touching a vertex blocks rays at t = 0 (prt_addon.contacts): anything of it
     # not below the tangent plane by more than the contact radius reaches
-    reach = eps if touching is None else np.where(touching.has[rows], -2.0 * touching.radius_of(rows), eps)
+    if contact_inputs is None:
+        reach = eps
+    else:
+        touching = contact_inputs.contacts().has[rows]
+        reach = np.where(touching, -2.0 * contact_inputs.radius[rows], eps)
     used = np.unique(tris) if tris.size else np.zeros(0, np.int64)
     return _Prepared(r, verts, tris, n, valid, eps, reach, used, offset)
 
@@ -318,9 +322,9 @@ def make_plan(receivers, occluders=(), *, mode=DEFAULTS.mode, degree=DEFAULTS.de
         notes.append(f"degree {degree}: the lighting's energy beyond it is {100 * tail[degree]:.2g}% of the shading "
                      f"(target {100 * target_error:.2g}%)")
     prepared, offset = [], 0
-    touching = _contact_inputs(receivers, occluders, inputs).contacts()
+    contact_inputs = _contact_inputs(receivers, occluders, inputs)
     for r in receivers:
-        prepared.append(_prepare(r, offset, inputs, touching))
+        prepared.append(_prepare(r, offset, inputs, contact_inputs))
         offset += prepared[-1].verts.shape[0]
     others, occ = _object_boxes(prepared, occluders)
     owners = {name: i for i, name in enumerate(others[1])}

@@ -67,19 +67,21 @@ def _wire(material, group, source=None) -> None:
         _link_source(tree, node, source)
 
 
-def _groups_for(obj, reports) -> tuple:
-    """``(layout group, texel source group or None)`` of the bake ``obj`` shows."""
-    kind, meta = kinds.shown(obj)
-    return kind.storage.render_groups(obj, meta, kind.transfer, reports)
+def _shown(obj) -> tuple:
+    """``(kind, meta, problem)`` of the bake ``obj`` shows, its metadata read once: ``problem`` is
+    why it cannot be shown in renders (damaged, incomplete), or None."""
+    try:
+        kind, meta = kinds.shown(obj)
+    except ValueError as exc:  # damaged or foreign metadata
+        return None, None, str(exc)
+    if kind is None:
+        return None, None, "not baked"
+    return kind, meta, kind.storage.problem(obj.data)
 
 
 def shown_problem(obj) -> str | None:
     """Why the bake ``obj`` shows cannot be shown in renders (damaged, incomplete), or None."""
-    try:
-        kind, _ = kinds.shown(obj)
-    except ValueError as exc:  # damaged or foreign metadata
-        return str(exc)
-    return "not baked" if kind is None else kind.storage.problem(obj.data)
+    return _shown(obj)[2]
 
 
 def linked_problem(obj) -> str | None:
@@ -95,21 +97,20 @@ def assign(obj, reports: list) -> bool:
     if not is_baked_any(obj):
         return False
     problem = linked_problem(obj)
-    if problem is None and (problem := shown_problem(obj)) is not None and not problem.startswith("'"):
-        problem = f"'{obj.name}': {problem}"
+    kind, meta, shown = _shown(obj) if problem is None else (None, None, None)
+    if shown is not None:
+        problem = shown if shown.startswith("'") else f"'{obj.name}': {shown}"
     if problem:
         reports.append(problem)
         return False
     guard.keep(obj)
-    group, source = _groups_for(obj, reports)
+    group, source = kind.storage.render_groups(obj, meta, kind.transfer, reports)
     if not obj.material_slots:
         mat = bpy.data.materials.new(f"PRT Display {obj.name}")
         mark_copy(mat, None)
         mat[APPENDED_KEY] = True  # the object had no slot: restore removes the slot again
         _wire(mat, group, source)
         obj.data.materials.append(mat)
-        _apply_transfer(obj)
-        return True
     for slot in obj.material_slots:
         original = slot.material
         if is_prt_copy(original):
@@ -117,18 +118,15 @@ def assign(obj, reports: list) -> bool:
                 _repoint(obj, slot, group, source)
             continue
         slot.material = _wired_copy(obj, original, group, source)
-    _apply_transfer(obj)
+    _apply_transfer(obj, kind, meta)
     return True
 
 
-def _apply_transfer(obj) -> None:
+def _apply_transfer(obj, kind, meta) -> None:
     """The shown bake's per-material inputs on its PRT copies' group nodes (a glossy bake: lobe and
     weights) and what renders read under the current light besides the bake (its display stream)."""
     from .light_state import current_light
 
-    kind, meta = kinds.shown(obj)
-    if kind is None:
-        return
     for index, slot in enumerate(obj.material_slots):
         tree = slot.material.node_tree if is_prt_copy(slot.material) else None
         node = tree.nodes.get(NODE_NAME) if tree is not None else None
@@ -157,10 +155,11 @@ def rewire(obj, reports: list) -> int:
     if not copies or not is_baked_any(obj):
         return 0
     guard.keep(*copies)
-    group, source = _groups_for(obj, reports)
+    kind, meta = kinds.shown(obj)
+    group, source = kind.storage.render_groups(obj, meta, kind.transfer, reports)
     for mat in copies:
         _point(mat, group, source)
-    _apply_transfer(obj)
+    _apply_transfer(obj, kind, meta)
     return len(copies)
 
 

@@ -80,7 +80,7 @@ def test_shadowed_matches_cycles_direct(scene, core, bundled_hdri, tmp_path):
     err = _rel_rms(ours, reference)
     print(f"shadowed vs Cycles DIRECT: relative RMS {err:.4f}")
     # both estimators' noise (512 spp Cycles, 2048 rays ours: ≈ 0.2% each) and Cycles' shading
-    # terminator at subdivision 2 (≈ 0.4%, PLATFORM-NOTES); measured 0.39% (README)
+    # terminator at subdivision 2 (≈ 0.4%, PLATFORM-NOTES); measured 0.37% (README)
     assert err <= 0.008
 
 

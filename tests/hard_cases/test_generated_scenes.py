@@ -4,13 +4,14 @@ every step (issue 34) — the cases no test names.
 Scenes: a floor and up to three props (grid, cube, sphere, Suzanne) resting on it or floating,
 with random rotations and (negative, non-uniform) scales, parents, a Subdivision (enabled or
 not), shape keys, one or two materials, a second UV map, render-disabled props. Operations: bake
-(each mode; vertices or texels, with Add Lightmap UV), Use PRT in Renders, Restore, Clear,
+(each mode; vertices or texels, with Add Lightmap UV; with Apply Modifiers), Use PRT in Renders, Restore, Clear,
 duplicate, apply transforms, save and reopen. Invariants after each step:
 
 (a) what the user made — every material's node tree, custom properties, non-PRT attributes
     (bytes), UV maps, shape keys, modifiers and names — is as it was, but for what the operation
-    documents (PRT's own attributes, properties, copies and images; Add Lightmap UV's map;
-    Apply Modifiers is not drawn here);
+    documents (PRT's own attributes, properties, copies and images; Add Lightmap UV's map; the
+    modifiers Apply Modifiers applies, where B28 and B29 test what stays — its refusals are
+    checked here too);
 (c) a refusal is one line naming an object and leaves the file unchanged;
 (d) every baked value is finite;
 (e) save and reopen read back the same bits.
@@ -36,7 +37,8 @@ PROP = st.fixed_dictionaries({
     "subsurf": st.sampled_from([None, "on", "off"]), "shape_key": st.booleans(), "materials": st.integers(0, 2),
     "second_uv": st.booleans(), "hide_render": st.booleans(), "parented": st.booleans(),
 })
-OPS = st.lists(st.sampled_from(["bake shadowed", "bake interreflected", "bake glossy", "bake texels", "shade",
+OPS = st.lists(st.sampled_from(["bake shadowed", "bake interreflected", "bake glossy", "bake texels",
+                                "bake applying modifiers", "shade",
                                 "restore", "clear", "duplicate", "apply transforms", "save and reopen"]),
                min_size=2, max_size=5)
 
@@ -99,9 +101,9 @@ def _baked_values(read):
 def _run(op, read, tmp_path):
     if op.startswith("bake"):
         mode = {"shadowed": "SHADOWED", "interreflected": "INTERREFLECTED", "glossy": "GLOSSY",
-                "texels": "SHADOWED"}[op.split()[1]]
+                "texels": "SHADOWED", "applying": "SHADOWED"}[op.split()[1]]
         bpy.ops.prt.bake(mode=mode, samples=16, target="TEXELS" if op == "bake texels" else "VERTICES",
-                         resolution=16, single_user=True)
+                         resolution=16, single_user=True, apply_modifiers=op == "bake applying modifiers")
     elif op == "shade":
         bpy.ops.prt.assign_shading()
     elif op == "restore":
@@ -121,6 +123,7 @@ def _run(op, read, tmp_path):
 
 
 DOCUMENTED = {"bake texels": {"mesh_props"}, "duplicate": None, "apply transforms": None, "clear": set(),
+              "bake applying modifiers": None,  # applies the topology modifiers by design (B28, B29 test what stays)
               "save and reopen": set()}  # None: the operation changes the user's data by design
 
 

@@ -45,13 +45,18 @@ Lightmap Pack) and bake through it; existing UV maps are not changed"""
         return True
 
     def execute(self, context):
-        local = [o for o in context.selected_objects if o.type == "MESH" and o.data.library is None]
+        local, seen = [], set()  # one object per mesh (a linked duplicate shares the map)
+        for o in context.selected_objects:
+            if o.type == "MESH" and o.data.library is None and o.data.polygons and o.data.name_full not in seen:
+                seen.add(o.data.name_full)
+                local.append(o)
         if not local:
-            self.report({"ERROR"}, "no selected mesh is local (linked data cannot get a UV map)")
+            self.report({"ERROR"}, "no selected mesh is local and has faces (linked data and loose vertices "
+                                   "cannot get a UV map)")
             return {"CANCELLED"}
         done = guard.change(lambda: [o.name for o in local if add_lightmap_uv(o)])
         context.scene.prt.bake.uv_map = LIGHTMAP_UV
-        self.report({"INFO"}, f"UV map '{LIGHTMAP_UV}' packed on {len(done)} object(s); texel bakes use it")
+        self.report({"INFO"}, f"UV map '{LIGHTMAP_UV}' packed on {len(done)} mesh(es); texel bakes use it")
         return {"FINISHED"}
 
 

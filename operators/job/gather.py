@@ -35,16 +35,23 @@ from .bake_job import BakeJob
 from .fixes import apply_problem, apply_topology_modifiers, make_single_user
 
 
-def _receivers(objects, notes) -> list:
+def _receivers(objects, notes, depsgraph) -> list:
+    """The selected meshes with faces to bake; the rest skipped with a note (they still cast
+    shadows, and an instancer's instances too)."""
     receivers = list(dict.fromkeys(objects))  # the same object named twice is one receiver
     if not receivers:
         raise SceneDataError("nothing selected: select the mesh objects to bake")
-    meshes = [o for o in receivers if o.type == "MESH"]
+    meshes = []
     for o in receivers:
         if o.type != "MESH":
             notes.append(f"skipped '{o.name}' ({o.type.lower()}): only meshes hold baked attributes")
+        elif not o.data.polygons or not o.evaluated_get(depsgraph).data.polygons:
+            notes.append(f"skipped '{o.name}': its {'evaluated ' if o.data.polygons else ''}mesh has no faces "
+                         "(an instancer, points or loose vertices): nothing to bake on it")
+        else:
+            meshes.append(o)
     if not meshes:
-        raise SceneDataError("no mesh among the selected objects: " + "; ".join(notes))
+        raise SceneDataError("nothing to bake among the selected objects: " + "; ".join(notes))
     return meshes
 
 
@@ -91,7 +98,7 @@ def check_and_gather(context, objects, cfg: BakeSettings, *, dry_run: bool = Fal
     """Validate the receivers, apply the fixes the settings ask for (not in a ``dry_run``,
     which changes nothing and reads what would be baked), read the evaluated scene."""
     notes: list = []
-    meshes = _receivers(objects, notes)
+    meshes = _receivers(objects, notes, context.evaluated_depsgraph_get())
     texel_names = _texel_receivers(context, meshes, cfg, notes)
     for fix, obj in check_receivers(context, meshes, cfg, texel_names):
         if not dry_run:

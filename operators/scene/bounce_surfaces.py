@@ -128,7 +128,7 @@ def refine_parts(parts, albedos, stored, names, notes: list, texel_side: float =
     out_parts, out_albedo = [], []
     for i, (part, n) in enumerate(zip(parts, counts)):
         rho = albedos[i] if albedos else None
-        if n.max() > 1:
+        if n.size and n.max() > 1:  # (a part of loose vertices has no triangles to refine)
             v, t, nrm, rho = refine.refine(part.verts, part.tris, part.normals, rho, n)
             added = v.shape[0] - part.verts.shape[0]
             notes.append(PlanNote(f"{names[i]}: {added:,} bounce nodes added (its triangles refined to edges ≤ "

@@ -82,6 +82,29 @@ def _new_casters(obj, depends, objects_by_name) -> list:
                   if (o := objects_by_name.get(n)) is not None and o.type in MESH_LIKE and blocks_light(o))
 
 
+def _recorded_casters(obj, depends, depsgraph, objects_by_name) -> tuple:
+    """The recorded casters' digests missing from the scene (deleted or renamed), and whether one
+    present under its name changed."""
+    missing, changed = set(), False
+    for name, digest in zip(depends.get("casting_names", []), depends.get("casting_digests", [])):
+        if name == obj.name_full:
+            continue
+        other = objects_by_name.get(name)
+        if other is None:
+            missing.add(digest)
+        elif object_digest(other, depsgraph) != digest:
+            changed = True
+    return missing, changed
+
+
+def _renamed(missing: set, depends, depsgraph, objects_by_name) -> set:
+    """Objects not recorded by name whose digest is a missing caster's: renamed since the bake."""
+    if not missing:
+        return set()
+    recorded = set(depends.get("casting_names", []))
+    return {n for n, o in objects_by_name.items() if n not in recorded and object_digest(o, depsgraph) in missing}
+
+
 def stale_reasons(obj, depends: dict, depsgraph, objects_by_name) -> list:
     """What changed since the bake (empty: up to date, or nothing was recorded). A transform
     applied into the mesh changes its matrix and coordinates but not its world geometry: not stale."""
@@ -96,14 +119,11 @@ def stale_reasons(obj, depends: dict, depsgraph, objects_by_name) -> list:
         reasons.append("moved, rotated or scaled")
     if edited:
         reasons.append("its geometry changed (edit, modifier or deformation)")
-    for name, digest in zip(depends.get("casting_names", []), depends.get("casting_digests", [])):
-        if name == obj.name_full:
-            continue
-        other = objects_by_name.get(name)
-        if other is None or object_digest(other, depsgraph) != digest:
-            reasons.append("an object that shadows it moved or changed")
-            break
-    new = _new_casters(obj, depends, objects_by_name)
+    missing, changed = _recorded_casters(obj, depends, depsgraph, objects_by_name)
+    renamed = _renamed(missing, depends, depsgraph, objects_by_name)
+    if changed or len(missing) > len(renamed):
+        reasons.append("an object that shadows it moved or changed")
+    new = [n for n in _new_casters(obj, depends, objects_by_name) if n not in renamed]
     if new:
         reasons.append(f"{'an object' if len(new) == 1 else f'{len(new)} objects'} that may shadow it "
                        f"appeared ({', '.join(new[:3])}{' …' if len(new) > 3 else ''})")

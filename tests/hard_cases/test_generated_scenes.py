@@ -3,21 +3,31 @@ every step (issue 34) — the cases no test names.
 
 Scenes: a floor and up to three props (grid, cube, sphere, Suzanne) resting on it or floating,
 with random rotations and (negative, non-uniform) scales, parents, a Subdivision (enabled or
-not), shape keys, one or two materials, a second UV map, render-disabled props. Operations: bake
-(each mode; vertices or texels, with Add Lightmap UV; with Apply Modifiers), Use PRT in Renders, Restore, Clear,
-duplicate, apply transforms, save and reopen. Invariants after each step:
+not), shape keys, one or two materials, a second UV map, render-disabled props; a posed armature
+deforming a prop; a collection instance (its collection excluded), vertex instances, a bevelled
+curve, extruded text or a Mesh to Points object above the floor; a prop hidden through its
+collection (excluded, or off in renders) or without shadow rays. Operations: bake (each mode;
+vertices or texels, with Add Lightmap UV; with Apply Modifiers; linked meshes made single-user),
+Use PRT in Renders, Restore, Clear, duplicate and duplicate linked, join, separate, rename, an
+edit, apply transforms, save and reopen, add-on disable and enable. Invariants after each step:
 
 (a) what the user made — every material's node tree, custom properties, non-PRT attributes
     (bytes), UV maps, shape keys, modifiers and names — is as it was, but for what the operation
     documents (PRT's own attributes, properties, copies and images; Add Lightmap UV's map; the
     modifiers Apply Modifiers applies, where B28 and B29 test what stays — its refusals are
-    checked here too);
+    checked here too; the single-user copies a bake makes of shared meshes);
+(b) a bake equals the bake of the same scene frozen by hand (rig, parents and transforms applied
+    into the meshes, instances made real) — :func:`test_generated_bakes_equal_the_same_geometry_built_by_hand`;
 (c) a refusal is one line naming an object and leaves the file unchanged;
-(d) every baked value is finite;
-(e) save and reopen read back the same bits.
+(d) every baked value is finite, and a bake that cannot be read says why in one line;
+(e) save and reopen, and the add-on disabled and enabled, read back the same bits;
+(f) what cannot change the light (rename, save and reopen, disable and enable, shading, restore)
+    makes no bake out of date.
 
 A fixed, derandomised corpus runs in ``make test`` (bounded, clock-free, small meshes and sample
-counts); ``make fuzz`` runs many more examples (``PRT_FUZZ_EXAMPLES``).
+counts); ``make fuzz`` runs many more examples (``PRT_FUZZ_EXAMPLES``). What it found is named
+in H71–H72 (a renamed caster made bakes stale; faceless meshes in the selection stopped bakes and
+Add Lightmap UV).
 """
 
 import os
@@ -26,7 +36,7 @@ import re
 import bpy
 import numpy as np
 from bpy_scenes import add_mesh, file_state, new_material, select_only, uniform_world
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 
 EXAMPLES = int(os.environ.get("PRT_FUZZ_EXAMPLES", "12"))
@@ -37,10 +47,16 @@ PROP = st.fixed_dictionaries({
     "subsurf": st.sampled_from([None, "on", "off"]), "shape_key": st.booleans(), "materials": st.integers(0, 2),
     "second_uv": st.booleans(), "hide_render": st.booleans(), "parented": st.booleans(),
 })
+EXTRAS = st.fixed_dictionaries({
+    "rig": st.booleans(),  # the first prop deformed by a posed armature (a deform modifier every fix keeps)
+    "occluder": st.sampled_from([None, "collection instance", "vertex instances", "curve", "text", "points"]),
+    "hidden": st.sampled_from([None, "collection hidden in renders", "collection excluded", "no shadow rays"]),
+})
 OPS = st.lists(st.sampled_from(["bake shadowed", "bake interreflected", "bake glossy", "bake texels",
-                                "bake applying modifiers", "shade",
-                                "restore", "clear", "duplicate", "apply transforms", "save and reopen"]),
-               min_size=2, max_size=5)
+                                "bake applying modifiers", "shade", "restore", "clear", "duplicate",
+                                "duplicate linked", "join", "separate", "rename", "edit", "apply transforms",
+                                "save and reopen", "disable and enable"]),
+               min_size=2, max_size=6)
 
 
 def _prop(spec, floor, i):
@@ -68,6 +84,100 @@ def _prop(spec, floor, i):
     return obj
 
 
+def _rig(obj):
+    """A one-bone armature deforming ``obj`` (every vertex weighted to it), posed a little."""
+    arm = bpy.data.objects.new("Rig", bpy.data.armatures.new("Rig"))
+    bpy.context.collection.objects.link(arm)
+    arm.location = obj.location
+    bpy.context.view_layer.objects.active = arm
+    bpy.ops.object.mode_set(mode="EDIT")
+    bone = arm.data.edit_bones.new("Bone")
+    bone.head, bone.tail = (0.0, 0.0, 0.0), (0.0, 0.0, 1.0)
+    bpy.ops.object.mode_set(mode="OBJECT")
+    group = obj.vertex_groups.new(name="Bone")
+    group.add(list(range(len(obj.data.vertices))), 1.0, "REPLACE")
+    obj.modifiers.new("Armature", "ARMATURE").object = arm
+    arm.pose.bones["Bone"].rotation_mode = "XYZ"
+    arm.pose.bones["Bone"].rotation_euler = (0.0, 0.0, 0.3)
+
+
+def _points(location):
+    grid = add_mesh("grid", x_subdivisions=3, y_subdivisions=3, size=0.6, location=location)
+    tree = bpy.data.node_groups.new("To Points", "GeometryNodeTree")
+    tree.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
+    tree.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+    g_in, g_out = tree.nodes.new("NodeGroupInput"), tree.nodes.new("NodeGroupOutput")
+    to_points = tree.nodes.new("GeometryNodeMeshToPoints")
+    tree.links.new(g_in.outputs[0], to_points.inputs["Mesh"])
+    tree.links.new(to_points.outputs[0], g_out.inputs[0])
+    grid.modifiers.new("Points", "NODES").node_group = tree
+    return grid
+
+
+def _occluder(kind):
+    """Something above the floor that is not a plain selected mesh: an instance, a curve, text, points."""
+    where = (0.5, -1.5, 1.5)
+    if kind in ("collection instance", "vertex instances"):
+        holder = bpy.data.collections.new("Instanced")
+        bpy.context.scene.collection.children.link(holder)
+        cube = bpy.data.objects.new("Instanced cube", bpy.data.meshes.new("Instanced cube"))
+        cube.data.from_pydata([(x, y, z) for x in (-.2, .2) for y in (-.2, .2) for z in (-.2, .2)], [],
+                              [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)])
+        holder.objects.link(cube)
+        if kind == "collection instance":
+            bpy.context.view_layer.layer_collection.children["Instanced"].exclude = True
+            empty = bpy.data.objects.new("Instancer", None)
+            empty.instance_type, empty.instance_collection = "COLLECTION", holder
+            empty.location = where
+            bpy.context.scene.collection.objects.link(empty)
+        else:
+            cube.location = where
+            verts = bpy.data.objects.new("Instancer", bpy.data.meshes.new("Instancer"))
+            verts.data.from_pydata([(0, 0, 0), (1.0, 0, 0)], [], [])
+            verts.location, verts.instance_type = (0.0, 0.0, 1.5), "VERTS"
+            bpy.context.scene.collection.objects.link(verts)
+            cube.parent = verts
+    elif kind == "curve":
+        bpy.ops.curve.primitive_bezier_curve_add(location=where)
+        bpy.context.active_object.data.bevel_depth = 0.1
+    elif kind == "text":
+        bpy.ops.object.text_add(location=where)
+        bpy.context.active_object.data.extrude = 0.05
+    elif kind == "points":
+        _points(where)
+
+
+def _hide(obj, how):
+    """Hide ``obj`` as artists do: its collection off in renders or excluded, or no shadow rays."""
+    if how == "no shadow rays":
+        obj.visible_shadow = False
+        return
+    holder = bpy.data.collections.new("Hidden")
+    bpy.context.scene.collection.children.link(holder)
+    for c in obj.users_collection:
+        c.objects.unlink(obj)
+    holder.objects.link(obj)
+    if how == "collection excluded":
+        bpy.context.view_layer.layer_collection.children["Hidden"].exclude = True
+    else:
+        holder.hide_render = True
+
+
+def _build(props, extras):
+    scene = bpy.context.scene
+    uniform_world(scene)
+    bpy.ops.prt.project_world()
+    floor = add_mesh("grid", x_subdivisions=6, y_subdivisions=6, size=8)
+    floor.name = "Floor"
+    made = [_prop(spec, floor, i) for i, spec in enumerate(props)]
+    if extras["rig"]:
+        _rig(made[0])
+    if extras["occluder"]:
+        _occluder(extras["occluder"])
+    if extras["hidden"] and len(made) > 1:
+        _hide(made[-1], extras["hidden"])
+
+
 _PRT_COPY = re.compile(r"( PRT(\.\d+)?$)|(^PRT Display )")  # the names PRT material copies get
 
 
@@ -91,14 +201,67 @@ def _user_view(state) -> dict:
 
 
 def _baked_values(read):
+    """Every readable bake's bytes; a bake that cannot be read must say why in one line (a join)."""
     for obj in bpy.data.objects:
         if obj.type == "MESH" and "prt_bake" in obj.data:
-            T, _ = read(obj)
+            try:
+                T, _ = read(obj)
+            except KeyError as exc:  # e.g. 'joined or edited after the bake'
+                assert "\n" not in str(exc).strip() and "after the bake" in str(exc), str(exc)
+                continue
             assert np.all(np.isfinite(T)), obj.name
             yield obj.name, np.asarray(T).tobytes()
 
 
-def _run(op, read, tmp_path):
+def _stale(addon, by_name_only=False) -> dict:
+    """Each baked object's 'out of date' reasons, as the panel shows them (keyed by the object
+    (its mesh's session id, which survives a rename; by name across a reopen)."""
+    attributes = addon.sub("operators.store.vertex_attributes")
+    freshness = addon.sub("operators.store.freshness")
+    depsgraph, by_name = bpy.context.evaluated_depsgraph_get(), {o.name_full: o for o in bpy.data.objects}
+    out = {}
+    for obj in bpy.data.objects:
+        if obj.type == "MESH" and "prt_bake" in obj.data and not attributes.meta_problem(obj.data):
+            depends = attributes.read_meta(obj.data).depends
+            key = obj.name if by_name_only else obj.data.session_uid
+            out[key] = tuple(freshness.stale_reasons(obj, depends, depsgraph, by_name))
+    return out
+
+
+def _blender_op(op):
+    """The artist's own edits (Blender operators); False where one does not apply to the selection."""
+    active = bpy.context.view_layer.objects.active
+    try:
+        if op == "duplicate":
+            bpy.ops.object.duplicate()
+        elif op == "duplicate linked":
+            bpy.ops.object.duplicate(linked=True)
+        elif op == "join":
+            bpy.ops.object.join()
+        elif op == "separate":
+            bpy.ops.object.mode_set(mode="EDIT")
+            bpy.ops.mesh.select_all(action="SELECT")
+            bpy.ops.mesh.separate(type="LOOSE")
+            bpy.ops.object.mode_set(mode="OBJECT")
+        elif op == "apply transforms":
+            bpy.ops.object.transform_apply(location=False, rotation=True, scale=True)
+        elif op == "rename":
+            for obj in bpy.context.selected_objects:
+                obj.name, obj.data.name = obj.name + " renamed", obj.data.name + " renamed"
+        elif op == "edit":  # one vertex of the active mesh moved (in every shape key, if it has them)
+            blocks = active.data.shape_keys.key_blocks if active.data.shape_keys else [active.data]
+            for block in blocks:
+                (block.data if hasattr(block, "data") else block.vertices)[0].co.z += 0.05
+            active.data.update()
+    except RuntimeError:  # Blender refused (e.g. join with one mesh): not ours to check
+        if bpy.context.mode != "OBJECT":
+            bpy.ops.object.mode_set(mode="OBJECT")
+        return False
+    return True
+
+
+def _run(op, addon, tmp_path):
+    read = addon.sub("operators").read_transport
     if op.startswith("bake"):
         mode = {"shadowed": "SHADOWED", "interreflected": "INTERREFLECTED", "glossy": "GLOSSY",
                 "texels": "SHADOWED", "applying": "SHADOWED"}[op.split()[1]]
@@ -110,53 +273,173 @@ def _run(op, read, tmp_path):
         bpy.ops.prt.remove_shading()
     elif op == "clear":
         bpy.ops.prt.clear_bake()
-    elif op == "duplicate":
-        bpy.ops.object.duplicate()
-    elif op == "apply transforms":
-        bpy.ops.object.transform_apply(location=False, rotation=True, scale=True)
-    else:
+    elif op == "save and reopen":
         before = dict(_baked_values(read))
         path = tmp_path / "scene.blend"
         bpy.ops.wm.save_as_mainfile(filepath=str(path))
         bpy.ops.wm.open_mainfile(filepath=str(path))
         assert dict(_baked_values(read)) == before  # (e) the same bits after reopening
+    elif op == "disable and enable":
+        import addon_utils
+
+        before = dict(_baked_values(read))
+        addon_utils.disable(addon.module_name, default_set=True)
+        addon_utils.enable(addon.module_name, default_set=True)
+        assert dict(_baked_values(addon.sub("operators").read_transport)) == before
+    else:
+        _blender_op(op)
 
 
-DOCUMENTED = {"bake texels": {"mesh_props"}, "duplicate": None, "apply transforms": None, "clear": set(),
-              "bake applying modifiers": None,  # applies the topology modifiers by design (B28, B29 test what stays)
-              "save and reopen": set()}  # None: the operation changes the user's data by design
+# what an operation may change of the user's data: None, anything (by design: Blender's own edits,
+# Apply Modifiers, where B28 and B29 test what stays); a set, the parts of the file it documents
+DOCUMENTED = {"bake texels": {"mesh_props", "meshes"}, "clear": set(), "save and reopen": set(),
+              "disable and enable": set(), "bake applying modifiers": None,
+              **dict.fromkeys(["duplicate", "duplicate linked", "join", "separate", "apply transforms",
+                               "rename", "edit"])}
+NEUTRAL = {"rename", "save and reopen", "disable and enable", "shade", "restore"}
 
 
-@settings(max_examples=EXAMPLES, derandomize=True, deadline=None, suppress_health_check=list(HealthCheck))
-@given(props=st.lists(PROP, min_size=1, max_size=3), ops=OPS)
-def test_generated_scenes_keep_every_invariant(addon, tmp_path_factory, props, ops):
+def _shared_meshes() -> set:
+    return {o.data.name for o in bpy.context.selected_objects if o.type == "MESH" and o.data.users > 1}
+
+
+def _check_kept(op, was, after, shared):
+    """(a): the user's own data as it was, but for what ``op`` documents; a bake's Make Single
+    User gives objects that shared a mesh their own copy (the shared mesh itself kept)."""
+    changed = DOCUMENTED.get(op, set())
+    if changed is None:
+        return
+    for key in was:
+        if key in changed:
+            continue
+        if shared and key in ("meshes", "mesh_props"):
+            assert {n: v for n, v in after[key].items() if n in was[key]} == was[key], (op, key)
+        elif shared and key == "objects":
+            strip = {n: v[1:] for n, v in was[key].items()}
+            assert {n: v[1:] for n, v in after[key].items()} == strip, (op, key)
+        else:
+            assert after[key] == was[key], (op, key)
+
+
+# shrinking a failure re-runs whole scenes for minutes: only where asked (PRT_FUZZ_SHRINK=1)
+PHASES = [p for p in Phase if p != Phase.shrink or os.environ.get("PRT_FUZZ_SHRINK")]
+
+
+@settings(max_examples=EXAMPLES, derandomize=True, deadline=None, suppress_health_check=list(HealthCheck),
+          phases=PHASES)
+@given(props=st.lists(PROP, min_size=1, max_size=3), extras=EXTRAS, ops=OPS)
+def test_generated_scenes_keep_every_invariant(addon, tmp_path_factory, props, extras, ops):
     bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
-    scene = bpy.context.scene
-    uniform_world(scene)
-    bpy.ops.prt.project_world()
-    floor = add_mesh("grid", x_subdivisions=6, y_subdivisions=6, size=8)
-    floor.name = "Floor"
-    for i, spec in enumerate(props):
-        _prop(spec, floor, i)
-    read = addon.sub("operators").read_transport
+    _build(props, extras)
     tmp_path = tmp_path_factory.mktemp("generated")
     for op in ops:
-        select_only(*[o for o in bpy.context.view_layer.objects if o.type == "MESH"])
+        select_only(*[o for o in bpy.context.view_layer.objects if o.type == "MESH" and o.visible_get()])
         if op == "bake texels":  # its way forward first: a UV map for the texels (documented)
             bpy.ops.prt.add_lightmap_uv()
-        before = file_state()
+        reopen = op == "save and reopen"
+        before, stale, shared = file_state(), _stale(addon, reopen), _shared_meshes()
         try:
-            _run(op, read, tmp_path)
+            _run(op, addon, tmp_path)
         except RuntimeError as exc:  # (c) a refusal: one line, naming an object, nothing changed
             message = str(exc)
             if "poll()" not in message:  # an operator with nothing to act on is not a refusal
                 assert "\n" not in message.strip() and "'" in message, message
             assert _user_view(file_state()) == _user_view(before), (op, message)
             continue
-        changed = DOCUMENTED.get(op, set())
-        if changed is not None:  # (a) the user's own data as it was
-            after, was = _user_view(file_state()), _user_view(before)
-            for key in was:
-                if key not in changed and not (op == "bake texels" and key == "meshes"):
-                    assert after[key] == was[key], (op, key)
-        dict(_baked_values(read))  # (d) finite
+        _check_kept(op, _user_view(before), _user_view(file_state()), shared if op.startswith("bake") else set())
+        dict(_baked_values(addon.sub("operators").read_transport))  # (d) finite
+        if op in NEUTRAL:  # (f) nothing that cannot change the light makes a bake out of date
+            now = _stale(addon, reopen)
+            assert {n: r for n, r in now.items() if n in stale} == stale, (op, stale, now)
+
+
+def _by_corner_key(obj, T):
+    """A bake's rows in an order that survives a frozen copy: vertex rows as they are, corner rows
+    sorted by where they are in the world (their face's centre, then their vertex) — a flipped
+    face lists its corners in the other order."""
+    me = obj.evaluated_get(bpy.context.evaluated_depsgraph_get()).data  # deformed by its rig, as baked
+    if T.shape[0] != len(me.loops) or T.shape[0] == len(me.vertices):
+        return T
+    m = np.array(obj.matrix_world)
+    co = np.empty(len(me.vertices) * 3)
+    me.vertices.foreach_get("co", co)
+    world = co.reshape(-1, 3) @ m[:3, :3].T + m[:3, 3]
+    vertex, face = np.empty(len(me.loops), np.int64), np.empty(len(me.loops), np.int64)
+    me.loops.foreach_get("vertex_index", vertex)
+    for poly in me.polygons:
+        face[poly.loop_start:poly.loop_start + poly.loop_total] = poly.index
+    centre = np.zeros((len(me.polygons), 3))
+    np.add.at(centre, face, world[vertex])
+    centre /= np.bincount(face, minlength=len(me.polygons))[:, None]
+    keys = np.round(np.hstack([centre[face], world[vertex]]), 4)
+    return T[np.lexsort(keys.T[::-1])]
+
+
+def _flipped_corners(me, per_corner):
+    """Per-corner values re-listed for faces whose corners :meth:`Mesh.flip_normals` reversed
+    (each face keeps its first corner and lists the rest backwards)."""
+    out = per_corner.copy()
+    for poly in me.polygons:
+        s, n = poly.loop_start, poly.loop_total
+        out[s:s + n] = per_corner[[s] + list(range(s + n - 1, s, -1))]
+    return out
+
+
+def _built_by_hand():
+    """The scene again, as an artist would freeze it: every instance made real, every mesh's
+    evaluated geometry (rig, shape keys, parents, negative scales) applied into world space, its
+    shading normals kept (as custom normals: a non-uniform scale shades with the transformed
+    normals, which recomputing them from the scaled faces would not give)."""
+    select_only(*[o for o in bpy.context.view_layer.objects if o.instance_type != "NONE"])
+    if bpy.context.selected_objects:
+        bpy.ops.object.duplicates_make_real()
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    frozen = {}
+    for obj in [o for o in bpy.context.view_layer.objects if o.type == "MESH" and o.visible_get()]:
+        me = bpy.data.meshes.new_from_object(obj.evaluated_get(depsgraph))
+        inverse = np.linalg.inv(np.array(obj.matrix_world)[:3, :3])
+        normals = np.array([n.vector[:] for n in me.corner_normals]).reshape(-1, 3) @ inverse
+        me.transform(obj.matrix_world)
+        if obj.matrix_world.determinant() < 0:
+            me.flip_normals()  # the faces' winding back to outward (their corners listed the other way)
+            normals = _flipped_corners(me, normals)
+        me.normals_split_custom_set((normals / np.linalg.norm(normals, axis=1)[:, None]).tolist())
+        frozen[obj.name] = me
+    for name, me in frozen.items():
+        obj = bpy.data.objects[name]
+        obj.modifiers.clear()
+        obj.shape_key_clear()
+        obj.parent = None
+        obj.data, obj.matrix_world = me, ((1, 0, 0, 0), (0, 1, 0, 0), (0, 0, 1, 0), (0, 0, 0, 1))
+
+
+@settings(max_examples=max(4, EXAMPLES // 2), derandomize=True, deadline=None,
+          suppress_health_check=list(HealthCheck), phases=PHASES)
+@given(props=st.lists(PROP.filter(lambda p: p["subsurf"] != "on"), min_size=1, max_size=2),
+       rig=st.booleans(), occluder=st.sampled_from([None, "collection instance", "vertex instances"]))
+def test_generated_bakes_equal_the_same_geometry_built_by_hand(addon, props, rig, occluder):
+    """(b) a bake reads what the scene shows: the same bake of the scene frozen by hand (rig and
+    transforms applied, instances made real) agrees."""
+    read = addon.sub("operators").read_transport
+    baked = []
+    for freeze in (False, True):
+        bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
+        _build(props, {"rig": rig, "occluder": occluder, "hidden": None})
+        if freeze:
+            _built_by_hand()
+        targets = [o for o in bpy.context.view_layer.objects
+                   if o.type == "MESH" and o.name.startswith(("Prop", "Floor"))]
+        select_only(*sorted(targets, key=lambda o: o.name))
+        bpy.ops.prt.bake(mode="SHADOWED", samples=64)
+        meta = addon.sub("operators.store.vertex_attributes").read_meta
+        baked.append({o.name: (_by_corner_key(o, read(o)[0]), meta(o.data).error_estimate)
+                      for o in targets if not o.hide_render})
+    # two bakes of one scene differ by (1) their sampling noise where the frozen copy numbers its
+    # rows differently (two coincident corners merged in one and not the other: every later row gets
+    # other directions), each bake stating its noise (relative RMS), and (2) grazing rays that hit in
+    # one and miss in the other where coordinates round differently: a few rays' worth (2e-3 RMS)
+    for name, (T, noise) in baked[0].items():
+        diff = baked[1][name][0] - T
+        noise = max(noise, baked[1][name][1])
+        rms, bound = np.sqrt(np.mean(diff ** 2)), 2 * np.sqrt(2) * noise * np.sqrt(np.mean(T ** 2)) + 2e-3
+        assert rms <= bound, (name, rms, bound)

@@ -388,3 +388,49 @@ def test_h70_restore_says_which_original_material_was_deleted(scene, capfd):
     out = capfd.readouterr().out
     assert "'Grid': slot 2 held 'Gone PRT', whose original material was deleted: the slot is left empty" in out
     assert [s.material.name if s.material else None for s in grid.material_slots] == ["Keep", None]
+
+
+def test_h71_renaming_an_occluder_or_the_baked_object_keeps_the_bake_up_to_date(scene, m):
+    """H71 (found by the generated-scene suite): renaming a floor under a baked prop (or the prop)
+    reported "an object that shadows it moved or changed" and "2 objects that may shadow it
+    appeared (Floor renamed, …)"; a renamed object is the same object. Deleting one still counts."""
+    uniform_world(scene)
+    floor = add_mesh("grid", x_subdivisions=4, y_subdivisions=4, size=4)
+    prop = add_mesh("cube", size=0.5, location=(0, 0, 0.25))
+    bake(prop, mode="SHADOWED")
+    meta = m.attributes.read_meta(prop.data)
+    for obj in (floor, prop):
+        obj.name, obj.data.name = obj.name + " renamed", obj.data.name + " renamed"
+    assert m.panels.stale(prop, meta, bpy.context) == []
+    bpy.data.objects.remove(floor)
+    assert m.panels.stale(prop, meta, bpy.context) == ["an object that shadows it moved or changed"]
+
+
+def test_h72_faceless_meshes_in_the_selection_are_skipped_not_fatal(scene, capfd, m):
+    """H72 (found by the generated-scene suite): a vertex instancer (loose vertices) or a Mesh to
+    Points object selected with the floor stopped an interreflected bake with "zero-size array to
+    reduction operation maximum which has no identity", a texel bake with "'Instancer' has no UV
+    map", and *Add Lightmap UV* with "No mesh object". Each is now skipped with a note; the floor
+    bakes and gets its UV map; the instancer's cube still shadows it."""
+    uniform_world(scene)
+    floor = add_mesh("grid", x_subdivisions=4, y_subdivisions=4, size=4)
+    holder = bpy.data.objects.new("Instancer", bpy.data.meshes.new("Instancer"))
+    holder.data.from_pydata([(0, 0, 0), (0.5, 0, 0)], [], [])
+    holder.location, holder.instance_type = (0, 0, 1), "VERTS"
+    scene.collection.objects.link(holder)
+    cube = add_mesh("cube", size=0.4)
+    cube.parent = holder
+    select_only(floor, holder)
+    assert bpy.ops.prt.add_lightmap_uv() == {"FINISHED"}
+    assert "PRT Lightmap" in floor.data.uv_layers and not holder.data.uv_layers
+    for kw in (dict(mode="INTERREFLECTED"), dict(mode="SHADOWED", target="TEXELS", resolution=16)):
+        bake(floor, holder, **kw)
+        assert "skipped 'Instancer': its mesh has no faces" in capfd.readouterr().out
+        assert "prt_bake" in floor.data and "prt_bake" not in holder.data
+        if kw["mode"] == "INTERREFLECTED":
+            T, _ = m.read(floor)
+            # the cubes block ~4% of the sky below them (without them: all equal)
+            assert T[:, 0].min() < 0.98 * T[:, 0].max()
+    select_only(holder)
+    with pytest.raises(RuntimeError, match="nothing to bake among the selected objects: skipped 'Instancer'"):
+        bpy.ops.prt.bake(mode="SHADOWED")

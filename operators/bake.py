@@ -20,7 +20,8 @@ from ..prt_addon import sh
 from ..shaders import budgets
 from . import guard, kinds
 from .job import bake_job, commit, gather
-from .properties import add_settings, preferences, settings_of
+from .project import light_for_bake
+from .properties import add_settings, preferences, settings_from_scene, settings_of
 from .reporting import note_level
 from .show import render_materials
 from .show.light_state import current_light, light_degree_warning
@@ -85,6 +86,7 @@ def finish(context, job, params, result) -> tuple:
     problem = bake_job.changed_during_bake(job, context.evaluated_depsgraph_get())
     if problem:
         raise ValueError(problem)
+    shown = light_for_bake(context.scene, result.degree)  # the first bake: light to see it in, the display on
     # noise measured under the light the bake will be seen in (None: a white sky)
     error = bake_job.measure_error(job, result, current_light(context.scene, sh.sh_count(result.degree)))
     commit.commit(job, result, params, error)
@@ -92,18 +94,7 @@ def finish(context, job, params, result) -> tuple:
     reports: list = []
     for obj in job.receivers:
         render_materials.rewire(obj, reports)  # PRT material copies follow the new layout
-    return bake_job.result_warnings(job, result) + reports, bake_job.summary(job, result, error)
-
-
-def first_bake_hint(scene) -> str:
-    """Close the loop after a bake: show it (turn PRT Display on) or say what is missing."""
-    settings = scene.prt
-    if not settings.environments:
-        return " — no environment yet: Project World (PRT › Environment) to see it lit"
-    if not settings.display:
-        settings.display = True
-        return " — PRT Display turned on (PRT › Display)"
-    return ""
+    return bake_job.result_warnings(job, result) + reports, bake_job.summary(job, result, error) + shown
 
 
 class PRT_OT_bake(bpy.types.Operator):
@@ -130,6 +121,7 @@ class PRT_OT_bake(bpy.types.Operator):
         return True
 
     def _prepare(self, context) -> bool:
+        settings_from_scene(self, context.scene)
         self._change = guard.Change()
         try:
             cfg = bake_settings.check(settings_of(self))
@@ -158,7 +150,7 @@ class PRT_OT_bake(bpy.types.Operator):
             return {"CANCELLED"}
         for w in warnings:
             self.report({"WARNING"}, w)
-        self.report({"INFO"}, text + first_bake_hint(context.scene))
+        self.report({"INFO"}, text)
         return {"FINISHED"}
 
     def execute(self, context):
@@ -258,6 +250,7 @@ class PRT_OT_predict(bpy.types.Operator):
     poll = PRT_OT_bake.poll
 
     def execute(self, context):
+        settings_from_scene(self, context.scene)
         try:
             cfg = bake_settings.check(settings_of(self))
             job, params, notes = prepare(context, context.selected_objects, cfg, dry_run=True)

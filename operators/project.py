@@ -9,7 +9,55 @@ from bpy.props import StringProperty
 from ..prt_addon import envmap, sh
 from .properties import store_environment
 from .scene.world_light import WorldError, world_light
-from .show.light_state import apply_light
+from .show.light_state import active_environment, apply_light, from_scene_world
+
+WHITE_SKY = "White sky"  # the environment a bake is shown in when the scene has no World
+
+
+def project_world(scene, degree: int):
+    """Project the scene's World at ``degree`` into the environment list (active) and show it →
+    the projected light (:class:`.world_light.WorldLight`); raises ``WorldError``/``ValueError``."""
+    light = world_light(scene, degree)
+    env = store_environment(scene, scene.world.name, sh.apply_window(light.coeffs, scene.prt.window),
+                            f"World ({light.detail})")
+    if light.mapping_rotation is not None:
+        env["mapping_rotation"] = np.asarray(light.mapping_rotation).ravel().tolist()
+    scene.prt.degree = max(scene.prt.degree, degree)
+    apply_light(scene)
+    return light
+
+
+def _display_on(scene) -> str:
+    if scene.prt.display:
+        return ""
+    scene.prt.display = True
+    return "PRT Display turned on"
+
+
+def light_for_bake(scene, degree: int) -> str:
+    """Close the first bake's loop: with no environment, or one projected from the World at a
+    lower degree than the bake, project the World at the bake's degree (no World: a white sky);
+    turn PRT Display on. Returns what was done (" — …", or "")."""
+    env, done = active_environment(scene), []
+    if env is None or (env.degree < degree and from_scene_world(scene, env)):
+        if scene.world is None:
+            store_environment(scene, WHITE_SKY, envmap.project_constant([1.0, 1.0, 1.0], degree),
+                              "a uniform white sky (the scene has no World)")
+            apply_light(scene)
+            done.append("the scene has no World: shown under a white sky (add a World, then Project World)")
+        else:
+            try:
+                project_world(scene, degree)
+                done.append(f"World '{scene.world.name}' projected at degree {degree} to light it")
+            except (WorldError, ValueError) as exc:
+                done.append(f"the World could not be projected ({exc})")
+    done.append(_display_on(scene))
+    done = [d for d in done if d]
+    return " — " + "; ".join(done) if done else ""
+
+
+def _any_bake() -> bool:
+    return any(o.type == "MESH" and "prt_bake" in o.data for o in bpy.data.objects if o.data is not None)
 
 
 class PRT_OT_project_world(bpy.types.Operator):
@@ -28,21 +76,16 @@ class PRT_OT_project_world(bpy.types.Operator):
 
     def execute(self, context):
         scene = context.scene
-        settings = scene.prt
         try:
-            light = world_light(scene, settings.degree)
+            light = project_world(scene, scene.prt.degree)
         except (WorldError, ValueError) as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
-        coeffs = sh.apply_window(light.coeffs, settings.window)
-        env = store_environment(scene, scene.world.name, coeffs, f"World ({light.detail})")
-        if light.mapping_rotation is not None:
-            env["mapping_rotation"] = np.asarray(light.mapping_rotation).ravel().tolist()
-        apply_light(scene)
         for w in light.warnings:
             self.report({"WARNING"}, w)
-        self.report({"INFO"}, f"Projected World '{scene.world.name}' at degree {settings.degree} "
-                              f"from {light.source}")
+        shown = _display_on(scene) if _any_bake() else ""
+        self.report({"INFO"}, f"Projected World '{scene.world.name}' at degree {scene.prt.degree} "
+                              f"from {light.source}" + (f" — {shown}" if shown else ""))
         return {"FINISHED"}
 
 
@@ -79,7 +122,9 @@ class PRT_OT_project_cubemap(bpy.types.Operator):
         apply_light(context.scene)
         for w in warnings:
             self.report({"WARNING"}, w)
-        self.report({"INFO"}, f"Projected cubemap '{name}' at degree {settings.degree}")
+        shown = _display_on(context.scene) if _any_bake() else ""
+        self.report({"INFO"}, f"Projected cubemap '{name}' at degree {settings.degree}"
+                              + (f" — {shown}" if shown else ""))
         return {"FINISHED"}
 
 

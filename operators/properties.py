@@ -42,11 +42,22 @@ def bpy_property(setting: bake_settings.Setting, **overrides):
 
 
 def add_settings(cls, names=None):
-    """Give ``cls`` (an operator or property group) the bake settings ``names`` (default: all)."""
+    """Give ``cls`` (an operator or property group) the bake settings ``names`` (default: all).
+    An operator's are not remembered between calls (``SKIP_SAVE``): one it is not given comes
+    from the scene's settings (:func:`settings_from_scene`), as the panel shows them."""
     chosen = [bake_settings.BY_NAME[n] for n in names] if names else bake_settings.BAKE_SETTINGS
+    extra = {"options": {"SKIP_SAVE"}} if issubclass(cls, bpy.types.Operator) else {}
     cls.__annotations__ = {**cls.__dict__.get("__annotations__", {}),
-                           **{s.name: bpy_property(s) for s in chosen}}
+                           **{s.name: bpy_property(s, **extra) for s in chosen}}
     return cls
+
+
+def settings_from_scene(op, scene) -> None:
+    """Every bake setting ``op`` was not given (by the caller, a script, F3, a menu) takes the
+    scene's value: ``bpy.ops.prt.bake()`` bakes what the panel shows."""
+    for s in bake_settings.BAKE_SETTINGS:
+        if not op.properties.is_property_set(s.name):
+            setattr(op, s.name, getattr(scene.prt.bake, s.name))
 
 
 def settings_of(holder) -> dict:
@@ -63,7 +74,7 @@ class PRT_PG_environment(bpy.types.PropertyGroup):
     """One projected environment; coefficients live in the ID property ``coeffs``."""
 
     source: StringProperty(name="Source", description="Where the light was read from")
-    degree: IntProperty(name="Degree", min=0, description="Lighting detail it was projected at")
+    degree: IntProperty(name="Detail", min=0, description="Lighting detail it was projected at (degree)")
 
     def set_coeffs(self, coeffs: np.ndarray) -> None:
         c = np.asarray(coeffs, dtype=np.float64)
@@ -90,7 +101,7 @@ def _display_changed(self, context):
 
 
 class PRT_PG_scene(bpy.types.PropertyGroup):
-    degree: IntProperty(name="Environment Degree", default=2, min=0, max=12,
+    degree: IntProperty(name="Environment Detail", default=2, min=0, max=12,
                         description="Lighting detail the environment is projected at: 2 soft, 4–8 sharp "
                                     "(the spherical-harmonic degree; project at least the bake's)")
     window: EnumProperty(name="Window", items=WINDOWS, default="none",

@@ -26,7 +26,7 @@ class PRT_UL_environments(bpy.types.UIList):
     def draw_item(self, context, layout, data, item, icon, active_data, active_propname, index=0):
         row = layout.row(align=True)
         row.label(text=item.name, icon="WORLD")
-        row.label(text=f"L={item.degree}")
+        row.label(text=f"detail {item.degree}")
 
 
 class PRT_PT_environment(_PRTPanel, bpy.types.Panel):
@@ -45,11 +45,11 @@ class PRT_PT_environment(_PRTPanel, bpy.types.Panel):
                           "active_environment", rows=3)
 
 
-MAIN_SETTINGS = ("mode", "degree", "samples", "target_error")  # the Bake panel itself
+MAIN_SETTINGS = ("mode", "target", "degree", "samples")  # the Bake panel itself: what and where first
 SUB_PANELS = {  # sub-panel → the settings it shows (with MAIN_SETTINGS: every setting of the table, tested)
-    "Quality": ("bounces", "tolerance", "seed", "plan", "auto_degree", "auto_samples"),
+    "Quality": ("auto_degree", "auto_samples", "target_error", "bounces", "tolerance", "seed", "plan"),
     "Occlusion": ("occluders", "active_only"),
-    "Storage": ("target", "resolution", "uv_map"),
+    "Storage": ("resolution", "uv_map"),
     "Fixes": ("single_user", "apply_modifiers"),
 }
 
@@ -68,10 +68,23 @@ def _forward(op, bake) -> None:
         setattr(op, name, value)
 
 
+def _missing_uv(layout, selected, bake) -> None:
+    """A texel bake of a mesh without a UV map: say so, with Add Lightmap UV right there."""
+    if bake.target != "TEXELS":
+        return
+    bare = [o for o in selected if not o.data.uv_layers and o.data.polygons]
+    if bare:
+        box = layout.box()
+        box.label(text=f"'{bare[0].name}' has no UV map" + (f" (+{len(bare) - 1} more)" if len(bare) > 1 else ""),
+                  icon="UV")
+        box.operator("prt.add_lightmap_uv", icon="UV")
+
+
 def _selection_problems(layout, context, bake) -> None:
     """What would refuse the bake of the selection, each with its one-click way forward."""
     users = mesh_users(bpy.data.objects)
     selected = [o for o in context.selected_objects if o.type == "MESH"]
+    _missing_uv(layout, selected, bake)
     shared = [o for o in selected if shared_mesh_message(o, users, selected)]
     modified = [o for o in selected if topology_modifiers(o)]
     for objs, flag, text, icon in ((shared, "single_user", "shares its mesh", "LINKED"),
@@ -124,8 +137,11 @@ class PRT_PT_bake(_PRTPanel, bpy.types.Panel):
         col = _split(self.layout)
         for name in MAIN_SETTINGS:
             col.prop(bake, name)
-        if not context.scene.prt.environments:
-            col.label(text="No environment yet — Project World", icon="INFO")
+        if not context.scene.prt.environments:  # the bake projects the World itself; or now, here
+            if context.scene.world is not None:
+                col.operator("prt.project_world", text="No environment yet: Project World", icon="WORLD")
+            else:
+                col.label(text="No World: bakes show under a white sky", icon="INFO")
         _forward(col.operator("prt.predict", icon="TIME"), bake)
         if context.scene.prt.prediction:
             col.label(text=context.scene.prt.prediction, icon="INFO")
@@ -137,7 +153,6 @@ class PRT_PT_bake(_PRTPanel, bpy.types.Panel):
             col.operator("prt.cancel_bake", icon="CANCEL")
         else:
             _forward(col.operator("prt.bake", icon="RENDER_STILL"), bake)
-        col.operator("prt.clear_bake", icon="TRASH")
 
 
 class _BakeSubPanel(_PRTPanel):
@@ -172,7 +187,7 @@ class PRT_PT_bake_occlusion(_BakeSubPanel, bpy.types.Panel):
 
 
 class PRT_PT_bake_storage(_BakeSubPanel, bpy.types.Panel):
-    bl_label = "Storage"
+    bl_label = "Texels"
     bl_idname = "PRT_PT_bake_storage"
     names = SUB_PANELS["Storage"]
 
@@ -204,6 +219,8 @@ class PRT_PT_bake_object(_PRTPanel, bpy.types.Panel):
         sub.active = obj.prt.use_albedo_override
         sub.prop(obj.prt, "albedo_override")
         _bake_info(col, context, obj)
+        col.separator()
+        col.operator("prt.clear_bake", icon="TRASH")  # away from Bake PRT: it removes bakes
 
 
 class PRT_PT_bake_log(_PRTPanel, bpy.types.Panel):
@@ -273,7 +290,10 @@ class PRT_MT_object(bpy.types.Menu):
 
     def draw(self, context):
         layout = self.layout
-        _forward(layout.operator("prt.bake", icon="RENDER_STILL"), context.scene.prt.bake)
+        layout.operator("prt.bake", icon="RENDER_STILL")  # the scene's settings (settings_from_scene)
+        layout.operator("prt.predict", icon="TIME")
+        layout.operator("prt.project_world", icon="WORLD")
+        layout.separator()
         layout.operator("prt.clear_bake", icon="TRASH")
         layout.separator()
         layout.operator("prt.assign_shading", icon="NODE_MATERIAL")

@@ -39,6 +39,7 @@ class Prediction:
     pilot_seconds: float
     pilot_errors: dict
     bounces: int = 0
+    pilot_rays: int = 0  # rays the prediction itself traced (pilots and the throughput probe)
 
     def samples_for(self, target: float, samples: int) -> int:
         """Samples per vertex for a target relative error, from the fitted law."""
@@ -125,6 +126,7 @@ class Throughput:
     build: float  # embree BVH build
     occluded_rate: float  # rays/s
     closest_hit_rate: float  # rays/s
+    rays: int = 0  # rays the probe traced
 
 
 def measure_throughput(verts, tris, normals, occluders, rows, workers=None, rays: int | None = None,
@@ -151,7 +153,7 @@ def measure_throughput(verts, tris, normals, occluders, rows, workers=None, rays
             hit = max(hit, len(dirs) / max(time.perf_counter() - t, 1e-9))
     finally:
         inp.close()
-    return Throughput(inp.seconds, inp.bvh_seconds or 0.0, occ, hit)
+    return Throughput(inp.seconds, inp.bvh_seconds or 0.0, occ, hit, 4 * len(dirs))
 
 
 def pilot_budgets(samples: int) -> tuple:
@@ -205,12 +207,13 @@ def predict(verts=None, tris=None, normals=None, *, mode=DEFAULTS.mode, degree=D
         return Prediction(1e-6 * V, 0.0, 0, 1.0, 0, 0.0, {})
     t0 = time.perf_counter()
     rows = candidates[pilot_indices(n_valid, pilot_vertices)]
-    errors, blocked, ray_share = {}, 0.0, 1.0
+    errors, blocked, ray_share, pilot_rays = {}, 0.0, 1.0, 0
     for S in pilot_samples:
         run = two_seed_error(None, None, None, rows, samples=S, degree=degree, light=light, inputs=inp,
                              sampler="adaptive",  # uniform QMC where the bake is (below its minimum, glossy)
                              mode="GLOSSY" if glossy_bake else "SHADOWED")
         errors[S] = run.error
+        pilot_rays += 2 * run.rays  # two seeds
         blocked = run.blocked_fraction
         ray_share = run.rays / max(rows.size * S, 1)  # adaptive bakes trace up to their budget
     s1, s2 = pilot_samples[0], pilot_samples[-1]
@@ -221,7 +224,10 @@ def predict(verts=None, tris=None, normals=None, *, mode=DEFAULTS.mode, degree=D
         slope = 0.75
     predicted_error = e2 * (samples / s2) ** (-slope) if e2 > 0 else 0.0
     predicted_error *= math.sqrt(n_valid / max(n_all, 1))
-    tp = throughput or measure_throughput(None, None, None, None, rows, inputs=inp)
+    # the rate probe sized by the work it predicts (1/50 of the planned rays; one batch at least)
+    most = 2 * raytrace.worker_count(inp.workers) * raytrace.BATCH
+    probe = int(np.clip(n_valid * samples // 50, raytrace.BATCH, most))
+    tp = throughput or measure_throughput(None, None, None, None, rows, inputs=inp, rays=probe)
     interreflected = mode.upper() == "INTERREFLECTED"
     rate = tp.closest_hit_rate if interreflected else tp.occluded_rate
     if adaptive_bake:  # the pilot rays at the mode's rate, the edge rays at the adaptive cost
@@ -251,7 +257,7 @@ def predict(verts=None, tris=None, normals=None, *, mode=DEFAULTS.mode, degree=D
         else:
             seconds += n_bounces * V * min(3 * samples, V) * K3 * 2e-9
     return Prediction(seconds, predicted_error, rays, slope, int(rows.size), time.perf_counter() - t0,
-                      errors, n_bounces)
+                      errors, n_bounces, pilot_rays + tp.rays)
 
 
 def estimate_error(result, verts=None, tris=None, normals=None, *, light=None, occluders=None,

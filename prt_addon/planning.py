@@ -212,8 +212,9 @@ def _own_proof(p: _Prepared, idx, samples: int):
     cost = work.total / tried.sum() * idx.size / WORK_PER_RAY  # in rays
     saved = float(free[tried].mean()) * idx.size * samples
     if cost > saved:
-        return None, (f"self-occlusion not tested: the proof would cost about {cost / (idx.size * samples):.0%} "
-                      f"of the rays and could save about {saved / (idx.size * samples):.0%}")
+        rays = idx.size * samples
+        return None, (f"where it cannot shadow itself was not checked (checking would cost about "
+                      f"{cost / rays:.0%} of the rays and save about {saved / rays:.0%})")
     free[~tried] = free_of(~tried)  # the sample's answers are kept, not proven again
     return free, None
 
@@ -262,13 +263,14 @@ def _proof_reason(count, shadowed, free, skipped, shadowers) -> str:
     if count == 0:
         return "no vertex with faces: nothing to trace"
     if n_proven == count:
-        return ("convex, no occluders → unshadowed transport is exact, 0 rays" if not shadowers else
-                "no vertex can be occluded (nothing rises above any tangent plane) → exact, 0 rays")
+        return ("nothing can shadow it (convex, no other object near): exact without rays" if not shadowers else
+                "no vertex can be shadowed (nothing rises above any of its surfaces): exact without rays")
     parts = [f"{int(shadowed.sum()):,} within reach of other objects"] if shadowed.any() else []
     if free is not None and free.size:
         parts.append(f"{int((~free).sum()):,} of the rest within reach of its own geometry" if (~free).any()
                      else "no self-occlusion elsewhere")
-    return (f"{n_proven:,} of {count:,} vertices proven unoccluded (0 rays), {count - n_proven:,} traced ("
+    return (f"{n_proven:,} of {count:,} vertices cannot be shadowed (exact, no rays), {count - n_proven:,} "
+            "traced ("
             + ", ".join(parts) + ")" + by)
 
 

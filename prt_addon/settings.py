@@ -82,7 +82,7 @@ class Setting:
 BAKE_SETTINGS = (
     Setting("mode", "Mode", "enum", "SHADOWED", "What light the bake captures: the cosine falloff only, with "
             "shadows, with light bounced between surfaces (in color), or with shiny reflections", items=MODE_ITEMS),
-    Setting("degree", "Degree", int, 2, "Lighting detail: 1–2 soft light, 4–8 sharp sun shadows (the "
+    Setting("degree", "Lighting Detail", int, 2, "Lighting detail: 1–2 soft light, 4–8 sharp sun shadows (the "
             "spherical-harmonic degree L: (L+1)² numbers per vertex, three times that in color)", 0,
             MAX_BAKE_DEGREE, auto="auto_degree"),
     Setting("samples", "Samples", int, 256, "Rays per vertex at most: more rays, less noise. From 512 on, "
@@ -105,8 +105,8 @@ BAKE_SETTINGS = (
             "used for rendering", only_with=_MAY_STORE_TEXELS),
     Setting("plan", "Plan", bool, True, "Skip work that cannot change the result: parts nothing can "
             "shadow get their exact light without rays, objects that cannot shadow are left out"),
-    Setting("auto_degree", "Auto Degree", bool, False, "Pick the smallest degree the lighting needs for "
-            "the target error"),
+    Setting("auto_degree", "Auto Lighting Detail", bool, False, "Pick the smallest lighting detail (degree) "
+            "the environment needs for the target error"),
     Setting("auto_samples", "Auto Samples", bool, False, "Pick the samples the target error needs "
             "(from a quick trial bake)"),
     Setting("target_error", "Target Error", float, 0.01, "Noise you accept, as a fraction of the "

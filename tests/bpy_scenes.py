@@ -1,7 +1,12 @@
 """Small bpy scene builders and reference renderers shared by the Blender tests."""
 
+import re
+
 import bpy
 import numpy as np
+
+# words artists should not meet outside parentheses (tests of descriptions, labels and reports)
+JARGON = re.compile(r"\bSH\b|\bRMS\b|\bQMC\b|\bL=|σ|\bcolour\b", re.I)
 
 
 def new_world(name):

@@ -211,5 +211,5 @@ def summary(job: BakeJob, result: transport.BakeResult, error: float | None = No
     if result.mode == "INTERREFLECTED":
         text += f", {result.bounces} bounce(s)"
     if error is not None and result.mode != "UNSHADOWED":
-        text += f", noise ≈ {100 * error:.2g}% RMS"
+        text += f", noise ≈ {100 * error:.2g}% of the brightness"
     return text

@@ -40,12 +40,12 @@ def uv_map_name(obj, wanted: str) -> str:
         if wanted not in layers:
             names = ", ".join(f"'{u.name}'" for u in layers) or "none"
             raise SceneDataError(f"'{obj.name}' has no UV map '{wanted}' (it has {names}): pick one in "
-                                 "Bake › Storage, leave UV Map empty for the render UV map, or Add Lightmap UV")
+                                 "Bake › Texels, leave UV Map empty for the render UV map, or Add Lightmap UV")
         return wanted
     render = next((u for u in layers if u.active_render), None) or layers.active
     if render is None:
         raise SceneDataError(f"'{obj.name}' has no UV map, which a texel bake needs: Add Lightmap UV (PRT › "
-                             "Bake › Storage) makes one, or store the bake in Vertices")
+                             "Bake) makes one, or store the bake in Vertices")
     return render.name
 
 
@@ -94,11 +94,11 @@ def texel_part(arrays: MeshArrays, uv_map: str, resolution: int) -> tuple:
     if lo < -UV_SLACK or hi > 1.0 + UV_SLACK:  # wrapped UVs or UDIM tiles: the atlas holds the 0–1 square only
         raise SceneDataError(f"'{arrays.obj.name}': UV map '{uv_map}' reaches outside the 0–1 square ({lo:.3g} … "
                              f"{hi:.3g}: wrapped UVs or UDIM tiles), where a texel bake would shade the wrong place: "
-                             "Add Lightmap UV (PRT › Bake › Storage) makes one inside it")
+                             "Add Lightmap UV (PRT › Bake) makes one inside it")
     points = texels.rasterize(arrays.texel_uv, resolution, resolution)
     if points.P == 0:
         raise SceneDataError(f"'{arrays.obj.name}': UV map '{uv_map}' covers no texel of the 0–1 UV square (its "
-                             "faces' UVs collapse to a point): Add Lightmap UV (PRT › Bake › Storage) makes one "
+                             "faces' UVs collapse to a point): Add Lightmap UV (PRT › Bake) makes one "
                              "that does")
     corner = None
     if arrays.corner_normals is not None and arrays.tri_loops is not None:

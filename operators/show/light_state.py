@@ -49,11 +49,17 @@ def current_light(scene, K: int | None = None):
     return out
 
 
+def from_scene_world(scene, env) -> bool:
+    """Was ``env`` projected from the scene's World (so a bake may project it again, finer)?"""
+    return scene.world is not None and env.name == scene.world.name and env.source.startswith("World")
+
+
 def light_degree_warning(scene, bake_degree: int) -> str | None:
+    """The environment holds fewer bands than the bake (one the bake cannot re-project itself)."""
     env = active_environment(scene)
-    if env is not None and env.degree < bake_degree:
-        return (f"environment '{env.name}' has degree {env.degree}, the bake {bake_degree}: the "
-                "missing bands are zero — project the environment at the bake's degree")
+    if env is not None and env.degree < bake_degree and not from_scene_world(scene, env):
+        return (f"environment '{env.name}' has lighting detail {env.degree}, the bake {bake_degree}: the "
+                "finer bands stay dark — project it again at the bake's detail (PRT › Environment)")
     return None
 
 

@@ -37,6 +37,8 @@ class StubLayout:
     def operator(self, idname, **kwargs):
         assert hasattr(bpy.types, _op_class(idname)) or idname.startswith("export_scene."), idname
         self.log.append(("operator", idname))
+        if "text" in kwargs:
+            self.log.append(("button", kwargs["text"]))
         return _OpProps(idname)
 
     def label(self, **kwargs):
@@ -103,7 +105,7 @@ def test_panels_draw_before_and_after_a_bake(demo, addon):
     bpy.ops.prt.bake(mode="SHADOWED", samples=16)
     after = _draw_all()
     assert ("operator", "prt.bake") in before
-    assert ("label", "No environment yet — Project World") in before  # the first-run message
+    assert ("button", "No environment yet: Project World") in before  # the first-run way forward, a button
     assert any(kind == "label" and "measured noise" in text for kind, text in after)
     assert ("template_list", "PRT_UL_environments") in after
     # Blender's layout: property split in every panel, settings in sub-panels
@@ -246,3 +248,26 @@ def test_blender_presets_apply_the_table_and_save_the_users_own(scene, addon):
     bake.samples, bake.seed = 16, 0
     bpy.ops.script.execute_preset(filepath=mine, menu_idname="PRT_PT_bake_presets")
     assert (bake.samples, bake.seed) == (96, 7)
+
+
+def test_labels_reports_and_the_bake_log_speak_plain_words(demo, capfd):
+    """Issue 36: what the panel shows, what operators report and the Last Bake log avoid jargon
+    (the precise term may follow in parentheses), as the settings' descriptions do
+    (test_plain_words). It showed ``L=2``, "noise ≈ 4.8% RMS", "self-occlusion not tested: the
+    proof would cost…"."""
+    import re
+
+    from bpy_scenes import JARGON
+
+    scene, monkey, plane = demo
+    texts = []
+    bpy.ops.prt.predict(mode="SHADOWED", samples=16)
+    for kw in (dict(mode="SHADOWED", samples=16), dict(mode="INTERREFLECTED", samples=16),
+               dict(mode="GLOSSY", samples=16), dict(mode="SHADOWED", samples=600)):
+        bpy.ops.prt.bake(**kw)
+        texts += [text for kind, text in _draw_all() if kind in ("label", "button")]
+    texts += capfd.readouterr().out.splitlines()
+    spoken = [t for t in texts if t and not re.match(r"^\d\d:\d\d\.\d+ ", t)]  # Blender's own log lines
+    assert len(spoken) > 30
+    jargon = [t for t in spoken if JARGON.search(re.sub(r"\([^)]*\)", "", t))]  # parentheses may be precise
+    assert not jargon, "\n".join(jargon)

@@ -1,11 +1,9 @@
 """Every setting and operator speaks to artists: a description on each, in plain words (the
 precise term may follow in parentheses), US English as Blender uses it."""
 
-import re
-
 import bpy
+from bpy_scenes import JARGON
 
-JARGON = re.compile(r"\bSH\b|\bRMS\b|\bQMC\b|\bL=|σ|\bcolour\b", re.I)
 HIDDEN = {"rna_type", "name", "filter_glob", "bl_idname"}  # Blender's own, not ours
 
 

@@ -39,7 +39,7 @@ def test_convex_sphere_alone_casts_no_rays():
     assert plan.rays == 0 and res.rays == 0
     un = transport.bake(*uv_sphere(24, 48), mode="UNSHADOWED", degree=2)
     np.testing.assert_array_equal(res.transport, un.transport)
-    assert "convex, no occluders" in plan.explain() and "0 rays" in plan.explain()
+    assert "nothing can shadow it (convex" in plan.explain() and "without rays" in plan.explain()
     assert full.blocked_rays == 0  # the brute-force bake agrees nothing was in the way
 
 

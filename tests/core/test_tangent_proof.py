@@ -72,11 +72,11 @@ def test_a_skipped_proof_says_not_tested_and_traces_everything():
     bowl = uv_sphere(40, 80, z_max=0.2)  # open: no convex shortcut; most vertices see the rim
     plan = planning.make_plan([planning.Receiver("Bowl", *bowl)], mode="SHADOWED", samples=1)
     text = plan.explain()
-    assert "self-occlusion not tested" in text and "self-occluding" not in text
+    assert "was not checked (checking would cost" in text and "self-occluding" not in text
     used = np.unique(bowl[1]).size  # the cut-away cap's vertices belong to no face (not baked)
     assert plan.objects[0].proven == 0 and plan.traced.size == used
     full = planning.make_plan([planning.Receiver("Bowl", *bowl)], mode="SHADOWED", samples=4096)
-    assert "self-occlusion not tested" not in full.explain()  # worth it at 4,096 rays per vertex
+    assert "was not checked (checking would cost" not in full.explain()  # worth it at 4,096 rays per vertex
 
 
 def test_plan_text_per_object_does_not_grow_with_the_number_of_shadowers():

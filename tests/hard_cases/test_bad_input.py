@@ -322,12 +322,15 @@ def test_b21_receiver_edited_during_a_modal_bake_writes_nothing(baked_world_scen
 
 
 def test_b22_a_first_bake_shows_itself_or_says_what_is_missing(baked_world_scene, capsys):
-    """B22: after a first bake with no environment, the summary says to project the World; with
-    one, PRT Display is switched on (nothing visible changed before)."""
+    """B22: a first bake with no environment projects the World at the bake's degree and turns
+    PRT Display on (it left the display off and said to project the World; nothing visible
+    changed); a later bake turns a display the user turned off on again (a bake is made to be seen)."""
     scene, plane = baked_world_scene
     bpy.ops.prt.bake(mode="SHADOWED", samples=8)
-    assert "no environment yet: Project World" in capsys.readouterr().out and not scene.prt.display
-    bpy.ops.prt.project_world()
+    out = capsys.readouterr().out
+    assert "projected at degree 2 to light it; PRT Display turned on" in out and scene.prt.display
+    assert len(scene.prt.environments) == 1
+    scene.prt.display = False
     bpy.ops.prt.bake(mode="SHADOWED", samples=8)
     assert "PRT Display turned on" in capsys.readouterr().out and scene.prt.display
 

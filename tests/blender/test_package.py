@@ -35,6 +35,8 @@ pkg = importlib.import_module(mod)
 T, meta = importlib.import_module(mod + ".operators").read_transport(plane)
 assert T.shape == (len(plane.data.vertices), 9) and meta["rays"] > 0
 print("MODULE", mod, pkg.__file__)
+import embreex
+print("EMBREEX", embreex.__file__)  # the zip's wheel, installed by Blender: nothing else provides it here
 import os, tempfile
 assert any(os.path.isfile(os.path.join(d, "Production.py")) for d in bpy.utils.preset_paths("prt_bake/bake"))
 folder = tempfile.mkdtemp()
@@ -45,6 +47,27 @@ assert cli.execute([source, "--samples", "8", "--objects", plane.name, "--output
 assert os.path.getsize(baked) > 0
 print("COMMAND baked", baked)
 """
+
+
+def _path_without_embreex(tmp_path) -> Path:
+    """A folder of links to this interpreter's packages but embreex: with ``-S`` and it as the
+    only path, the bake can get embreex from the installed zip alone."""
+    import site
+
+    folder = tmp_path / "packages"
+    folder.mkdir()
+    for base in site.getsitepackages():
+        for entry in Path(base).iterdir():
+            if not entry.name.lower().startswith("embreex") and not (folder / entry.name).exists():
+                (folder / entry.name).symlink_to(entry)
+    return folder
+
+
+def _zip_contents(zip_path) -> set:
+    import zipfile
+
+    with zipfile.ZipFile(zip_path) as z:
+        return set(z.namelist())
 
 
 def test_package_builds_installs_and_bakes(tmp_path):
@@ -58,12 +81,18 @@ def test_package_builds_installs_and_bakes(tmp_path):
     assert [z.split("-")[-1] for z in zips] == ["linux_x64.zip", "macos_arm64.zip", "macos_x64.zip",
                                                 "windows_x64.zip"]
     assert build.stdout.count("validated") == 4
-    env = dict(os.environ, BLENDER_USER_RESOURCES=str(tmp_path / "user"))
-    (tmp_path / "user").mkdir()
     zip_path = next(out.glob("*linux_x64.zip"))
-    run = subprocess.run([sys.executable, "-c", INSTALL_AND_BAKE, str(zip_path)], capture_output=True, text=True,
-                         env=env, timeout=600)
+    names = _zip_contents(zip_path)
+    assert not [n for n in names if n.startswith("farm/")], "the farm job types are not part of the extension"
+    assert {"LICENSE", "licenses/Embree-Apache-2.0.txt", "licenses/oneTBB-Apache-2.0.txt"} <= names
+    env = dict(os.environ, BLENDER_USER_RESOURCES=str(tmp_path / "user"),
+               PYTHONPATH=str(_path_without_embreex(tmp_path)))
+    (tmp_path / "user").mkdir()
+    run = subprocess.run([sys.executable, "-S", "-c", INSTALL_AND_BAKE, str(zip_path)], capture_output=True,
+                         text=True, env=env, timeout=600)
     assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
     line = next(ln for ln in run.stdout.splitlines() if ln.startswith("MODULE"))
     assert str(tmp_path / "user") in line  # baked by the installed copy, not the checkout
+    line = next(ln for ln in run.stdout.splitlines() if ln.startswith("EMBREEX"))
+    assert str(tmp_path / "user") in line  # with the zip's embreex wheel: the test's own is out of reach
     assert any(ln.startswith("COMMAND baked") for ln in run.stdout.splitlines())

@@ -3,14 +3,19 @@
 Writes into ``--out`` (default ``out/``):
   * ``env_L{2,4}.txt`` — the coefficients, one RGB row per coefficient (GAMES202 light.txt
     layout, Blender's Z-up frame), and ``environment.json`` with all of them;
-  * ``environment.png`` — the bundled forest.exr (top) and its degree-2 and degree-4 SH
-    reconstructions below, tone-mapped the same way;
+  * ``environment.png`` — the bundled HDRI (top) and its degree-2 and degree-4 SH
+    reconstructions below, tone-mapped the same way, each row labelled;
   * ``prt_unshadowed.png``, ``prt_shadowed.png``, ``prt_interreflected.png`` — Eevee renders of
-    Suzanne on a plane shaded by the PRT node group, one per bake mode;
-  * ``prt_texel_floor.png`` — the plane replaced by a 4-vertex floor baked per texel (512²);
+    Suzanne resting on a plane, shaded by the PRT node group, one per bake mode, and
+    ``modes.png``: the three labelled side by side with the shadowed − unshadowed difference;
+  * ``floor_vertex_vs_texel.png`` — a 4-vertex floor baked per vertex (four values: no contact
+    shadow) beside the same floor baked per texel (512²), labelled; ``prt_texel_floor.png``;
   * ``turntable.gif`` — the environment turning (no re-bake: only the SH light rotates);
   * ``glossy_vs_cycles.png`` — glossy PRT in Eevee beside Cycles' Glossy BSDF of the same
-    roughness under the same band-limited World (:mod:`glossy_compare`), with their difference;
+    roughness under the same band-limited World (:mod:`glossy_compare`), and their difference;
+
+Eevee renders with its own shadows off: PRT carries the shadows (and Eevee's shadow maps cost
+most of a frame on a software GL). About 2 minutes on an idle 2-core machine.
   * ``demo.blend`` — the baked scene; ``report.md`` — what was done and how long it took.
 """
 
@@ -27,10 +32,11 @@ import devext
 USER_DIR = devext.isolate_user_resources()
 
 import bpy
+import figures
 import glossy_compare
 import numpy as np
 from mathutils import Vector
-from pngio import box_downsample, write_png
+from pngio import box_downsample
 
 
 def build_scene(hdri: str = "forest"):
@@ -65,6 +71,7 @@ def main(argv=None):
     original = world.image_pixels(image)
     h, w = original.shape[:2]
     rows = [box_downsample(original, max(1, w // 512))]
+    titles = [f"{args.hdri}.exr (the World)"]
     summary = {}
     for L in (2, 4):
         t = time.perf_counter()
@@ -75,6 +82,7 @@ def main(argv=None):
         rh, rw = rows[0].shape[:2]
         recon = envmap.render_equirect(light.coeffs, rh, rw)
         rows.append(np.clip(recon, 0, None))
+        titles.append(f"its degree-{L} reconstruction: {light.coeffs.shape[0]} coefficients per channel")
         report.append(f"- degree {L}: {light.coeffs.shape[0]} coefficients from {light.detail}, "
                       f"{dt * 1e3:.1f} ms; L00 = {np.round(light.coeffs[0], 4).tolist()}")
     (out / "environment.json").write_text(json.dumps(
@@ -82,8 +90,9 @@ def main(argv=None):
          "hdri": args.hdri, **summary}, indent=1))
     # One exposure for all rows: the reconstruction's mean brightness maps to mid-grey.
     exposure = 0.18 / max(float(rows[1].mean()), 1e-6)
-    write_png(out / "environment.png", np.concatenate(rows, axis=0), exposure)
-    report += ["", "![environment: original, L=2, L=4](environment.png)", ""]
+    figures.sheet(out / "environment.png", [(t, figures.srgb8(r, exposure)) for t, r in zip(titles, rows)],
+                  columns=1, caption="black: the band-limited light rings below zero (a window removes it)")
+    report += ["", "![environment: the HDRI, degree 2, degree 4](environment.png)", ""]
     report += render_modes(scene, out, args)
     report += glossy_compare.report(glossy_compare.compare(out, envmap, devext.submodule(name, "prt_addon.sh")))
     (out / "report.md").write_text("\n".join(report) + "\n")
@@ -101,6 +110,8 @@ def add_objects():
     mod.levels = 2
     bpy.ops.object.modifier_apply(modifier=mod.name)
     bpy.ops.object.shade_smooth()
+    bpy.context.view_layer.update()  # resting on the ground, as an artist snaps it: contact shadows show
+    monkey.location.z -= min((monkey.matrix_world @ v.co).z for v in monkey.data.vertices)
     for obj, colour in ((plane, (0.8, 0.8, 0.8)), (monkey, (0.85, 0.45, 0.2))):
         mat = bpy.data.materials.new(f"{obj.name} paint")
         mat.node_tree.nodes["Principled BSDF"].inputs["Base Color"].default_value = (*colour, 1)
@@ -121,6 +132,8 @@ def setup_render(scene, width):
     r.resolution_x, r.resolution_y, r.resolution_percentage = width, width * 3 // 4, 100
     r.image_settings.file_format = "PNG"
     scene.eevee.taa_render_samples = 8
+    if hasattr(scene.eevee, "use_shadows"):  # PRT carries the shadows; Eevee's cost most of a frame
+        scene.eevee.use_shadows = False
     scene.view_settings.view_transform = "Standard"
 
 
@@ -154,33 +167,55 @@ def render_modes(scene, out, args):
         t = time.perf_counter()
         render_still(scene, out / f"prt_{mode.lower()}.png")
         print(f"rendered {mode.lower()} in {time.perf_counter() - t:.1f} s")
-    lines += ["", "![unshadowed](prt_unshadowed.png) ![shadowed](prt_shadowed.png) "
-              "![interreflected](prt_interreflected.png)", ""]
+    lines += modes_sheet(out)
     lines += texel_floor(scene, out, plane, monkey)
     lines += turntable(scene, out, args.frames)
     bpy.ops.wm.save_as_mainfile(filepath=str((out / "demo.blend").resolve()))
     return lines
 
 
+def modes_sheet(out):
+    """The three modes labelled side by side, and where shadowing changes them (false colour)."""
+    shots = {m: figures.read_png(out / f"prt_{m}.png").astype(np.float64) for m in
+             ("unshadowed", "shadowed", "interreflected")}
+    change = figures.heat(shots["unshadowed"] - shots["shadowed"], 64.0)
+    mean = float(np.mean(np.abs(shots["unshadowed"] - shots["shadowed"])))
+    figures.sheet(out / "modes.png", [
+        ("unshadowed: the cosine only", shots["unshadowed"].astype(np.uint8)),
+        ("shadowed: the sky each point sees", shots["shadowed"].astype(np.uint8)),
+        ("interreflected: + light bounced in color", shots["interreflected"].astype(np.uint8)),
+        ("unshadowed - shadowed (white: 64/255)", change)], columns=2)
+    return ["", f"Shadowing changes the picture by {mean:.1f}/255 on average, most under the chin where "
+            "Suzanne rests on the plane. ![the three modes, labelled](modes.png)", ""]
+
+
 def texel_floor(scene, out, ground, monkey):
-    """The ground replaced by a 4-vertex floor baked per texel: per vertex it could not show
-    Suzanne's contact shadow at all (four values); its 512² texels do."""
+    """The ground replaced by a 4-vertex floor, baked per vertex (four values: it cannot show
+    Suzanne's contact shadow) and then per texel (its 512² texels do), rendered side by side."""
     bpy.ops.mesh.primitive_plane_add(size=5)
     floor = bpy.context.active_object
     floor.name = "Floor"
     floor.data.materials.append(bpy.data.materials["Ground paint"])  # the original, not its PRT copy
     ground.hide_render = True
     ground.hide_set(True)
-    select(floor)
-    bpy.ops.prt.bake(mode="SHADOWED", degree=2, samples=256, target="TEXELS", resolution=512)
+    shots = []
+    for target, kw in (("VERTICES", {}), ("TEXELS", dict(resolution=512))):
+        select(floor)
+        if shots:  # the vertex bake's material and attributes go before the texel bake
+            bpy.ops.prt.remove_shading()
+            bpy.ops.prt.clear_bake()
+        bpy.ops.prt.bake(mode="SHADOWED", degree=2, samples=256, target=target, **kw)
+        bpy.ops.prt.assign_shading()
+        path = out / ("prt_texel_floor.png" if target == "TEXELS" else "prt_vertex_floor.png")
+        render_still(scene, path)
+        shots.append(figures.read_png(path))
     meta = floor.data["prt_texel_bake"]
-    bpy.ops.prt.assign_shading()
-    t = time.perf_counter()
-    render_still(scene, out / "prt_texel_floor.png")
-    print(f"rendered the texel floor in {time.perf_counter() - t:.1f} s")
-    return ["## A 4-vertex floor baked per texel", "",
+    figures.sheet(out / "floor_vertex_vs_texel.png", [
+        ("4-vertex floor, per vertex: four values, no shadow", shots[0]),
+        ("the same floor, per texel (512 x 512)", shots[1])])
+    return ["## A 4-vertex floor: per vertex, then per texel", "",
             f"512×512 texels, shadowed, {meta['rays']:,} rays in {meta['seconds']:.2f} s; Suzanne keeps its "
-            "interreflected vertex bake. ![texel floor](prt_texel_floor.png)", ""]
+            "interreflected vertex bake. ![4-vertex floor per vertex and per texel](floor_vertex_vs_texel.png)", ""]
 
 
 def turntable(scene, out, frames):

@@ -88,8 +88,8 @@ def _render(scene, path):
 
 
 def compare(out: Path, envmap, sh, size: int = 256, samples: int = 512) -> dict:
-    """Render both and write ``glossy_vs_cycles.png``; returns the figures."""
-    from pngio import write_png
+    """Render both and write ``glossy_vs_cycles.png`` (labelled, with their difference); returns the figures."""
+    import figures
 
     out.mkdir(parents=True, exist_ok=True)
     bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
@@ -107,6 +107,8 @@ def compare(out: Path, envmap, sh, size: int = 256, samples: int = 512) -> dict:
     bpy.ops.prt.assign_shading()
     scene.render.engine = "BLENDER_EEVEE" if bpy.app.version >= (5, 0, 0) else "BLENDER_EEVEE_NEXT"
     scene.eevee.taa_render_samples = 16
+    if hasattr(scene.eevee, "use_shadows"):  # PRT carries the shadows
+        scene.eevee.use_shadows = False
     prt = _render(scene, out / "glossy_prt.exr")
     bpy.ops.prt.remove_shading()
     scene.render.engine = "CYCLES"
@@ -117,7 +119,13 @@ def compare(out: Path, envmap, sh, size: int = 256, samples: int = 512) -> dict:
     diff = prt[..., :3][both] - cyc[..., :3][both]
     rel = float(np.sqrt(np.mean(diff ** 2) / np.mean(cyc[..., :3][both] ** 2)))
     exposure = 0.5 / float(np.mean(cyc[..., :3][both]))
-    write_png(out / "glossy_vs_cycles.png", np.concatenate([prt[..., :3], cyc[..., :3]], axis=1), exposure)
+    level = float(np.mean(cyc[..., :3][both]))
+    gap = np.where(both[..., None], prt[..., :3] - cyc[..., :3], 0.0)
+    figures.sheet(out / "glossy_vs_cycles.png", [
+        ("PRT glossy, degree 3 (Eevee)", figures.srgb8(prt, exposure)),
+        ("Cycles Glossy BSDF, direct light", figures.srgb8(cyc, exposure)),
+        ("difference (white: 50% of the mean)", figures.heat(gap, 0.5 * level))],
+        caption=f"relative RMS {100 * rel:.1f}% over {int(both.sum()):,} pixels")
     return dict(relative_rms=rel, pixels=int(both.sum()), bake_seconds=float(meta["seconds"]),
                 vertices=len(monkey.data.vertices), samples=samples, roughness=ROUGHNESS, degree=DEGREE)
 

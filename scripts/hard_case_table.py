@@ -1,8 +1,8 @@
-"""Print the README's hard-case table from the docstrings of tests/hard_cases/ (H…, B…, C…, V…).
+"""Print the hard-case table of docs/hard-cases.md from the docstrings of tests/hard_cases/ (H…, B…, C…, V…).
 
     python scripts/hard_case_table.py            # the table, in number order
-A test checks that the README holds exactly this table, so the README cannot drift from the
-tests that guard it.
+A test checks that docs/hard-cases.md holds exactly this table, so the page cannot drift from
+the tests that guard it.
 """
 
 from __future__ import annotations

@@ -80,7 +80,7 @@ def test_shadowed_matches_cycles_direct(scene, core, bundled_hdri, tmp_path):
     err = _rel_rms(ours, reference)
     print(f"shadowed vs Cycles DIRECT: relative RMS {err:.4f}")
     # both estimators' noise (512 spp Cycles, 2048 rays ours: ≈ 0.2% each) and Cycles' shading
-    # terminator at subdivision 2 (≈ 0.4%, PLATFORM-NOTES); measured 0.37% (README)
+    # terminator at subdivision 2 (≈ 0.4%, PLATFORM-NOTES); measured 0.37% (docs/performance.md)
     assert err <= 0.008
 
 
@@ -98,7 +98,7 @@ def test_interreflected_matches_cycles_direct_indirect(scene, core, bundled_hdri
     err = _rel_rms(ours, reference)
     print(f"interreflected (3 bounces) vs Cycles DIRECT+INDIRECT: relative RMS {err:.4f}")
     # the above, plus bounce nodes interpolated linearly across triangles where Cycles shades
-    # every point; measured 1.05% (README; 1.86% before the plane got bounce nodes)
+    # every point; measured 1.05% (docs/performance.md; 1.86% before the plane got bounce nodes)
     assert err <= 0.03
 
 
@@ -115,7 +115,7 @@ def test_unselected_floor_bounces_light_like_cycles(scene, core, bundled_hdri, t
     T, _ = core.ops.read_transport(monkey)
     err = _rel_rms(core.shading.shade(T, light) / np.asarray(albedo), reference)
     print(f"Suzanne over an unselected plane vs Cycles: relative RMS {err:.4f}")
-    assert err <= 0.03  # noise and bounce-node interpolation, as above; measured 1.50% (README)
+    assert err <= 0.03  # noise and bounce-node interpolation, as above; measured 1.50% (docs/performance.md)
 
 
 def test_coarse_four_vertex_floor_gets_bounce_nodes(scene, core, bundled_hdri, tmp_path):
@@ -132,7 +132,7 @@ def test_coarse_four_vertex_floor_gets_bounce_nodes(scene, core, bundled_hdri, t
     assert core.ops.read_transport(floor)[0].shape[0] == 4  # the floor stores its own 4 vertices
     err = _rel_rms(core.shading.shade(T, light) / np.asarray(albedo), reference)
     print(f"Suzanne with a 4-vertex floor vs Cycles: relative RMS {err:.4f}")
-    assert err <= 0.03  # as above; measured 1.49% (README)
+    assert err <= 0.03  # as above; measured 1.49% (docs/performance.md)
 
 
 @pytest.mark.parametrize("mode, R, samples, spp", [("SHADOWED", 256, 512, 256), ("INTERREFLECTED", 128, 512, 512)])
@@ -161,5 +161,5 @@ def test_texel_contact_shadow_on_a_four_vertex_plane_matches_cycles(scene, core,
           f"(darkest Cycles texel {shadow:.3f})")
     assert shadow < 0.8 * reference[both].mean()  # the contact shadow is there to be compared
     # both estimators' noise (Cycles at 256–512 spp, ≈ 1–2% per texel; ours ≈ 0.4%) and,
-    # interreflected, Suzanne's bounce light interpolated across her bounce nodes (README)
+    # interreflected, Suzanne's bounce light interpolated across her bounce nodes (docs/performance.md)
     assert err <= 0.03

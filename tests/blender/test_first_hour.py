@@ -105,3 +105,15 @@ def test_predict_on_a_200k_vertex_mesh_traces_a_bounded_pilot(scene, addon):
     assert len(grid.data.vertices) > 200_000 and pred.rays > 0
     assert pred.pilot_vertices <= 256
     assert pred.pilot_rays <= 0.05 * pred.rays, (pred.pilot_rays, pred.rays)
+
+
+def test_the_extension_command_help_exits_0(addon, capsys):
+    """``blender -c prt_bake --help`` (the command's ``execute``) prints every option and returns 0,
+    as ``operators/batch.py --help`` does (B30)."""
+    cli = addon.sub("operators.cli")
+    try:
+        code = cli.execute(["--help"])
+    except SystemExit as stop:  # argparse's own exit, were it to escape
+        code = stop.code
+    assert code == 0
+    assert "--target-error" in capsys.readouterr().out

@@ -95,7 +95,7 @@ def test_eevee_render_matches_cpu(scene, mods, bundled_hdri, tmp_path, mode):
     err = np.abs(px[..., :3] - ref)[inner] / np.abs(ref[inner]).max()
     print(f"Eevee {mode}: {inner.sum()} pixels, max relative error {err.max():.2e}, mean {err.mean():.2e}")
     # Eevee writes half floats: 2⁻¹¹ ≈ 4.9e-4 relative rounding of each channel, plus the rounding
-    # of its interpolated attributes; measured 7.1e-4 (README)
+    # of its interpolated attributes; measured 7.1e-4 (docs/performance.md)
     assert err.max() < 1.5e-3
 
 
@@ -107,7 +107,7 @@ def test_cycles_render_matches_cpu(scene, mods, bundled_hdri, tmp_path):
     ref, inner = top_view_reference(verts, tris, colours, 1.6, 64, 64)
     err = np.abs(px[..., :3] - ref)[inner] / np.abs(ref[inner]).max()
     print(f"Cycles: {inner.sum()} pixels, max relative error {err.max():.2e}")
-    assert err.max() < 1e-5  # float32 evaluation of the same sum; measured 2.0e-6 (README)
+    assert err.max() < 1e-5  # float32 evaluation of the same sum; measured 2.0e-6 (docs/performance.md)
 
 
 def test_eevee_render_of_a_flat_cube_shows_its_corner_bake(scene, mods, bundled_hdri, tmp_path):
@@ -200,7 +200,7 @@ def test_texel_bake_renders_match_the_cpu_texel_reference(scene, mods, bundled_h
     """The texel node groups (atlas tiles, UV transform, the layout's sum) in final renders. Cycles
     filters bilinearly as the CPU reference does. Eevee is compared with the tiles set to Closest:
     the GPU's own Linear filter here (llvmpipe) departs from exact bilinear weights by up to 1.8%
-    of the brightest pixel near texel centres (mean 0.13%; measured, README), which would hide
+    of the brightest pixel near texel centres (mean 0.13%; measured, docs/texels.md), which would hide
     a wrong tile or offset no better than this test does."""
     _, reference = _texel_scene(scene, mods, bundled_hdri("forest"), nearest=engine == "EEVEE")
     s, res = 1.4, 64

@@ -74,7 +74,7 @@ def test_offscreen_draw_matches_cpu_reconstruction(scene, gpu_mod, mods, bundled
     err = np.abs(px[..., :3] - ref)[inner]
     print(f"{mode}: {inner.sum()} pixels, max |gpu - cpu| {err.max():.2e} of max {np.abs(ref[inner]).max():.3f}")
     # float32 GPU arithmetic vs the float64 CPU sum, colours interpolated by the rasteriser at
-    # pixel centres; measured ≤ 1.2e-5 of the brightest pixel (README)
+    # pixel centres; measured ≤ 1.2e-5 of the brightest pixel (docs/performance.md)
     assert err.max() <= 5e-5 * np.abs(ref[inner]).max(), err.max()
     assert np.all(px[..., 3][inner] == 1.0)
 

@@ -1,6 +1,6 @@
 """Hard cases for the numeric core: each asserts finite output AND a stated tolerance.
 
-The README's hard-case table lists these by the number in their docstring.
+The hard-case table (docs/hard-cases.md) lists these by the number in their docstring.
 """
 
 import math

@@ -245,7 +245,8 @@ def cycles_sweep(scene, monkey, plane, rows_out, lines, spp_list):
     cyc_ref = cycles_vertex_bake(scene, monkey, {"DIRECT"}, max(spp_list) * 4)
     lines += ["", "## Our bake vs Cycles DIFFUSE (direct) bake, Suzanne on a plane, band-limited forest", "",
               f"References: ours at {REF_SAMPLES:,} samples; Cycles at {max(spp_list) * 4} spp. They differ by "
-              f"{100 * estimate.relative_rms(ours_ref, cyc_ref):.2f}% RMS (geometry handling, see docs/how-it-works.md).", "",
+              f"{100 * estimate.relative_rms(ours_ref, cyc_ref):.2f}% RMS (geometry handling: "
+              "docs/how-it-works.md).", "",
               "| engine | samples | seconds | error vs own reference |", "|---|---|---|---|"]
     pts = {"ours": [], "cycles": []}
     for S in (16, 64, 256, 1024, 4096):

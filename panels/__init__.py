@@ -70,7 +70,7 @@ def _forward(op, bake) -> None:
 
 def _missing_uv(layout, selected, bake) -> None:
     """A texel bake of a mesh without a UV map: say so, with Add Lightmap UV right there."""
-    if bake.target != "TEXELS":
+    if not BY_NAME["uv_map"].applies(settings_of(bake)):  # Store In: Texels (or Auto)
         return
     bare = [o for o in selected if not o.data.uv_layers and o.data.polygons]
     if bare:

@@ -37,7 +37,8 @@ from .fixes import apply_problem, apply_topology_modifiers, make_single_user
 
 def _receivers(objects, notes, depsgraph) -> list:
     """The selected meshes with faces to bake; the rest skipped with a note (they still cast
-    shadows, and an instancer's instances too)."""
+    shadows, and an instancer's instances too). A mesh without vertices is refused later
+    (:func:`check_receiver`: a mistake, not an instancer)."""
     receivers = list(dict.fromkeys(objects))  # the same object named twice is one receiver
     if not receivers:
         raise SceneDataError("nothing selected: select the mesh objects to bake")
@@ -45,7 +46,7 @@ def _receivers(objects, notes, depsgraph) -> list:
     for o in receivers:
         if o.type != "MESH":
             notes.append(f"skipped '{o.name}' ({o.type.lower()}): only meshes hold baked attributes")
-        elif not o.data.polygons or not o.evaluated_get(depsgraph).data.polygons:
+        elif o.data.vertices and (not o.data.polygons or not o.evaluated_get(depsgraph).data.polygons):
             notes.append(f"skipped '{o.name}': its {'evaluated ' if o.data.polygons else ''}mesh has no faces "
                          "(an instancer, points or loose vertices): nothing to bake on it")
         else:

@@ -313,8 +313,10 @@ def test_h35_stale_bakes_are_reported(scene, addon):
     assert reasons() == []
 
 
-def test_h36_degrees_that_do_not_meet_are_said(scene, capsys):
-    """H36: baking above the projected environment's degree warns (bands left at zero); a bake
+def test_h36_degrees_that_do_not_meet_are_said(scene, capsys, addon, tmp_path):
+    """H36: a bake above the degree of an environment projected from the World projects the World
+    again at the bake's degree (it warned "has degree 2, the bake 4" and left the bands dark);
+    above one it cannot project again (a cubemap folder) it warns, with the way forward; a bake
     beyond the renderers' attribute budgets says what the viewport and Eevee/Cycles will show."""
     uniform_world(scene)
     scene.prt.degree = 2
@@ -322,8 +324,18 @@ def test_h36_degrees_that_do_not_meet_are_said(scene, capsys):
     plane = add_mesh("grid", size=2)
     capsys.readouterr()
     bake(plane, mode="SHADOWED", degree=4, samples=8)
+    assert "World 'Uniform' projected at degree 4 to light it" in capsys.readouterr().out
+    assert scene.prt.environments[scene.prt.active_environment].degree == 4
+    envmap = addon.sub("prt_addon.envmap")
+    (tmp_path / "sky").mkdir()
+    for face in envmap.FACE_NAMES:
+        envmap.save_image(tmp_path / "sky" / f"{face}.exr", np.ones((4, 4, 3), np.float32))
+    scene.prt.degree = 2
+    assert bpy.ops.prt.project_cubemap(directory=str(tmp_path / "sky")) == {"FINISHED"}
+    capsys.readouterr()
+    bake(plane, mode="SHADOWED", degree=4, samples=8)
     out = capsys.readouterr().out
-    assert "has degree 2, the bake 4" in out
+    assert "environment 'sky' has lighting detail 2, the bake 4" in out and "project it again" in out
     bake(plane, mode="INTERREFLECTED", degree=4, samples=8)
     out = capsys.readouterr().out
     assert "the viewport shows degree 3 and Eevee/Cycles renders degree 3" in out

@@ -1,6 +1,8 @@
 """A sharded bake run locally (issue 16): 4 shards on 2 parallel worker processes vs one process
 on the same work, then the merge — wall times, speed-up, merge cost and the part files' size
-(interreflected parts carry their rows of the bounce operator), side by side in one run.
+(interreflected parts carry their rows of the bounce operator), side by side in one run — and
+how evenly the shards split the work (issue 39): each shard's predicted share and its measured
+tracing time, the slowest over the mean (shards are cut by predicted cost, not vertex count).
 
 Each process is a full ``python operators/batch.py …`` (bpy module), as a farm worker runs it,
 so Blender's start-up and the plan are paid per task, as they are on a farm. On this 2-core
@@ -14,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 import subprocess
 import sys
 import tempfile
@@ -43,13 +46,29 @@ def scene(folder: Path) -> Path:
     return path
 
 
-def batch(*args) -> float:
+def batch(*args, log=None) -> float:
     env = {k: v for k, v in os.environ.items() if k != "BLENDER_USER_RESOURCES"}
     start = time.perf_counter()
     run = subprocess.run([sys.executable, str(BATCH), *map(str, args)], capture_output=True, text=True, env=env)
     if run.returncode != 0:
         raise SystemExit(run.stderr[-2000:])
+    if log is not None:
+        log.append(run.stderr)
     return time.perf_counter() - start
+
+
+SHARD_LINE = re.compile(r"predicted ([\d.]+)% of the work, traced in ([\d.]+) s")
+
+
+def balance(logs: list) -> str:
+    """Per shard: its predicted share of the work and its measured tracing time; the slowest
+    shard over the mean (the goal: ≤ 1.2)."""
+    found = [SHARD_LINE.search(text) for text in logs]
+    shares = [float(m.group(1)) for m in found]
+    seconds = [float(m.group(2)) for m in found]
+    mean = sum(seconds) / len(seconds)
+    rows = ", ".join(f"{p:.1f}% / {t:.2f} s" for p, t in zip(shares, seconds))
+    return f"shards (predicted share / traced): {rows}; slowest / mean {max(seconds) / mean:.2f}"
 
 
 def main():
@@ -68,16 +87,18 @@ def run_mode(folder: Path, blend: Path, mode: str, samples: str):
     common = ["--mode", mode, "--samples", samples, "--objects", "Monkey,Ground"]
     one = batch(blend, *common, "--output", folder / "one.blend")
     parts = [folder / f"part_{i}.npz" for i in range(4)]
+    logs = [[] for _ in range(4)]
     start = time.perf_counter()
     with ThreadPoolExecutor(2) as workers:  # two worker processes take the 4 tasks
-        shard_times = list(workers.map(lambda i: batch(blend, *common, "--shard", f"{i}/4", "--output", parts[i]),
-                                       range(4)))
+        shard_times = list(workers.map(lambda i: batch(blend, *common, "--shard", f"{i}/4", "--output", parts[i],
+                                                       log=logs[i]), range(4)))
     sharded = time.perf_counter() - start
     merge = batch(blend, "--merge", *parts, "--output", folder / "merged.blend")
     size = sum(p.stat().st_size for p in parts)
     print(f"{mode}, {samples} samples — one process: {one:.1f} s; 4 shards on 2 workers: {sharded:.1f} s (tasks "
           f"{', '.join(f'{t:.1f}' for t in shard_times)} s) + merge {merge:.1f} s = {sharded + merge:.1f} s; "
           f"speed-up {one / (sharded + merge):.2f}×; part files {size / 2**20:.1f} MB")
+    print("  " + balance([log[0] for log in logs]))
 
 
 if __name__ == "__main__":

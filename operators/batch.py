@@ -3,8 +3,10 @@
     blender -b scene.blend --python operators/batch.py -- --mode shadowed --degree 2 \\
         --samples 1024 [--objects A,B] [--bounces auto|N] [--output out.blend] [--dry-run]
     python operators/batch.py scene.blend --mode shadowed ...        (under the bpy module)
-    … --shard i/n --output part_i.npz     (bake part i of n; :mod:`prt_addon.shards`)
+    … --shard i/n --output part_i.npz     (bake part i of n, i = 0 … n−1; :mod:`prt_addon.shards`)
+    … --shard-number k/n --output part_k.npz     (the same, counting from 1: a farm's task number)
     … --merge part_0.npz … part_n-1.npz [--output baked.blend]     (write the parts, save)
+    … --merge 'parts/part_*.npz' …     (a pattern is expanded here: farms run no shell)
 
 Every bake setting of :mod:`prt_addon.settings` is an option (``--target-error``,
 ``--single-user``, ``--no-plan``, …; ``--degree``/``--samples`` also take ``auto``), with the
@@ -27,6 +29,7 @@ import os
 import shutil
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
@@ -105,12 +108,45 @@ def build_parser(table) -> argparse.ArgumentParser:
     p.add_argument("--dry-run", action="store_true", help="check and describe the bake, change nothing")
     p.add_argument("--shard", default="", help="bake part i of n (i/n) of the traced vertices into --output "
                                                "part.npz; nothing is saved to the .blend")
-    p.add_argument("--merge", nargs="+", default=[], help="part files of every shard: write them into the "
-                                                         "scene (their settings are used) and save")
+    p.add_argument("--shard-number", default="", help="bake shard k of n, counting from 1 (k/n, a farm's "
+                                                      "task number): the same as --shard k-1/n")
+    p.add_argument("--merge", nargs="+", default=[], help="part files of every shard (or patterns such as "
+                                                         "'parts/part_*.npz'): write them into the scene (their "
+                                                         "settings are used) and save")
     return p
 
 
-BATCH_ONLY = ("blend", "objects", "output", "dry_run", "shard", "merge")
+BATCH_ONLY = ("blend", "objects", "output", "dry_run", "shard", "shard_number", "merge")
+
+
+def _shard_from_number(text: str) -> str:
+    """``"k/n"`` counting from 1 → the ``"i/n"`` of ``--shard``; BatchError otherwise."""
+    try:
+        k, n = (int(x) for x in text.split("/"))
+    except ValueError:
+        raise BatchError(f"--shard-number takes k/n counting from 1 (e.g. 1/4), got {text!r}") from None
+    if not 1 <= k <= n:
+        raise BatchError(f"--shard-number {text}: k must be 1 … n")
+    return f"{k - 1}/{n}"
+
+
+def _expand_parts(paths) -> list:
+    """Every ``--merge`` argument as files: a pattern (``*``, ``?``, ``[``) expands to its matches,
+    sorted; one that matches nothing, or a missing file, is an error."""
+    import glob
+
+    out = []
+    for path in paths:
+        if glob.has_magic(path):
+            found = sorted(glob.glob(path))
+            if not found:
+                raise BatchError(f"--merge {path!r}: no part file matches")
+            out += found
+        elif not os.path.isfile(path):
+            raise BatchError(f"--merge {path!r}: no such file")
+        else:
+            out.append(path)
+    return out
 
 
 def parse(argv):
@@ -132,6 +168,10 @@ def parse(argv):
         raise BatchError(str(exc).replace("_", "-")) from None
     if args.output:
         _check_output(args.output)
+    if args.shard_number:
+        if args.shard:
+            raise BatchError("give --shard or --shard-number, not both")
+        args.shard = _shard_from_number(args.shard_number)
     if args.shard:
         try:
             _core_module("shards").parse_shard(args.shard)
@@ -141,9 +181,7 @@ def parse(argv):
         raise BatchError("--shard writes a part file: give --output part_i.npz")
     if args.shard and args.merge:
         raise BatchError("--shard and --merge are separate runs: bake the shards, then merge them")
-    for path in args.merge:
-        if not os.path.isfile(path):
-            raise BatchError(f"--merge {path!r}: no such file")
+    args.merge = _expand_parts(args.merge)
     return args, values
 
 
@@ -304,8 +342,15 @@ def _part_meta(job, values, shards) -> dict:
 def _bake_shard(args, job, params, values, shards, bake_job) -> int:
     """Bake shard i/n of the plan's traced vertices into a part file; the .blend is not saved."""
     i, n = shards.parse_shard(args.shard)
-    rows = shards.split(_traced(job), i, n)
+    traced = _traced(job)
+    estimate = importlib.import_module(shards.__name__.replace(".shards", ".estimate"))
+    cost = estimate.vertex_costs(job.inputs(), traced, samples=params["samples"], mode=params["mode"],
+                                 seed=params["seed"])
+    first, end = shards.cost_bounds(cost, n)[i:i + 2]  # about equal time per shard (the same cuts in each)
+    rows, share = traced[first:end], float(cost[first:end].sum() / max(cost.sum(), 1e-12))
+    started = time.perf_counter()
     result = _drain(bake_job.transport.bake_steps(inputs=job.inputs(), vertices=rows, bounce_pass=False, **params))
+    seconds = time.perf_counter() - started
     meta = dict(_part_meta(job, values, shards), shard=i, count=n, rays=int(result.rays))
     out = os.path.abspath(args.output)
     bounce = None if result.bounce_operator is None else result.bounce_operator.entries()
@@ -313,7 +358,7 @@ def _bake_shard(args, job, params, values, shards, bake_job) -> int:
                       glossy=result.glossy_rows(rows), bounce=bounce)
     extra = "" if bounce is None else f", {bounce[0].size:,} bounce entries ({sum(a.nbytes for a in bounce):,} bytes)"
     _log(f"shard {i}/{n}: {rows.size:,} of {meta['traced']:,} traced vertices, {result.rays:,} rays{extra}; "
-         f"wrote {out}")
+         f"predicted {100 * share:.1f}% of the work, traced in {seconds:.2f} s; wrote {out}")
     return 0
 
 

@@ -260,6 +260,31 @@ def predict(verts=None, tris=None, normals=None, *, mode=DEFAULTS.mode, degree=D
                       errors, n_bounces, pilot_rays + tp.rays)
 
 
+COST_PILOT = 16  # directions per sampled vertex of the cost pilot
+COST_VERTICES = 4096  # vertices it samples at most (the others take their nearest sample's cost)
+
+
+def vertex_costs(inputs: BakeInput, rows, *, samples: int, mode: str, seed: int = 0) -> np.ndarray:
+    """Predicted relative time to trace each of ``rows`` (to balance shards). Uniform sampling
+    costs every vertex the same. The adaptive sampler traces its pilot everywhere and rays at
+    shadow edges where they are: a vertex that sees ``v`` of its sky pays about ``N0 + RAY_COST ·
+    (samples − N0) · 4v(1 − v)`` (all open or all blocked: the pilot only), ``v`` from a small
+    pilot at up to :data:`COST_VERTICES` vertices spread along ``rows`` (neighbouring rows are
+    neighbours on the mesh), each standing for the rows around it. Deterministic."""
+    rows = np.asarray(rows, np.int64)
+    if mode.upper() == "GLOSSY" or not adaptive.uses_adaptive(samples) or rows.size == 0:
+        return np.ones(rows.size)
+    picks = np.unique(np.linspace(0, rows.size - 1, min(rows.size, COST_VERTICES)).round().astype(np.int64))
+    res = transport.bake(inputs=inputs, mode="SHADOWED", degree=0, samples=COST_PILOT, seed=seed,
+                         vertices=rows[picks], sampler="qmc")
+    open_00 = transport.unshadowed(np.array([[0.0, 0.0, 1.0]]), 0)[0, 0]
+    seen = np.clip(np.asarray(res.transport, np.float64)[rows[picks], 0] / open_00, 0.0, 1.0)
+    n0 = adaptive.pilot_size(samples)
+    sampled = n0 + adaptive.RAY_COST * (samples - n0) * 4.0 * seen * (1.0 - seen)
+    nearest = np.clip(np.searchsorted((picks[1:] + picks[:-1]) / 2.0, np.arange(rows.size)), 0, picks.size - 1)
+    return sampled[nearest]
+
+
 def estimate_error(result, verts=None, tris=None, normals=None, *, light=None, occluders=None,
                    pilot_vertices=256, workers=None, traced=None, inputs=None) -> float:
     """Error estimate of a finished bake: re-bake a pilot subset with another seed, compare.

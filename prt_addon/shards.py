@@ -42,9 +42,24 @@ def parse_shard(text: str) -> tuple[int, int]:
     return i, n
 
 
+def cost_bounds(cost: np.ndarray, n: int) -> np.ndarray:
+    """``n + 1`` cut points splitting the traced vertices (in order) into ``n`` contiguous ranges
+    of about equal total ``cost`` (one positive value per traced vertex): shard ``i`` is
+    ``traced[b[i]:b[i + 1]]``. Every shard computes the same cuts from the same costs."""
+    cost = np.asarray(cost, np.float64)
+    if not np.all(np.isfinite(cost)) or np.any(cost <= 0):
+        raise ValueError("one positive, finite cost per traced vertex")
+    ends = np.cumsum(cost)
+    cuts = np.searchsorted(ends, ends[-1] * np.arange(1, n) / n, side="right") if cost.size else np.zeros(n - 1)
+    return np.concatenate([[0], cuts, [cost.size]]).astype(np.int64)
+
+
 def split(traced: np.ndarray, i: int, n: int) -> np.ndarray:
-    """Shard ``i`` of ``n`` of the traced vertex indices: contiguous, sizes differing by ≤ 1."""
-    return np.array_split(np.asarray(traced, np.int64), n)[i]
+    """Shard ``i`` of ``n`` of the traced vertex indices when every vertex costs the same:
+    contiguous, sizes differing by ≤ 1 (:func:`cost_bounds` with equal costs)."""
+    traced = np.asarray(traced, np.int64)
+    bounds = cost_bounds(np.ones(traced.size), n)
+    return traced[bounds[i]:bounds[i + 1]]
 
 
 def digest(*arrays) -> str:

@@ -1,6 +1,8 @@
-"""The Flamenco job type (``farm/flamenco/prt_bake.js``) without a farm: its job compiler run under
-Node against a stub of Flamenco's ``author`` API, then the authored command lines run locally as
-a worker would, in dependency order (``blender -b`` replaced by the bpy module's Python)."""
+"""The Flamenco job type (``farm/flamenco/prt_bake.js``, its settings and batch arguments generated
+from the job description ``farm/jobs.py`` — test_openjd checks they are current) without a farm:
+its job compiler run under Node against a stub of Flamenco's ``author`` API, then the authored
+command lines run locally as a worker would, in dependency order (``blender -b`` replaced by the
+bpy module's Python)."""
 
 import json
 import os
@@ -51,8 +53,8 @@ def test_job_type_authors_shards_and_a_merge_that_reproduce_the_one_process_bake
     authored = _compile(settings)
     tasks = authored["tasks"]
     assert authored["label"] == "PRT Bake" and [t["name"] for t in tasks] == [
-        "prt-shard-0", "prt-shard-1", "prt-shard-2", "prt-merge"]
-    assert tasks[-1]["dependsOn"] == ["prt-shard-0", "prt-shard-1", "prt-shard-2"]
+        "prt-shard-1", "prt-shard-2", "prt-shard-3", "prt-merge"]  # a farm's task numbers, from 1
+    assert tasks[-1]["dependsOn"] == ["prt-shard-1", "prt-shard-2", "prt-shard-3"]
     assert all(t["dependsOn"] == [] and len(t["commands"]) == 1 for t in tasks[:-1])
     (tmp_path / "parts").mkdir()
     env = {k: v for k, v in os.environ.items() if k != "BLENDER_USER_RESOURCES"}
@@ -98,9 +100,9 @@ def test_job_type_bakes_a_list_of_files_each_whole(scene, addon, tmp_path):
                 "mode": "INTERREFLECTED", "samples": 32, "shards": 2, "parts_dir": str(tmp_path / "parts"),
                 "output": str(tmp_path / "baked")}
     tasks = _compile(settings)["tasks"]
-    assert [t["name"] for t in tasks] == ["prt-rock-shard-0", "prt-rock-shard-1", "prt-rock-merge",
-                                          "prt-crate-shard-0", "prt-crate-shard-1", "prt-crate-merge"]
-    assert tasks[5]["dependsOn"] == ["prt-crate-shard-0", "prt-crate-shard-1"]
+    assert [t["name"] for t in tasks] == ["prt-rock-shard-1", "prt-rock-shard-2", "prt-rock-merge",
+                                          "prt-crate-shard-1", "prt-crate-shard-2", "prt-crate-merge"]
+    assert tasks[5]["dependsOn"] == ["prt-crate-shard-1", "prt-crate-shard-2"]
     env = {k: v for k, v in os.environ.items() if k != "BLENDER_USER_RESOURCES"}
     for task in tasks:
         run = subprocess.run(_as_worker(task["commands"][0]), capture_output=True, text=True, timeout=300, env=env)

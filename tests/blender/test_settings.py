@@ -67,3 +67,19 @@ def test_preferences_defaults_share_the_bake_ranges(addon):
     for pref, name in (("default_samples", "samples"), ("default_degree", "degree")):
         s = table.BY_NAME[name]
         assert (prefs[pref].hard_min, prefs[pref].hard_max, prefs[pref].default) == (s.min, s.max, s.default)
+
+
+def test_farm_shard_numbers_and_part_patterns(batch, tmp_path):
+    """``--shard-number k/n`` (from 1, a farm's task numbers) is ``--shard k-1/n``; ``--merge``
+    expands a pattern itself (farms run no shell), sorted; bad forms are one line, before work."""
+    args, _ = batch.parse(["--shard-number", "3/4", "--output", str(tmp_path / "p.npz")])
+    assert args.shard == "2/4"
+    for bad, message in ((["--shard-number", "0/4"], "k must be 1 … n"),
+                         (["--shard-number", "2/4", "--shard", "1/4"], "not both"),
+                         (["--merge", str(tmp_path / "nothing_*.npz")], "no part file matches")):
+        with pytest.raises(batch.BatchError, match=message):
+            batch.parse(bad + (["--output", str(tmp_path / "p.npz")] if "--merge" not in bad else []))
+    for name in ("part_2.npz", "part_1.npz", "other.npz"):
+        (tmp_path / name).write_bytes(b"")
+    args, _ = batch.parse(["--merge", str(tmp_path / "part_*.npz")])
+    assert args.merge == [str(tmp_path / "part_1.npz"), str(tmp_path / "part_2.npz")]

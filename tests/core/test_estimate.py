@@ -86,3 +86,24 @@ def test_two_seed_noise_shrinks_with_samples():
     large = estimate.two_seed_error(v, t, None, rows, samples=512, degree=2)
     assert large.error < small.error / 4  # 16× samples: at least S^-0.5
     assert np.isclose(large.blocked_fraction, small.blocked_fraction, atol=0.05)
+
+
+def test_vertex_costs_follow_the_adaptive_samplers_edges():
+    """The cost model that balances shards (issue 39): below 512 samples (uniform QMC) every vertex
+    costs the same; adaptive, a floor's vertices under a sphere (their sky part blocked: edges)
+    cost more than its far corners (most see open sky: the pilot only; a few see the sphere low
+    on their horizon), and the estimate is deterministic."""
+    from prt_addon.bake_input import BakeInput
+
+    verts, tris = merge(grid_plane(size=8.0, n=24), uv_sphere(12, 24, radius=1.0, center=(0, 0, 1.2)))
+    inputs = BakeInput.build(verts, tris)
+    floor = np.arange(25 * 25)
+    assert np.array_equal(estimate.vertex_costs(inputs, floor, samples=256, mode="SHADOWED"), np.ones(floor.size))
+    cost = estimate.vertex_costs(inputs, floor, samples=2048, mode="SHADOWED")
+    xy = verts[floor, :2]
+    under, corner = np.linalg.norm(xy, axis=1) < 1.0, np.abs(xy).min(axis=1) > 3.5
+    n0 = adaptive.pilot_size(2048)
+    assert cost.min() >= n0 and np.median(cost[corner]) == n0  # (nearly) open sky: the pilot only
+    assert cost[under].mean() > 2 * cost[corner].mean()
+    assert np.array_equal(cost, estimate.vertex_costs(inputs, floor, samples=2048, mode="SHADOWED"))
+    inputs.close()

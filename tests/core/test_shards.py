@@ -88,3 +88,21 @@ def test_a_part_is_written_whole_or_not_at_all(tmp_path, monkeypatch):
     monkeypatch.undo()
     shards.write_part(path, np.arange(3), np.ones((3, 4), np.float32), meta)
     assert shards.read_parts([path]).rows.tolist() == [0, 1, 2]
+
+
+def test_cost_bounds_give_shards_of_equal_work():
+    """Shards split by predicted cost (issue 39): each shard's total is within one vertex's cost
+    of the mean (contiguous cuts can do no better), the ranges cover every vertex once, and
+    equal costs give the equal-count split."""
+    rng = np.random.default_rng(5)
+    cost = np.where(rng.random(10_000) < 0.3, 40.0, 1.0) * rng.uniform(0.5, 1.5, 10_000)
+    cost[:3000] *= 8  # an expensive object first, as Suzanne before her floor
+    for n in (1, 2, 7, 64):
+        b = shards.cost_bounds(cost, n)
+        assert b[0] == 0 and b[-1] == cost.size and np.all(np.diff(b) >= 0)
+        sums = np.array([cost[b[k]:b[k + 1]].sum() for k in range(n)])
+        assert np.abs(sums - cost.sum() / n).max() <= cost.max()
+    equal = shards.cost_bounds(np.ones(10), 3)
+    assert np.diff(equal).tolist() == [3, 3, 4]
+    with pytest.raises(ValueError, match="positive"):
+        shards.cost_bounds(np.array([1.0, 0.0]), 2)

@@ -1,6 +1,7 @@
 """Relighting cost against the number of PRT-shaded objects (issue 24), side by side in one run.
 
-N small baked spheres, each with its own material using *Use PRT in Renders*, degree 2.
+N small baked spheres, each with its own material using *Use PRT in Renders*, degree 2 (``--degree``,
+``--mode``: at degree 8 renders read the radiance the light handler writes per object).
 Per light change (median): ``apply_light`` after a rotation, the rotation property's update
 with a depsgraph evaluation, ``frame_set`` with a keyframed rotation, an offscreen viewport draw
 of all objects, and rotate + draw; beside them Blender's own floor (a scene property changed
@@ -24,12 +25,13 @@ import numpy as np
 from common import ROOT, timed
 
 
-def build(bpy, n):
+def build(bpy, n, degree=2, mode="UNSHADOWED"):
     from bpy_scenes import select_only, uniform_world
 
     bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
     scene = bpy.context.scene
     uniform_world(scene)
+    scene.prt.degree = degree
     bpy.ops.prt.project_world()
     env = scene.prt.environments[0]
     c = env.get_coeffs()
@@ -43,7 +45,7 @@ def build(bpy, n):
         obj.data.materials.append(bpy.data.materials.new(f"Paint {i}"))
         spheres.append(obj)
     select_only(*spheres)
-    assert bpy.ops.prt.bake(mode="UNSHADOWED", degree=2) == {"FINISHED"}
+    assert bpy.ops.prt.bake(mode=mode, degree=degree, samples=64) == {"FINISHED"}
     assert bpy.ops.prt.assign_shading() == {"FINISHED"}
     scene.prt.env_rotation = (0, 0, 0)
     scene.prt.keyframe_insert("env_rotation", index=2, frame=1)
@@ -52,8 +54,8 @@ def build(bpy, n):
     return scene, spheres
 
 
-def measure(bpy, gpu, mods, n, repeats=7):
-    scene, spheres = build(bpy, n)
+def measure(bpy, gpu, mods, n, repeats=7, degree=2, mode="UNSHADOWED"):
+    scene, spheres = build(bpy, n, degree, mode)
     deps = bpy.context.evaluated_depsgraph_get()
     angle = iter(np.linspace(0.1, 6.0, 1000))
 
@@ -108,6 +110,9 @@ def main():
     parser.add_argument("--repeats", type=int, default=25)
     parser.add_argument("--compare", help="an earlier commit to measure the same way afterwards")
     parser.add_argument("--root", help="the add-on checkout to measure (default: this one)")
+    parser.add_argument("--degree", type=int, default=2, help="beyond Eevee's budget (mono 7+, RGB 4+) renders "
+                                                               "read the radiance written per light change")
+    parser.add_argument("--mode", default="UNSHADOWED", help="INTERREFLECTED for an RGB bake")
     args = parser.parse_args()
     import devext
 
@@ -121,7 +126,7 @@ def main():
     class Mods:
         light = devext.submodule(name, "operators.show.light_state")
         overlay = devext.submodule(name, "operators.show.viewport_draw")
-    rows = {n: measure(bpy, gpu, Mods, n, args.repeats) for n in args.counts}
+    rows = {n: measure(bpy, gpu, Mods, n, args.repeats, args.degree, args.mode) for n in args.counts}
     cols = list(next(iter(rows.values())))
     print(f"{'objects':>8} " + " ".join(f"{c:>22}" for c in cols) + "   (ms, median)")
     for n, row in rows.items():

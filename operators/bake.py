@@ -17,7 +17,6 @@ import bpy
 
 from ..prt_addon import settings as bake_settings
 from ..prt_addon import sh
-from ..shaders import budgets
 from . import guard, kinds
 from .job import bake_job, commit, gather
 from .project import light_for_bake
@@ -73,10 +72,9 @@ def prepare(context, objects, cfg, *, dry_run=False):
         light = full_world_light(context.scene) if cfg.auto_degree else None
         params = bake_job.plan_job(job, cfg, params, light=light)
     notes = list(job.notes)
-    for note in (light_degree_warning(context.scene, params["degree"]),
-                 budgets.display_note(params["degree"], params["mode"] == "INTERREFLECTED")):
-        if note:
-            notes.append(note)
+    note = light_degree_warning(context.scene, params["degree"])
+    if note:
+        notes.append(note)
     return job, params, notes
 
 

@@ -1,6 +1,7 @@
 """Print the hard-case table of docs/hard-cases.md from the docstrings of tests/hard_cases/ (H…, B…, C…, V…).
 
     python scripts/hard_case_table.py            # the table, in number order
+    python scripts/hard_case_table.py --write    # … written into docs/hard-cases.md
 A test checks that docs/hard-cases.md holds exactly this table, so the page cannot drift from
 the tests that guard it.
 """
@@ -37,5 +38,22 @@ def table() -> str:
     return "\n".join(rows)
 
 
+PAGE = ROOT / "docs" / "hard-cases.md"
+HEADER = "| # | guards against — and the tolerance asserted |"
+
+
+def write_page() -> None:
+    """Put the current table into docs/hard-cases.md (in place of the one there)."""
+    text = PAGE.read_text()
+    start = text.index(HEADER)
+    end = text.find("\n\n", start)
+    PAGE.write_text(text[:start] + table() + (text[end:] if end >= 0 else "\n"))
+
+
 if __name__ == "__main__":
-    print(table())
+    import sys
+
+    if "--write" in sys.argv:
+        write_page()
+    else:
+        print(table())

@@ -1,8 +1,9 @@
 """What each renderer can show of a bake: the attribute budgets of Eevee and the viewport shader.
 
-A bake whose layout needs more attributes than a renderer takes is shown there at the highest
-degree that fits (the packing is coefficient-major, so a lower degree is a prefix of the
-stream). The viewport and the node groups both fall back this way and say so.
+A diffuse bake whose layout needs more attributes than a renderer takes is still shown whole:
+the viewport reads it from a stream texture, Eevee and Cycles read its radiance, written on light
+changes. A glossy display reads ``M·L`` per vertex and stays within its own budget
+(:data:`GLOSSY_MAX_DISPLAY_DEGREE`, the lobe clamped to it).
 """
 
 from __future__ import annotations
@@ -30,21 +31,18 @@ def _fitting(degree: int, rgb: bool, limit: int) -> int:
 
 
 def render_degree(degree: int, rgb: bool) -> int:
-    """The highest degree ≤ ``degree`` the Eevee/Cycles node group shows."""
+    """The highest degree ≤ ``degree`` a layout node group holds (Eevee's attribute budget); a
+    diffuse bake beyond it renders through its radiance (:mod:`operators.kinds.radiance_streams`)."""
     return _fitting(degree, rgb, EEVEE_ATTRIBUTE_LIMIT)
 
 
+def fits_viewport_inputs(degree: int, rgb: bool) -> bool:
+    """Does the layout fit the viewport shader's vertex inputs (else it is drawn through a stream
+    texture, :data:`shaders.viewport_programs.STREAM`)?"""
+    return packing.attribute_count(sh.sh_count(degree), rgb) <= VIEWPORT_ATTRIBUTE_LIMIT
+
+
 def viewport_degree(degree: int, rgb: bool) -> int:
-    """The highest degree ≤ ``degree`` the viewport shader shows."""
-    return _fitting(degree, rgb, VIEWPORT_ATTRIBUTE_LIMIT)
-
-
-def display_note(degree: int, rgb: bool) -> str | None:
-    """What the viewport and renders will show of a bake at ``degree``, when it is less."""
-    view, render = viewport_degree(degree, rgb), render_degree(degree, rgb)
-    if view == degree and render == degree:
-        return None
-    n = packing.attribute_count(sh.sh_count(degree), rgb)
-    return (f"degree {degree} {'RGB' if rgb else 'mono'} needs {n} attributes: the viewport shows degree "
-            f"{view} and Eevee/Cycles renders degree {render} (attribute limits "
-            f"{VIEWPORT_ATTRIBUTE_LIMIT} and {EEVEE_ATTRIBUTE_LIMIT}); the bake keeps every band")
+    """The degree the viewport shows of a diffuse bake: every degree (vertex inputs where they
+    fit, a stream texture beyond)."""
+    return degree

@@ -58,6 +58,64 @@ def vertex_source(K: int, rgb: bool) -> str:
 
 FRAGMENT_SOURCE = "void main()\n{\n  fragColor = vec4(shade, 1.0);\n}\n"
 
+STREAM_WIDTH = 4096  # texels per row of a stream texture (RGBA32F; ≤ every GPU's texture size limit)
+
+
+def stream_vertex_source(K: int, rgb: bool) -> str:
+    """The attribute shader's sum with the packed stream read from a float texture: vertex
+    ``gl_VertexID``'s ``n`` vec4 at texels ``n·id … n·id + n − 1`` (row-major, ``STREAM_WIDTH``
+    wide) — any degree, no vertex-input budget."""
+    n = packing.attribute_count(K, rgb)
+    g = packing.GROUP
+    fill = "\n".join(f"  {{ vec4 t = fetch(first + {i}); s[{g * i}] = t.x; s[{g * i + 1}] = t.y; "
+                     f"s[{g * i + 2}] = t.z; s[{g * i + 3}] = t.w; }}" for i in range(n))
+    return (
+        f"vec4 fetch(int i)\n{{\n  return texelFetch(stream, ivec2(i % {STREAM_WIDTH}, i / {STREAM_WIDTH}), 0);\n}}\n"
+        "void main()\n{\n"
+        f"  int first = gl_VertexID * {n};\n"
+        f"  float s[{g * n}];\n{fill}\n"
+        "  vec3 c = vec3(0.0);\n"
+        f"{_sum_source(K, rgb, 'albedo')}"
+        "  shade = c * light.exposure.x;\n"
+        "  gl_Position = ModelViewProjectionMatrix * vec4(pos, 1.0);\n"
+        "  gl_Position.z -= 2e-5 * gl_Position.w;  /* win the depth tie with the object's own draw */\n"
+        "}\n"
+    )
+
+
+def create_stream_shader(K: int, rgb: bool):
+    """Compile the PRT shader that reads the transport from a stream texture (any degree)."""
+    import gpu
+
+    iface = gpu.types.GPUStageInterfaceInfo(f"prt_stream_iface_{K}_{int(rgb)}")
+    iface.smooth("VEC3", "shade")
+    info = gpu.types.GPUShaderCreateInfo()
+    info.typedef_source(typedef_source(K))
+    info.uniform_buf(0, "PRTLight", "light")
+    info.push_constant("MAT4", "ModelViewProjectionMatrix")
+    info.sampler(0, "FLOAT_2D", "stream")
+    info.vertex_in(0, "VEC3", "pos")
+    info.vertex_in(1, "VEC3", "albedo")
+    info.vertex_out(iface)
+    info.fragment_out(0, "VEC4", "fragColor")
+    info.vertex_source(stream_vertex_source(K, rgb))
+    info.fragment_source(FRAGMENT_SOURCE)
+    return gpu.shader.create_from_info(info)
+
+
+def stream_texture(groups):
+    """The packed stream ``groups`` (n, N, 4) as an RGBA32F texture, vertex by vertex (see
+    :func:`stream_vertex_source`)."""
+    import gpu
+    import numpy as np
+
+    flat = np.ascontiguousarray(np.transpose(np.asarray(groups, np.float32), (1, 0, 2))).reshape(-1, 4)
+    height = max(1, -(-flat.shape[0] // STREAM_WIDTH))
+    data = np.zeros((height * STREAM_WIDTH, 4), np.float32)
+    data[:flat.shape[0]] = flat
+    buffer = gpu.types.Buffer("FLOAT", data.size, data.ravel())
+    return gpu.types.GPUTexture((STREAM_WIDTH, height), format="RGBA32F", data=buffer)
+
 
 def create_shader(K: int, rgb: bool):
     """Compile the PRT shader for a layout (raises ``ValueError`` beyond the input budget)."""

@@ -14,8 +14,8 @@ Output ``Color`` = ``albedo · Σ_k L_k T_k`` (mono, with the group's ``Albedo``
 ``Σ_k L_k T_k`` (RGB), times the exposure — the same as :func:`prt_addon.shading.shade`.
 Intended wiring (what ``prt.assign_shading`` builds): ``Color`` → Emission (Strength 1) →
 Material Output, so Eevee and Cycles render the PRT result itself. Eevee allows at most 14
-Attribute nodes per material: a bake needing more is drawn at the highest degree that fits,
-with a warning.
+Attribute nodes per material: a bake needing more renders through the "PRT Radiance" group
+(:func:`build_radiance_group`), one attribute the light handler writes — any degree.
 """
 
 from __future__ import annotations
@@ -32,11 +32,6 @@ GROUP_PREFIX = "PRT Shading"
 
 def group_name(degree: int, rgb: bool) -> str:
     return f"{GROUP_PREFIX} L{degree} {'RGB' if rgb else 'Mono'}"
-
-
-def fitting_degree(degree: int, rgb: bool) -> int:
-    """The highest degree ≤ ``degree`` whose layout fits Eevee's attribute budget."""
-    return budgets.render_degree(degree, rgb)
 
 
 def _vmath(nodes, op, x, y):
@@ -170,6 +165,43 @@ def _fill(tree, degree: int, rgb: bool, stream=None) -> None:
         links.new(scaled.outputs["Vector"], tinted.inputs[0])
         links.new(g_in.outputs["Albedo"], tinted.inputs[1])
         links.new(tinted.outputs["Vector"], g_out.inputs["Color"])
+
+
+RADIANCE_ATTRIBUTE = "_prt_radiance"  # Σ_k L_k T_k per vertex or corner (RGB), written on light changes
+RADIANCE_PREFIX = "PRT Radiance"
+
+
+def build_radiance_group(rgb: bool):
+    """The group of a bake beyond Eevee's attribute budget (any degree): it reads the radiance
+    the light handler writes (:mod:`operators.kinds.radiance_streams`) from one attribute, and
+    multiplies by the exposure (and the albedo for mono) as the layout groups do."""
+    name = f"{RADIANCE_PREFIX} {'RGB' if rgb else 'Mono'}"
+    existing = bpy.data.node_groups.get(name)
+    if existing is not None and existing.get("prt_group_version") == GROUP_VERSION:
+        return existing
+    tree = existing if existing is not None else bpy.data.node_groups.new(name, "ShaderNodeTree")
+    _interface(tree)
+    tree.nodes.clear()
+    nodes, links = tree.nodes, tree.links
+    g_in, g_out = nodes.new("NodeGroupInput"), nodes.new("NodeGroupOutput")
+    g_in.location, g_out.location = (-600, 200), (600, 0)
+    attr = nodes.new("ShaderNodeAttribute")
+    attr.attribute_type, attr.attribute_name = "GEOMETRY", RADIANCE_ATTRIBUTE
+    attr.name = attr.label = "PRT Radiance"
+    attr.location = (-600, 0)
+    exposure = _scene_value(nodes, "PRT Exposure", EXPOSURE_PROPERTY, (-600, -250))
+    scaled = _vmath(nodes, "SCALE", 0, 0)
+    links.new(attr.outputs["Vector"], scaled.inputs[0])
+    links.new(exposure.outputs["Fac"], scaled.inputs["Scale"])
+    out = scaled
+    if not rgb:
+        out = _vmath(nodes, "MULTIPLY", 300, 0)
+        links.new(scaled.outputs["Vector"], out.inputs[0])
+        links.new(g_in.outputs["Albedo"], out.inputs[1])
+    links.new(out.outputs["Vector"], g_out.inputs["Color"])
+    tree["prt_rgb"] = rgb
+    tree["prt_group_version"] = GROUP_VERSION
+    return tree
 
 
 def prt_groups():

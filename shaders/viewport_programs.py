@@ -2,6 +2,8 @@
 
 * :data:`ATTRIBUTES` — per-vertex (or per-corner) SH groups as vertex inputs, the light in a
   uniform block (:func:`.glsl.create_shader`);
+* :data:`STREAM` — the same beyond the vertex inputs (degree 4 and up in RGB): the SH groups
+  in a float texture read by vertex index (:func:`.glsl.create_stream_shader`), any degree;
 * :data:`TEXELS` — the bake's UVs as a vertex input, the atlas as a sampler
   (:func:`.glsl.create_texel_shader`);
 * :data:`GLOSSY` — the incident radiance ``M·L`` per vertex, the lobe, weight and eye per
@@ -71,6 +73,27 @@ class Program:
         batch.draw(shader)
 
 
+class StreamProgram(Program):
+    """Per-vertex (or per-corner) transport beyond the vertex inputs: the packed stream in a
+    float texture the vertex shader reads by vertex index — any degree."""
+
+    def create(self, K: int, rgb: bool):
+        return glsl.create_stream_shader(K, rgb)
+
+    def batch(self, item, K: int, arrays):
+        from gpu_extras.batch import batch_for_shader
+
+        positions, groups, albedo, indices, *_ = arrays
+        batch = batch_for_shader(self.shader(K, item.rgb), "TRIS", {"pos": positions, "albedo": albedo},
+                                 indices=indices)
+        return batch, glsl.stream_texture(groups)
+
+    def draw(self, shader, item, batch, view_projection, eye, exposure: float, keep: list) -> None:
+        tris, stream = batch
+        shader.uniform_sampler("stream", stream)
+        super().draw(shader, item, tris, view_projection, eye, exposure, keep)
+
+
 class TexelProgram(Program):
     def create(self, K: int, rgb: bool):
         return glsl.create_texel_shader(K, rgb)
@@ -125,6 +148,7 @@ class GlossyProgram(Program):
 
 
 ATTRIBUTES = Program()
+STREAM = StreamProgram()
 TEXELS = TexelProgram()
 GLOSSY = GlossyProgram()
-PROGRAMS = (ATTRIBUTES, TEXELS, GLOSSY)
+PROGRAMS = (ATTRIBUTES, STREAM, TEXELS, GLOSSY)

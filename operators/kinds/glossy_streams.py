@@ -93,16 +93,29 @@ def write(obj, light) -> bool:
         check_writable(mesh, names)
     except AttributeConflict:
         return False  # the user's own attribute of that name stays untouched (the bake reports it)
-    values = stream(M, T, light)
-    for name, group in zip(names, packing.pack(values)):
+    write_colors(mesh, names, packing.pack(stream(M, T, light)), meta.domain)
+    return True
+
+
+OWN_WRITES: set = set()  # meshes whose next geometry update is a display stream written here, not an edit
+
+
+def write_colors(mesh, names, values, domain: str) -> None:
+    """Write ``values`` (one (N, 3) or (N, 4) array per name) into PRT's FLOAT_COLOR attributes of
+    ``domain`` (made, or remade when of another type or domain); the mesh is tagged once, and
+    marked in :data:`OWN_WRITES` so the viewport keeps its batches (the light changed, not the mesh)."""
+    OWN_WRITES.add(mesh.as_pointer())
+    for name, group in zip(names, values):
         attr = mesh.attributes.get(name)
-        if attr is None or attr.domain != meta.domain or attr.data_type != "FLOAT_COLOR":
+        if attr is None or attr.domain != domain or attr.data_type != "FLOAT_COLOR":
             if attr is not None:
                 mesh.attributes.remove(attr)
-            attr = mesh.attributes.new(name, "FLOAT_COLOR", meta.domain)
+            attr = mesh.attributes.new(name, "FLOAT_COLOR", domain)
+        group = np.asarray(group, np.float32)
+        if group.shape[1] == 3:
+            group = np.hstack([group, np.ones((group.shape[0], 1), np.float32)])
         attr.data.foreach_set("color", group.ravel())
     mesh.update()
-    return True
 
 
 def update(scene, light) -> int:

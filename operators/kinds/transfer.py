@@ -12,7 +12,7 @@ from ...prt_addon import lobes, packing, sh
 from ...shaders import budgets, glossy_nodes, nodes
 from ..scene import gloss_materials
 from ..scene.geometry import SceneDataError
-from . import glossy_streams, viewport_items
+from . import glossy_streams, radiance_streams, viewport_items
 
 
 class Transfer:
@@ -44,18 +44,14 @@ class Transfer:
         return glossy_streams.read_diffuse(mesh, meta)
 
     def render_group(self, obj, meta, reports: list):
-        """The node group that shades a bake kept in mesh attributes, within the renderers' budget."""
-        fit = nodes.fitting_degree(meta.degree, meta.rgb)
-        if fit < meta.degree:
-            reports.append(f"'{obj.name}': degree {meta.degree} {'RGB' if meta.rgb else 'mono'} exceeds Eevee's "
-                           f"attribute budget; the node group shades degree {fit}")
-        return nodes.build_group(fit, meta.rgb)
+        """The node group that shades a bake kept in mesh attributes (``reports``: what it cannot show)."""
+        raise NotImplementedError
 
     def set_render_inputs(self, node, meta, slot: int) -> None:
         """A render copy's group node: this bake's per-material inputs (none for diffuse)."""
 
     def write_render_stream(self, obj, light) -> bool:
-        """What renders read besides the bake under ``light`` (nothing for diffuse: the node group
+        """What renders read besides the bake under ``light`` (False: nothing, the node group
         multiplies by the scene's light itself)."""
         return False
 
@@ -70,7 +66,22 @@ class Transfer:
 
 
 class DiffuseTransfer(Transfer):
+    """The transport vector ``T``; beyond Eevee's attribute budget renders read its radiance
+    under the current light, written per light change (:mod:`.radiance_streams`): any degree."""
+
     modes = ("UNSHADOWED", "SHADOWED", "INTERREFLECTED")
+
+    def render_group(self, obj, meta, reports: list):
+        if radiance_streams.beyond_budget(meta):
+            radiance_streams.scene_flag_on(obj)
+            return nodes.build_radiance_group(meta.rgb)
+        return nodes.build_group(meta.degree, meta.rgb)
+
+    def write_render_stream(self, obj, light) -> bool:
+        return radiance_streams.write(obj, light)
+
+    def on_light_change(self, scene, light) -> int:
+        return radiance_streams.update(scene, light)
 
 
 class GlossyTransfer(Transfer):

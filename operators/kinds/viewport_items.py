@@ -104,9 +104,11 @@ def drawn_rows(obj_eval, storage, names, rgb, slot_weight=None) -> tuple:
 def attribute_entry(obj_eval, scene, meta, storage) -> Entry:
     """A diffuse bake stored per vertex or per face corner."""
     original = obj_eval.original
-    degree = budgets.viewport_degree(meta.degree, meta.rgb)
+    degree = meta.degree  # every degree: beyond the vertex inputs through a stream texture
     names = meta.attributes[:packing.attribute_count(sh.sh_count(degree), meta.rgb)]
-    note = f"shown at degree {degree} of {meta.degree} (viewport attribute limit)" if degree < meta.degree else ""
+    fits = budgets.fits_viewport_inputs(degree, meta.rgb)
+    program = viewport_programs.ATTRIBUTES if fits else viewport_programs.STREAM
+    note = ""
     key = (meta.bake_id, degree, meta.domain, len(obj_eval.data.vertices), len(obj_eval.data.polygons),
            material_key(original))
 
@@ -114,7 +116,7 @@ def attribute_entry(obj_eval, scene, meta, storage) -> Entry:
         def build():
             return drawn_rows(obj_eval, storage, names, meta.rgb)[:4]
         return viewport.DrawItem(original.as_pointer(), original.name, key, obj_eval.matrix_world, degree, meta.rgb,
-                                 build, note)
+                                 build, note, program=program)
     return Entry(degree, note, key, deforms(original, scene), make)
 
 

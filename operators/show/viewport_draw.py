@@ -19,7 +19,7 @@ from bpy.app.handlers import persistent
 
 from ...shaders import viewport
 from .. import kinds
-from ..kinds import viewport_items
+from ..kinds import glossy_streams, viewport_items
 from ..store.texel_images import META_KEY as TEXEL_META_KEY
 from ..store.texel_images import is_baked_any
 from ..store.vertex_attributes import META_KEY, renew_copied_bake_ids
@@ -169,13 +169,18 @@ def _on_undo(*_args):
 @persistent
 def _on_depsgraph(scene, depsgraph):
     global _generation
+    own = glossy_streams.OWN_WRITES
     for update in depsgraph.updates:
         if not isinstance(update.id, bpy.types.Object):
             continue
-        if update.is_updated_geometry:
+        data = update.id.original.data
+        if update.is_updated_geometry and data is not None and data.as_pointer() in own:
+            own.discard(data.as_pointer())  # a display stream written on a light change: the batch stays
+        elif update.is_updated_geometry:
             forget(update.id.original.as_pointer())
         elif update.is_updated_shading:  # a material slot or edit: re-read it (the batch stays if equal)
             _items.pop(update.id.original.as_pointer(), None)
+    own.clear()  # every write so far is in this update: the next geometry change is an edit
     if any(depsgraph.id_type_updated(kind) for kind in ("MATERIAL", "NODETREE", "IMAGE")):
         _generation += 1
     if depsgraph.id_type_updated("MESH"):

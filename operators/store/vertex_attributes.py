@@ -23,7 +23,8 @@ from .. import guard
 META_KEY = "prt_bake"
 OWNER = ".prt_owner"  # internal (dot) name: hidden in the UI, not exported, kept by join and save
 OWNER_MARK = 0x50525442  # "PRTB"
-_OUR_NAME = re.compile(re.escape(packing.PREFIX) + r"[ml]?\d+$")  # transport, matrices, glossy display
+# ours: transport, matrices, glossy display streams and the radiance of bakes beyond the render budget
+_OUR_NAME = re.compile(re.escape(packing.PREFIX) + r"(?:[ml]?\d+|radiance)$")
 
 
 class AttributeConflict(ValueError):

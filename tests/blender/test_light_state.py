@@ -15,6 +15,8 @@ def mods(addon):
         nodes = addon.sub("shaders.nodes")
         rotation = addon.sub("prt_addon.rotation")
         world = addon.sub("operators.scene.world_light")
+        shading = addon.sub("prt_addon.shading")
+        ops = addon.sub("operators")
     return M
 
 
@@ -153,18 +155,30 @@ def test_object_without_material_gets_a_removable_one(scene):
     assert not [m for m in bpy.data.materials if m.name.startswith("PRT Display")]
 
 
-def test_eevee_budget_falls_back_with_a_warning(scene, mods, capsys):
+def test_beyond_eevees_budget_renders_read_one_radiance_attribute(scene, mods):
+    """A degree-4 RGB bake needs 19 attributes (Eevee takes 14): it was rendered at degree 3 with a
+    warning; now its material reads one attribute, the radiance the light handler writes, equal
+    to the CPU sum under the current light and rewritten when the light turns."""
     uniform_world(scene)
+    scene.prt.degree = 4
     bpy.ops.prt.project_world()
     plane = add_mesh("grid", x_subdivisions=2, y_subdivisions=2)
     select_only(plane)
     bpy.ops.prt.bake(mode="INTERREFLECTED", degree=4, samples=8)  # 75 floats = 19 attributes
     assert bpy.ops.prt.assign_shading() == {"FINISHED"}
-    assert "budget" in capsys.readouterr().out
-    group = _group(mods)
-    assert group["prt_degree"] == 3 and group["prt_rgb"]
+    group = next(n.node_tree for n in plane.material_slots[0].material.node_tree.nodes if n.type == "GROUP")
+    assert group.name == "PRT Radiance RGB"
     attrs = [n for n in group.nodes if n.bl_idname == "ShaderNodeAttribute" and n.attribute_type == "GEOMETRY"]
-    assert len(attrs) == 12 <= 14  # the light's View Layer attributes are uniforms, outside the budget
+    assert [a.attribute_name for a in attrs] == ["_prt_radiance"]
+
+    def written():
+        buf = np.empty(len(plane.data.vertices) * 4, np.float32)
+        plane.data.attributes["_prt_radiance"].data.foreach_get("color", buf)
+        return buf.reshape(-1, 4)[:, :3]
+    for turn in (0.0, 1.3):
+        scene.prt.env_rotation = (0.4, 0.0, turn)
+        want = mods.shading.shade(mods.ops.read_transport(plane)[0], mods.light.current_light(scene, 25))
+        np.testing.assert_allclose(written(), want, rtol=1e-5, atol=1e-6)
 
 
 def test_rotation_gizmo_is_bound_to_the_environment_rotation(scene, addon):

@@ -60,21 +60,21 @@ def _render(scene, path):
     return np.asarray(px, np.float64)
 
 
-def _baked_scene(scene, mods, hdri, mode):
+def _baked_scene(scene, mods, hdri, mode, degree=2):
     image_world(scene, hdri)
-    scene.prt.degree = 2
+    scene.prt.degree = degree
     bpy.ops.prt.project_world()
     sphere = add_mesh("uv_sphere", segments=32, ring_count=16, radius=0.8, location=(0, 0, 0.9))
     bpy.ops.object.shade_smooth()
     plane = add_mesh("grid", x_subdivisions=8, y_subdivisions=8, size=3)
     select_only(sphere, plane)
-    bpy.ops.prt.bake(mode=mode, degree=2, samples=64)
+    bpy.ops.prt.bake(mode=mode, degree=degree, samples=64)
     assert bpy.ops.prt.assign_shading() == {"FINISHED"}
     scene.prt.env_rotation = (0.0, 0.0, 0.7)
     scene.prt.exposure = 0.8
     objs = [sphere, plane]
     verts, tris, _ = world_triangles(objs)
-    light = mods.light.current_light(scene, 9)
+    light = mods.light.current_light(scene, (degree + 1) ** 2)
     albedo = (0.8, 0.8, 0.8)  # the default Principled base colour the group copies for mono bakes
     cols = []
     for o in objs:
@@ -83,9 +83,12 @@ def _baked_scene(scene, mods, hdri, mode):
     return verts, tris, np.vstack(cols)
 
 
-@pytest.mark.parametrize("mode", ["SHADOWED", "INTERREFLECTED"])
-def test_eevee_render_matches_cpu(scene, mods, bundled_hdri, tmp_path, mode):
-    verts, tris, colours = _baked_scene(scene, mods, bundled_hdri("forest"), mode)
+@pytest.mark.parametrize("mode, degree", [("SHADOWED", 2), ("INTERREFLECTED", 2), ("SHADOWED", 8),
+                                          ("INTERREFLECTED", 6), ("INTERREFLECTED", 8)])
+def test_eevee_render_matches_cpu(scene, mods, bundled_hdri, tmp_path, mode, degree):
+    """Every degree in renders (issue 37): within Eevee's attribute budget through the layout
+    group, beyond it (degree 8 mono, 6 and 8 RGB) through the radiance the light handler writes."""
+    verts, tris, colours = _baked_scene(scene, mods, bundled_hdri("forest"), mode, degree)
     _top_camera(scene, 1.6, 64)
     scene.render.engine = "BLENDER_EEVEE"
     scene.eevee.taa_render_samples = 1
@@ -93,7 +96,8 @@ def test_eevee_render_matches_cpu(scene, mods, bundled_hdri, tmp_path, mode):
     px = _render(scene, tmp_path / "eevee.exr")
     ref, inner = top_view_reference(verts, tris, colours, 1.6, 64, 64)
     err = np.abs(px[..., :3] - ref)[inner] / np.abs(ref[inner]).max()
-    print(f"Eevee {mode}: {inner.sum()} pixels, max relative error {err.max():.2e}, mean {err.mean():.2e}")
+    print(f"Eevee {mode} degree {degree}: {inner.sum()} pixels, max relative error {err.max():.2e}, "
+          f"mean {err.mean():.2e}")
     # Eevee writes half floats: 2⁻¹¹ ≈ 4.9e-4 relative rounding of each channel, plus the rounding
     # of its interpolated attributes; measured 7.1e-4 (docs/performance.md)
     assert err.max() < 1.5e-3
@@ -415,3 +419,34 @@ def test_eevee_glossy_render_gives_each_material_its_own_lobe(scene, mods, bundl
     print(f"Eevee two materials: {inner.sum()} pixels, max relative error {err.max():.2e}")
     assert set(np.unique(interp[inner][:, 36].round(6))) == {0.7, 1.0}
     assert err.max() < 1.5e-3  # half-float output, as above
+
+
+def test_an_animated_rotation_renders_right_frame_by_frame_beyond_the_budget(scene, mods, bundled_hdri, tmp_path):
+    """Issue 37: a degree-8 RGB bake (beyond Eevee's attributes: rendered through the radiance the
+    light handler writes) under a keyframed rotation — each frame's render equals the CPU sum under
+    that frame's light (the radiance is rewritten on every frame change), and the frames differ."""
+    verts, tris, _ = _baked_scene(scene, mods, bundled_hdri("forest"), "INTERREFLECTED", 8)
+    objs = [bpy.data.objects["Sphere"], bpy.data.objects["Grid"]]
+    scene.prt.env_rotation = (0.0, 0.0, 0.0)
+    scene.prt.keyframe_insert("env_rotation", index=2, frame=1)
+    scene.prt.env_rotation = (0.0, 0.0, 2.0)
+    scene.prt.keyframe_insert("env_rotation", index=2, frame=3)
+    _top_camera(scene, 1.6, 48)
+    scene.render.engine = "BLENDER_EEVEE"
+    scene.eevee.taa_render_samples = 1
+    scene.render.filter_size = 0.0
+    shots = []
+    for frame in (1, 2, 3):
+        scene.frame_set(frame)
+        light = mods.light.current_light(scene, 81)
+        colours = np.vstack([mods.shading.shade(mods.ops.read_transport(o)[0], light) * 0.8 for o in objs])
+        px = _render(scene, tmp_path / f"frame_{frame}.exr")
+        ref, inner = top_view_reference(verts, tris, colours, 1.6, 48, 48)
+        err = np.abs(px[..., :3] - ref)[inner] / np.abs(ref[inner]).max()
+        assert err.max() < 1.5e-3, (frame, err.max())  # half floats, as test_eevee_render_matches_cpu
+        shots.append(px[..., :3][inner])
+    assert np.abs(shots[0] - shots[2]).mean() > 0.01  # the light turned: the picture changed
+    assert all("_prt_radiance" in o.data.attributes for o in objs)
+    select_only(*objs)
+    assert bpy.ops.prt.clear_bake() == {"FINISHED"}  # the radiance is ours: Clear removes it
+    assert not any(a.name.startswith("_prt") for o in objs for a in o.data.attributes)

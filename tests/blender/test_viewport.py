@@ -49,30 +49,35 @@ def _draw(gpu, mods, scene, objects, s, W=96, H=96, eye=(0.0, 0.0, 1.0, 0.0)):
     return n, px[::-1]  # row 0 at the top
 
 
-@pytest.mark.parametrize("mode", ["SHADOWED", "INTERREFLECTED"])
-def test_offscreen_draw_matches_cpu_reconstruction(scene, gpu_mod, mods, bundled_hdri, mode):
+@pytest.mark.parametrize("mode, degree", [("SHADOWED", 2), ("INTERREFLECTED", 2), ("INTERREFLECTED", 4),
+                                          ("SHADOWED", 8), ("INTERREFLECTED", 8)])
+def test_offscreen_draw_matches_cpu_reconstruction(scene, gpu_mod, mods, bundled_hdri, mode, degree):
+    """Every degree in the viewport (issue 37): within the vertex inputs (degree ≤ 3 RGB) and
+    beyond them through the stream texture (degree 4 and 8 RGB: 19 and 61 groups), equal to the
+    CPU sum."""
     image_world(scene, bundled_hdri("forest"))
-    scene.prt.degree = 2
+    scene.prt.degree = degree
     bpy.ops.prt.project_world()
     sphere = add_mesh("uv_sphere", segments=32, ring_count=16, radius=1.0, location=(0.3, 0, 1.0))
     bpy.ops.object.shade_smooth()
     sphere.rotation_euler = (0.4, 0.2, 0.9)  # the draw must follow the object transform
     plane = add_mesh("grid", x_subdivisions=12, y_subdivisions=12, size=3)
     select_only(sphere, plane)
-    bpy.ops.prt.bake(mode=mode, degree=2, samples=64)
+    bpy.ops.prt.bake(mode=mode, degree=degree, samples=64)
     scene.prt.exposure = 0.5
     scene.prt.env_rotation = (0.0, 0.0, 1.0)  # a rotated light reaches the shader too
     n, px = _draw(gpu_mod, mods, scene, [sphere, plane], s=1.6)
     assert n == 2
     verts, tris, offsets = world_triangles([sphere, plane])
-    light = mods.light.current_light(scene, 9)
+    light = mods.light.current_light(scene, (degree + 1) ** 2)
     # mono bakes are shown times the material's albedo (no material: Blender's default grey 0.8)
     albedo = 1.0 if mode == "INTERREFLECTED" else 0.8
     colours = np.vstack([mods.shading.shade(mods.ops.read_transport(o)[0], light) for o in (sphere, plane)]) * albedo
     ref, inner = top_view_reference(verts, tris, colours * 0.5, 1.6, 96, 96)
     assert inner.sum() > 2000
     err = np.abs(px[..., :3] - ref)[inner]
-    print(f"{mode}: {inner.sum()} pixels, max |gpu - cpu| {err.max():.2e} of max {np.abs(ref[inner]).max():.3f}")
+    print(f"{mode} degree {degree}: {inner.sum()} pixels, max |gpu - cpu| {err.max():.2e} "
+          f"of max {np.abs(ref[inner]).max():.3f}")
     # float32 GPU arithmetic vs the float64 CPU sum, colours interpolated by the rasteriser at
     # pixel centres; measured ≤ 1.2e-5 of the brightest pixel (docs/performance.md)
     assert err.max() <= 5e-5 * np.abs(ref[inner]).max(), err.max()
@@ -180,12 +185,15 @@ def test_offscreen_glossy_draw_gives_each_material_its_own_lobe(scene, gpu_mod, 
     assert err.max() <= 2e-5 * ref.max(), err.max()
 
 
-def test_layout_beyond_vertex_inputs_is_refused_not_drawn(mods):
+def test_layout_beyond_vertex_inputs_goes_through_the_stream_texture(mods, addon):
     assert mods.glsl.attribute_budget_message(16, True) is None  # degree 3 RGB: 12 inputs
     msg = mods.glsl.attribute_budget_message(25, True)  # degree 4 RGB: 19 inputs
     assert msg and "at most 14" in msg  # 16 vertex inputs: position, albedo and 14 transport
     with pytest.raises(ValueError, match="at most"):
         mods.glsl.create_shader(25, True)
+    budgets = addon.sub("shaders.budgets")
+    assert budgets.fits_viewport_inputs(3, True) and not budgets.fits_viewport_inputs(4, True)
+    assert budgets.viewport_degree(8, True) == 8  # drawn whole, through the stream texture
 
 
 def test_handler_lifecycle(scene, mods):

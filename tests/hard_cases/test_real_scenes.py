@@ -317,7 +317,8 @@ def test_h36_degrees_that_do_not_meet_are_said(scene, capsys, addon, tmp_path):
     """H36: a bake above the degree of an environment projected from the World projects the World
     again at the bake's degree (it warned "has degree 2, the bake 4" and left the bands dark);
     above one it cannot project again (a cubemap folder) it warns, with the way forward; a bake
-    beyond the renderers' attribute budgets says what the viewport and Eevee/Cycles will show."""
+    beyond the renderers' attribute budgets is shown whole (it said "the viewport shows degree 3
+    and Eevee/Cycles renders degree 3"): nothing to warn about."""
     uniform_world(scene)
     scene.prt.degree = 2
     bpy.ops.prt.project_world()
@@ -338,7 +339,7 @@ def test_h36_degrees_that_do_not_meet_are_said(scene, capsys, addon, tmp_path):
     assert "environment 'sky' has lighting detail 2, the bake 4" in out and "project it again" in out
     bake(plane, mode="INTERREFLECTED", degree=4, samples=8)
     out = capsys.readouterr().out
-    assert "the viewport shows degree 3 and Eevee/Cycles renders degree 3" in out
+    assert "attributes" not in out and "renders degree" not in out
 
 
 def test_h37_subdivision_levels_that_differ_are_said(scene, capsys, read):
@@ -393,10 +394,10 @@ def test_h39_batch_summary_says_which_bakes_are_out_of_date(scene, tmp_path):
     assert "the existing bake of 'Old bake' is out of date: moved, rotated or scaled" in run.stderr
 
 
-def test_h40_viewport_shows_each_material_and_falls_back_in_degree(scene, addon):
+def test_h40_viewport_shows_each_material_and_every_degree(scene, addon):
     """H40: the viewport shows a red/blue two-material mesh red and blue, face by face (mono bake
     × each corner's material colour, exactly at face centres ≤ 1e-5), and draws a degree-4 RGB bake
-    at degree 3 (saying so) instead of refusing it — as the node group does."""
+    whole through the stream texture (it was refused, then drawn at degree 3), with no note."""
     import gpu
 
     if bpy.app.version < (5, 2, 0) or not hasattr(gpu, "init"):
@@ -435,9 +436,14 @@ def test_h40_viewport_shows_each_material_and_falls_back_in_degree(scene, addon)
     assert n == 1
     np.testing.assert_allclose(px[32, 16, :3], [1, 0, 0], atol=1e-5)  # left face: red
     np.testing.assert_allclose(px[32, 48, :3], [0, 0, 1], atol=1e-5)  # right face: blue
+    scene.prt.degree = 4
+    bpy.ops.prt.project_world()
     bake(plane, mode="INTERREFLECTED", degree=4, samples=8)
-    n, _ = draw([plane])
-    assert n == 1 and "shown at degree 3 of 4" in viewport.problems()[plane.name]
+    n, px = draw([plane])
+    assert n == 1 and plane.name not in viewport.problems()
+    # the RGB transport holds each vertex's albedo (the middle column's averaged across the two
+    # materials): red on the left, blue on the right (equality with the CPU sum: test_viewport)
+    assert px[32, 16, 0] > 1.5 * px[32, 16, 2] and px[32, 48, 2] > 1.5 * px[32, 48, 0]
 
 
 def test_h64_unselected_wall_bounces_the_closed_form(scene, read):

@@ -38,42 +38,15 @@ def _sum_source(K: int, rgb: bool, albedo: str) -> str:
     return "".join(f"  c += {at(k, 0)} * light.coeffs[{k}].xyz;\n" for k in range(K)) + f"  c *= {albedo};\n"
 
 
-def vertex_source(K: int, rgb: bool) -> str:
+def _vertex_main(K: int, rgb: bool, group, head: str = "") -> str:
+    """The per-vertex sum: group ``i`` of the stream is the GLSL vec4 expression ``group(i)``."""
     n = packing.attribute_count(K, rgb)
-    g = packing.GROUP  # float 4·i + j of the stream is component j of attribute i
-    fill = "\n".join(f"  s[{g * i}] = t{i}.x; s[{g * i + 1}] = t{i}.y; s[{g * i + 2}] = t{i}.z; "
-                     f"s[{g * i + 3}] = t{i}.w;" for i in range(n))
-    body = _sum_source(K, rgb, "albedo")
+    g = packing.GROUP  # float 4·i + j of the stream is component j of group i
+    fill = "\n".join(f"  {{ vec4 t = {group(i)}; s[{g * i}] = t.x; s[{g * i + 1}] = t.y; s[{g * i + 2}] = t.z; "
+                     f"s[{g * i + 3}] = t.w; }}" for i in range(n))
     return (
         "void main()\n{\n"
-        f"  float s[{g * n}];\n{fill}\n"
-        "  vec3 c = vec3(0.0);\n"
-        f"{body}"
-        "  shade = c * light.exposure.x;\n"
-        "  gl_Position = ModelViewProjectionMatrix * vec4(pos, 1.0);\n"
-        "  gl_Position.z -= 2e-5 * gl_Position.w;  /* win the depth tie with the object's own draw */\n"
-        "}\n"
-    )
-
-
-FRAGMENT_SOURCE = "void main()\n{\n  fragColor = vec4(shade, 1.0);\n}\n"
-
-STREAM_WIDTH = 4096  # texels per row of a stream texture (RGBA32F; ≤ every GPU's texture size limit)
-
-
-def stream_vertex_source(K: int, rgb: bool) -> str:
-    """The attribute shader's sum with the packed stream read from a float texture: vertex
-    ``gl_VertexID``'s ``n`` vec4 at texels ``n·id … n·id + n − 1`` (row-major, ``STREAM_WIDTH``
-    wide) — any degree, no vertex-input budget."""
-    n = packing.attribute_count(K, rgb)
-    g = packing.GROUP
-    fill = "\n".join(f"  {{ vec4 t = fetch(first + {i}); s[{g * i}] = t.x; s[{g * i + 1}] = t.y; "
-                     f"s[{g * i + 2}] = t.z; s[{g * i + 3}] = t.w; }}" for i in range(n))
-    return (
-        f"vec4 fetch(int i)\n{{\n  return texelFetch(stream, ivec2(i % {STREAM_WIDTH}, i / {STREAM_WIDTH}), 0);\n}}\n"
-        "void main()\n{\n"
-        f"  int first = gl_VertexID * {n};\n"
-        f"  float s[{g * n}];\n{fill}\n"
+        f"{head}  float s[{g * n}];\n{fill}\n"
         "  vec3 c = vec3(0.0);\n"
         f"{_sum_source(K, rgb, 'albedo')}"
         "  shade = c * light.exposure.x;\n"
@@ -83,21 +56,49 @@ def stream_vertex_source(K: int, rgb: bool) -> str:
     )
 
 
-def create_stream_shader(K: int, rgb: bool):
-    """Compile the PRT shader that reads the transport from a stream texture (any degree)."""
+def vertex_source(K: int, rgb: bool) -> str:
+    """The stream from the vertex inputs ``t0 … t{n−1}``."""
+    return _vertex_main(K, rgb, lambda i: f"t{i}")
+
+
+FRAGMENT_SOURCE = "void main()\n{\n  fragColor = vec4(shade, 1.0);\n}\n"
+
+STREAM_WIDTH = 4096  # texels per row of a stream texture (RGBA32F; ≤ every GPU's texture size limit)
+
+
+def stream_vertex_source(K: int, rgb: bool) -> str:
+    """The stream read from a float texture: vertex ``gl_VertexID``'s ``n`` vec4 at texels
+    ``n·id … n·id + n − 1`` (row-major, ``STREAM_WIDTH`` wide) — any degree, no input budget."""
+    n = packing.attribute_count(K, rgb)
+    w = STREAM_WIDTH
+    fetch = f"vec4 fetch(int i)\n{{\n  return texelFetch(stream, ivec2(i % {w}, i / {w}), 0);\n}}\n"
+    return fetch + _vertex_main(K, rgb, lambda i: f"fetch(first + {i})", f"  int first = gl_VertexID * {n};\n")
+
+
+def _info(K: int, tag: str, smooth=(("VEC3", "shade"),)):
+    """A PRT shader's create-info: the light block, the matrix, the interface, the colour out."""
     import gpu
 
-    iface = gpu.types.GPUStageInterfaceInfo(f"prt_stream_iface_{K}_{int(rgb)}")
-    iface.smooth("VEC3", "shade")
+    iface = gpu.types.GPUStageInterfaceInfo(f"prt_{tag}_iface_{K}")
+    for kind, name in smooth:
+        iface.smooth(kind, name)
     info = gpu.types.GPUShaderCreateInfo()
     info.typedef_source(typedef_source(K))
     info.uniform_buf(0, "PRTLight", "light")
     info.push_constant("MAT4", "ModelViewProjectionMatrix")
+    info.vertex_out(iface)
+    info.fragment_out(0, "VEC4", "fragColor")
+    return info, iface  # the interface must outlive the compile
+
+
+def create_stream_shader(K: int, rgb: bool):
+    """Compile the PRT shader that reads the transport from a stream texture (any degree)."""
+    import gpu
+
+    info, _iface = _info(K, f"stream_{int(rgb)}")
     info.sampler(0, "FLOAT_2D", "stream")
     info.vertex_in(0, "VEC3", "pos")
     info.vertex_in(1, "VEC3", "albedo")
-    info.vertex_out(iface)
-    info.fragment_out(0, "VEC4", "fragColor")
     info.vertex_source(stream_vertex_source(K, rgb))
     info.fragment_source(FRAGMENT_SOURCE)
     return gpu.shader.create_from_info(info)
@@ -124,19 +125,11 @@ def create_shader(K: int, rgb: bool):
     problem = attribute_budget_message(K, rgb)
     if problem:
         raise ValueError(problem)
-    n = packing.attribute_count(K, rgb)
-    iface = gpu.types.GPUStageInterfaceInfo(f"prt_iface_{K}_{int(rgb)}")
-    iface.smooth("VEC3", "shade")
-    info = gpu.types.GPUShaderCreateInfo()
-    info.typedef_source(typedef_source(K))
-    info.uniform_buf(0, "PRTLight", "light")
-    info.push_constant("MAT4", "ModelViewProjectionMatrix")
+    info, _iface = _info(K, f"attr_{int(rgb)}")
     info.vertex_in(0, "VEC3", "pos")
     info.vertex_in(1, "VEC3", "albedo")
-    for i in range(n):
+    for i in range(packing.attribute_count(K, rgb)):
         info.vertex_in(i + 2, "VEC4", f"t{i}")
-    info.vertex_out(iface)
-    info.fragment_out(0, "VEC4", "fragColor")
     info.vertex_source(vertex_source(K, rgb))
     info.fragment_source(FRAGMENT_SOURCE)
     return gpu.shader.create_from_info(info)
@@ -203,20 +196,12 @@ def create_texel_shader(K: int, rgb: bool):
     """Compile the PRT shader of texel bakes for a layout (one sampler: the object's atlas)."""
     import gpu
 
-    iface = gpu.types.GPUStageInterfaceInfo(f"prt_texel_iface_{K}_{int(rgb)}")
-    iface.smooth("VEC3", "shade")
-    iface.smooth("VEC2", "texel_uv")
-    info = gpu.types.GPUShaderCreateInfo()
-    info.typedef_source(typedef_source(K))
-    info.uniform_buf(0, "PRTLight", "light")
-    info.push_constant("MAT4", "ModelViewProjectionMatrix")
+    info, _iface = _info(K, f"texel_{int(rgb)}", (("VEC3", "shade"), ("VEC2", "texel_uv")))
     info.push_constant("FLOAT", "resolution")
     info.sampler(0, "FLOAT_2D", "atlas")
     info.vertex_in(0, "VEC3", "pos")
     info.vertex_in(1, "VEC3", "albedo")
     info.vertex_in(2, "VEC2", "uv")
-    info.vertex_out(iface)
-    info.fragment_out(0, "VEC4", "fragColor")
     info.vertex_source(TEXEL_VERTEX_SOURCE)
     info.fragment_source(texel_fragment_source(K, rgb))
     return gpu.shader.create_from_info(info)

@@ -59,6 +59,16 @@ def smooth_suzanne(level: int, location=(0.0, 0.0, 1.0)):
     return monkey
 
 
+def in_new_collection(obj, name: str):
+    """Move ``obj`` into a new collection ``name`` under the scene's (as artists group props)."""
+    holder = bpy.data.collections.new(name)
+    bpy.context.scene.collection.children.link(holder)
+    for c in obj.users_collection:
+        c.objects.unlink(obj)
+    holder.objects.link(obj)
+    return holder
+
+
 def select_only(*objs):
     for o in bpy.context.view_layer.objects:
         o.select_set(False)

@@ -12,7 +12,7 @@ tolerance is the two estimators' noise on such a mean (Cycles at 256 spp, ours a
 import bpy
 import numpy as np
 import pytest
-from bpy_scenes import add_mesh, cycles_image_bake, cycles_vertex_bake, select_only, uniform_world
+from bpy_scenes import add_mesh, cycles_image_bake, cycles_vertex_bake, in_new_collection, select_only, uniform_world
 
 pytestmark = pytest.mark.slow
 
@@ -218,12 +218,7 @@ def test_v01_visibility_is_what_renders_see(lit, read, case):
     invisible to diffuse rays does not (Cycles: the sky through it)."""
     def make():
         if case.startswith("collection"):
-            coll = bpy.data.collections.new("Props")
-            lit.collection.children.link(coll)
-            cube = _cube_over()()
-            for c in cube.users_collection:
-                c.objects.unlink(cube)
-            coll.objects.link(cube)
+            coll = in_new_collection(_cube_over()(), "Props")
             if case == "collection hidden":
                 bpy.context.view_layer.layer_collection.children["Props"].hide_viewport = True
             else:

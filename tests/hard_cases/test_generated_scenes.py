@@ -2,10 +2,11 @@
 every step (issue 34) — the cases no test names.
 
 Scenes: a floor and up to three props (grid, cube, sphere, Suzanne) resting on it or floating,
-with random rotations and (negative, non-uniform) scales, parents, a Subdivision (enabled or
-not), shape keys, one or two materials, a second UV map, render-disabled props; a posed armature
-deforming a prop; a collection instance (its collection excluded), vertex instances, a bevelled
-curve, extruded text or a Mesh to Points object above the floor; a prop hidden through its
+with random rotations and (negative, non-uniform) scales, parents, a Limit Location constraint,
+a Subdivision (enabled or not), shape keys, one or two materials, a second UV map,
+render-disabled props; a posed armature deforming a prop; a collection instance (its collection
+excluded), vertex instances, geometry-nodes instances (Instance on Points), a bevelled curve,
+extruded text or a Mesh to Points object above the floor; a prop hidden through its
 collection (excluded, or off in renders) or without shadow rays. Operations: bake (each mode;
 vertices or texels, with Add Lightmap UV; with Apply Modifiers; linked meshes made single-user),
 Use PRT in Renders, Restore, Clear, duplicate and duplicate linked, join, separate, rename, an
@@ -35,7 +36,7 @@ import re
 
 import bpy
 import numpy as np
-from bpy_scenes import add_mesh, file_state, new_material, select_only, uniform_world
+from bpy_scenes import add_mesh, file_state, in_new_collection, new_material, select_only, uniform_world
 from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 
@@ -46,10 +47,12 @@ PROP = st.fixed_dictionaries({
     "scale": st.tuples(st.sampled_from([-1.0, 1.0]), st.floats(0.5, 1.5), st.floats(0.5, 1.5)),
     "subsurf": st.sampled_from([None, "on", "off"]), "shape_key": st.booleans(), "materials": st.integers(0, 2),
     "second_uv": st.booleans(), "hide_render": st.booleans(), "parented": st.booleans(),
+    "constrained": st.booleans(),
 })
 EXTRAS = st.fixed_dictionaries({
     "rig": st.booleans(),  # the first prop deformed by a posed armature (a deform modifier every fix keeps)
-    "occluder": st.sampled_from([None, "collection instance", "vertex instances", "curve", "text", "points"]),
+    "occluder": st.sampled_from([None, "collection instance", "vertex instances", "geometry nodes instances",
+                                 "curve", "text", "points"]),
     "hidden": st.sampled_from([None, "collection hidden in renders", "collection excluded", "no shadow rays"]),
 })
 OPS = st.lists(st.sampled_from(["bake shadowed", "bake interreflected", "bake glossy", "bake texels",
@@ -81,6 +84,9 @@ def _prop(spec, floor, i):
     obj["artist_note"] = f"prop {i}"
     if spec["parented"]:
         obj.parent = floor
+    if spec.get("constrained"):  # a constraint moves it: the bake reads where it is, not its location
+        limit = obj.constraints.new("LIMIT_LOCATION")
+        limit.use_min_z, limit.min_z = True, 0.9
     return obj
 
 
@@ -111,6 +117,25 @@ def _points(location):
     tree.links.new(g_in.outputs[0], to_points.inputs["Mesh"])
     tree.links.new(to_points.outputs[0], g_out.inputs[0])
     grid.modifiers.new("Points", "NODES").node_group = tree
+    return grid
+
+
+def _instances_on_points(location):
+    """A grid whose points instance a small cube through geometry nodes (Instance on Points)."""
+    bpy.ops.mesh.primitive_cube_add(size=0.2, location=(0, 0, -20))
+    cube = bpy.context.active_object
+    cube.name = "Instanced by nodes"
+    grid = add_mesh("grid", x_subdivisions=2, y_subdivisions=2, size=0.8, location=location)
+    tree = bpy.data.node_groups.new("On Points", "GeometryNodeTree")
+    tree.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
+    tree.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+    g_in, g_out = tree.nodes.new("NodeGroupInput"), tree.nodes.new("NodeGroupOutput")
+    info, on_points = tree.nodes.new("GeometryNodeObjectInfo"), tree.nodes.new("GeometryNodeInstanceOnPoints")
+    info.inputs["Object"].default_value = cube
+    tree.links.new(g_in.outputs[0], on_points.inputs["Points"])
+    tree.links.new(info.outputs["Geometry"], on_points.inputs["Instance"])
+    tree.links.new(on_points.outputs[0], g_out.inputs[0])
+    grid.modifiers.new("On Points", "NODES").node_group = tree
     return grid
 
 
@@ -145,6 +170,8 @@ def _occluder(kind):
         bpy.context.active_object.data.extrude = 0.05
     elif kind == "points":
         _points(where)
+    elif kind == "geometry nodes instances":
+        _instances_on_points(where)
 
 
 def _hide(obj, how):
@@ -152,11 +179,7 @@ def _hide(obj, how):
     if how == "no shadow rays":
         obj.visible_shadow = False
         return
-    holder = bpy.data.collections.new("Hidden")
-    bpy.context.scene.collection.children.link(holder)
-    for c in obj.users_collection:
-        c.objects.unlink(obj)
-    holder.objects.link(obj)
+    holder = in_new_collection(obj, "Hidden")
     if how == "collection excluded":
         bpy.context.view_layer.layer_collection.children["Hidden"].exclude = True
     else:
@@ -408,6 +431,7 @@ def _built_by_hand():
     for name, me in frozen.items():
         obj = bpy.data.objects[name]
         obj.modifiers.clear()
+        obj.constraints.clear()  # its matrix below has them applied
         obj.shape_key_clear()
         obj.parent = None
         obj.data, obj.matrix_world = me, ((1, 0, 0, 0), (0, 1, 0, 0), (0, 0, 1, 0), (0, 0, 0, 1))

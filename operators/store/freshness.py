@@ -124,6 +124,7 @@ def stale_reasons(obj, depends: dict, depsgraph, objects_by_name) -> list:
     if changed or len(missing) > len(renamed):
         reasons.append("an object that shadows it moved or changed")
     new = [n for n in _new_casters(obj, depends, objects_by_name) if n not in renamed]
+    new = new[max(0, len(missing) - len(renamed)):]  # as many as went missing: renamed and changed, said above
     if new:
         reasons.append(f"{'an object' if len(new) == 1 else f'{len(new)} objects'} that may shadow it "
                        f"appeared ({', '.join(new[:3])}{' …' if len(new) > 3 else ''})")

@@ -393,7 +393,8 @@ def test_h70_restore_says_which_original_material_was_deleted(scene, capfd):
 def test_h71_renaming_an_occluder_or_the_baked_object_keeps_the_bake_up_to_date(scene, m):
     """H71 (found by the generated-scene suite): renaming a floor under a baked prop (or the prop)
     reported "an object that shadows it moved or changed" and "2 objects that may shadow it
-    appeared (Floor renamed, …)"; a renamed object is the same object. Deleting one still counts."""
+    appeared (Floor renamed, …)"; a renamed object is the same object — a moved and renamed one is
+    said once, as moved (the generated suite found it also "appeared"). Deleting one still counts."""
     uniform_world(scene)
     floor = add_mesh("grid", x_subdivisions=4, y_subdivisions=4, size=4)
     prop = add_mesh("cube", size=0.5, location=(0, 0, 0.25))
@@ -402,6 +403,10 @@ def test_h71_renaming_an_occluder_or_the_baked_object_keeps_the_bake_up_to_date(
     for obj in (floor, prop):
         obj.name, obj.data.name = obj.name + " renamed", obj.data.name + " renamed"
     assert m.panels.stale(prop, meta, bpy.context) == []
+    floor.location.x += 0.5  # moved, then renamed again: one reason, not also "appeared"
+    floor.name = "Ground"
+    bpy.context.view_layer.update()
+    assert m.panels.stale(prop, meta, bpy.context) == ["an object that shadows it moved or changed"]
     bpy.data.objects.remove(floor)
     assert m.panels.stale(prop, meta, bpy.context) == ["an object that shadows it moved or changed"]
 

@@ -11,6 +11,8 @@ light handler writes (its compile does not grow).
 from __future__ import annotations
 
 import argparse
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -48,29 +50,37 @@ def run(bpy, degree: int, mode: str, folder: Path) -> tuple:
     return times[0], times[1], group.name, len(group.nodes)
 
 
-def main():
-    parser = argparse.ArgumentParser()
-    parser.add_argument("--degrees", type=int, nargs="+", default=[2, 3, 4, 6, 8])
-    args = parser.parse_args()
+def one(degree: int, mode: str) -> None:
+    """One configuration in this process (a child of :func:`main`): prints its row."""
     import devext
 
     user = devext.isolate_user_resources()
     import bpy
 
     devext.enable_checkout(user, "prt_bench")
-    rows = []
     with tempfile.TemporaryDirectory() as tmp:
-        for mode, label in (("SHADOWED", "mono"), ("INTERREFLECTED", "RGB")):
-            for degree in args.degrees:
-                first, second, group, nodes = run(bpy, degree, mode, Path(tmp))
-                rows.append((degree, label, first, second, group, nodes))
-    print(f"{'degree':>6} {'layout':>6} {'first render':>13} {'second':>8} {'compile ≈':>10}  group (nodes)")
-    for degree, label, first, second, group, nodes in rows:
-        print(f"{degree:>6} {label:>6} {first:>11.2f} s {second:>6.2f} s {first - second:>8.2f} s  {group} ({nodes})")
-    for label in ("mono", "RGB"):
-        base = next(r for r in rows if r[1] == label and r[0] == min(args.degrees))
-        top = next(r for r in rows if r[1] == label and r[0] == max(args.degrees))
-        print(f"{label}: degree {top[0]} first render / degree {base[0]} = {top[2] / base[2]:.2f}×")
+        first, second, group, nodes = run(bpy, degree, mode, Path(tmp))
+    print(f"ROW {first:.2f} {second:.2f} {group} ({nodes} nodes)")
+
+
+def main():
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--degrees", type=int, nargs="+", default=[2, 3, 4, 6, 8])
+    parser.add_argument("--timeout", type=float, default=150.0, help="seconds a configuration may take")
+    parser.add_argument("--one", nargs=2, help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.one:
+        return one(int(args.one[0]), args.one[1])
+    print(f"{'degree':>6} {'layout':>6} {'first render':>13} {'second':>8}  group")
+    for mode, label in (("SHADOWED", "mono"), ("INTERREFLECTED", "RGB")):
+        for degree in args.degrees:  # each in its own process: a compile that never ends is cut off
+            try:
+                out = subprocess.run([sys.executable, __file__, "--one", str(degree), mode], capture_output=True,
+                                     text=True, timeout=args.timeout).stdout
+                first, second, group = next(ln for ln in out.splitlines() if ln.startswith("ROW")).split(" ", 3)[1:]
+                print(f"{degree:>6} {label:>6} {float(first):>11.2f} s {float(second):>6.2f} s  {group}")
+            except subprocess.TimeoutExpired:
+                print(f"{degree:>6} {label:>6} {'> ' + str(int(args.timeout)) + ' s':>13} {'':>8}  (not finished)")
 
 
 if __name__ == "__main__":

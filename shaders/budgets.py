@@ -30,6 +30,18 @@ def _fitting(degree: int, rgb: bool, limit: int) -> int:
     return degree
 
 
+# the highest degree whose layout group Eevee compiles quickly on a software GL (bench_render_degree.py,
+# llvmpipe, first render of a 64² frame): mono 3 in 3.2 s and RGB 2 in 3.1 s, where RGB 3 took 96 s
+# and mono 4 and 6 did not finish in 120 s; the radiance group compiles in 2.3–3.0 s at any degree
+LAYOUT_GROUP_MAX_DEGREE = {False: 3, True: 2}
+
+
+def layout_group_degree(degree: int, rgb: bool) -> int:
+    """The highest degree ≤ ``degree`` a layout group shades, quick to compile and within the
+    attributes; beyond it a diffuse bake renders through its radiance."""
+    return min(render_degree(degree, rgb), LAYOUT_GROUP_MAX_DEGREE[rgb])
+
+
 def render_degree(degree: int, rgb: bool) -> int:
     """The highest degree ≤ ``degree`` a layout node group holds (Eevee's attribute budget); a
     diffuse bake beyond it renders through its radiance (:mod:`operators.kinds.radiance_streams`)."""

@@ -1,10 +1,12 @@
-"""Renders of diffuse bakes beyond Eevee's attribute budget: the radiance ``Σ_k L_k T_k`` (RGB)
-written per vertex (or corner) on each light change, read by one attribute (any degree).
+"""Renders of diffuse bakes beyond the layout groups: the radiance ``Σ_k L_k T_k`` (RGB) written
+per vertex (or corner) on each light change, read by one attribute (any degree).
 
-Eevee takes 14 attributes per material: degree 3 RGB, 6 mono. A bake of a higher degree shown
-in renders gets the "PRT Radiance" group (:func:`shaders.nodes.build_radiance_group`) and, from
-:func:`..show.light_state.apply_light` — a light edit, an environment switch, every frame change
-(animated rotations render right) — and when PRT shading is assigned, its radiance under the
+Eevee takes 14 attributes per material (degree 3 RGB, 6 mono) and compiles a layout group slowly
+beyond degree 2 RGB / 3 mono (:data:`shaders.budgets.LAYOUT_GROUP_MAX_DEGREE`, measured). A bake
+of a higher degree shown in renders gets the "PRT Radiance" group
+(:func:`shaders.nodes.build_radiance_group`) and, from :func:`..show.light_state.apply_light` — a
+light edit, an environment switch, every frame change (animated rotations render right) — and
+when PRT shading is assigned, its radiance under the
 current light in ``_prt_radiance`` (FLOAT_COLOR, the bake's domain). Only objects that show PRT in
 renders are written, and a scene without such a bake costs one property lookup per light change.
 The transport is read from the mesh once per bake and kept (:data:`_cache`).
@@ -27,7 +29,7 @@ _cache: dict = {}  # (mesh pointer, bake id, vertex count) → (domain, T (N, K)
 
 def beyond_budget(meta) -> bool:
     """Is this diffuse bake beyond the layout groups (rendered through its radiance)?"""
-    return budgets.render_degree(meta.degree, meta.rgb) < meta.degree
+    return budgets.layout_group_degree(meta.degree, meta.rgb) < meta.degree
 
 
 def radiance(T, light) -> np.ndarray:

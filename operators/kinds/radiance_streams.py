@@ -19,7 +19,14 @@ import numpy as np
 from ...shaders import budgets, nodes
 from .. import guard
 from ..store.originals import is_prt_copy
-from ..store.vertex_attributes import META_KEY, AttributeConflict, check_writable, meta_problem, read_meta
+from ..store.vertex_attributes import (
+    META_KEY,
+    AttributeConflict,
+    check_writable,
+    meta_problem,
+    owned_names,
+    read_meta,
+)
 from . import glossy_streams
 
 FLAG = "prt_radiance_bakes"  # scene ID property: the file may show bakes beyond the budget in renders
@@ -77,6 +84,14 @@ def write(obj, light) -> bool:
     domain, T = entry
     glossy_streams.write_colors(obj.data, [nodes.RADIANCE_ATTRIBUTE], [radiance(T, light)], domain)
     return True
+
+
+def drop(mesh) -> None:
+    """Remove the radiance of an earlier bake beyond the budget (ours: written by :func:`write`)."""
+    attr = mesh.attributes.get(nodes.RADIANCE_ATTRIBUTE)
+    if attr is not None and attr.data_type == "FLOAT_COLOR" and nodes.RADIANCE_ATTRIBUTE in owned_names(mesh):
+        guard.keep(mesh)
+        mesh.attributes.remove(attr)
 
 
 def scene_flag_on(obj) -> None:

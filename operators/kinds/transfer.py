@@ -75,6 +75,7 @@ class DiffuseTransfer(Transfer):
         if radiance_streams.beyond_budget(meta):
             radiance_streams.scene_flag_on(obj)
             return nodes.build_radiance_group(meta.rgb)
+        radiance_streams.drop(obj.data)  # re-baked within the layout groups: no radiance left behind
         return nodes.build_group(meta.degree, meta.rgb)
 
     def write_render_stream(self, obj, light) -> bool:

@@ -179,6 +179,10 @@ def test_beyond_eevees_budget_renders_read_one_radiance_attribute(scene, mods):
         scene.prt.env_rotation = (0.4, 0.0, turn)
         want = mods.shading.shade(mods.ops.read_transport(plane)[0], mods.light.current_light(scene, 25))
         np.testing.assert_allclose(written(), want, rtol=1e-5, atol=1e-6)
+    bpy.ops.prt.bake(mode="INTERREFLECTED", degree=2, samples=8)  # back within the layout groups
+    assert "_prt_radiance" not in plane.data.attributes  # nothing of the earlier bake left behind
+    group = next(n.node_tree for n in plane.material_slots[0].material.node_tree.nodes if n.type == "GROUP")
+    assert group.name == "PRT Shading L2 RGB"
 
 
 def test_rotation_gizmo_is_bound_to_the_environment_rotation(scene, addon):

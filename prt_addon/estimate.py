@@ -75,10 +75,7 @@ def _light_or_white(light, degree):
     K = sh.sh_count(degree)
     if light is None:
         return envmap.project_constant([1.0, 1.0, 1.0], degree)
-    out = np.zeros((K, 3))
-    n = min(K, len(light))
-    out[:n] = np.asarray(light)[:n]
-    return out
+    return sh.fit_coeffs(light, K)
 
 
 def _inputs(verts, tris, normals, occluders, workers, inputs) -> BakeInput:

@@ -217,3 +217,13 @@ def apply_window(coeffs, kind: str = "none") -> np.ndarray:
     L = degree_of_count(c.shape[0])
     w = window(L, kind)[band_of(L)]
     return c * w.reshape((-1,) + (1,) * (c.ndim - 1))
+
+
+def fit_coeffs(coeffs, K: int, dtype=np.float64) -> np.ndarray:
+    """The first ``K`` coefficients of ``coeffs`` (K', C): cut, or zero-padded when there are
+    fewer (the missing bands carry nothing) — how every display takes a light to a bake's layout."""
+    c = np.asarray(coeffs)
+    out = np.zeros((K,) + c.shape[1:], dtype)
+    n = min(K, c.shape[0])
+    out[:n] = c[:n]
+    return out

@@ -15,9 +15,10 @@ import numpy as np
 from . import lobes, sh
 
 
-def shade(T, light, albedo=None, exposure: float = 1.0) -> np.ndarray:
-    T = np.asarray(T, dtype=np.float64)
-    light = np.asarray(light, dtype=np.float64)
+def shade(T, light, albedo=None, exposure: float = 1.0, dtype=np.float64) -> np.ndarray:
+    """See the module doc; ``dtype``: the arithmetic's (float32 where a display writes it)."""
+    T = np.asarray(T, dtype=dtype)
+    light = np.asarray(light, dtype=dtype)
     K = T.shape[1]
     if light.shape[0] < K:
         raise ValueError(f"light has {light.shape[0]} coefficients, transport needs {K}")

@@ -215,9 +215,7 @@ def update_light_values(scene, light, exposure: float = 1.0) -> int:
     if getattr(scene, "library", None) is not None:
         return 0  # a linked scene is its own file's: its light is written there
     K = sh.sh_count(MAX_BAKE_DEGREE)
-    values = np.zeros((K, 3))
-    n = min(K, len(light))
-    values[:n] = np.asarray(light, np.float64)[:n]
+    values = sh.fit_coeffs(np.asarray(light, np.float64), K)
     wanted = {light_property(k): values[k].tolist() for k in range(K)}
     wanted[EXPOSURE_PROPERTY] = float(exposure)
     written = 0

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..prt_addon import sh
 from . import glsl
 
 
@@ -25,13 +26,6 @@ def _uniform_block(block):
     import gpu
 
     return gpu.types.GPUUniformBuf(gpu.types.Buffer("FLOAT", block.size, block.ravel().tolist()))
-
-
-def _fit(light, K: int) -> np.ndarray:
-    out = np.zeros((K, 3))
-    n = min(K, len(light))
-    out[:n] = np.asarray(light)[:n]
-    return out
 
 
 class Program:
@@ -63,7 +57,7 @@ class Program:
 
     def bind(self, shader, light, exposure: float, K: int):
         """Bind ``shader`` with what every item of a layout shares; returns what must stay alive."""
-        ubo = _uniform_block(glsl.light_buffer_data(_fit(light, K), exposure))
+        ubo = _uniform_block(glsl.light_buffer_data(sh.fit_coeffs(light, K), exposure))
         shader.bind()
         shader.uniform_block("light", ubo)
         return ubo

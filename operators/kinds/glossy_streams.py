@@ -58,8 +58,7 @@ def arrays(obj, meta):
 def stream(M, T, light) -> np.ndarray:
     """The display stream (N, 3K + 3) float32 under ``light``: ``M·L`` (k-major, RGB), then ``T·L``."""
     K = M.shape[1]
-    L = np.zeros((K, 3), np.float32)
-    L[:min(K, len(light))] = np.asarray(light, np.float32)[:K]
+    L = sh.fit_coeffs(light, K, np.float32)
     return np.hstack([glossy.apply(M, L).reshape(M.shape[0], 3 * K), T @ L])
 
 

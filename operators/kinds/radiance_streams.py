@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ...prt_addon import sh, shading
 from ...shaders import budgets, nodes
 from .. import guard
 from ..store.originals import is_prt_copy
@@ -40,18 +41,14 @@ def beyond_budget(meta) -> bool:
 
 
 def radiance(T, light) -> np.ndarray:
-    """``Σ_k L_k T_k`` (N, 3) float32: mono ``T`` (N, K) times the RGB light, RGB ``T`` (N, K, 3) per channel."""
-    K = T.shape[1]
-    L = np.zeros((K, 3), np.float32)
-    L[:min(K, len(light))] = np.asarray(light, np.float32)[:K]
-    return (T @ L if T.ndim == 2 else np.einsum("nkc,kc->nc", T, L)).astype(np.float32)
+    """``Σ_k L_k T_k`` (N, 3) float32 under ``light`` (missing bands: 0), as the layout groups sum it."""
+    return shading.shade(T, sh.fit_coeffs(light, T.shape[1], np.float32), dtype=np.float32)
 
 
 def _read(mesh):
     """``(domain, T)`` of the mesh's diffuse bake beyond the budget, else None (fits, glossy,
     damaged — shown as damaged elsewhere —, or the user owns an attribute of our name)."""
-    raw = mesh.get(META_KEY)
-    if raw.get("mode") == "GLOSSY" or meta_problem(mesh) or len(mesh.vertices) == 0:
+    if meta_problem(mesh) or len(mesh.vertices) == 0:
         return None
     meta = read_meta(mesh)
     if meta is None or meta.mode == "GLOSSY" or not beyond_budget(meta):

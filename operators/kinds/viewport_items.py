@@ -162,8 +162,7 @@ def glossy_entry(obj_eval, scene, meta, storage) -> Entry:
     K = sh.sh_count(degree)
 
     def make(obj_eval, key, light):
-        fitted = np.zeros((K, 3), np.float32)
-        fitted[:min(len(light), K)] = np.asarray(light)[:K]
+        fitted = sh.fit_coeffs(light, K, np.float32)
         build = _glossy_builder(obj_eval, storage, meta, K, fitted, key)
         return viewport.DrawItem(original.as_pointer(), original.name, key + (fitted.tobytes(),),
                                  obj_eval.matrix_world, degree, False, build, note, glossy=gloss,

@@ -19,7 +19,7 @@ import numpy as np
 from bpy.app.handlers import persistent
 from mathutils import Euler
 
-from ...prt_addon import rotation
+from ...prt_addon import rotation, sh
 
 
 def active_environment(scene):
@@ -41,12 +41,7 @@ def current_light(scene, K: int | None = None):
     if env is None:
         return None
     coeffs = rotation.rotate_coeffs(env.get_coeffs(), rotation_matrix(scene))
-    if K is None:
-        return coeffs
-    out = np.zeros((K, 3))
-    n = min(K, coeffs.shape[0])
-    out[:n] = coeffs[:n]
-    return out
+    return coeffs if K is None else sh.fit_coeffs(coeffs, K)
 
 
 def from_scene_world(scene, env) -> bool:

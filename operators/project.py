@@ -10,6 +10,7 @@ from ..prt_addon import envmap, sh
 from .properties import store_environment
 from .scene.world_light import WorldError, world_light
 from .show.light_state import active_environment, apply_light, from_scene_world
+from .store.texel_images import is_baked_any
 
 WHITE_SKY = "White sky"  # the environment a bake is shown in when the scene has no World
 
@@ -56,8 +57,10 @@ def light_for_bake(scene, degree: int) -> str:
     return " — " + "; ".join(done) if done else ""
 
 
-def _any_bake() -> bool:
-    return any(o.type == "MESH" and "prt_bake" in o.data for o in bpy.data.objects if o.data is not None)
+def _shown_after_projection(scene) -> str:
+    """A projection with bakes in the file shows them: PRT Display on (" — …", or "")."""
+    shown = _display_on(scene) if any(is_baked_any(o) for o in bpy.data.objects) else ""
+    return f" — {shown}" if shown else ""
 
 
 class PRT_OT_project_world(bpy.types.Operator):
@@ -83,9 +86,8 @@ class PRT_OT_project_world(bpy.types.Operator):
             return {"CANCELLED"}
         for w in light.warnings:
             self.report({"WARNING"}, w)
-        shown = _display_on(scene) if _any_bake() else ""
         self.report({"INFO"}, f"Projected World '{scene.world.name}' at degree {scene.prt.degree} "
-                              f"from {light.source}" + (f" — {shown}" if shown else ""))
+                              f"from {light.source}" + _shown_after_projection(scene))
         return {"FINISHED"}
 
 
@@ -122,9 +124,8 @@ class PRT_OT_project_cubemap(bpy.types.Operator):
         apply_light(context.scene)
         for w in warnings:
             self.report({"WARNING"}, w)
-        shown = _display_on(context.scene) if _any_bake() else ""
         self.report({"INFO"}, f"Projected cubemap '{name}' at degree {settings.degree}"
-                              + (f" — {shown}" if shown else ""))
+                              + _shown_after_projection(context.scene))
         return {"FINISHED"}
 
 

@@ -72,7 +72,6 @@ PART = "{parts_dir}/{tag}part_{number}.npz"
 PARTS = "{parts_dir}/{tag}part_*.npz"
 SHARD_ARGS = ("--shard-number", "{number}/{shards}", "--output", PART) + BAKE_ARGS
 MERGE_ARGS = ("--merge", PARTS, "--output", "{output}")
-TASK_VALUES = ("number", "tag")  # what a task fills in (the shard's number, a file's part prefix)
 
 
 def _pieces(template: str) -> list:

@@ -343,9 +343,8 @@ def _bake_shard(args, job, params, values, shards, bake_job) -> int:
     """Bake shard i/n of the plan's traced vertices into a part file; the .blend is not saved."""
     i, n = shards.parse_shard(args.shard)
     traced = _traced(job)
-    estimate = importlib.import_module(shards.__name__.replace(".shards", ".estimate"))
-    cost = estimate.vertex_costs(job.inputs(), traced, samples=params["samples"], mode=params["mode"],
-                                 seed=params["seed"])
+    cost = bake_job.estimate.vertex_costs(job.inputs(), traced, samples=params["samples"], mode=params["mode"],
+                                          seed=params["seed"])
     first, end = shards.cost_bounds(cost, n)[i:i + 2]  # about equal time per shard (the same cuts in each)
     rows, share = traced[first:end], float(cost[first:end].sum() / max(cost.sum(), 1e-12))
     started = time.perf_counter()

@@ -6,14 +6,9 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from pngio import linear_to_srgb
+from pngio import srgb8  # noqa: F401  (the figures' tone mapping: figures.srgb8)
 
 LABEL_HEIGHT = 22
-
-
-def srgb8(linear_rgb: np.ndarray, exposure: float = 1.0) -> np.ndarray:
-    """Linear RGB (H, W, 3) → 8-bit sRGB, row 0 at the top."""
-    return (linear_to_srgb(np.asarray(linear_rgb, np.float64)[..., :3] * exposure) * 255 + 0.5).astype(np.uint8)
 
 
 def heat(difference: np.ndarray, full_scale: float) -> np.ndarray:

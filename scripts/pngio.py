@@ -1,8 +1,6 @@
-"""Small image helpers for the demo and the study: tone-mapped PNG output with OpenImageIO."""
+"""Small image helpers for the demo and its figures: sRGB tone mapping, box downsampling."""
 
 from __future__ import annotations
-
-from pathlib import Path
 
 import numpy as np
 
@@ -12,11 +10,9 @@ def linear_to_srgb(x: np.ndarray) -> np.ndarray:
     return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055)
 
 
-def write_png(path: Path, linear_rgb: np.ndarray, exposure: float = 1.0) -> None:
-    """Write linear RGB (H, W, 3), row 0 at the top, as an 8-bit sRGB PNG."""
-    from prt_addon.envmap import save_image
-
-    save_image(path, (linear_to_srgb(np.asarray(linear_rgb, np.float64) * exposure) * 255 + 0.5).astype(np.uint8))
+def srgb8(linear_rgb: np.ndarray, exposure: float = 1.0) -> np.ndarray:
+    """Linear RGB (H, W, 3 or more: the first three) → 8-bit sRGB, row 0 at the top."""
+    return (linear_to_srgb(np.asarray(linear_rgb, np.float64)[..., :3] * exposure) * 255 + 0.5).astype(np.uint8)
 
 
 def box_downsample(img: np.ndarray, factor: int) -> np.ndarray:

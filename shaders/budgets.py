@@ -52,9 +52,3 @@ def fits_viewport_inputs(degree: int, rgb: bool) -> bool:
     """Does the layout fit the viewport shader's vertex inputs (else it is drawn through a stream
     texture, :data:`shaders.viewport_programs.STREAM`)?"""
     return packing.attribute_count(sh.sh_count(degree), rgb) <= VIEWPORT_ATTRIBUTE_LIMIT
-
-
-def viewport_degree(degree: int, rgb: bool) -> int:
-    """The degree the viewport shows of a diffuse bake: every degree (vertex inputs where they
-    fit, a stream texture beyond)."""
-    return degree

@@ -192,8 +192,8 @@ def test_layout_beyond_vertex_inputs_goes_through_the_stream_texture(mods, addon
     with pytest.raises(ValueError, match="at most"):
         mods.glsl.create_shader(25, True)
     budgets = addon.sub("shaders.budgets")
+    # beyond them drawn whole through the stream texture: test_offscreen_draw_matches_cpu_reconstruction
     assert budgets.fits_viewport_inputs(3, True) and not budgets.fits_viewport_inputs(4, True)
-    assert budgets.viewport_degree(8, True) == 8  # drawn whole, through the stream texture
 
 
 def test_handler_lifecycle(scene, mods):

@@ -49,12 +49,15 @@ class _Parser(argparse.ArgumentParser):
 
 def _core_module(name: str):
     """prt_addon/<name>.py of this copy, loaded by path before Blender opens anything (the
-    settings table and the shard format import nothing but the stdlib and numpy)."""
-    spec = importlib.util.spec_from_file_location(f"prt_bake_{name}", ROOT / "prt_addon" / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # dataclasses look the module up while the class is made
-    spec.loader.exec_module(module)
-    return module
+    settings table and the shard format import nothing but the stdlib, numpy and each other):
+    the core folder becomes the package ``prt_bake_core``, so their relative imports work."""
+    if "prt_bake_core" not in sys.modules:
+        spec = importlib.util.spec_from_file_location("prt_bake_core", ROOT / "prt_addon" / "__init__.py",
+                                                      submodule_search_locations=[str(ROOT / "prt_addon")])
+        package = importlib.util.module_from_spec(spec)
+        sys.modules[spec.name] = package
+        spec.loader.exec_module(package)
+    return importlib.import_module(f"prt_bake_core.{name}")
 
 
 def _check_output(output: str) -> None:
@@ -352,10 +355,11 @@ def _bake_shard(args, job, params, values, shards, bake_job) -> int:
     seconds = time.perf_counter() - started
     meta = dict(_part_meta(job, values, shards), shard=i, count=n, rays=int(result.rays))
     out = os.path.abspath(args.output)
-    bounce = None if result.bounce_operator is None else result.bounce_operator.entries()
+    bounce = None if result.bounce_operator is None else result.bounce_operator.coded
     shards.write_part(out, rows, result.transport[rows], meta,
                       glossy=result.glossy_rows(rows), bounce=bounce)
-    extra = "" if bounce is None else f", {bounce[0].size:,} bounce entries ({sum(a.nbytes for a in bounce):,} bytes)"
+    extra = "" if bounce is None else f", {bounce.nnz:,} bounce entries"
+    extra += f", part file {os.path.getsize(out) / max(rows.size, 1):,.0f} B per vertex"
     _log(f"shard {i}/{n}: {rows.size:,} of {meta['traced']:,} traced vertices, {result.rays:,} rays{extra}; "
          f"predicted {100 * share:.1f}% of the work, traced in {seconds:.2f} s; wrote {out}")
     return 0

@@ -251,8 +251,12 @@ def predict(verts=None, tris=None, normals=None, *, mode=DEFAULTS.mode, degree=D
             flops = gemm_flops or _gemm_flops()
             seconds += V * V * 4 / 4e9 + n_bounces * 2.0 * V * V * K3 / flops  # zeroing + products
             seconds += rays * blocked * 3 * 5e-8  # scattering the hits into the matrix (cache-missing)
-        else:
-            seconds += n_bounces * V * min(3 * samples, V) * K3 * 2e-9
+        else:  # the block product of prt_addon.bounce: building its blocks, then a product per bounce
+            gather = transport.gather_rays(samples, "adaptive" if adaptive_bake else "qmc")
+            # ~1.5 entries per blocked gather ray: a hit's 3 corners, half shared with other hits
+            # (measured 405 per row on Suzanne + floor at 2,048 samples, predicted 390)
+            entries = V * min(1.5 * gather * blocked, V)
+            seconds += entries * (4e-8 + n_bounces * K3 * 4e-10)
     return Prediction(seconds, predicted_error, rays, slope, int(rows.size), time.perf_counter() - t0,
                       errors, n_bounces, pilot_rays + tp.rays)
 

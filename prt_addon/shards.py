@@ -1,17 +1,19 @@
 """Sharded bakes: split the traced vertices into ``n`` deterministic parts, bake each anywhere,
 and put the parts back together exactly (``operators/batch.py --shard i/n`` / ``--merge``).
 
-Part file (``.npz``, :data:`PART_VERSION`): ``rows`` (R,) int64 global vertex indices of the
-bake (receivers in order), ``transport`` (R, K) or (R, K, 3) float32 — those rows of the
-bake (interreflected: their *direct* transport (R, K) float64, with ``bounce_rows``,
-``bounce_cols`` int32 and ``bounce_vals`` float32: those rows' entries of the bounce operator,
-so the merge runs the bounces; glossy: ``glossy`` (R, P) float32, the rows' matrices) — and
-``meta``, a JSON string: ``version``, ``shard`` and ``count`` (i of n), ``settings``
-(every bake setting), ``objects`` (receiver names), ``vertices`` (V), ``traced`` (how many
-vertices the plan traces), ``digest`` (SHA-256 of the baked geometry and normals) and ``rays``.
-The sampling is per vertex (a vertex's rays and reduction never depend on the other vertices
-of its work item), and a bounce-operator row is one vertex's coalesced hits, so the merged
-transport is bitwise the one-process bake whatever ``n``, interreflected too.
+Part file (``.npz``, zlib-compressed, :data:`PART_VERSION`): ``rows`` (R,) int64 global vertex
+indices of the bake (receivers in order), ``transport`` (R, K) or (R, K, 3) float32 — those rows
+of the bake (interreflected: their *direct* transport (R, K), with the arrays of
+:meth:`prt_addon.bounce.Rows8.to_arrays`: those rows of the bounce operator in its canonical
+8-bit form, ~0.6 KB per vertex, so the merge runs the bounces; glossy: ``glossy`` (R, P)
+float32, the rows' matrices) — and ``meta``, a JSON string: ``version``, ``shard`` and ``count``
+(i of n), ``settings`` (every bake setting), ``objects`` (receiver names), ``vertices`` (V),
+``traced`` (how many vertices the plan traces), ``digest`` (SHA-256 of the baked geometry and
+normals) and ``rays``. The sampling is per vertex (a vertex's rays and reduction never depend
+on the other vertices of its work item), a bounce-operator row is one vertex's coalesced hits
+quantised on its own, and one process bounces from the same float32 direct transport and the
+same canonical rows, so the merged transport is bitwise the one-process bake whatever ``n``,
+interreflected too.
 """
 
 from __future__ import annotations
@@ -25,7 +27,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-PART_VERSION = 1
+from .bounce import ARRAY_KEYS as BOUNCE_KEYS
+from .bounce import Rows8
+
+PART_VERSION = 2  # 2: float32 direct transport, canonical 8-bit bounce rows, compressed
 MAX_SHARDS = 1 << 16  # more shards than this is a typo, not a farm
 
 
@@ -72,20 +77,19 @@ def digest(*arrays) -> str:
 
 
 def write_part(path, rows, transport, meta: dict, glossy=None, bounce=None) -> None:
-    """A part file; ``transport`` float32 (float64 kept: an interreflected part's direct transport),
-    ``glossy`` the rows' packed matrices, ``bounce`` the rows' bounce-operator entries."""
+    """A part file: ``transport`` float32, ``glossy`` the rows' packed matrices, ``bounce`` the
+    rows' canonical bounce-operator rows (:class:`prt_addon.bounce.Rows8`)."""
     arrays = dict(rows=np.asarray(rows, np.int64), meta=np.array(json.dumps(dict(meta, version=PART_VERSION))),
-                  transport=np.asarray(transport, np.float64 if np.asarray(transport).dtype == np.float64
-                                       else np.float32))
+                  transport=np.asarray(transport, np.float32))
     if glossy is not None:
         arrays["glossy"] = np.asarray(glossy, np.float32)
     if bounce is not None:
-        arrays.update(bounce_rows=bounce[0], bounce_cols=bounce[1], bounce_vals=bounce[2])
+        arrays.update(bounce.to_arrays())
     path = os.path.abspath(path)
     fd, temporary = tempfile.mkstemp(prefix=".part-", suffix=".npz", dir=os.path.dirname(path))
     try:  # written whole under a temporary name in the same folder, then renamed: never half a part
         with os.fdopen(fd, "wb") as f:  # an open file: numpy adds no ".npz" to the name
-            np.savez(f, **arrays)
+            np.savez_compressed(f, **arrays)
         os.replace(temporary, path)
     except BaseException:
         with contextlib.suppress(OSError):
@@ -100,7 +104,7 @@ class Merged:
     meta: dict  # the parts' common metadata (shard index dropped)
     rays: int
     glossy: np.ndarray | None = None  # GLOSSY parts: the rows' packed matrices
-    bounce: tuple | None = None  # INTERREFLECTED parts: the operator's entries, in shard (= row) order
+    bounce: object = None  # INTERREFLECTED parts: the operator's canonical rows (Rows8), in row order
 
 
 def fill(result, merged: Merged) -> None:
@@ -128,9 +132,24 @@ def _read_part(path):
     except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile, UnicodeDecodeError) as exc:
         raise ValueError(f"{path}: not a PRT Bake part file ({type(exc).__name__}: {str(exc)[:120]})") from None
     problem = _part_problem(rows, transport, meta, extra)
+    if problem is None and BOUNCE_KEYS[0] in extra:
+        try:
+            extra["bounce"] = _bounce_rows(extra, meta, rows)
+        except ValueError as exc:
+            problem = str(exc)
     if problem:
         raise ValueError(f"{path}: a damaged PRT Bake part file ({problem}): bake the shard again")
     return str(path), rows, transport, meta, extra
+
+
+def _bounce_rows(extra, meta, rows):
+    """The part's canonical bounce rows, checked (ValueError saying what is wrong)."""
+    if not all(k in extra for k in BOUNCE_KEYS):
+        raise ValueError("some of its bounce arrays are missing")
+    V = meta.get("vertices")
+    if not isinstance(V, int) or isinstance(V, bool) or V <= 0:
+        raise ValueError(f"meta vertices is {V!r:.40}, not a vertex count")
+    return Rows8.from_arrays(extra, V, rows)
 
 
 def _part_problem(rows, transport, meta, extra) -> str | None:
@@ -173,9 +192,9 @@ def read_parts(paths) -> Merged:
                                                                    f"some given twice ({shards})"))
     def joined(key):
         return np.concatenate([p[4][key] for p in parts]) if all(key in p[4] for p in parts) else None
-    bounce = tuple(joined(k) for k in EXTRA[1:]) if joined("bounce_rows") is not None else None
+    bounce = Rows8.join(p[4]["bounce"] for p in parts) if all("bounce" in p[4] for p in parts) else None
     return Merged(np.concatenate([p[1] for p in parts]), np.concatenate([p[2] for p in parts]), common,
                   sum(int(p[3]["rays"]) for p in parts), joined("glossy"), bounce)
 
 
-EXTRA = ("glossy", "bounce_rows", "bounce_cols", "bounce_vals")
+EXTRA = ("glossy", *BOUNCE_KEYS)

@@ -31,14 +31,14 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from . import adaptive, baselines, glossy, raytrace, rotation, sampling, sh
+from . import adaptive, baselines, bounce, glossy, raytrace, rotation, sampling, sh
 from .bake_input import BakeInput, face_normals, vertex_normals  # noqa: F401 (vertex_normals: public)
+from .bounce import DenseBounce, SparseBounce, bounce_operator, bounce_rays  # noqa: F401 (public here too)
 from .settings import DEFAULTS
-from .tracing import TraceSetup, coalesce, scale_rows, trace_rays
+from .tracing import TraceSetup, scale_rows, trace_rays
 
 MODES = ("UNSHADOWED", "SHADOWED", "INTERREFLECTED", "GLOSSY")
 SAMPLERS = ("adaptive", "qmc", "iid", "grid")  # the product's samplers, then the accuracy study's baselines
-SPARSE_BYTES_LIMIT = 6 << 30  # refuse interreflection bakes whose operator could exceed this
 
 
 @dataclass
@@ -70,142 +70,6 @@ def unshadowed(normals: np.ndarray, L: int) -> np.ndarray:
     """Analytic unshadowed transport (V, K) float64 for unit ``normals``."""
     A = sh.diffuse_transfer_zonal(L)[sh.band_of(L)]
     return sh.eval_sh(normals, L) * A[None, :]
-
-
-class SparseBounce:
-    """The bounce operator B as coalesced COO with sorted rows (any mesh size, numpy only).
-
-    Memory: the work items' parts hold 12 bytes per entry (int64 key, float32 value); ``finish``
-    moves them part by part into int32 rows, int32 columns and float32 values (12 bytes) and
-    frees each part as it goes, so the peak is :data:`PEAK_BYTES_PER_ENTRY` — the figure the
-    size check (:meth:`worst_bytes`) uses.
-    """
-
-    PEAK_BYTES_PER_ENTRY = 24
-
-    def __init__(self, V: int):
-        if V >= 2**31:
-            raise ValueError(f"{V:,} vertices: the bounce operator indexes rows with 32 bits")
-        self.V = V
-        self.has_entries = False
-        self._parts = []
-
-    coalesce = staticmethod(coalesce)
-
-    def add(self, keys, sums):
-        """Merge one work item's coalesced entries (its rows appear in no other item)."""
-        if keys.size:
-            self.has_entries = True
-        self._parts.append((keys, np.asarray(sums, np.float32)))
-
-    def finish(self):
-        total = sum(k.size for k, _ in self._parts)
-        self.rows, self.cols = np.empty(total, np.int32), np.empty(total, np.int32)
-        self.vals = np.empty(total, np.float32)
-        at = 0
-        self._parts.reverse()
-        while self._parts:  # oldest first; each part is freed once copied
-            keys, sums = self._parts.pop()
-            end = at + keys.size
-            self.rows[at:end], self.cols[at:end] = np.divmod(keys, self.V)
-            self.vals[at:end] = sums
-            at = end
-
-    @property
-    def nnz(self) -> int:
-        return int(self.rows.size)
-
-    def entries(self) -> tuple:
-        """``(rows, cols, vals)`` int32, int32, float32 in the operator's order (sorted by row)."""
-        return self.rows, self.cols, self.vals
-
-    def set_entries(self, rows, cols, vals) -> None:
-        """The finished operator of entries from :meth:`entries` (of shards, concatenated in row order)."""
-        self.rows, self.cols = np.asarray(rows, np.int32), np.asarray(cols, np.int32)
-        self.vals = np.asarray(vals, np.float32)
-        self.has_entries = bool(self.rows.size)
-        self._parts = []
-
-    @staticmethod
-    def worst_bytes(V: int, samples: int) -> int:
-        """Peak bytes of a fully populated operator (each row: up to 3 entries per ray)."""
-        return V * min(3 * samples, V) * SparseBounce.PEAK_BYTES_PER_ENTRY
-
-    def apply(self, X: np.ndarray, block: int = 1 << 18) -> np.ndarray:
-        """``B @ X`` for X (V, ...) in bounded blocks of non-zeros."""
-        flat = np.ascontiguousarray(X.reshape(self.V, -1), dtype=np.float32)
-        out = np.zeros(flat.shape, np.float64)
-        for a in range(0, self.nnz, block):
-            r, c, w = self.rows[a:a + block], self.cols[a:a + block], self.vals[a:a + block]
-            starts = np.flatnonzero(np.r_[True, r[1:] != r[:-1]])
-            out[r[starts]] += np.add.reduceat(flat[c] * w[:, None], starts, axis=0)
-        return out.reshape(X.shape)
-
-
-class DenseBounce:
-    """B as a dense float32 V×V matrix: for small meshes a BLAS product beats any gather."""
-
-    MAX_VERTICES = 10_000  # 400 MB at the limit
-
-    def __init__(self, V: int):
-        self.V = V
-        self.has_entries = False
-        self.matrix = np.zeros((V, V), np.float32)
-
-    coalesce = staticmethod(coalesce)
-
-    def add(self, keys, sums):
-        if keys.size == 0:
-            return
-        self.has_entries = True
-        self.matrix.reshape(-1)[keys] += sums.astype(np.float32)  # keys are unique: plain indexing
-
-    def finish(self):
-        pass
-
-    @property
-    def nnz(self) -> int:
-        return int(np.count_nonzero(self.matrix))
-
-    def entries(self) -> tuple:
-        rows, cols = np.nonzero(self.matrix)
-        return rows.astype(np.int32), cols.astype(np.int32), self.matrix[rows, cols]
-
-    def set_entries(self, rows, cols, vals) -> None:
-        self.matrix[np.asarray(rows, np.int64), np.asarray(cols, np.int64)] = np.asarray(vals, np.float32)
-        self.has_entries = bool(len(rows))
-
-    @staticmethod
-    def worst_bytes(V: int, samples: int) -> int:
-        return V * V * 4
-
-    def apply(self, X: np.ndarray, block: int = 0) -> np.ndarray:
-        flat = np.ascontiguousarray(X.reshape(self.V, -1), dtype=np.float32)
-        return (self.matrix @ flat).astype(np.float64).reshape(X.shape)
-
-
-def bounce_operator(V: int, samples: int = 1, min_stride: int = 1):
-    """A fresh bounce operator for V vertices — dense when small, sparse otherwise — and the
-    stride of the rays that record bounce hits: every ray (1), or every k-th ray of each vertex,
-    when all of them could make the sparse operator outgrow :data:`SPARSE_BYTES_LIMIT`. Indirect
-    light is smooth, so the gather gets its own, smaller ray budget; the direct visibility keeps
-    every ray. Memory is then bounded by the limit at any mesh size. ``min_stride`` asks for a
-    smaller gather budget still (the study's budget curve)."""
-    if V <= DenseBounce.MAX_VERTICES:
-        return DenseBounce(V), min_stride
-    stride = min_stride
-    while SparseBounce.worst_bytes(V, bounce_rays(samples, stride)) > SPARSE_BYTES_LIMIT and stride < samples:
-        stride += 1
-    if SparseBounce.worst_bytes(V, bounce_rays(samples, stride)) > SPARSE_BYTES_LIMIT:
-        raise ValueError(f"interreflection of {V:,} vertices needs more than "
-                         f"{SPARSE_BYTES_LIMIT / 2**30:.0f} GB for the bounce operator even with one gather "
-                         "ray per vertex: bake the shadowed mode, or in parts")
-    return SparseBounce(V), stride
-
-
-def bounce_rays(samples: int, stride: int) -> int:
-    """Rays per vertex that record bounce hits: indices 0, stride, 2·stride, … of its set."""
-    return -(-samples // stride)
 
 
 def _check_settings(mode, samples, sampler) -> str:
@@ -290,7 +154,7 @@ def _gather_operator(V: int, samples: int, sampler: str, bounce_stride: int, war
     if stride > 1:
         which = "pilot rays" if gather < samples else "rays per vertex"
         warnings.append(f"bounce light gathered with {bounce_rays(gather, stride)} of the {gather} "
-                        f"{which} (memory bound {SPARSE_BYTES_LIMIT / 2**30:.0f} GB); the direct "
+                        f"{which} (memory bound {bounce.SPARSE_BYTES_LIMIT / 2**30:.0f} GB); the direct "
                         "light uses all of them")
     return bounce_op, stride
 
@@ -396,10 +260,11 @@ def bake_steps(verts=None, tris=None, normals=None, *, mode=DEFAULTS.mode, degre
         result.bounce_operator = bounce_op if keep_operator or not bounce_pass else None
         if bounce_pass:
             yield 0.9, "bounces"
-            T = yield from bounce_series(bounce_op, T, rho, bounces=bounces, tolerance=tolerance,
+            # the bounces start from the float32 direct transport a shard's part carries
+            direct = T[:, :K].astype(np.float32).astype(np.float64)
+            T = yield from bounce_series(bounce_op, direct, rho, bounces=bounces, tolerance=tolerance,
                                          max_bounces=max_bounces, result=result)
-    # a direct pass for shards keeps float64: the bounces after the merge start from the same numbers
-    result.transport = T[:, :K].astype(np.float32 if bounce_op is None or bounce_pass else np.float64)
+    result.transport = T[:, :K].astype(np.float32)
     if mode == "GLOSSY":
         result.glossy = T[:, K:].astype(np.float32)
     result.seconds = time.perf_counter() - t_start
@@ -407,14 +272,14 @@ def bake_steps(verts=None, tris=None, normals=None, *, mode=DEFAULTS.mode, degre
     return result
 
 
-def bounce_result(direct: BakeResult, entries, albedo, *, bounces=DEFAULTS.bounces, tolerance=DEFAULTS.tolerance,
+def bounce_result(direct: BakeResult, coded, albedo, *, bounces=DEFAULTS.bounces, tolerance=DEFAULTS.tolerance,
                   max_bounces=32, bounce_stride: int = 1) -> BakeResult:
     """The interreflected result of a direct pass (``bounce_pass=False``) and its bounce operator's
-    ``entries`` ``(rows, cols, vals)`` — gathered from shards, concatenated in row order: the
-    same operator and the same bounce series as one process, so the same transport bit for bit."""
+    canonical rows ``coded`` (:class:`.bounce.Rows8`) — gathered from shards, joined in row order:
+    the same operator and the same bounce series as one process, so the same transport bit for bit."""
     V = direct.transport.shape[0]
     op, _ = bounce_operator(V, gather_rays(direct.samples, direct.sampler), bounce_stride)
-    op.set_entries(*entries)
+    op.set_rows(coded)
     result = replace(direct, bounce_energy=[], bounces=0, bounce_operator=None)
     rho = _checked_albedo(albedo, V, result.warnings)
     result.transport = drain(bounce_series(op, direct.transport.astype(np.float64), rho, bounces=bounces,

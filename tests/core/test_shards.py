@@ -39,9 +39,9 @@ def test_interreflected_shards_merge_bitwise(monkeypatch, tmp_path, dense_limit,
     for i in range(3):
         rows = shards.split(np.arange(len(v)), i, 3)
         part = transport.bake(v, t, vertices=rows, bounce_pass=False, **kw)
-        assert part.transport.dtype == np.float64 and part.bounce_operator is not None
+        assert part.transport.dtype == np.float32 and part.bounce_operator is not None
         shards.write_part(tmp_path / f"p{i}.npz", rows, part.transport[rows], dict(meta, shard=i, rays=part.rays),
-                          bounce=part.bounce_operator.entries())
+                          bounce=part.bounce_operator.coded)
     merged = shards.read_parts([tmp_path / f"p{i}.npz" for i in (2, 0, 1)])
     direct = transport.bake(v, t, vertices=np.zeros(0, np.int64), bounce_pass=False, **kw)
     direct.transport[merged.rows] = merged.transport
@@ -79,7 +79,7 @@ def test_a_part_is_written_whole_or_not_at_all(tmp_path, monkeypatch):
         f.write(b"PK\x03\x04 half a zip")
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(shards.np, "savez", full_disk)
+    monkeypatch.setattr(shards.np, "savez_compressed", full_disk)
     try:
         shards.write_part(path, np.arange(3), np.ones((3, 4), np.float32), meta)
     except OSError:

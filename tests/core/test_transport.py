@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from meshes import grid_plane, merge, uv_sphere
 
-from prt_addon import envmap, packing, sampling, sh, shading, transport
+from prt_addon import bounce, envmap, packing, sampling, sh, shading, transport
 
 WHITE_SKY = envmap.project_constant([1.0, 1.0, 1.0], 2)
 
@@ -77,7 +77,7 @@ def test_bounce_gather_with_its_own_ray_budget_matches_the_full_budget(monkeypat
     kw = dict(mode="INTERREFLECTED", degree=2, samples=256, albedo=0.8, seed=5, bounces=3, sampler="qmc")
     full = transport.bake(v, t, **kw)
     monkeypatch.setattr(transport.DenseBounce, "MAX_VERTICES", 0)  # the sparse operator at any size
-    monkeypatch.setattr(transport, "SPARSE_BYTES_LIMIT", transport.SparseBounce.worst_bytes(len(v), 64))
+    monkeypatch.setattr(bounce, "SPARSE_BYTES_LIMIT", transport.SparseBounce.worst_bytes(len(v), 64))
     op, stride = transport.bounce_operator(len(v), 256)
     assert stride == 4 and transport.bounce_rays(256, stride) == 64
     res = transport.bake(v, t, **kw)
@@ -247,9 +247,11 @@ def test_interreflection_with_a_baseline_sampler_matches_qmc():
 
 def test_sparse_bounce_operator_peaks_where_the_size_check_says():
     """Issue 25: the size check assumed 20 bytes per operator entry while ``finish`` peaked at
-    ~46. Now the parts (12 B per entry) move part by part into 12-byte arrays: measured from a
-    peak reset with the parts built, ``finish`` adds ≤ 12 B per entry (+ 8 MB for one part's
-    temporaries), so parts + result stay within PEAK_BYTES_PER_ENTRY."""
+    ~46. Now the parts (12 B per entry) are quantised part by part into 9-byte canonical rows
+    (int32 row and column, uint8 code): measured from a peak reset with the parts built,
+    ``finish`` adds ≤ 12 B per entry (+ 32 MB for one quantisation pass's temporaries, ≈ 80 B per
+    entry of ≤ 2^17 entries of whole rows; here rows of ~140,000), so parts + result stay within
+    PEAK_BYTES_PER_ENTRY; the dense blocks of the product then take at most 15 B per entry."""
     import memwatch
 
     V, parts, per_part = 1_000_000, 40, 250_000
@@ -262,9 +264,12 @@ def test_sparse_bounce_operator_peaks_where_the_size_check_says():
     op.finish()
     grew_mb = memwatch.peak_above(base)
     n = parts * per_part
-    assert op.nnz == n and op.rows.dtype == np.int32 and op.vals.dtype == np.float32
-    assert grew_mb * 2**20 <= 12 * n + (8 << 20), grew_mb
-    assert transport.SparseBounce.PEAK_BYTES_PER_ENTRY == 24  # 12 B of parts + 12 B of result
+    assert op.nnz == n and op.rows.dtype == np.int32 and op.coded.codes.dtype == np.uint8
+    assert grew_mb * 2**20 <= 12 * n + (32 << 20), grew_mb
+    assert transport.SparseBounce.PEAK_BYTES_PER_ENTRY == 24  # 12 B of parts + 9 B of rows (+ blocks ≤ 15 B later)
+    base = memwatch.start()
+    op.blocks()
+    assert memwatch.peak_above(base) * 2**20 <= max(bounce.BLOCK_BYTES_FLOOR, 15 * n) + (32 << 20)
 
 
 def test_a_smaller_bounce_gather_budget_stays_close_and_says_so():

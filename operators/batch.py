@@ -356,8 +356,11 @@ def _bake_shard(args, job, params, values, shards, bake_job) -> int:
     meta = dict(_part_meta(job, values, shards), shard=i, count=n, rays=int(result.rays))
     out = os.path.abspath(args.output)
     bounce = None if result.bounce_operator is None else result.bounce_operator.coded
-    shards.write_part(out, rows, result.transport[rows], meta,
-                      glossy=result.glossy_rows(rows), bounce=bounce)
+    estimate = bake_job.estimate
+    pilot_rows = np.intersect1d(estimate.noise_rows(estimate.noise_candidates(job.inputs(), job.traced)), rows)
+    pilot = estimate.trace_noise_pilot(result, job.inputs(), pilot_rows)  # the merge then traces no ray
+    shards.write_part(out, rows, result.transport[rows], meta, glossy=result.glossy_rows(rows), bounce=bounce,
+                      pilot=(pilot.rows, pilot.first, pilot.second))
     extra = "" if bounce is None else f", {bounce.nnz:,} bounce entries"
     extra += f", part file {os.path.getsize(out) / max(rows.size, 1):,.0f} B per vertex"
     _log(f"shard {i}/{n}: {rows.size:,} of {meta['traced']:,} traced vertices, {result.rays:,} rays{extra}; "
@@ -378,6 +381,8 @@ def _merged_result(job, params, merged, shards, bake_job):
     result = _drain(bake_job.transport.bake_steps(inputs=job.inputs(), vertices=np.zeros(0, np.int64),
                                                   bounce_pass=False, **params))
     shards.fill(result, merged)
+    if merged.pilot is not None:
+        result.noise_pilot = bake_job.estimate.NoisePilot(*merged.pilot)
     if params["mode"] != "INTERREFLECTED":
         return result
     if merged.bounce is None:

@@ -287,28 +287,67 @@ def vertex_costs(inputs: BakeInput, rows, *, samples: int, mode: str, seed: int 
 
 
 def estimate_error(result, verts=None, tris=None, normals=None, *, light=None, occluders=None,
-                   pilot_vertices=256, workers=None, traced=None, inputs=None) -> float:
+                   pilot_vertices=256, workers=None, traced=None, inputs=None, pilot=None) -> float:
     """Error estimate of a finished bake: re-bake a pilot subset with another seed, compare.
 
     For interreflected bakes this measures the direct (shadowed) part, whose rays are the
     same; the bounces average many rays per vertex and add less noise. ``inputs``: the bake's
-    own :class:`BakeInput` (its tracer is reused).
+    own :class:`BakeInput` (its tracer is reused). ``pilot``: the :class:`NoisePilot` of those
+    rows traced already (a sharded bake's parts carry theirs): then no ray is traced here.
     """
     if result.mode == "UNSHADOWED":
         return 0.0
     inp = _inputs(verts, tris, normals, occluders, workers, inputs)
-    candidates = np.flatnonzero(inp.valid) if traced is None else np.asarray(traced, np.int64)
+    candidates = noise_candidates(inp, traced)
     if candidates.size == 0:
         return 0.0
-    rows = candidates[pilot_indices(candidates.size, pilot_vertices)]
+    rows = noise_rows(candidates, pilot_vertices)
+    if pilot is None or not np.array_equal(pilot.rows, rows):
+        pilot = trace_noise_pilot(result, inp, rows)
     L = _light_or_white(light, result.degree)
-    kw = dict(inputs=inp, mode="GLOSSY" if result.mode == "GLOSSY" else "SHADOWED", degree=result.degree,
+    a, b = shading.shade(pilot.first, L), shading.shade(pilot.second, L)
+    share = math.sqrt(candidates.size / max(int(inp.valid.sum()), 1))
+    return relative_rms(a, 0.5 * (a + b)) * math.sqrt(2.0) * share
+
+
+@dataclass
+class NoisePilot:
+    """The noise estimate's rows and their (direct, diffuse) transport at the bake's seed and the
+    next: all :func:`estimate_error` needs besides the light."""
+
+    rows: np.ndarray  # (P,) int64
+    first: np.ndarray  # (P, K)
+    second: np.ndarray  # (P, K)
+
+    @staticmethod
+    def join(pilots) -> NoisePilot:
+        pilots = list(pilots)
+        return NoisePilot(*(np.concatenate([getattr(p, f) for p in pilots]) for f in ("rows", "first", "second")))
+
+
+def noise_candidates(inputs: BakeInput, traced=None) -> np.ndarray:
+    """The vertices the noise estimate draws from: the plan's traced ones, else every valid one."""
+    return np.flatnonzero(inputs.valid) if traced is None else np.asarray(traced, np.int64)
+
+
+def noise_rows(candidates, pilot_vertices: int = 256) -> np.ndarray:
+    """The rows the noise estimate re-bakes: a deterministic spread over the traced ``candidates``."""
+    candidates = np.asarray(candidates, np.int64)
+    return candidates[pilot_indices(candidates.size, pilot_vertices)]
+
+
+def trace_noise_pilot(result, inputs: BakeInput, rows) -> NoisePilot:
+    """Trace ``rows`` (all, or a shard's share of :func:`noise_rows`) at the bake's settings with the
+    next seed — and at its own seed where the result holds no direct transport (interreflected)."""
+    rows = np.asarray(rows, np.int64)
+    kw = dict(inputs=inputs, mode="GLOSSY" if result.mode == "GLOSSY" else "SHADOWED", degree=result.degree,
               samples=result.samples, vertices=rows, rays_per_chunk=max(result.samples, 8192),
               sampler=result.sampler)
     if result.mode in ("SHADOWED", "GLOSSY"):  # the bake's own rows (glossy: its diffuse part, same rays)
-        a = _shade(result.transport.astype(np.float64), L, rows)
+        first = np.asarray(result.transport, np.float64)[rows]
+    elif result.transport.ndim == 2:  # an interreflected direct pass: the re-bake's very numbers
+        first = result.transport[rows]
     else:
-        a = _shade(transport.bake(seed=result.seed, **kw).transport, L, rows)
-    b = _shade(transport.bake(seed=result.seed + 1, **kw).transport, L, rows)
-    share = math.sqrt(candidates.size / max(int(inp.valid.sum()), 1))
-    return relative_rms(a, 0.5 * (a + b)) * math.sqrt(2.0) * share
+        first = transport.bake(seed=result.seed, **kw).transport[rows]
+    second = transport.bake(seed=result.seed + 1, **kw).transport[rows]
+    return NoisePilot(rows, first, second)

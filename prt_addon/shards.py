@@ -76,15 +76,19 @@ def digest(*arrays) -> str:
     return h.hexdigest()
 
 
-def write_part(path, rows, transport, meta: dict, glossy=None, bounce=None) -> None:
+def write_part(path, rows, transport, meta: dict, glossy=None, bounce=None, pilot=None) -> None:
     """A part file: ``transport`` float32, ``glossy`` the rows' packed matrices, ``bounce`` the
-    rows' canonical bounce-operator rows (:class:`prt_addon.bounce.Rows8`)."""
+    rows' canonical bounce-operator rows (:class:`prt_addon.bounce.Rows8`), ``pilot`` the noise
+    estimate's rows among them traced at two seeds (``rows, first, second``: the merge then
+    traces no ray)."""
     arrays = dict(rows=np.asarray(rows, np.int64), meta=np.array(json.dumps(dict(meta, version=PART_VERSION))),
                   transport=np.asarray(transport, np.float32))
     if glossy is not None:
         arrays["glossy"] = np.asarray(glossy, np.float32)
     if bounce is not None:
         arrays.update(bounce.to_arrays())
+    if pilot is not None:
+        arrays.update(zip(PILOT_KEYS, (np.asarray(pilot[0], np.int64), *map(np.asarray, pilot[1:]))))
     path = os.path.abspath(path)
     fd, temporary = tempfile.mkstemp(prefix=".part-", suffix=".npz", dir=os.path.dirname(path))
     try:  # written whole under a temporary name in the same folder, then renamed: never half a part
@@ -105,6 +109,7 @@ class Merged:
     rays: int
     glossy: np.ndarray | None = None  # GLOSSY parts: the rows' packed matrices
     bounce: object = None  # INTERREFLECTED parts: the operator's canonical rows (Rows8), in row order
+    pilot: tuple | None = None  # the noise pilot's (rows, first, second) from every part, in row order
 
 
 def fill(result, merged: Merged) -> None:
@@ -167,6 +172,23 @@ def _part_problem(rows, transport, meta, extra) -> str | None:
     glossy = extra.get("glossy")
     if glossy is not None and (glossy.shape[:1] != rows.shape or not np.all(np.isfinite(glossy))):
         return "its glossy matrices do not match its rows or are not finite"
+    return _pilot_problem(rows, transport, extra)
+
+
+def _pilot_problem(rows, transport, extra) -> str | None:
+    present = [k in extra for k in PILOT_KEYS]
+    if not any(present):
+        return None
+    if not all(present):
+        return "some of its noise-pilot arrays are missing"
+    pilot_rows, first, second = (extra[k] for k in PILOT_KEYS)
+    K = transport.shape[1] if transport.ndim >= 2 else -1
+    if pilot_rows.ndim != 1 or pilot_rows.dtype.kind not in "iu" or first.shape != (pilot_rows.size, K) \
+            or second.shape != first.shape or not np.all(np.isin(pilot_rows, rows)):
+        return "its noise-pilot rows are not among its rows or do not match their transport"
+    if first.dtype.kind != "f" or second.dtype.kind != "f" or not (np.all(np.isfinite(first))
+                                                                   and np.all(np.isfinite(second))):
+        return "its noise-pilot transport is not all finite numbers"
     return None
 
 
@@ -193,8 +215,10 @@ def read_parts(paths) -> Merged:
     def joined(key):
         return np.concatenate([p[4][key] for p in parts]) if all(key in p[4] for p in parts) else None
     bounce = Rows8.join(p[4]["bounce"] for p in parts) if all("bounce" in p[4] for p in parts) else None
+    pilot = tuple(joined(k) for k in PILOT_KEYS) if joined(PILOT_KEYS[0]) is not None else None
     return Merged(np.concatenate([p[1] for p in parts]), np.concatenate([p[2] for p in parts]), common,
-                  sum(int(p[3]["rays"]) for p in parts), joined("glossy"), bounce)
+                  sum(int(p[3]["rays"]) for p in parts), joined("glossy"), bounce, pilot)
 
 
-EXTRA = ("glossy", *BOUNCE_KEYS)
+PILOT_KEYS = ("pilot_rows", "pilot_first", "pilot_second")
+EXTRA = ("glossy", *BOUNCE_KEYS, *PILOT_KEYS)

@@ -60,6 +60,7 @@ class BakeResult:
     bounce_operator: object = None  # kept only with keep_operator=True
     sampler: str = "adaptive"  # the direction sampler used (``"qmc"`` where adaptive fell back: see :func:`bake_steps`)
     glossy: np.ndarray | None = None  # GLOSSY: packed transfer matrices (V, K(K+1)/2) float32 (:mod:`.glossy`)
+    noise_pilot: object = None  # a merged sharded bake: its parts' traced noise pilot (estimate.NoisePilot)
 
     def glossy_rows(self, rows) -> np.ndarray | None:
         """The packed transfer matrices of ``rows`` (an index or a slice); None for a diffuse bake."""

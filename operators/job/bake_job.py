@@ -165,7 +165,8 @@ def predict_job(job: BakeJob, params: dict, light=None) -> estimate.Prediction:
 
 
 def measure_error(job: BakeJob, result: transport.BakeResult, light=None) -> float:
-    return estimate.estimate_error(result, light=light, traced=job.traced, inputs=job.inputs())
+    return estimate.estimate_error(result, light=light, traced=job.traced, inputs=job.inputs(),
+                                   pilot=result.noise_pilot)
 
 
 def black_receivers(job: BakeJob, result: transport.BakeResult) -> list:

@@ -115,6 +115,12 @@ def test_sharded_bake_merges_bitwise_into_the_one_process_bake(blend, tmp_path, 
     for o in want:
         for name in want[o]:
             assert np.array_equal(want[o][name], got[o][name]), (o, name)
+    noise = []
+    for path in (one, merged):  # the parts carry the noise pilot: the merge states the same noise, tracing none
+        bpy.ops.wm.open_mainfile(filepath=str(path))
+        noise.append(addon.sub("operators.store.vertex_attributes").read_meta(bpy.data.objects["Monkey"].data)
+                     .error_estimate)
+    assert noise[0] == noise[1] > 0
 
 
 def test_a_bad_set_of_parts_is_refused_and_nothing_is_written(blend, tmp_path, addon, capsys):

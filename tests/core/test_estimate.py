@@ -107,3 +107,20 @@ def test_vertex_costs_follow_the_adaptive_samplers_edges():
     assert cost[under].mean() > 2 * cost[corner].mean()
     assert np.array_equal(cost, estimate.vertex_costs(inputs, floor, samples=2048, mode="SHADOWED"))
     inputs.close()
+
+
+def test_a_noise_pilot_traced_elsewhere_is_used_as_it_is():
+    """A merge's noise estimate comes from the pilot rows its parts traced (no ray here): given the
+    pilot, the estimate is the formula on those numbers — identical seeds give zero, which no
+    traced estimate would — and a pilot of other rows is traced again."""
+    v, t = uv_sphere(12, 24, inward=True, z_max=0.5)
+    res = transport.bake(v, t, mode="SHADOWED", degree=2, samples=64, seed=3)
+    inputs = transport.BakeInput.build(v, t)
+    rows = estimate.noise_rows(estimate.noise_candidates(inputs))
+    pilot = estimate.trace_noise_pilot(res, inputs, rows)
+    traced = estimate.estimate_error(res, inputs=inputs)
+    assert estimate.estimate_error(res, inputs=inputs, pilot=pilot) == traced > 0
+    same = estimate.NoisePilot(rows, pilot.first, pilot.first)
+    assert estimate.estimate_error(res, inputs=inputs, pilot=same) == 0.0
+    other = estimate.NoisePilot(rows[:-1], pilot.first[:-1], pilot.first[:-1])
+    assert estimate.estimate_error(res, inputs=inputs, pilot=other) == traced

@@ -106,3 +106,20 @@ def test_cost_bounds_give_shards_of_equal_work():
     assert np.diff(equal).tolist() == [3, 3, 4]
     with pytest.raises(ValueError, match="positive"):
         shards.cost_bounds(np.array([1.0, 0.0]), 2)
+
+
+def test_a_part_with_a_damaged_noise_pilot_is_refused_in_one_line(tmp_path):
+    """The noise pilot a part carries is read as untrusted input too: its rows must be the part's,
+    its transport the part's width and finite."""
+    meta = dict(settings={}, objects=["A"], vertices=10, traced=10, digest="x", count=1, shard=0, rays=1)
+    rows, T = np.arange(10), np.ones((10, 9), np.float32)
+    good = (np.array([2, 7]), np.ones((2, 9)), np.ones((2, 9), np.float32))
+    shards.write_part(tmp_path / "good.npz", rows, T, meta, pilot=good)
+    assert np.array_equal(shards.read_parts([tmp_path / "good.npz"]).pilot[0], [2, 7])
+    bad = {"not among its rows": (np.array([2, 70]), *good[1:]),
+           "do not match": (good[0], np.ones((2, 4)), good[2]),
+           "not all finite": (good[0], np.full((2, 9), np.nan), good[2])}
+    for says, pilot in bad.items():
+        shards.write_part(tmp_path / "bad.npz", rows, T, meta, pilot=pilot)
+        with pytest.raises(ValueError, match=f"damaged PRT Bake part file .*{says}"):
+            shards.read_parts([tmp_path / "bad.npz"])

@@ -261,17 +261,24 @@ def predict(verts=None, tris=None, normals=None, *, mode=DEFAULTS.mode, degree=D
                       errors, n_bounces, pilot_rays + tp.rays)
 
 
-COST_PILOT = 16  # directions per sampled vertex of the cost pilot
+COST_PILOT = 64  # directions per sampled vertex of the cost pilot
 COST_VERTICES = 4096  # vertices it samples at most (the others take their nearest sample's cost)
+EDGE_FILL = 0.6  # share of its edge budget a vertex with edges traces (measured 0.63–0.72: Suzanne on a floor)
+DENSE_RAY_COST = 0.6  # a ray among the scene's geometry over one that escapes (shard times, bench_shards.py)
+GATHER_HIT_COST = 12.0  # interreflected: a pilot ray's recorded hit (closest hit, 3 entries, coalescing)
 
 
 def vertex_costs(inputs: BakeInput, rows, *, samples: int, mode: str, seed: int = 0) -> np.ndarray:
     """Predicted relative time to trace each of ``rows`` (to balance shards). Uniform sampling
-    costs every vertex the same. The adaptive sampler traces its pilot everywhere and rays at
-    shadow edges where they are: a vertex that sees ``v`` of its sky pays about ``N0 + RAY_COST ·
-    (samples − N0) · 4v(1 − v)`` (all open or all blocked: the pilot only), ``v`` from a small
-    pilot at up to :data:`COST_VERTICES` vertices spread along ``rows`` (neighbouring rows are
-    neighbours on the mesh), each standing for the rows around it. Deterministic."""
+    costs every vertex the same. The adaptive sampler traces its pilot everywhere, and a vertex
+    whose pilot sees an edge takes the finest level that fits its budget — so it traces about
+    :data:`EDGE_FILL` of the rest whatever the edges' share: ``N0 + RAY_COST · EDGE_FILL ·
+    (samples − N0)`` where a small pilot sees both sky and geometry, ``N0`` where it sees one of
+    them only; and a ray costs ``1 + DENSE_RAY_COST · (1 − v)`` for a vertex that sees ``v`` of
+    its sky (rays among geometry traverse more of it); an interreflected bake's pilot records
+    each hit, :data:`GATHER_HIT_COST` more per blocked pilot ray. ``v`` comes from a small pilot at up to
+    :data:`COST_VERTICES` vertices spread along ``rows`` (neighbouring rows are neighbours on the
+    mesh), each standing for the rows around it. Deterministic."""
     rows = np.asarray(rows, np.int64)
     if mode.upper() == "GLOSSY" or not adaptive.uses_adaptive(samples) or rows.size == 0:
         return np.ones(rows.size)
@@ -281,7 +288,10 @@ def vertex_costs(inputs: BakeInput, rows, *, samples: int, mode: str, seed: int 
     open_00 = transport.unshadowed(np.array([[0.0, 0.0, 1.0]]), 0)[0, 0]
     seen = np.clip(np.asarray(res.transport, np.float64)[rows[picks], 0] / open_00, 0.0, 1.0)
     n0 = adaptive.pilot_size(samples)
-    sampled = n0 + adaptive.RAY_COST * (samples - n0) * 4.0 * seen * (1.0 - seen)
+    edges = (seen > 0.5 / COST_PILOT) & (seen < 1.0 - 0.5 / COST_PILOT)
+    sampled = (n0 + adaptive.RAY_COST * EDGE_FILL * (samples - n0) * edges) * (1.0 + DENSE_RAY_COST * (1.0 - seen))
+    if mode.upper() == "INTERREFLECTED":  # its pilot gathers: each blocked pilot ray records a hit
+        sampled += n0 * GATHER_HIT_COST * (1.0 - seen)
     nearest = np.clip(np.searchsorted((picks[1:] + picks[:-1]) / 2.0, np.arange(rows.size)), 0, picks.size - 1)
     return sampled[nearest]
 

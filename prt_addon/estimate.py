@@ -265,7 +265,7 @@ COST_PILOT = 64  # directions per sampled vertex of the cost pilot
 COST_VERTICES = 4096  # vertices it samples at most (the others take their nearest sample's cost)
 EDGE_FILL = 0.6  # share of its edge budget a vertex with edges traces (measured 0.63–0.72: Suzanne on a floor)
 DENSE_RAY_COST = 0.6  # a ray among the scene's geometry over one that escapes (shard times, bench_shards.py)
-GATHER_HIT_COST = 12.0  # interreflected: a pilot ray's recorded hit (closest hit, 3 entries, coalescing)
+GATHER_HIT_COST = 6.0  # interreflected: a pilot ray's recorded hit (closest hit, 3 entries, coalescing)
 
 
 def vertex_costs(inputs: BakeInput, rows, *, samples: int, mode: str, seed: int = 0) -> np.ndarray:

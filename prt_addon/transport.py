@@ -243,10 +243,10 @@ def bake_steps(verts=None, tris=None, normals=None, *, mode=DEFAULTS.mode, degre
         idx = np.intersect1d(idx, np.asarray(vertices, dtype=np.int64))
     per_task = max(1, min(rays_per_chunk, raytrace.BATCH) // samples)  # vertices per work item
     tasks = [idx[a:a + per_task] for a in range(0, idx.size, per_task)]
-    work = _work(setup, sampler, mode)
+    work = _work(setup, sampler, mode) if tasks else None  # no tables to build for a merge's untraced rows
     try:
         done = 0
-        for vid, t_world, n_blocked, hits, n_rays in setup.tracer.map_ordered(work, tasks):
+        for vid, t_world, n_blocked, hits, n_rays in (setup.tracer.map_ordered(work, tasks) if tasks else ()):
             T[vid] = t_world
             result.rays += n_rays
             result.blocked_rays += n_blocked

@@ -1,15 +1,15 @@
-"""A sharded bake run locally (issue 16): n shards (default 8) on 2 parallel worker processes vs
-one process on the same work, then the merge — wall times, speed-up, the merge's share of the
-one-process bake and the part files' bytes per traced vertex (interreflected parts carry their
-rows of the bounce operator, canonical 8-bit rows: :mod:`prt_addon.bounce`), side by side in one
-run — and how evenly the shards split the work (issue 39): each shard's predicted share and its
-measured tracing time, the slowest over the mean (shards are cut by predicted cost, not vertex
-count). Goals (issue 39): merge ≤ 20% of the one-process bake at n = 8, ≤ 1 KB per vertex.
+"""A sharded bake simulated on n machines (issues 16, 39): n shard tasks (default 8) run one at a
+time — each alone on this machine, as each would be alone on its farm machine — then the merge;
+the farm's wall time is the slowest task plus the merge. Printed side by side in one run: the
+one-process bake, the simulated farm time and speed-up, the merge's share of the one-process
+bake, the part files' bytes per traced vertex (interreflected parts carry their rows of the
+bounce operator as canonical 8-bit rows: :mod:`prt_addon.bounce`) and how evenly the shards
+split the work: each shard's predicted share and its measured tracing time, the slowest over
+the mean (shards are cut by predicted cost, not vertex count). Goals (issue 39): slowest / mean
+≤ 1.2, merge ≤ 20% of the one-process bake at n = 8, ≤ 1 KB per vertex.
 
 Each process is a full ``python operators/batch.py …`` (bpy module), as a farm worker runs it,
-so Blender's start-up and the plan are paid per task, as they are on a farm. On this 2-core
-machine the two parallel workers share the cores the single process uses alone: the speed-up
-shows the sharding overhead, not a farm's gain (which grows with the machines).
+so Blender's start-up and the plan are paid per task, as they are on a farm.
 
     PYTHONPATH=.:tests:scripts .venv/bin/python bench/bench_shards.py [--samples 2048] [--shards 8]
 """
@@ -23,7 +23,6 @@ import subprocess
 import sys
 import tempfile
 import time
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 from common import ROOT
@@ -89,23 +88,20 @@ TRACED = re.compile(r"of ([\d,]+) traced vertices")
 
 
 def run_mode(folder: Path, blend: Path, mode: str, samples: str, n: int):
-    """One mode's one-process bake, its n shards on 2 workers and the merge (see module doc)."""
+    """One mode's one-process bake, its n shards one at a time and the merge (see module doc)."""
     common = ["--mode", mode, "--samples", samples, "--objects", "Monkey,Ground"]
     one = batch(blend, *common, "--output", folder / "one.blend")
     parts = [folder / f"part_{i}.npz" for i in range(n)]
     logs = [[] for _ in range(n)]
-    start = time.perf_counter()
-    with ThreadPoolExecutor(2) as workers:  # two worker processes take the n tasks
-        shard_times = list(workers.map(lambda i: batch(blend, *common, "--shard", f"{i}/{n}", "--output", parts[i],
-                                                       log=logs[i]), range(n)))
-    sharded = time.perf_counter() - start
+    tasks = [batch(blend, *common, "--shard", f"{i}/{n}", "--output", parts[i], log=logs[i]) for i in range(n)]
     merge = batch(blend, "--merge", *parts, "--output", folder / "merged.blend")
     size = sum(p.stat().st_size for p in parts)
     traced = int(TRACED.search(logs[0][0]).group(1).replace(",", ""))
-    print(f"{mode}, {samples} samples — one process: {one:.1f} s; {n} shards on 2 workers: {sharded:.1f} s (tasks "
-          f"{', '.join(f'{t:.1f}' for t in shard_times)} s) + merge {merge:.1f} s = {sharded + merge:.1f} s; "
-          f"speed-up {one / (sharded + merge):.2f}×; merge {100 * merge / one:.0f}% of one process; part files "
-          f"{size / 2**20:.1f} MB = {size / traced:,.0f} B per traced vertex")
+    farm = max(tasks) + merge
+    print(f"{mode}, {samples} samples — one process: {one:.1f} s; {n} machines: slowest task {max(tasks):.1f} s "
+          f"(tasks {', '.join(f'{t:.1f}' for t in tasks)} s) + merge {merge:.1f} s = {farm:.1f} s, speed-up "
+          f"{one / farm:.2f}×; merge {100 * merge / one:.0f}% of one process; part files {size / 2**20:.1f} MB = "
+          f"{size / traced:,.0f} B per traced vertex")
     for p in parts:
         p.unlink()
     print("  " + balance([log[0] for log in logs]))

@@ -170,8 +170,9 @@ class SparseBounce:
 
     Memory: the work items' parts hold 12 bytes per entry (int64 key, float32 value); ``finish``
     quantises them part by part into 9 bytes per entry and frees each part as it goes; the dense
-    blocks of the product add at most 15 B per entry (or :data:`BLOCK_BYTES_FLOOR`), so the peak
-    is :data:`PEAK_BYTES_PER_ENTRY` — the figure the size check (:meth:`worst_bytes`) uses.
+    blocks of the product add at most 15 B per entry, so the peak is :data:`PEAK_BYTES_PER_ENTRY`
+    — the figure the size check (:meth:`worst_bytes`) uses; an operator too small for the check
+    to matter may take up to :data:`BLOCK_BYTES_FLOOR` for its blocks instead.
     """
 
     PEAK_BYTES_PER_ENTRY = 24
@@ -219,7 +220,7 @@ class SparseBounce:
     @staticmethod
     def worst_bytes(V: int, samples: int) -> int:
         """Peak bytes of a fully populated operator (each row: up to 3 entries per ray)."""
-        return V * min(3 * samples, V) * SparseBounce.PEAK_BYTES_PER_ENTRY + BLOCK_BYTES_FLOOR
+        return V * min(3 * samples, V) * SparseBounce.PEAK_BYTES_PER_ENTRY  # (+ the blocks' floor when small)
 
     def apply(self, X: np.ndarray) -> np.ndarray:
         """``B @ X`` for X (V, ...), block by block (module doc)."""

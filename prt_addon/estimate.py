@@ -203,7 +203,8 @@ def predict(verts=None, tris=None, normals=None, *, mode=DEFAULTS.mode, degree=D
     if mode.upper() == "UNSHADOWED" or n_valid == 0:
         return Prediction(1e-6 * V, 0.0, 0, 1.0, 0, 0.0, {})
     t0 = time.perf_counter()
-    rows = candidates[pilot_indices(n_valid, pilot_vertices)]
+    n_rows, probe = _prediction_work(n_valid, samples, pilot_samples, pilot_vertices, inp.workers)
+    rows = candidates[pilot_indices(n_valid, n_rows)]
     errors, blocked, ray_share, pilot_rays = {}, 0.0, 1.0, 0
     for S in pilot_samples:
         run = two_seed_error(None, None, None, rows, samples=S, degree=degree, light=light, inputs=inp,
@@ -221,17 +222,14 @@ def predict(verts=None, tris=None, normals=None, *, mode=DEFAULTS.mode, degree=D
         slope = 0.75
     predicted_error = e2 * (samples / s2) ** (-slope) if e2 > 0 else 0.0
     predicted_error *= math.sqrt(n_valid / max(n_all, 1))
-    # the rate probe sized by the work it predicts (1/50 of the planned rays; one batch at least)
-    most = 2 * raytrace.worker_count(inp.workers) * raytrace.BATCH
-    probe = int(np.clip(n_valid * samples // 50, raytrace.BATCH, most))
     tp = throughput or measure_throughput(None, None, None, None, rows, inputs=inp, rays=probe)
     interreflected = mode.upper() == "INTERREFLECTED"
     rate = tp.closest_hit_rate if interreflected else tp.occluded_rate
-    if adaptive_bake:  # the pilot rays at the mode's rate, the edge rays at the adaptive cost
+    if adaptive_bake:  # the bake's pilot rays at the mode's rate, its edge rays at the adaptive cost
         rays = int(round(n_valid * samples * min(1.0, ray_share)))
-        pilot_rays = n_valid * adaptive.pilot_size(samples)
-        seconds = tp.setup + tp.build + pilot_rays / rate
-        seconds += max(rays - pilot_rays, 0) * adaptive.RAY_COST / tp.occluded_rate
+        bake_pilot = n_valid * adaptive.pilot_size(samples)
+        seconds = tp.setup + tp.build + bake_pilot / rate
+        seconds += max(rays - bake_pilot, 0) * adaptive.RAY_COST / tp.occluded_rate
     else:
         rays = n_valid * samples
         seconds = tp.setup + tp.build + rays / rate * (glossy.ray_cost(degree) if glossy_bake else 1.0)
@@ -259,6 +257,20 @@ def predict(verts=None, tris=None, normals=None, *, mode=DEFAULTS.mode, degree=D
             seconds += entries * (4e-8 + n_bounces * K3 * 4e-10)
     return Prediction(seconds, predicted_error, rays, slope, int(rows.size), time.perf_counter() - t0,
                       errors, n_bounces, pilot_rays + tp.rays)
+
+
+PREDICTION_SHARE = 0.02  # of the bake's full budget (vertices × samples): ≤ 5% of any bake that traces
+#                          at least its adaptive pilot (40% of the budget); half probe, half error pilots
+MIN_PILOT_ROWS = 32  # the error pilots' fewest rows (small meshes: the prediction is cheap anyway)
+def _prediction_work(n_valid: int, samples: int, pilot_samples, pilot_vertices: int, workers) -> tuple:
+    """``(error pilot rows, rays per rate probe)`` within :data:`PREDICTION_SHARE` of the bake's
+    budget: half for the error pilots (two seeds at each pilot budget), half for the rate probe
+    (it traces 4 × its rays) — but one batch per worker at least: fewer leave workers idle and
+    measure one thread's rate, not the pool's."""
+    budget = PREDICTION_SHARE * n_valid * samples
+    rows = int(np.clip(budget / 2 / (2 * sum(pilot_samples)), MIN_PILOT_ROWS, pilot_vertices))
+    least = raytrace.worker_count(workers) * raytrace.BATCH
+    return rows, int(np.clip(budget / 8, least, 2 * least))
 
 
 COST_PILOT = 64  # directions per sampled vertex of the cost pilot
@@ -340,10 +352,16 @@ def noise_candidates(inputs: BakeInput, traced=None) -> np.ndarray:
     return np.flatnonzero(inputs.valid) if traced is None else np.asarray(traced, np.int64)
 
 
+NOISE_SHARE = 0.05  # the noise estimate re-bakes ≤ this share of the traced rows (once: the seed's own
+MIN_NOISE_ROWS = 128  # are the bake's, or its direct pass's) — but never fewer rows than this
+
+
 def noise_rows(candidates, pilot_vertices: int = 256) -> np.ndarray:
-    """The rows the noise estimate re-bakes: a deterministic spread over the traced ``candidates``."""
+    """The rows the noise estimate re-bakes: a deterministic spread over the traced ``candidates``,
+    :data:`NOISE_SHARE` of them between :data:`MIN_NOISE_ROWS` and ``pilot_vertices``."""
     candidates = np.asarray(candidates, np.int64)
-    return candidates[pilot_indices(candidates.size, pilot_vertices)]
+    count = int(np.clip(NOISE_SHARE * candidates.size, MIN_NOISE_ROWS, max(pilot_vertices, MIN_NOISE_ROWS)))
+    return candidates[pilot_indices(candidates.size, count)]
 
 
 def trace_noise_pilot(result, inputs: BakeInput, rows) -> NoisePilot:
@@ -357,6 +375,8 @@ def trace_noise_pilot(result, inputs: BakeInput, rows) -> NoisePilot:
         first = np.asarray(result.transport, np.float64)[rows]
     elif result.transport.ndim == 2:  # an interreflected direct pass: the re-bake's very numbers
         first = result.transport[rows]
+    elif result.direct is not None:  # the direct transport the bounces started from: the same numbers
+        first = result.direct[rows]
     else:
         first = transport.bake(seed=result.seed, **kw).transport[rows]
     second = transport.bake(seed=result.seed + 1, **kw).transport[rows]

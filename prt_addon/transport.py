@@ -61,6 +61,7 @@ class BakeResult:
     sampler: str = "adaptive"  # the direction sampler used (``"qmc"`` where adaptive fell back: see :func:`bake_steps`)
     glossy: np.ndarray | None = None  # GLOSSY: packed transfer matrices (V, K(K+1)/2) float32 (:mod:`.glossy`)
     noise_pilot: object = None  # a merged sharded bake: its parts' traced noise pilot (estimate.NoisePilot)
+    direct: np.ndarray | None = None  # INTERREFLECTED: the direct transport (V, K) float32 the bounces started from
 
     def glossy_rows(self, rows) -> np.ndarray | None:
         """The packed transfer matrices of ``rows`` (an index or a slice); None for a diffuse bake."""
@@ -262,9 +263,9 @@ def bake_steps(verts=None, tris=None, normals=None, *, mode=DEFAULTS.mode, degre
         if bounce_pass:
             yield 0.9, "bounces"
             # the bounces start from the float32 direct transport a shard's part carries
-            direct = T[:, :K].astype(np.float32).astype(np.float64)
-            T = yield from bounce_series(bounce_op, direct, rho, bounces=bounces, tolerance=tolerance,
-                                         max_bounces=max_bounces, result=result)
+            result.direct = T[:, :K].astype(np.float32)
+            T = yield from bounce_series(bounce_op, result.direct.astype(np.float64), rho, bounces=bounces,
+                                         tolerance=tolerance, max_bounces=max_bounces, result=result)
     result.transport = T[:, :K].astype(np.float32)
     if mode == "GLOSSY":
         result.glossy = T[:, K:].astype(np.float32)
@@ -281,7 +282,8 @@ def bounce_result(direct: BakeResult, coded, albedo, *, bounces=DEFAULTS.bounces
     V = direct.transport.shape[0]
     op, _ = bounce_operator(V, gather_rays(direct.samples, direct.sampler), bounce_stride)
     op.set_rows(coded)
-    result = replace(direct, bounce_energy=[], bounces=0, bounce_operator=None)
+    result = replace(direct, bounce_energy=[], bounces=0, bounce_operator=None,
+                     direct=np.asarray(direct.transport, np.float32))
     rho = _checked_albedo(albedo, V, result.warnings)
     result.transport = drain(bounce_series(op, direct.transport.astype(np.float64), rho, bounces=bounces,
                                            tolerance=tolerance, max_bounces=max_bounces,

@@ -124,3 +124,32 @@ def test_a_noise_pilot_traced_elsewhere_is_used_as_it_is():
     assert estimate.estimate_error(res, inputs=inputs, pilot=same) == 0.0
     other = estimate.NoisePilot(rows[:-1], pilot.first[:-1], pilot.first[:-1])
     assert estimate.estimate_error(res, inputs=inputs, pilot=other) == traced
+
+
+def test_the_prediction_traces_at_most_a_twentieth_of_the_bake():
+    """Issue 38: Predict Cost sized by the work it predicts, not by the vertex count — counted rays
+    (its error pilots at two seeds and budgets, and the rate probe) ≤ 5% of the predicted bake's
+    rays, adaptive and uniform, for bakes of ≥ 25 M rays (below, one batch per worker for the rate
+    probe — 1 M rays on 2 workers, a fraction of a second — is the floor); the probe alone took
+    8% before."""
+    v, t = merge(grid_plane(size=8.0, n=300), uv_sphere(24, 48, radius=1.0, center=(0, 0, 1.1)))
+    for samples in (384, 2048):  # uniform QMC, adaptive
+        pred = estimate.predict(v, t, mode="SHADOWED", degree=2, samples=samples)
+        assert 0 < pred.pilot_rays <= 0.05 * pred.rays, (samples, pred.pilot_rays, pred.rays)
+        assert pred.pilot_vertices >= estimate.MIN_PILOT_ROWS
+
+
+def test_the_noise_estimate_of_an_interreflected_bake_re_bakes_one_seed_only():
+    """Issue 38: the noise estimate costs ≤ 5% of the bake — one re-bake of ≤ 5% of the traced rows
+    (never fewer than 128): an interreflected bake's own seed comes from the direct transport its
+    bounces started from, the very numbers a re-bake gives (it re-baked both seeds before)."""
+    v, t = merge(grid_plane(size=4.0, n=60), uv_sphere(12, 24, radius=0.5, center=(0, 0, 0.6)))
+    kw = dict(degree=2, samples=64, seed=5)
+    res = transport.bake(v, t, mode="INTERREFLECTED", albedo=0.8, bounces=2, **kw)
+    inputs = transport.BakeInput.build(v, t)
+    rows = estimate.noise_rows(estimate.noise_candidates(inputs))
+    assert rows.size == max(estimate.MIN_NOISE_ROWS, int(0.05 * inputs.valid.sum())) <= 0.05 * len(v)
+    again = transport.bake(inputs=inputs, mode="SHADOWED", vertices=rows, **kw)
+    assert np.array_equal(res.direct[rows], again.transport[rows])
+    pilot = estimate.trace_noise_pilot(res, inputs, rows)
+    assert np.array_equal(pilot.first, again.transport[rows])

@@ -234,7 +234,7 @@ def test_glossy_noise_prediction_and_estimate_within_a_factor_of_two():
     rates = estimate.Throughput(setup=0.25, build=0.125, occluded_rate=4e6, closest_hit_rate=2e6)
     pred = estimate.predict(v, t, mode="GLOSSY", degree=2, samples=512, throughput=rates)
     valid = np.flatnonzero(transport.vertex_normals(v, t)[1])
-    rows = valid[estimate.pilot_indices(valid.size, 256)]
+    rows = estimate.noise_rows(valid)  # the rows the estimate re-bakes: bake those (the others stay untraced)
     res = transport.bake(v, t, mode="GLOSSY", degree=2, samples=512, vertices=rows)
     ref = transport.bake(v, t, mode="GLOSSY", degree=2, samples=16384, vertices=rows, seed=7)
     light = envmap.project_constant([1, 1, 1], 2)

@@ -10,9 +10,10 @@
    (the study's Suzanne level 1 on a plane under courtyard.exr, degree 2, against a 65,536-sample
    reference on 512 vertices), and the adaptive bake's cost per traced ray over uniform QMC's
    (:data:`prt_addon.adaptive.RAY_COST` models it).
-5. The seed's C++ (GAMES202 nori precompute, figures measured on this machine kind, issue 18)
-   beside ours at its error levels: ours re-measured on the same 7,958-vertex Suzanne, under
-   courtyard.exr (its cubemap is not here).
+5. The seed's C++ (GAMES202 nori precompute; its single-threaded figures measured on this
+   machine on another day, issue 38: :data:`SEED_CPP`) beside ours at its error levels, as ratios
+   of CPU time at equal error, one thread and all threads: ours re-measured on the same 7,958-vertex
+   Suzanne, under courtyard.exr (its cubemap is not here). Goal (issue 38): ≥ 100× on one thread.
 """
 
 from __future__ import annotations
@@ -87,8 +88,11 @@ def main():
     seed_comparison(args.quick)
 
 
-SEED_CPP = ((1000, 0.0081, "8.7–9.7 s"), (2000, 0.0045, "16.9 s"), (10000, 0.00118, "77–92 s"),
-            (20000, 0.0007, "138–152 s"))  # issue 18: the GAMES202 nori precompute measured here
+SEED_CPP = ((1000, 0.00824, 17.8), (2000, 0.00454, 34.6), (10000, 0.00118, 160.0), (20000, 0.00066, 307.0))
+"""The seed's C++ (the public GAMES202 homework-2 precompute, build-only patches, its algorithm
+untouched): samples, error against a 65,536-sample bake it converges to, single-threaded seconds —
+measured on this machine on another day (issue 38), on the same 7,958-vertex Suzanne under the
+GraceCathedral cubemap, shadowed, degree 2."""
 
 
 def courtyard(degree=2):
@@ -154,24 +158,30 @@ def equal_error(quick: bool):
 
 
 def seed_comparison(quick: bool):
-    """[5]: the seed's C++ figures beside ours at its error levels (Suzanne level 2, courtyard)."""
+    """[5]: the seed's C++ figures beside ours at its error levels (Suzanne level 2; ours under
+    courtyard.exr: GraceCathedral is not here), as ratios of CPU time at equal error — ours on one
+    thread, and on all threads (their CPU time summed, and the wall time)."""
+    import time
+
     from prt_addon import estimate, transport
 
     (mv, mt), (pv, pt) = suzanne_on_plane(2)
     light, rows, occluders = courtyard(), estimate.pilot_indices(len(mv), 512), pv[pt]
     targets = [e for _, e, _ in SEED_CPP]
-    per = {s: samples_for_errors(mv, mt, light, occluders, rows, targets, s, quick) for s in ("adaptive", "qmc")}
-    print(f"[5] equal error with the seed's C++ (its errors under its cubemap; ours under courtyard.exr, "
-          f"Suzanne level 2, {len(mv)} vertices, the plane as occluder):")
-    for i, (seed_samples, err, seed_time) in enumerate(SEED_CPP):
-        times = []
-        for sampler in ("adaptive", "qmc"):
-            secs, _ = timed(lambda sampler=sampler, i=i: transport.bake(
-                mv, mt, mode="SHADOWED", degree=2, samples=per[sampler][i][1], seed=1, sampler=sampler,
-                occluders=occluders))
-            times.append(secs)
-        print(f"    {err:.3%}: seed {seed_samples:,} samples {seed_time}; ours adaptive {per['adaptive'][i][0]:,.0f} "
-              f"rays/vertex {times[0]:.2f} s, uniform QMC {per['qmc'][i][0]:,.0f} rays/vertex {times[1]:.2f} s")
+    per = samples_for_errors(mv, mt, light, occluders, rows, targets, "adaptive", quick)
+    print(f"[5] equal error with the seed's C++ (its figures: one thread, under its cubemap, measured on another "
+          f"day; ours under courtyard.exr, Suzanne level 2, {len(mv)} vertices, the plane as occluder):")
+    for (seed_samples, err, seed_seconds), (rays, samples) in zip(SEED_CPP, per):
+        runs = {}
+        for workers in (1, None):
+            wall, cpu = time.perf_counter(), time.process_time()
+            transport.bake(mv, mt, mode="SHADOWED", degree=2, samples=samples, seed=1, occluders=occluders,
+                           workers=workers)
+            runs[workers] = (time.perf_counter() - wall, time.process_time() - cpu)
+        (one, _), (all_wall, all_cpu) = runs[1], runs[None]
+        print(f"    {err:.3%}: seed {seed_samples:,} samples {seed_seconds:.1f} s; ours {rays:,.0f} rays/vertex — one "
+              f"thread {one:.2f} s ({seed_seconds / one:.0f}× less CPU time), all threads {all_wall:.2f} s wall, "
+              f"{all_cpu:.2f} s CPU ({seed_seconds / all_cpu:.0f}× less CPU, {seed_seconds / all_wall:.0f}× sooner)")
 
 
 if __name__ == "__main__":

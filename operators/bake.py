@@ -15,13 +15,13 @@ import time
 
 import bpy
 
+from ..prt_addon import bounce_budget, sh
 from ..prt_addon import settings as bake_settings
-from ..prt_addon import sh
 from . import guard, kinds
 from .job import bake_job, commit, gather
 from .project import light_for_bake
 from .properties import add_settings, preferences, settings_from_scene, settings_of
-from .reporting import note_level
+from .reporting import PlanNote, note_level
 from .show import render_materials
 from .show.light_state import current_light, light_degree_warning
 
@@ -55,6 +55,15 @@ def full_world_light(scene, degree: int = bake_settings.MAX_BAKE_DEGREE):
         return current_light(scene)
 
 
+def bounce_budget_notes(job, params) -> list:
+    """The plan says when bounce-only rows trace fewer rays than the baked ones (and why it may)."""
+    count, budget = job.bounce_rows().size, bounce_budget.bounce_samples(params["samples"])
+    if params["mode"] != "INTERREFLECTED" or count == 0 or budget >= params["samples"]:
+        return []
+    return [PlanNote(f"{count:,} bounce-only points trace {budget:,} rays each, the baked ones "
+                     f"{params['samples']:,}: their light reaches the baked objects averaged over many rays")]
+
+
 def prepare(context, objects, cfg, *, dry_run=False):
     """Check, gather and plan → ``(job, params, notes)``; raises ``ValueError`` on bad input.
 
@@ -71,7 +80,7 @@ def prepare(context, objects, cfg, *, dry_run=False):
     if cfg.plan or cfg.auto_degree or cfg.auto_samples:
         light = full_world_light(context.scene) if cfg.auto_degree else None
         params = bake_job.plan_job(job, cfg, params, light=light)
-    notes = list(job.notes)
+    notes = list(job.notes) + bounce_budget_notes(job, params)
     note = light_degree_warning(context.scene, params["degree"])
     if note:
         notes.append(note)

@@ -351,13 +351,17 @@ def _bake_shard(args, job, params, values, shards, bake_job) -> int:
     first, end = shards.cost_bounds(cost, n)[i:i + 2]  # about equal time per shard (the same cuts in each)
     rows, share = traced[first:end], float(cost[first:end].sum() / max(cost.sum(), 1e-12))
     started = time.perf_counter()
-    result = _drain(bake_job.transport.bake_steps(inputs=job.inputs(), vertices=rows, bounce_pass=False, **params))
+    bounce = None
+    if params["mode"] == "INTERREFLECTED":  # bounce-only rows at their own budget, as in one process
+        result, bounce = _drain(bake_job.bounce_budget.direct_steps(job.inputs(), rows, job.bounce_rows(),
+                                                                    albedo=job.albedo, **params))
+    else:
+        result = _drain(bake_job.transport.bake_steps(inputs=job.inputs(), vertices=rows, **params))
     seconds = time.perf_counter() - started
     meta = dict(_part_meta(job, values, shards), shard=i, count=n, rays=int(result.rays))
     out = os.path.abspath(args.output)
-    bounce = None if result.bounce_operator is None else result.bounce_operator.coded
     estimate = bake_job.estimate
-    pilot_rows = np.intersect1d(estimate.noise_rows(estimate.noise_candidates(job.inputs(), job.traced)), rows)
+    pilot_rows = np.intersect1d(estimate.noise_rows(job.noise_rows()[0]), rows)
     pilot = estimate.trace_noise_pilot(result, job.inputs(), pilot_rows)  # the merge then traces no ray
     shards.write_part(out, rows, result.transport[rows], meta, glossy=result.glossy_rows(rows), bounce=bounce,
                       pilot=(pilot.rows, pilot.first, pilot.second))

@@ -62,6 +62,8 @@ class BakeResult:
     glossy: np.ndarray | None = None  # GLOSSY: packed transfer matrices (V, K(K+1)/2) float32 (:mod:`.glossy`)
     noise_pilot: object = None  # a merged sharded bake: its parts' traced noise pilot (estimate.NoisePilot)
     direct: np.ndarray | None = None  # INTERREFLECTED: the direct transport (V, K) float32 the bounces started from
+    bounce_budget: int = 0  # INTERREFLECTED by :mod:`.bounce_budget`: rays per bounce-only row …
+    bounce_rows: int = 0  # … and how many such rows were traced at it
 
     def glossy_rows(self, rows) -> np.ndarray | None:
         """The packed transfer matrices of ``rows`` (an index or a slice); None for a diffuse bake."""
@@ -279,15 +281,18 @@ def bounce_result(direct: BakeResult, coded, albedo, *, bounces=DEFAULTS.bounces
     """The interreflected result of a direct pass (``bounce_pass=False``) and its bounce operator's
     canonical rows ``coded`` (:class:`.bounce.Rows8`) — gathered from shards, joined in row order:
     the same operator and the same bounce series as one process, so the same transport bit for bit."""
+    started = time.perf_counter()
     V = direct.transport.shape[0]
     op, _ = bounce_operator(V, gather_rays(direct.samples, direct.sampler), bounce_stride)
     op.set_rows(coded)
     result = replace(direct, bounce_energy=[], bounces=0, bounce_operator=None,
-                     direct=np.asarray(direct.transport, np.float32))
+                     direct=np.asarray(direct.transport, np.float32), warnings=[])
     rho = _checked_albedo(albedo, V, result.warnings)
+    result.warnings = list(dict.fromkeys(direct.warnings + result.warnings))  # the direct pass said it too
     result.transport = drain(bounce_series(op, direct.transport.astype(np.float64), rho, bounces=bounces,
                                            tolerance=tolerance, max_bounces=max_bounces,
                                            result=result)).astype(np.float32)
+    result.seconds = direct.seconds + time.perf_counter() - started
     return result
 
 

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ...prt_addon import estimate, packing, planning, sh, transport
+from ...prt_addon import bounce_budget, estimate, packing, planning, sh, transport
 from ...prt_addon.bake_input import BakeInput
 from ...prt_addon.settings import BakeSettings
 from ..scene import texel_points
@@ -99,6 +99,23 @@ class BakeJob:
         text = f"{self.verts.shape[0] - points:,} vertices"
         return text + (f" and {points:,} texel points" if points else "")
 
+    def bounce_rows(self) -> np.ndarray:
+        """The rows that only pass light on (never stored): every row of a bounce surface, and a
+        receiver's refined bounce nodes after its stored rows."""
+        sizes = np.diff(np.r_[self.offsets, self.verts.shape[0]]).astype(np.int64)
+        own = list(self.stored) + [0] * (len(self.offsets) - len(self.stored))
+        rows = [np.arange(first + kept, first + size) for first, kept, size in zip(self.offsets, own, sizes)]
+        return np.concatenate(rows).astype(np.int64) if rows else np.zeros(0, np.int64)
+
+    def noise_rows(self) -> tuple:
+        """``(candidates, shown)``: the traced rows the noise estimate draws from — the stored ones,
+        not bounce-only rows (traced at their own budget, never shown) — and how many valid rows
+        are stored (the estimate's RMS runs over them)."""
+        valid = self.inputs().valid.copy()
+        valid[self.bounce_rows()] = False
+        rows = np.flatnonzero(valid) if self.traced is None else np.asarray(self.traced, np.int64)
+        return rows[valid[rows]], int(valid.sum())
+
     def texel_rows(self, i: int) -> np.ndarray:
         """The global rows of receiver ``i``'s texel points."""
         rows = self.targets[i].rows
@@ -136,10 +153,11 @@ def plan_job(job: BakeJob, cfg: BakeSettings, params: dict, light=None) -> dict:
 
 def job_steps(job: BakeJob, params: dict):
     """The core bake, then (texel targets, with rays) the probes that find points inside geometry."""
-    kwargs = dict(params)
-    if kwargs["mode"] == "INTERREFLECTED":
-        kwargs["albedo"] = job.albedo
-    result = yield from transport.bake_steps(inputs=job.inputs(), vertices=job.traced, **kwargs)
+    if params["mode"] == "INTERREFLECTED":  # bounce-only rows at their own budget, one bounce series
+        rows = np.arange(job.verts.shape[0]) if job.traced is None else job.traced
+        result = yield from bounce_budget.bake_steps(job.inputs(), rows, job.bounce_rows(), job.albedo, **params)
+    else:
+        result = yield from transport.bake_steps(inputs=job.inputs(), vertices=job.traced, **params)
     if params["mode"] != "UNSHADOWED" and any(job.targets):
         yield 0.99, "texels"
         probe_texels(job, params["seed"])
@@ -165,8 +183,9 @@ def predict_job(job: BakeJob, params: dict, light=None) -> estimate.Prediction:
 
 
 def measure_error(job: BakeJob, result: transport.BakeResult, light=None) -> float:
-    return estimate.estimate_error(result, light=light, traced=job.traced, inputs=job.inputs(),
-                                   pilot=result.noise_pilot)
+    candidates, shown = job.noise_rows()
+    return estimate.estimate_error(result, light=light, traced=candidates, inputs=job.inputs(),
+                                   pilot=result.noise_pilot, shown=shown)
 
 
 def black_receivers(job: BakeJob, result: transport.BakeResult) -> list:

@@ -54,8 +54,10 @@ def bake(bpy, addon, objects, samples: int, budget: int | None):
     """``(shading of the baked objects' rows under a white sky, seconds, rays, bounce-only rows)``."""
     cfg = addon.settings.check(dict(mode="INTERREFLECTED", samples=samples, bounces=3))
     job, params, _ = addon.bake.prepare(bpy.context, objects, cfg)
-    if budget is not None:
-        params = dict(params, bounce_budget=budget)
+    if budget is not None:  # every bounce-only row at this budget
+        rays = job.ray_budget(samples)
+        rays[job.bounce_rows()] = budget
+        job.ray_budget = lambda _samples: rays
     start = time.perf_counter()
     result = addon.transport.drain(addon.bake_job.job_steps(job, params))
     seconds = time.perf_counter() - start

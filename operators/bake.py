@@ -14,8 +14,9 @@ from __future__ import annotations
 import time
 
 import bpy
+import numpy as np
 
-from ..prt_addon import bounce_budget, sh
+from ..prt_addon import ray_budgets, sh
 from ..prt_addon import settings as bake_settings
 from . import guard, kinds
 from .job import bake_job, commit, gather
@@ -55,13 +56,22 @@ def full_world_light(scene, degree: int = bake_settings.MAX_BAKE_DEGREE):
         return current_light(scene)
 
 
-def bounce_budget_notes(job, params) -> list:
-    """The plan says when bounce-only rows trace fewer rays than the baked ones (and why it may)."""
-    count, budget = job.bounce_rows().size, bounce_budget.bounce_samples(params["samples"])
-    if params["mode"] != "INTERREFLECTED" or count == 0 or budget >= params["samples"]:
-        return []
-    return [PlanNote(f"{count:,} bounce-only points trace {budget:,} rays each, the baked ones "
-                     f"{params['samples']:,}: their light reaches the baked objects averaged over many rays")]
+def ray_budget_notes(job, params) -> list:
+    """The plan says which rows trace fewer rays than the bake's samples, and why they may."""
+    samples = params["samples"]
+    budget, bounce = job.ray_budget(samples), job.bounce_rows()
+    notes = []
+    if bounce.size and ray_budgets.bounce_samples(samples) < samples:
+        notes.append(PlanNote(f"{bounce.size:,} bounce-only points trace {ray_budgets.bounce_samples(samples):,} "
+                              f"rays each, the baked ones {samples:,}: their light reaches the baked objects "
+                              "averaged over many rays"))
+    shared = budget < samples
+    shared[bounce] = False
+    if shared.any():
+        notes.append(PlanNote(f"{np.count_nonzero(shared):,} texel points that share their texel trace their "
+                              f"share of its rays (down to {int(budget[shared].min()):,}): the texel's noise is "
+                              "one full point's"))
+    return notes
 
 
 def prepare(context, objects, cfg, *, dry_run=False):
@@ -80,7 +90,7 @@ def prepare(context, objects, cfg, *, dry_run=False):
     if cfg.plan or cfg.auto_degree or cfg.auto_samples:
         light = full_world_light(context.scene) if cfg.auto_degree else None
         params = bake_job.plan_job(job, cfg, params, light=light)
-    notes = list(job.notes) + bounce_budget_notes(job, params)
+    notes = list(job.notes) + ray_budget_notes(job, params)
     note = light_degree_warning(context.scene, params["degree"])
     if note:
         notes.append(note)

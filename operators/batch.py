@@ -346,22 +346,19 @@ def _bake_shard(args, job, params, values, shards, bake_job) -> int:
     """Bake shard i/n of the plan's traced vertices into a part file; the .blend is not saved."""
     i, n = shards.parse_shard(args.shard)
     traced = _traced(job)
+    budget = job.ray_budget(params["samples"])  # rays per row, as in one process
     cost = bake_job.estimate.vertex_costs(job.inputs(), traced, samples=params["samples"], mode=params["mode"],
-                                          seed=params["seed"])
+                                          seed=params["seed"]) * (budget[traced] / params["samples"])
     first, end = shards.cost_bounds(cost, n)[i:i + 2]  # about equal time per shard (the same cuts in each)
     rows, share = traced[first:end], float(cost[first:end].sum() / max(cost.sum(), 1e-12))
     started = time.perf_counter()
-    bounce = None
-    if params["mode"] == "INTERREFLECTED":  # bounce-only rows at their own budget, as in one process
-        result, bounce = _drain(bake_job.bounce_budget.direct_steps(job.inputs(), rows, job.bounce_rows(),
-                                                                    albedo=job.albedo, **params))
-    else:
-        result = _drain(bake_job.transport.bake_steps(inputs=job.inputs(), vertices=rows, **params))
+    albedo = job.albedo if params["mode"] == "INTERREFLECTED" else None
+    result, bounce = _drain(bake_job.ray_budgets.traced_steps(job.inputs(), rows, budget, albedo=albedo, **params))
     seconds = time.perf_counter() - started
     meta = dict(_part_meta(job, values, shards), shard=i, count=n, rays=int(result.rays))
     out = os.path.abspath(args.output)
     estimate = bake_job.estimate
-    pilot_rows = np.intersect1d(estimate.noise_rows(job.noise_rows()[0]), rows)
+    pilot_rows = np.intersect1d(estimate.noise_rows(job.noise_rows(params["samples"])[0]), rows)
     pilot = estimate.trace_noise_pilot(result, job.inputs(), pilot_rows)  # the merge then traces no ray
     shards.write_part(out, rows, result.transport[rows], meta, glossy=result.glossy_rows(rows), bounce=bounce,
                       pilot=(pilot.rows, pilot.first, pilot.second))

@@ -62,8 +62,6 @@ class BakeResult:
     glossy: np.ndarray | None = None  # GLOSSY: packed transfer matrices (V, K(K+1)/2) float32 (:mod:`.glossy`)
     noise_pilot: object = None  # a merged sharded bake: its parts' traced noise pilot (estimate.NoisePilot)
     direct: np.ndarray | None = None  # INTERREFLECTED: the direct transport (V, K) float32 the bounces started from
-    bounce_budget: int = 0  # INTERREFLECTED by :mod:`.bounce_budget`: rays per bounce-only row …
-    bounce_rows: int = 0  # … and how many such rows were traced at it
 
     def glossy_rows(self, rows) -> np.ndarray | None:
         """The packed transfer matrices of ``rows`` (an index or a slice); None for a diffuse bake."""

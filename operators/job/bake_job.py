@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ...prt_addon import bounce_budget, estimate, packing, planning, sh, transport
+from ...prt_addon import estimate, packing, planning, ray_budgets, sh, transport
 from ...prt_addon.bake_input import BakeInput
 from ...prt_addon.settings import BakeSettings
 from ..scene import texel_points
@@ -107,14 +107,30 @@ class BakeJob:
         rows = [np.arange(first + kept, first + size) for first, kept, size in zip(self.offsets, own, sizes)]
         return np.concatenate(rows).astype(np.int64) if rows else np.zeros(0, np.int64)
 
-    def noise_rows(self) -> tuple:
-        """``(candidates, shown)``: the traced rows the noise estimate draws from — the stored ones,
-        not bounce-only rows (traced at their own budget, never shown) — and how many valid rows
-        are stored (the estimate's RMS runs over them)."""
+    def ray_budget(self, samples: int) -> np.ndarray:
+        """Rays per row (:mod:`prt_addon.ray_budgets`): ``samples``, a bounce-only row's own budget,
+        a texel point's share of its texel's."""
+        budget = np.full(self.verts.shape[0], samples, np.int64)
+        budget[self.bounce_rows()] = ray_budgets.bounce_samples(samples)
+        for i, target in enumerate(self.targets):
+            if target is not None:
+                points = target.points
+                coverage = np.bincount(points.texel, points.weight, minlength=points.H * points.W)
+                share = points.weight / np.maximum(coverage[points.texel], 1e-12)
+                budget[self.texel_rows(i)] = ray_budgets.point_samples(samples, share)
+        return budget
+
+    def noise_rows(self, samples: int) -> tuple:
+        """``(candidates, shown)``: the traced rows the noise estimate draws from — the stored rows
+        at the full budget (a bounce-only row is never shown; a texel point of part of its texel
+        is noisier alone, not in its texel) — and how many valid rows are stored."""
         valid = self.inputs().valid.copy()
-        valid[self.bounce_rows()] = False
+        shown = valid.copy()
+        shown[self.bounce_rows()] = False
+        valid &= self.ray_budget(samples) == samples
+        valid &= shown
         rows = np.flatnonzero(valid) if self.traced is None else np.asarray(self.traced, np.int64)
-        return rows[valid[rows]], int(valid.sum())
+        return rows[valid[rows]], int(shown.sum())
 
     def texel_rows(self, i: int) -> np.ndarray:
         """The global rows of receiver ``i``'s texel points."""
@@ -153,11 +169,10 @@ def plan_job(job: BakeJob, cfg: BakeSettings, params: dict, light=None) -> dict:
 
 def job_steps(job: BakeJob, params: dict):
     """The core bake, then (texel targets, with rays) the probes that find points inside geometry."""
-    if params["mode"] == "INTERREFLECTED":  # bounce-only rows at their own budget, one bounce series
-        rows = np.arange(job.verts.shape[0]) if job.traced is None else job.traced
-        result = yield from bounce_budget.bake_steps(job.inputs(), rows, job.bounce_rows(), job.albedo, **params)
-    else:
-        result = yield from transport.bake_steps(inputs=job.inputs(), vertices=job.traced, **params)
+    rows = np.arange(job.verts.shape[0]) if job.traced is None else job.traced
+    albedo = job.albedo if params["mode"] == "INTERREFLECTED" else None
+    result = yield from ray_budgets.bake_steps(job.inputs(), rows, job.ray_budget(params["samples"]),
+                                               albedo=albedo, **params)
     if params["mode"] != "UNSHADOWED" and any(job.targets):
         yield 0.99, "texels"
         probe_texels(job, params["seed"])
@@ -183,7 +198,7 @@ def predict_job(job: BakeJob, params: dict, light=None) -> estimate.Prediction:
 
 
 def measure_error(job: BakeJob, result: transport.BakeResult, light=None) -> float:
-    candidates, shown = job.noise_rows()
+    candidates, shown = job.noise_rows(result.samples)
     return estimate.estimate_error(result, light=light, traced=candidates, inputs=job.inputs(),
                                    pilot=result.noise_pilot, shown=shown)
 

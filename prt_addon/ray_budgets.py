@@ -1,0 +1,105 @@
+"""Rays per row (issue 38): each row of a bake traces the budget its role needs, in one pass per
+budget, into one result (and, interreflected, one bounce operator and one bounce series).
+
+* **Bounce-only rows** — unselected surfaces' bounce nodes, the refined nodes after a receiver's
+  own rows — are never shown: their transport reaches the shown rows only through the bounce
+  operator, averaged over every gather ray that hits them (and damped by the albedo). They trace
+  :func:`bounce_samples` (a quarter; measured: ``bench/bench_interior.py``).
+* **Texel points** of a texel cut by triangle edges share it by coverage: a texel's value is
+  ``Σ ŵ_i T_i`` with ``ŵ_i`` each point's share of the texel's coverage. With uniform QMC
+  (variance ``∝ 1/S``) ``S · ŵ_i`` rays would give the texel one full point's noise
+  (``Σ ŵ_i² σ²/(S ŵ_i) = σ²/S``); the adaptive sampler's error falls as ``1/S`` (variance
+  ``∝ 1/S²``), which needs ``S · ŵ_i^⅔`` (``Σ ŵ_i² / ŵ_i^{4/3} = Σ ŵ_i^{2/3} ≥ 1``, equal for one
+  point). A point traces ``S · ŵ^⅔`` — enough for both — rounded *up* to a quarter step of
+  ``S`` (at most four passes), at least :data:`MIN_POINT_SAMPLES` (:func:`point_samples`).
+
+Every row's rays depend on itself and its budget only, and each pass is the sharded bake's
+direct pass (``bounce_pass=False``), so a bake gives the same bits in one process and in shards
+(:mod:`.shards`). Noise estimates run over the rows at the bake's full budget (a reduced row is
+noisier alone, not in what is shown).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import transport
+from .bounce import Rows8
+
+BOUNCE_SHARE = 4  # bounce-only rows trace samples / BOUNCE_SHARE … (bench/bench_interior.py)
+MIN_BOUNCE_SAMPLES = 256  # … but never fewer than this (nor more than the bake's samples)
+MIN_POINT_SAMPLES = 64  # texel points of a small share of their texel never trace fewer rays
+SHARE_STEPS = 4  # a texel point's budget: samples · q / 4, q = 1 … 4 (at most four passes)
+
+
+def bounce_samples(samples: int) -> int:
+    """Rays per bounce-only row for a bake of ``samples`` per shown row."""
+    return int(min(samples, max(MIN_BOUNCE_SAMPLES, samples // BOUNCE_SHARE)))
+
+
+def point_samples(samples: int, share: np.ndarray) -> np.ndarray:
+    """Rays per texel point of ``share`` ŵ (0 < ŵ ≤ 1) of its texel's coverage (module doc):
+    ``⌈samples · q / 4⌉`` with ``q = ⌈4ŵ^⅔⌉`` — never fewer than ``samples · ŵ^⅔``."""
+    need = np.asarray(share, np.float64) ** (2.0 / 3.0)
+    q = np.clip(np.ceil(need * SHARE_STEPS - 1e-9), 1, SHARE_STEPS).astype(np.int64)
+    rays = -(-samples * q // SHARE_STEPS)
+    return np.minimum(samples, np.maximum(MIN_POINT_SAMPLES, rays)).astype(np.int64)
+
+
+def traced_steps(inputs, rows, budget, *, samples: int, mode: str, **params):
+    """Generator of progress; returns ``(result, canonical bounce rows or None)``: ``rows`` traced,
+    row ``r`` with ``budget[r]`` rays (an array over all rows; None: ``samples`` each), one pass per
+    budget, the largest first. INTERREFLECTED: the direct pass (``bounce_pass=False``)."""
+    rows = np.asarray(rows, np.int64)
+    per_row = np.full(rows.size, samples, np.int64) if budget is None else np.asarray(budget, np.int64)[rows]
+    levels = sorted(set(per_row.tolist()) | {samples}, reverse=True)
+    done, coded = None, []
+    for k, S in enumerate(levels):
+        subset = rows[per_row == S]
+        if S != samples and subset.size == 0:
+            continue
+        steps = transport.bake_steps(inputs=inputs, vertices=subset, samples=S, mode=mode, bounce_pass=False,
+                                     **params)
+        res = yield from _scaled(steps, k, len(levels), 0.9 if mode == "INTERREFLECTED" else 1.0)
+        if res.bounce_operator is not None:
+            coded.append(res.bounce_operator.coded)
+            res.bounce_operator = None  # a dense operator is V × V: one at a time
+        done = res if done is None else _joined(done, res, subset)
+    return done, (Rows8.join(coded) if mode == "INTERREFLECTED" else None)
+
+
+def bake_steps(inputs, rows, budget, *, samples: int, mode: str, albedo=None, bounces=0, tolerance=1e-3,
+               **params):
+    """Generator of progress; returns the :class:`transport.BakeResult` of :func:`traced_steps` —
+    interreflected, after its bounce series (the same as a merge of its shards)."""
+    result, coded = yield from traced_steps(inputs, rows, budget, samples=samples, mode=mode, albedo=albedo,
+                                            bounces=bounces, tolerance=tolerance, **params)
+    if mode != "INTERREFLECTED":
+        return result
+    yield 0.9, "bounces"
+    return transport.bounce_result(result, coded, albedo, bounces=bounces, tolerance=tolerance)
+
+
+def _joined(done, res, subset):
+    """``done`` with ``res``'s rows ``subset`` (another budget's pass) written in, its rays counted."""
+    done.transport[subset] = res.transport[subset]
+    if done.glossy is not None:
+        done.glossy[subset] = res.glossy[subset]
+    done.rays += res.rays
+    done.blocked_rays += res.blocked_rays
+    done.seconds += res.seconds
+    done.warnings = list(dict.fromkeys(done.warnings + res.warnings))
+    return done
+
+
+def _scaled(steps, k: int, n: int, top: float):
+    """``yield from`` a bake generator with its fractions mapped to pass ``k`` of ``n`` (up to
+    ``top``); closing this one (a cancel) closes it."""
+    try:
+        while True:
+            fraction, phase = next(steps)
+            yield top * (k + min(fraction, 1.0)) / n, phase
+    except StopIteration as stop:
+        return stop.value
+    finally:
+        steps.close()

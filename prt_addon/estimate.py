@@ -183,14 +183,17 @@ def predict(verts=None, tris=None, normals=None, *, mode=DEFAULTS.mode, degree=D
             samples=DEFAULTS.samples, light=None, occluders=None, albedo=None, bounces=DEFAULTS.bounces,
             tolerance=DEFAULTS.tolerance, pilot_vertices=256,
             pilot_samples=None, workers=None, traced=None, throughput: Throughput | None = None,
-            gemm_flops: float | None = None, inputs: BakeInput | None = None) -> Prediction:
+            gemm_flops: float | None = None, inputs: BakeInput | None = None,
+            budget_share: float = 1.0) -> Prediction:
     """Predicted time and noise of ``transport.bake`` with these arguments (see module doc).
 
     ``traced``: the vertices a plan traces (others are exact); the noise is then the RMS over
     all vertices, ``noise(traced) · √(traced / all)``. ``throughput`` / ``gemm_flops``: use
     these machine rates instead of probing them (tests of the cost model's arithmetic).
     ``inputs``: the bake's :class:`BakeInput` (with its occluders), shared instead of rebuilt.
-    ``pilot_samples``: the two pilot budgets (default :func:`pilot_budgets`).
+    ``pilot_samples``: the two pilot budgets (default :func:`pilot_budgets`). ``budget_share``: the
+    traced rows' mean rays over ``samples`` (:mod:`.ray_budgets`: bounce-only rows and texel points
+    that share a texel trace fewer); it scales the rays and their time.
     """
     inp = _inputs(verts, tris, normals, occluders, workers, inputs)
     V, valid = inp.V, inp.valid
@@ -226,12 +229,12 @@ def predict(verts=None, tris=None, normals=None, *, mode=DEFAULTS.mode, degree=D
     interreflected = mode.upper() == "INTERREFLECTED"
     rate = tp.closest_hit_rate if interreflected else tp.occluded_rate
     if adaptive_bake:  # the bake's pilot rays at the mode's rate, its edge rays at the adaptive cost
-        rays = int(round(n_valid * samples * min(1.0, ray_share)))
-        bake_pilot = n_valid * adaptive.pilot_size(samples)
+        rays = int(round(n_valid * samples * min(1.0, ray_share) * budget_share))
+        bake_pilot = int(round(n_valid * adaptive.pilot_size(samples) * budget_share))
         seconds = tp.setup + tp.build + bake_pilot / rate
         seconds += max(rays - bake_pilot, 0) * adaptive.RAY_COST / tp.occluded_rate
     else:
-        rays = n_valid * samples
+        rays = int(round(n_valid * samples * budget_share))
         seconds = tp.setup + tp.build + rays / rate * (glossy.ray_cost(degree) if glossy_bake else 1.0)
     n_bounces = 0
     if interreflected:

@@ -192,9 +192,12 @@ def probe_texels(job: BakeJob, seed: int) -> None:
 
 def predict_job(job: BakeJob, params: dict, light=None) -> estimate.Prediction:
     albedo = job.albedo if params["mode"] == "INTERREFLECTED" and len(job.albedo) else None
+    rows = np.arange(job.verts.shape[0]) if job.traced is None else np.asarray(job.traced, np.int64)
+    budget = job.ray_budget(params["samples"])[rows]
+    share = float(budget.mean() / params["samples"]) if rows.size else 1.0
     return estimate.predict(mode=params["mode"], degree=params["degree"], samples=params["samples"], light=light,
                             albedo=albedo, bounces=params["bounces"], tolerance=params["tolerance"],
-                            traced=job.traced, inputs=job.inputs())
+                            traced=job.traced, inputs=job.inputs(), budget_share=share)
 
 
 def measure_error(job: BakeJob, result: transport.BakeResult, light=None) -> float:

@@ -153,3 +153,14 @@ def test_the_noise_estimate_of_an_interreflected_bake_re_bakes_one_seed_only():
     assert np.array_equal(res.direct[rows], again.transport[rows])
     pilot = estimate.trace_noise_pilot(res, inputs, rows)
     assert np.array_equal(pilot.first, again.transport[rows])
+
+
+def test_the_prediction_counts_rows_that_trace_fewer_rays():
+    """Rows at a reduced budget (bounce-only rows, texel points sharing a texel) count at their
+    share: half the rays per traced row, half the rays and half their time predicted."""
+    v, t = merge(grid_plane(size=4.0, n=30), uv_sphere(12, 24, radius=0.5, center=(0, 0, 0.7)))
+    kw = dict(mode="SHADOWED", degree=2, samples=256, throughput=RATES)
+    full, half = estimate.predict(v, t, **kw), estimate.predict(v, t, budget_share=0.5, **kw)
+    assert half.rays == full.rays // 2
+    ray_time = full.seconds - RATES.setup - RATES.build
+    assert half.seconds == pytest.approx(RATES.setup + RATES.build + ray_time / 2, rel=1e-9)

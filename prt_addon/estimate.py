@@ -238,28 +238,37 @@ def predict(verts=None, tris=None, normals=None, *, mode=DEFAULTS.mode, degree=D
         seconds = tp.setup + tp.build + rays / rate * (glossy.ray_cost(degree) if glossy_bake else 1.0)
     n_bounces = 0
     if interreflected:
-        rho = float(np.mean(np.clip(1.0 if albedo is None else albedo, 0, 1)))
-        # each bounce adds about ρ × (the fraction of rays that hit the scene) of the last
-        per_bounce = min(rho * blocked, 0.999)
-        if bounces:
-            n_bounces = bounces
-        elif per_bounce <= tolerance:
-            n_bounces = 1  # nothing to bounce from: the first bounce adds (almost) nothing
-        else:
-            n_bounces = int(min(32, math.ceil(math.log(tolerance) / math.log(per_bounce))))
-        K3 = 3 * sh.sh_count(degree)
-        if V <= DenseBounce.MAX_VERTICES:  # filling a V×V float32 matrix, then BLAS products
-            flops = gemm_flops or _gemm_flops()
-            seconds += V * V * 4 / 4e9 + n_bounces * 2.0 * V * V * K3 / flops  # zeroing + products
-            seconds += rays * blocked * 3 * 5e-8  # scattering the hits into the matrix (cache-missing)
-        else:  # the block product of prt_addon.bounce: building its blocks, then a product per bounce
-            gather = transport.gather_rays(samples, "adaptive" if adaptive_bake else "qmc")
-            # ~1.5 entries per blocked gather ray: a hit's 3 corners, half shared with other hits
-            # (measured 405 per row on Suzanne + floor at 2,048 samples, predicted 390)
-            entries = V * min(1.5 * gather * blocked, V)
-            seconds += entries * (4e-8 + n_bounces * K3 * 4e-10)
+        n_bounces, bounce_seconds = _bounce_cost(V, rays, blocked, albedo=albedo, bounces=bounces,
+                                                 tolerance=tolerance, degree=degree, samples=samples,
+                                                 adaptive_bake=adaptive_bake, gemm_flops=gemm_flops)
+        seconds += bounce_seconds
     return Prediction(seconds, predicted_error, rays, slope, int(rows.size), time.perf_counter() - t0,
                       errors, n_bounces, pilot_rays + tp.rays)
+
+
+def _bounce_cost(V: int, rays: int, blocked: float, *, albedo, bounces, tolerance, degree, samples,
+                 adaptive_bake, gemm_flops) -> tuple:
+    """``(bounces, seconds)`` an interreflected bake's bounce operator and series take."""
+    rho = float(np.mean(np.clip(1.0 if albedo is None else albedo, 0, 1)))
+    # each bounce adds about ρ × (the fraction of rays that hit the scene) of the last
+    per_bounce = min(rho * blocked, 0.999)
+    if bounces:
+        n_bounces = bounces
+    elif per_bounce <= tolerance:
+        n_bounces = 1  # nothing to bounce from: the first bounce adds (almost) nothing
+    else:
+        n_bounces = int(min(32, math.ceil(math.log(tolerance) / math.log(per_bounce))))
+    K3 = 3 * sh.sh_count(degree)
+    if V <= DenseBounce.MAX_VERTICES:  # filling a V×V float32 matrix, then BLAS products
+        flops = gemm_flops or _gemm_flops()
+        seconds = V * V * 4 / 4e9 + n_bounces * 2.0 * V * V * K3 / flops  # zeroing + products
+        return n_bounces, seconds + rays * blocked * 3 * 5e-8  # scattering the hits (cache-missing)
+    # the block product of prt_addon.bounce: building its blocks, then a product per bounce
+    gather = transport.gather_rays(samples, "adaptive" if adaptive_bake else "qmc")
+    # ~1.5 entries per blocked gather ray: a hit's 3 corners, half shared with other hits
+    # (measured 405 per row on Suzanne + floor at 2,048 samples, predicted 390)
+    entries = V * min(1.5 * gather * blocked, V)
+    return n_bounces, entries * (4e-8 + n_bounces * K3 * 4e-10)
 
 
 PREDICTION_SHARE = 0.02  # of the bake's full budget (vertices × samples): ≤ 5% of any bake that traces

@@ -1,7 +1,9 @@
 """Glossy PRT (Eevee) beside Cycles' Glossy BSDF of the same roughness, under the same band-limited World.
 
-The World is the courtyard HDRI's degree-3 SH reconstruction (non-negative window) written as an
-equirect image, so both renderers see exactly the light PRT carries. Suzanne (subdivision 2) has a
+The World is the courtyard HDRI's plain degree-3 SH reconstruction (no window: the window would
+change the light itself) written as an equirect image, clamped at 0 where it rings below zero —
+Cycles emits nothing there anyway — so both renderers see that image, PRT its degree-3 projection
+(the World projected as diffuse rays see it). Suzanne (subdivision 2) has a
 white Glossy BSDF (multiscatter GGX); a floor below shadows it (hidden from the camera in both
 renders). PRT: a GLOSSY bake at degree 3, shown through *Use PRT in Renders* in Eevee. Cycles: the
 original material, direct light only (no bounces: lobe × visibility × environment, what the PRT
@@ -37,9 +39,9 @@ def _read_exr(path):
 def _band_limited_world(scene, envmap, sh, out):
     folder = Path(bpy.utils.system_resource("DATAFILES", path="studiolights/world"))
     pixels = envmap.load_image(str(folder / "courtyard.exr")).pixels
-    coeffs = sh.apply_window(envmap.project_equirect(pixels, DEGREE), "nonneg")
+    coeffs = envmap.project_equirect(pixels, DEGREE)  # plain: no window
     path = out / "courtyard_L3.exr"
-    envmap.save_image(path, envmap.render_equirect(coeffs, 256, 512).astype(np.float32))
+    envmap.save_image(path, np.maximum(envmap.render_equirect(coeffs, 256, 512), 0.0).astype(np.float32))
     world = new_world("Band-limited courtyard")
     tex = world.node_tree.nodes.new("ShaderNodeTexEnvironment")
     tex.image = bpy.data.images.load(str(path))

@@ -1,9 +1,12 @@
-"""Cycles as ground truth: Suzanne on a plane under a band-limited forest world.
+"""Cycles as ground truth: Suzanne on a plane under the plain degree-2 SH reconstruction of
+Blender's bundled forest.exr (issue 37: not the non-negative window, which changes the light
+itself by 52% RMS over the sphere here).
 
-The world is the non-negatively windowed degree-2 SH reconstruction of Blender's bundled
-forest.exr, written as an equirect EXR, so its SH projection at degree 2 is exact and the
-only differences left are sampling noise and geometry handling. Cycles' DIFFUSE bake without
-the COLOR pass is irradiance/π per vertex — the same quantity as our transport shading.
+The World is that reconstruction written as an equirect EXR; Cycles clamps its negative
+radiance (a third of the sphere) to 0, so Cycles sees ``max(L₂(ω), 0)`` and we light our bake
+with that image's own degree-2 projection: what is left is sampling noise, geometry handling and
+the clamped light's degree ≥ 3 part (the band limit, small for diffuse light). Cycles' DIFFUSE
+bake without the COLOR pass is irradiance/π per vertex — the same quantity as our shading.
 """
 
 import bpy
@@ -24,11 +27,13 @@ def core(addon):
     return Core
 
 
-def _band_limited_world(scene, core, bundled_hdri, tmp_path):
+def _band_limited_world(scene, core, bundled_hdri, tmp_path, light_degree=2):
+    """The World of the module doc; returns its image's projection at ``light_degree``."""
     px = core.envmap.load_image(bundled_hdri("forest")).pixels
-    coeffs = core.sh.apply_window(core.envmap.project_equirect(px, 2), "nonneg")
-    img = core.envmap.render_equirect(coeffs, 128, 256).astype(np.float32)
-    assert img.min() >= 0
+    coeffs = core.envmap.project_equirect(px, 2)  # plain: no window
+    img = core.envmap.render_equirect(coeffs, 128, 256)
+    assert img.min() < 0  # the band limit rings below zero …
+    img = np.maximum(img, 0.0).astype(np.float32)  # … where Cycles emits nothing (PLATFORM-NOTES)
     path = tmp_path / "forest_L2.exr"
     core.envmap.save_image(path, img)
     world = bpy.data.worlds.new("Band-limited forest")
@@ -38,7 +43,7 @@ def _band_limited_world(scene, core, bundled_hdri, tmp_path):
     env.interpolation = "Linear"
     nt.links.new(env.outputs["Color"], nt.nodes["Background"].inputs["Color"])
     scene.world = world
-    return core.envmap.project_equirect(img, 2)
+    return core.envmap.project_equirect(img, light_degree)
 
 
 def _scene(scene, albedo):
@@ -70,18 +75,26 @@ def _rel_rms(a, b):
 
 
 def test_shadowed_matches_cycles_direct(scene, core, bundled_hdri, tmp_path):
-    light = _band_limited_world(scene, core, bundled_hdri, tmp_path)
+    """Shadowed transport against Cycles' DIRECT bake under the plain SH World: at degree 6 the
+    clamped light's band limit is small, so what is left is the transport's error; at degree 2
+    it is what users see of the same World, band limit included."""
+    light = _band_limited_world(scene, core, bundled_hdri, tmp_path, light_degree=6)
     plane, monkey = _scene(scene, (0.8, 0.8, 0.8))
     reference = cycles_vertex_bake(scene, monkey, {"DIRECT"}, 512)
     select_only(monkey)
-    assert bpy.ops.prt.bake(mode="SHADOWED", degree=2, samples=2048, occluders="VISIBLE") == {"FINISHED"}
-    T, _ = core.ops.read_transport(monkey)
-    ours = core.shading.shade(T, light)
-    err = _rel_rms(ours, reference)
-    print(f"shadowed vs Cycles DIRECT: relative RMS {err:.4f}")
-    # both estimators' noise (512 spp Cycles, 2048 rays ours: ≈ 0.2% each) and Cycles' shading
-    # terminator at subdivision 2 (≈ 0.4%, PLATFORM-NOTES); measured 0.37% (docs/performance.md)
-    assert err <= 0.008
+    errors = {}
+    for degree in (6, 2):
+        assert bpy.ops.prt.bake(mode="SHADOWED", degree=degree, samples=2048, occluders="VISIBLE") == {"FINISHED"}
+        T, _ = core.ops.read_transport(monkey)
+        errors[degree] = _rel_rms(core.shading.shade(T, core.sh.fit_coeffs(light, T.shape[1])), reference)
+    print(f"shadowed vs Cycles DIRECT: relative RMS {errors[6]:.4f} at degree 6, {errors[2]:.4f} at degree 2")
+    # both estimators' noise (512 spp Cycles, 2048 rays ours: ≈ 0.2% each), Cycles' shading
+    # terminator at subdivision 2 (≈ 0.4%, PLATFORM-NOTES) and what is left of the band limit at
+    # degree 6; measured 0.37% under the windowed World before (docs/performance.md)
+    assert errors[6] <= 0.008
+    # degree 2 adds the clamped light's degree 3–6 part, which a degree-2 bake cannot see: a
+    # real error users see, bounded here so that it cannot grow unnoticed
+    assert errors[6] < errors[2] <= 0.02
 
 
 def test_interreflected_matches_cycles_direct_indirect(scene, core, bundled_hdri, tmp_path):
@@ -98,7 +111,8 @@ def test_interreflected_matches_cycles_direct_indirect(scene, core, bundled_hdri
     err = _rel_rms(ours, reference)
     print(f"interreflected (3 bounces) vs Cycles DIRECT+INDIRECT: relative RMS {err:.4f}")
     # the above, plus bounce nodes interpolated linearly across triangles where Cycles shades
-    # every point; measured 1.05% (docs/performance.md; 1.86% before the plane got bounce nodes)
+    # every point, plus the degree-2 band limit; measured 1.31% (1.05% under the windowed World
+    # before; docs/performance.md; 1.86% before the plane got bounce nodes)
     assert err <= 0.03
 
 
@@ -115,7 +129,7 @@ def test_unselected_floor_bounces_light_like_cycles(scene, core, bundled_hdri, t
     T, _ = core.ops.read_transport(monkey)
     err = _rel_rms(core.shading.shade(T, light) / np.asarray(albedo), reference)
     print(f"Suzanne over an unselected plane vs Cycles: relative RMS {err:.4f}")
-    assert err <= 0.03  # noise and bounce-node interpolation, as above; measured 1.50% (docs/performance.md)
+    assert err <= 0.03  # noise, bounce-node interpolation and the band limit, as above; measured 1.60%
 
 
 def test_coarse_four_vertex_floor_gets_bounce_nodes(scene, core, bundled_hdri, tmp_path):
@@ -132,7 +146,7 @@ def test_coarse_four_vertex_floor_gets_bounce_nodes(scene, core, bundled_hdri, t
     assert core.ops.read_transport(floor)[0].shape[0] == 4  # the floor stores its own 4 vertices
     err = _rel_rms(core.shading.shade(T, light) / np.asarray(albedo), reference)
     print(f"Suzanne with a 4-vertex floor vs Cycles: relative RMS {err:.4f}")
-    assert err <= 0.03  # as above; measured 1.49% (docs/performance.md)
+    assert err <= 0.03  # as above; measured 1.59% (docs/performance.md)
 
 
 @pytest.mark.parametrize("mode, R, samples, spp", [("SHADOWED", 256, 512, 256), ("INTERREFLECTED", 128, 512, 512)])

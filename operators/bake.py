@@ -59,6 +59,8 @@ def full_world_light(scene, degree: int = bake_settings.MAX_BAKE_DEGREE):
 def ray_budget_notes(job, params) -> list:
     """The plan says which rows trace fewer rays than the bake's samples, and why they may."""
     samples = params["samples"]
+    if params["mode"] == "UNSHADOWED":  # no rays at all
+        return []
     budget, bounce = job.ray_budget(samples), job.bounce_rows()
     notes = []
     if bounce.size and ray_budgets.bounce_samples(samples) < samples:

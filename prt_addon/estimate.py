@@ -322,7 +322,7 @@ def vertex_costs(inputs: BakeInput, rows, *, samples: int, mode: str, seed: int 
 
 def estimate_error(result, verts=None, tris=None, normals=None, *, light=None, occluders=None,
                    pilot_vertices=256, workers=None, traced=None, inputs=None, pilot=None,
-                   shown: int | None = None) -> float:
+                   shown: int | None = None, traced_count: int | None = None) -> float:
     """Error estimate of a finished bake: re-bake a pilot subset with another seed, compare.
 
     For interreflected bakes this measures the direct (shadowed) part, whose rays are the
@@ -330,6 +330,8 @@ def estimate_error(result, verts=None, tris=None, normals=None, *, light=None, o
     own :class:`BakeInput` (its tracer is reused). ``pilot``: the :class:`NoisePilot` of those
     rows traced already (a sharded bake's parts carry theirs): then no ray is traced here.
     ``shown``: the rows the RMS runs over (default: every valid row); untraced ones are exact.
+    ``traced_count``: how many of them are traced (default: the candidates — a bake's reduced
+    rows, whose shown noise is a full row's, are traced but not candidates).
     """
     if result.mode == "UNSHADOWED":
         return 0.0
@@ -342,7 +344,8 @@ def estimate_error(result, verts=None, tris=None, normals=None, *, light=None, o
         pilot = trace_noise_pilot(result, inp, rows)
     L = _light_or_white(light, result.degree)
     a, b = shading.shade(pilot.first, L), shading.shade(pilot.second, L)
-    share = math.sqrt(candidates.size / max(int(inp.valid.sum()) if shown is None else shown, 1))
+    traced_rows = candidates.size if traced_count is None else traced_count
+    share = math.sqrt(traced_rows / max(int(inp.valid.sum()) if shown is None else shown, 1))
     return relative_rms(a, 0.5 * (a + b)) * math.sqrt(2.0) * share
 
 

@@ -121,16 +121,16 @@ class BakeJob:
         return budget
 
     def noise_rows(self, samples: int) -> tuple:
-        """``(candidates, shown)``: the traced rows the noise estimate draws from — the stored rows
-        at the full budget (a bounce-only row is never shown; a texel point of part of its texel
-        is noisier alone, not in its texel) — and how many valid rows are stored."""
-        valid = self.inputs().valid.copy()
-        shown = valid.copy()
+        """``(candidates, traced, shown)``: the traced rows the noise estimate draws from — the
+        stored rows at the full budget (a bounce-only row is never shown; a texel point of part of
+        its texel is noisier alone, not in its texel) —, how many stored rows are traced at all
+        (their noise is the texel's: the same) and how many valid rows are stored."""
+        shown = self.inputs().valid.copy()
         shown[self.bounce_rows()] = False
-        valid &= self.ray_budget(samples) == samples
-        valid &= shown
-        rows = np.flatnonzero(valid) if self.traced is None else np.asarray(self.traced, np.int64)
-        return rows[valid[rows]], int(shown.sum())
+        rows = np.flatnonzero(shown) if self.traced is None else np.asarray(self.traced, np.int64)
+        rows = rows[shown[rows]]
+        full = self.ray_budget(samples)[rows] == samples
+        return rows[full], int(rows.size), int(shown.sum())
 
     def texel_rows(self, i: int) -> np.ndarray:
         """The global rows of receiver ``i``'s texel points."""
@@ -201,9 +201,9 @@ def predict_job(job: BakeJob, params: dict, light=None) -> estimate.Prediction:
 
 
 def measure_error(job: BakeJob, result: transport.BakeResult, light=None) -> float:
-    candidates, shown = job.noise_rows(result.samples)
+    candidates, traced, shown = job.noise_rows(result.samples)
     return estimate.estimate_error(result, light=light, traced=candidates, inputs=job.inputs(),
-                                   pilot=result.noise_pilot, shown=shown)
+                                   pilot=result.noise_pilot, shown=shown, traced_count=traced)
 
 
 def black_receivers(job: BakeJob, result: transport.BakeResult) -> list:

@@ -279,3 +279,25 @@ def test_one_objects_metadata_does_not_grow_with_the_number_of_objects(addon):
     (171 MB of metadata at 300 objects). The same sphere's record among 10 and among 200."""
     small, large = _spheres_metadata_size(10), _spheres_metadata_size(200)
     assert large <= small + 400, (small, large)  # a few more digits in counts, no list of names
+
+
+def test_the_plan_says_which_rows_trace_fewer_rays(scene, addon):
+    """Issue 38: an interreflected bake over an unselected floor traces the floor's bounce-only
+    points at a quarter of the samples (≥ 256) and the plan says so; at 256 samples nothing is
+    reduced and nothing is said; an unshadowed bake traces no rays and says nothing."""
+    uniform_world(scene)
+    sphere = add_mesh("uv_sphere", location=(0, 0, 1.2))
+    add_mesh("grid", x_subdivisions=8, y_subdivisions=8, size=6)
+    settings, bake = addon.sub("prt_addon.settings"), addon.sub("operators.bake")
+    said = {}
+    for mode, samples in (("INTERREFLECTED", 1024), ("INTERREFLECTED", 256), ("UNSHADOWED", 1024)):
+        cfg = settings.check(dict(mode=mode, samples=samples))
+        job, params, notes = bake.prepare(bpy.context, [sphere], cfg, dry_run=True)
+        said[mode, samples] = [n for n in notes if "trace" in n and "rays each" in n]
+        if mode == "INTERREFLECTED" and samples == 1024:
+            budget = job.ray_budget(params["samples"])
+            assert job.bounce_rows().size > 0 and set(budget[job.bounce_rows()].tolist()) == {256}
+            assert set(np.delete(budget, job.bounce_rows()).tolist()) == {1024}
+    assert len(said["INTERREFLECTED", 1024]) == 1 and "trace 256 rays each, the baked ones 1,024" in \
+        said["INTERREFLECTED", 1024][0]
+    assert said["INTERREFLECTED", 256] == [] and said["UNSHADOWED", 1024] == []

@@ -3,7 +3,7 @@ interreflected — what the room's bounce nodes cost at their own ray budget, an
 the baked objects' shading.
 
 For each budget (rays per bounce-only point: the bake's samples, then ½, ¼, ⅛ of them): the bake
-time, its rays, and the error of the baked objects' shading under a white sky against a
+time (the faster of two runs), its rays, and the error of the baked objects' shading under a white sky against a
 reference (the full budget at 4× the samples), beside the full-budget bake's own error against
 it — the budget may cost only a small part of the noise the bake already has. And baking the
 room itself (selected) for comparison. Side by side in one run.
@@ -58,9 +58,12 @@ def bake(bpy, addon, objects, samples: int, budget: int | None):
         rays = job.ray_budget(samples)
         rays[job.bounce_rows()] = budget
         job.ray_budget = lambda _samples: rays
-    start = time.perf_counter()
-    result = addon.transport.drain(addon.bake_job.job_steps(job, params))
-    seconds = time.perf_counter() - start
+    seconds = []
+    for _ in range(2):  # the faster of two: the first may build the sampler's tables for these budgets
+        start = time.perf_counter()
+        result = addon.transport.drain(addon.bake_job.job_steps(job, params))
+        seconds.append(time.perf_counter() - start)
+    seconds = min(seconds)
     rows = np.concatenate([np.arange(first, first + count) for first, count in zip(job.offsets, job.stored)])
     white = addon.shading.shade(result.transport[rows], addon.envmap.project_constant([1.0, 1.0, 1.0], 2))
     return white, seconds, result.rays, int(job.bounce_rows().size)

@@ -61,12 +61,11 @@ def ray_budget_notes(job, params) -> list:
     samples = params["samples"]
     if params["mode"] == "UNSHADOWED":  # no rays at all
         return []
-    budget, bounce = job.ray_budget(samples), job.bounce_rows()
+    budget, bounce, reduced = job.ray_budget(samples), job.bounce_rows(), ray_budgets.bounce_samples(samples)
     notes = []
-    if bounce.size and ray_budgets.bounce_samples(samples) < samples:
-        notes.append(PlanNote(f"{bounce.size:,} bounce-only points trace {ray_budgets.bounce_samples(samples):,} "
-                              f"rays each, the baked ones {samples:,}: their light reaches the baked objects "
-                              "averaged over many rays"))
+    if bounce.size and reduced < samples:
+        notes.append(PlanNote(f"{bounce.size:,} bounce-only points trace {reduced:,} rays each, the baked ones "
+                              f"{samples:,}: their light reaches the baked objects averaged over many rays"))
     shared = budget < samples
     shared[bounce] = False
     if shared.any():

@@ -113,7 +113,7 @@ class Rows8:
         inner[starts] = False
         if np.any(steps[inner] < 1):
             raise ValueError("its bounce columns are not ascending")
-        cols = np.cumsum(steps) - np.repeat(np.cumsum(steps)[starts] - steps[starts], counts) if steps.size else steps
+        cols = _running_sum_by_row(steps, starts, counts)
         if cols.size and (cols.min() < 0 or cols.max() >= V):
             raise ValueError(f"its bounce columns leave the {V:,} vertices")
         return Rows8(rows.astype(np.int32), counts, cols.astype(np.int32), codes, scales.astype(np.float32))
@@ -129,6 +129,12 @@ def empty_rows() -> Rows8:
 
 def _row_starts(counts: np.ndarray) -> np.ndarray:
     return np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64) if counts.size else np.zeros(0, np.int64)
+
+
+def _running_sum_by_row(x: np.ndarray, starts: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """Each row's own running sum of ``x`` (rows of ``counts`` entries from ``starts``)."""
+    run = np.cumsum(x)
+    return run - np.repeat(run[starts] - x[starts], counts) if x.size else run
 
 
 def quantise(rows, cols, vals) -> Rows8:
@@ -156,8 +162,7 @@ def _quantise_pass(vals, starts, counts):
     scale = np.where(steps > 0, total / np.maximum(steps, 1.0), 0.0)
     inv = np.repeat(np.where(scale > 0, 1.0 / np.where(scale > 0, scale, 1.0), 0.0), counts)
     fixed = np.rint(w * inv * (1 << FIXED_BITS)).astype(np.int64)
-    run = np.cumsum(fixed)
-    run -= np.repeat(run[starts] - fixed[starts], counts)  # each row's own running sum
+    run = _running_sum_by_row(fixed, starts, counts)
     rounded = (run + (1 << (FIXED_BITS - 1))) >> FIXED_BITS
     q = np.diff(np.r_[0, rounded])
     q[starts] = rounded[starts]
@@ -212,10 +217,6 @@ class SparseBounce:
     @property
     def nnz(self) -> int:
         return self.coded.nnz
-
-    def entries(self) -> tuple:
-        """``(rows, cols, vals)`` int32, int32, float32 in the operator's order (sorted by row)."""
-        return self.rows, self.coded.cols, self.coded.values()
 
     @staticmethod
     def worst_bytes(V: int, samples: int) -> int:
@@ -318,10 +319,6 @@ class DenseBounce:
         codes = np.rint(self.matrix[rows, cols] / self.scales[rows]).astype(np.uint8)
         return Rows8(row_ids.astype(np.int32), counts.astype(np.int64), cols.astype(np.int32), codes,
                      self.scales[row_ids])
-
-    def entries(self) -> tuple:
-        rows, cols = np.nonzero(self.matrix)
-        return rows.astype(np.int32), cols.astype(np.int32), self.matrix[rows, cols]
 
     def set_rows(self, coded: Rows8) -> None:
         self.matrix[coded.rows().astype(np.int64), coded.cols.astype(np.int64)] = coded.values()

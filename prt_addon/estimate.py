@@ -274,6 +274,8 @@ def _bounce_cost(V: int, rays: int, blocked: float, *, albedo, bounces, toleranc
 PREDICTION_SHARE = 0.02  # of the bake's full budget (vertices × samples): ≤ 5% of any bake that traces
 #                          at least its adaptive pilot (40% of the budget); half probe, half error pilots
 MIN_PILOT_ROWS = 32  # the error pilots' fewest rows (small meshes: the prediction is cheap anyway)
+
+
 def _prediction_work(n_valid: int, samples: int, pilot_samples, pilot_vertices: int, workers) -> tuple:
     """``(error pilot rows, rays per rate probe)`` within :data:`PREDICTION_SHARE` of the bake's
     budget: half for the error pilots (two seeds at each pilot budget), half for the rate probe
@@ -357,11 +359,6 @@ class NoisePilot:
     rows: np.ndarray  # (P,) int64
     first: np.ndarray  # (P, K)
     second: np.ndarray  # (P, K)
-
-    @staticmethod
-    def join(pilots) -> NoisePilot:
-        pilots = list(pilots)
-        return NoisePilot(*(np.concatenate([getattr(p, f) for p in pilots]) for f in ("rows", "first", "second")))
 
 
 def noise_candidates(inputs: BakeInput, traced=None) -> np.ndarray:

@@ -52,7 +52,7 @@ def traced_steps(inputs, rows, budget, *, samples: int, mode: str, **params):
     budget, the largest first. INTERREFLECTED: the direct pass (``bounce_pass=False``)."""
     rows = np.asarray(rows, np.int64)
     per_row = np.full(rows.size, samples, np.int64) if budget is None else np.asarray(budget, np.int64)[rows]
-    levels = sorted(set(per_row.tolist()) | {samples}, reverse=True)
+    levels = np.union1d(per_row, [samples])[::-1].tolist()  # the largest first
     done, coded = None, []
     for k, S in enumerate(levels):
         subset = rows[per_row == S]

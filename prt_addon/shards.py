@@ -215,7 +215,7 @@ def read_parts(paths) -> Merged:
     def joined(key):
         return np.concatenate([p[4][key] for p in parts]) if all(key in p[4] for p in parts) else None
     bounce = Rows8.join(p[4]["bounce"] for p in parts) if all("bounce" in p[4] for p in parts) else None
-    pilot = tuple(joined(k) for k in PILOT_KEYS) if joined(PILOT_KEYS[0]) is not None else None
+    pilot = tuple(joined(k) for k in PILOT_KEYS) if all(PILOT_KEYS[0] in p[4] for p in parts) else None
     return Merged(np.concatenate([p[1] for p in parts]), np.concatenate([p[2] for p in parts]), common,
                   sum(int(p[3]["rays"]) for p in parts), joined("glossy"), bounce, pilot)
 

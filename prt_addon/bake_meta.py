@@ -15,13 +15,14 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
 
-from . import packing, sh
+from . import layers, packing, sh
 from .settings import BY_NAME, MAX_BAKE_DEGREE
 from .texels import TEXEL_LAYOUT
 
-VERSION = 5  # 2: domain, depends, per-object plan text; 3: texel bakes (uv_map, resolution); 4: sampler;
-#             5: glossy bakes (matrix_attributes, roughness, specular)
-READABLE_VERSIONS = (1, 2, 3, 4, 5)  # same attribute layout; v1 lacks the stale-bake record
+VERSION = 6  # 2: domain, depends, per-object plan text; 3: texel bakes (uv_map, resolution); 4: sampler;
+#             5: glossy bakes (matrix_attributes, roughness, specular); 6: glossy finishes (conductor_*,
+#             dielectric_f0: Fresnel and multiscatter energy by view)
+READABLE_VERSIONS = (1, 2, 3, 4, 5, 6)  # same attribute layout; v1 lacks the stale-bake record
 
 
 @dataclass(frozen=True)
@@ -73,6 +74,11 @@ class BakeMeta:
     roughness: list = field(default_factory=list)
     specular: list = field(default_factory=list)
     diffuse_weight: list = field(default_factory=list)
+    # GLOSSY v6, per slot: the layers of :class:`.layers.Finish` (a v5 bake has none: its constant
+    # weights are read as a Glossy BSDF of colour ``specular`` over ``diffuse_weight`` of diffuse)
+    conductor_tint: list = field(default_factory=list)
+    conductor_f0: list = field(default_factory=list)
+    dielectric_f0: list = field(default_factory=list)
     layout: str = packing.LAYOUT
     version: int = VERSION
 
@@ -82,6 +88,14 @@ class BakeMeta:
 
     def to_dict(self) -> dict:
         return asdict(self)
+
+    def finishes(self) -> list:
+        """The :class:`.layers.Finish` of each material slot of a glossy bake."""
+        if len(self.conductor_tint) == len(self.roughness):
+            return [layers.Finish(r, tuple(t), tuple(f), w, d) for r, t, f, w, d in zip(
+                self.roughness, self.conductor_tint, self.conductor_f0, self.diffuse_weight, self.dielectric_f0)]
+        return [layers.Finish(r, tuple(s), (1.0, 1.0, 1.0), w, 0.0)
+                for r, s, w in zip(self.roughness, self.specular, self.diffuse_weight)]
 
     def stored_where(self) -> str:
         """Where the bake is stored, in words: "per vertex", "in 256² texels (UV map 'UVMap')"."""
@@ -123,6 +137,11 @@ class BakeMeta:
                 raise BakeMetaError(f"{where}bake data damaged (a texel bake of resolution {self.resolution} on UV "
                                     f"map {self.uv_map!r:.40}): Clear PRT Bake and bake again")
             return
+        slots = [len(self.roughness), len(self.specular), len(self.diffuse_weight)]
+        finish = [len(self.conductor_tint), len(self.conductor_f0), len(self.dielectric_f0)]
+        if self.mode == "GLOSSY" and (min(slots) < 1 or len(set(slots)) > 1 or finish not in ([0] * 3, slots)):
+            raise BakeMetaError(f"{where}bake data damaged (glossy material lists of lengths {slots + finish}): "
+                                "Clear PRT Bake and bake again")
         expected = packing.attribute_names(self.K, self.rgb)
         matrices = packing.matrix_attribute_names(self.K) if self.mode == "GLOSSY" else []
         if list(self.attributes) != expected or list(self.matrix_attributes) != matrices:
@@ -181,5 +200,7 @@ FIELD_CHECKS = {  # every stored field's type and range (the schema's one statem
     "domain": _one_of(tuple(DOMAINS)), "rows": _whole(0), "depends": lambda v: None if isinstance(v, dict) else
     f"is {type(v).__name__}, not a record", "uv_map": _text, "resolution": _whole(0),
     "matrix_attributes": _list_of(_text), "roughness": _list_of(_number), "specular": _list_of(_list_of(_number, 3)),
-    "diffuse_weight": _list_of(_number), "layout": _text, "version": _whole(0),
+    "diffuse_weight": _list_of(_number), "conductor_tint": _list_of(_list_of(_number, 3)),
+    "conductor_f0": _list_of(_list_of(_number, 3)), "dielectric_f0": _list_of(_number),
+    "layout": _text, "version": _whole(0),
 }

@@ -1,30 +1,16 @@
-"""Glossy lobes: the rotationally symmetric reflection lobe of a Principled/Glossy roughness.
+"""GGX at normal incidence: the kernel, its zonal (Funk–Hecke) factors and what a degree can show.
 
-Convention: a lobe is a function ``g(t)`` of ``t = ω · r`` (``r`` the reflected view direction),
-normalised so that ``∫ g(ω · r) dω = 1`` over the sphere. By Funk–Hecke its effect on SH is one
-factor per band, ``∫ g(ω · r) Y_lm(ω) dω = λ_l Y_lm(r)``, ``λ_l = 2π ∫ g(t) P_l(t) dt``, so
-``λ_0 = 1`` and the glossy radiance is ``Σ_lm λ_l c_lm Y_lm(r)`` for incident radiance ``c``.
+Convention: at normal incidence (``v = n = r``) Blender's GGX (``α = roughness²``, Principled and
+Glossy BSDF) BRDF × cosine is a function ``g(t)`` of ``t = ω · r`` alone, normalised so that
+``∫ g dω = 1``; by Funk–Hecke its effect on SH is one factor per band, ``λ_l = 2π ∫ g(t) P_l(t) dt``
+(``λ_0 = 1``). The shading's lobe at other views is :mod:`.view_lobes`' (it leans toward the
+normal and stretches); these factors measure a roughness's *sharpness* against a degree:
 
-Which lobe: Blender's GGX with ``α = roughness²`` (Principled BSDF, Glossy BSDF), taken at normal
-incidence — where ``r = n`` and the BRDF × cosine is exactly symmetric about ``r`` — with Smith
-masking and no Fresnel: ``g(θ) ∝ D(cos(θ/2)) · G1(θ) / 4`` for ``θ < π/2``. No Phong exponent is
-fitted: the zonal factors are the GGX kernel's own, so at normal incidence the lobe *is* the
-GGX lobe (its directional albedo normalised out, as Cycles' multiscatter GGX nearly conserves
-energy). Away from normal incidence real GGX lobes stretch and tilt toward the horizon; a
-symmetric lobe cannot, which is the approximation of every SH glossy PRT (Sloan et al. 2002).
-
-Horizon: a symmetric lobe about ``r`` reaches below the surface's horizon when the view is not
-along the normal (at a grazing view, half of it), and that part sees no light — a real GGX
-lobe stays above the surface and (multiscatter) keeps its energy. So the glossy radiance is
-divided by the lobe's share above the horizon, ``E(n·v) = ∫_{n·ω>0} g(ω·r) dω`` (1 at normal
-incidence, ½ at grazing; :func:`horizon_albedo`). The shaders evaluate it as a quartic in
-``n·v`` (:func:`horizon_fit`, within 1e-3 of E), and that quartic is the definition every
-reconstruction (CPU, GLSL, node group) shares.
-
-Sharpness limit: a degree-L bake keeps bands ≤ L, so a lobe is *representable* when its first
-dropped band is attenuated to :data:`CUT` of the constant (``λ_{L+1} ≤ CUT``). Sharper lobes are
-clamped to the sharpest representable roughness (:func:`clamp`): the highlight blurs instead
-of ringing.
+* a degree-L bake shows a lobe's highlight whole when its first dropped band is attenuated to
+  :data:`CUT` (``λ_{L+1} ≤ CUT``, :func:`representable`, :func:`min_roughness`); a sharper
+  material is shown band-limited — its bands ≤ L exactly, the bake's log says so (:func:`clamp`);
+* below :func:`resolved_roughness` (``λ_L ≥`` :data:`RESOLVED`) a degree-L display cannot tell a
+  lobe from a sharper one, and the lobe fit floors the roughness there.
 """
 
 from __future__ import annotations
@@ -104,41 +90,6 @@ def profile(t: np.ndarray, roughness: float) -> np.ndarray:
     return np.where(t > 0.0, ggx_kernel(theta, alpha), 0.0) / albedo(roughness)
 
 
-def horizon_albedo(roughness: float, x) -> np.ndarray:
-    """``E(x) = ∫_{n·ω>0} g(ω·r) dω`` for ``x = n·v = n·r`` in [0, 1]: for each cone at angle θ about
-    ``r`` the share of its circle above the horizon is ``arccos(−x cos θ / (√(1−x²) sin θ)) / π``."""
-    x = np.clip(np.atleast_1d(np.asarray(x, np.float64)), 0.0, 1.0)
-    alpha = max(float(roughness), MIN_ROUGHNESS) ** 2
-    theta, weight = _nodes(alpha)
-    k = ggx_kernel(theta, alpha) * weight / albedo(roughness)
-    s = np.sqrt(1.0 - x * x)[:, None]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        c = -x[:, None] * np.cos(theta)[None] / (s * np.sin(theta)[None])
-    share = np.where(s > 0, np.arccos(np.clip(np.nan_to_num(c, nan=-1.0), -1.0, 1.0)) / np.pi, 1.0)
-    return share @ k
-
-
-HORIZON_TERMS = 5  # quartic in n·v
-
-
-@lru_cache(maxsize=256)
-def _horizon_fit(alpha: float) -> tuple:
-    x = 0.5 + 0.5 * np.cos(np.pi * (np.arange(33) + 0.5) / 33)  # Chebyshev nodes on [0, 1]
-    E = horizon_albedo(math.sqrt(alpha), x)
-    return tuple(np.polynomial.polynomial.polyfit(x, E, HORIZON_TERMS - 1))
-
-
-def horizon_fit(roughness: float) -> np.ndarray:
-    """Coefficients ``h_0 … h_4`` of ``E(x) ≈ Σ h_i x^i`` (power basis), after :func:`clamp`'s floor."""
-    r = max(float(roughness), MIN_ROUGHNESS)
-    return np.array(_horizon_fit(round(r * r, 6)))
-
-
-def horizon(roughness: float, x) -> np.ndarray:
-    """The horizon share the reconstructions divide by: :func:`horizon_fit` at ``x = n·v`` (clamped to [0, 1])."""
-    return np.polynomial.polynomial.polyval(np.clip(x, 0.0, 1.0), horizon_fit(roughness))
-
-
 def representable(roughness: float, L: int) -> bool:
     return zonal(roughness, L + 1)[L + 1] <= CUT
 
@@ -163,17 +114,25 @@ def degree_needed(roughness: float, max_degree: int = 60) -> int:
     return max_degree
 
 
+RESOLVED = 0.9  # λ_L at the sharpest lobe a degree-L display distinguishes from sharper ones
+
+
+@lru_cache(maxsize=64)
+def resolved_roughness(L: int) -> float:
+    """Below this roughness a lobe's bands ≤ L are within 10% of a mirror's (``λ_L ≥`` :data:`RESOLVED`):
+    sharper lobes look the same at degree L, and the lobe fit (:mod:`.view_lobes`) floors them here."""
+    lo, hi = MIN_ROUGHNESS, 1.0
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if zonal(mid, L)[L] >= RESOLVED else (lo, mid)
+    return hi
+
+
 def clamp(roughness: float, L: int) -> tuple:
-    """``(roughness used, warning or None)`` for a degree-L bake."""
-    floor = min_roughness(L)
-    if roughness >= floor:
-        return float(roughness), None
-    need = degree_needed(roughness)
-    return floor, (f"roughness {roughness:.2f} needs degree ≥ {need}; shown at degree {L} as roughness "
-                   f"{floor:.2f} (a softer highlight)")
-
-
-def band_factors(roughness: float, L: int) -> np.ndarray:
-    """``λ_l`` expanded to the K = (L+1)² coefficients (index k = l(l+1)+m), after :func:`clamp`."""
-    lam = zonal(clamp(roughness, L)[0], L)
-    return np.repeat(lam, 2 * np.arange(L + 1) + 1)
+    """``(roughness shown, warning or None)`` at degree L: the material's own roughness (floored at
+    :func:`resolved_roughness`), and a warning where its highlight needs more bands than L."""
+    used = max(float(roughness), resolved_roughness(L))
+    if roughness >= min_roughness(L):
+        return used, None
+    return used, (f"roughness {roughness:.2f} needs degree ≥ {degree_needed(roughness)} for a sharp highlight; "
+                  f"degree {L} shows it band-limited (softer, with faint rings)")

@@ -1,14 +1,13 @@
 """The glossy part of `make study`: degree × roughness against error, and what each degree costs.
 
-Scene: the study's Suzanne on a plane under courtyard.exr. Reference: for 48 vertices and two
-eyes, a brute-force integral of lobe × visibility × the *image itself* over the lobe's horizon
-share (no SH anywhere): 192²
-stratified directions over each vertex's hemisphere, traced once, the HDRI looked up per
-direction (nearest texel), reweighted per roughness. PRT: the glossy bake at 4,096 rays per
-vertex, the light projected at the bake's degree, :func:`prt_addon.shading.shade_glossy`
-(which clamps a lobe too sharp for the degree: marked ``*``). Error: relative RMS over the
-vertices and eyes. Costs: the whole scene's glossy bake at 1,024 rays per vertex and one
-light change (``M·L`` for every vertex), medians in one run.
+Scene: the study's Suzanne on a plane under courtyard.exr. Reference: for 48 vertices that face
+two eyes, a brute-force integral of the GGX lobe at that view × visibility × the *image itself* (no
+SH anywhere): 192² stratified directions over each vertex's hemisphere, traced once, the HDRI
+looked up per direction (nearest texel), reweighted per roughness. PRT: the glossy bake at
+4,096 rays per vertex, the light projected at the bake's degree,
+:func:`prt_addon.shading.shade_glossy` (the view lobe; a lobe sharper than the degree carries
+is shown band-limited: marked ``*``). Error: relative RMS over the vertices and eyes. Costs: the
+whole scene's glossy bake at 1,024 rays per vertex and one light change (``M·L`` for every vertex), medians in one run.
 """
 
 from __future__ import annotations
@@ -17,7 +16,7 @@ import time
 
 import numpy as np
 
-from prt_addon import envmap, glossy, lobes, shading, transport
+from prt_addon import envmap, glossy, lobes, shading, transport, view_lobes
 from prt_addon.bake_input import BakeInput
 
 DEGREES = (2, 3, 4, 6, 8)
@@ -59,8 +58,7 @@ def references(inp, rows, pixels, rng):
 def brute(refs, inp, rows, views, rough):
     vals = []
     for (d, radiance), i, v in zip(refs, rows, views):
-        r = shading.reflect(inp.normals[i][None], v[None])[0]
-        vals.append(lobes.profile(d @ r, rough) @ radiance / lobes.horizon(rough, inp.normals[i] @ v)[()])
+        vals.append(view_lobes.world_reflectance(d, inp.normals[i], v, rough) @ radiance)
     return np.array(vals)
 
 
@@ -68,7 +66,9 @@ def glossy_sweep(verts, tris, image_path, rows_out, lines):
     pixels = envmap.load_image(str(image_path)).pixels
     inp = BakeInput.build(verts, tris)
     rng = np.random.default_rng(5)
-    rows = rng.choice(np.flatnonzero(inp.valid), 48, replace=False)
+    facing = [np.einsum("vi,vi->v", inp.normals, eye - verts) > 0.1 * np.linalg.norm(eye - verts, axis=1)
+              for eye in EYES]  # seen by both eyes: a vertex facing away is not on screen
+    rows = rng.choice(np.flatnonzero(inp.valid & facing[0] & facing[1]), 48, replace=False)
     views = [(eye - verts[rows]) / np.linalg.norm(eye - verts[rows], axis=1, keepdims=True) for eye in EYES]
     refs = references(inp, rows, pixels, rng)
     truth = {r: np.vstack([brute(refs, inp, rows, v, r) for v in views]) for r in ROUGHNESS}
@@ -96,5 +96,6 @@ def glossy_sweep(verts, tris, image_path, rows_out, lines):
         rows_out.append(dict(sweep="glossy cost", degree=degree, seconds=bake_s, relight_ms=relight_ms))
     inp.close()
     lines += ["", f"{inp.V:,} vertices. `*`: the lobe is sharper than the degree carries "
-              f"(λ_(L+1) > {lobes.CUT}); it is shown clamped to roughness "
-              + ", ".join(f"{lobes.min_roughness(d):.2f} (degree {d})" for d in DEGREES) + "."]
+              f"(λ_(L+1) > {lobes.CUT}: sharper than roughness "
+              + ", ".join(f"{lobes.min_roughness(d):.2f} (degree {d})" for d in DEGREES)
+              + "); it is shown band-limited."]

@@ -2,8 +2,9 @@
 
 A diffuse bake whose layout needs more attributes than a renderer takes is still shown whole:
 the viewport reads it from a stream texture, Eevee and Cycles read its radiance, written on light
-changes. A glossy display reads ``M·L`` per vertex and stays within its own budget
-(:data:`GLOSSY_MAX_DISPLAY_DEGREE`, the lobe clamped to it).
+changes. A glossy bake is drawn in the viewport at any degree (``M·L`` from a stream texture);
+the renders read ``M·L`` per vertex from attributes and stay within their budget
+(:data:`GLOSSY_MAX_RENDER_DEGREE`).
 """
 
 from __future__ import annotations
@@ -15,13 +16,13 @@ VIEWPORT_VERTEX_INPUTS = 16  # the gpu module's vertex inputs; one is the positi
 VIEWPORT_ATTRIBUTE_LIMIT = VIEWPORT_VERTEX_INPUTS - 2
 
 
-GLOSSY_MAX_DISPLAY_DEGREE = 3  # a glossy display reads the incident radiance M·L (K × 3 floats) per vertex:
-#   degree 3 = 12 attributes + 1 for the diffuse part (Eevee ≤ 14); viewport: 12 + position, normal, diffuse ≤ 16
+GLOSSY_MAX_RENDER_DEGREE = 3  # a glossy render reads the incident radiance M·L (K × 3 floats) per vertex:
+#   degree 3 = 12 attributes + 1 for the diffuse part (Eevee ≤ 14)
 
 
-def glossy_display_degree(degree: int) -> int:
-    """The degree the viewport and the renders show of a glossy bake (its lobe clamped to it)."""
-    return min(degree, GLOSSY_MAX_DISPLAY_DEGREE)
+def glossy_render_degree(degree: int) -> int:
+    """The degree Eevee and Cycles show of a glossy bake (the viewport shows every degree)."""
+    return min(degree, GLOSSY_MAX_RENDER_DEGREE)
 
 
 def _fitting(degree: int, rgb: bool, limit: int) -> int:

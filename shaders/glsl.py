@@ -11,7 +11,9 @@ interpolates the colour.
 
 from __future__ import annotations
 
-from ..prt_addon import packing
+import math
+
+from ..prt_addon import packing, view_lobes
 from .budgets import VIEWPORT_ATTRIBUTE_LIMIT
 
 
@@ -240,82 +242,118 @@ def sh_function_source(L: int) -> str:
     return "\n".join(lines) + "\n}\n"
 
 
+def _gloss_vectors(L: int) -> int:
+    """vec4s of the band weights: AXES × (L+1) polynomials of TERMS (≤ 8) coefficients, two each."""
+    return 2 * view_lobes.AXES * (L + 1)
+
+
 def glossy_typedef_source(K: int) -> str:
+    L = _degree(K)
     return (typedef_source(K) +
-            f"struct PRTGloss {{ vec4 lobe[{K}]; vec4 specular; vec4 eye; vec4 exposure; vec4 horizon[2]; }};\n")
+            f"struct PRTGloss {{ vec4 band[{_gloss_vectors(L)}]; vec4 weight[6]; vec4 layer[2]; vec4 axes; "
+            "vec4 eye; vec4 exposure; };\n")
 
 
-GLOSSY_VERTEX_HEAD = (
+GLOSSY_VERTEX_SOURCE = (
     "void main()\n{\n"
     "  vec4 world = ModelMatrix * vec4(pos, 1.0);\n"
     "  wpos = world.xyz;\n"
     "  wnor = transpose(inverse(mat3(ModelMatrix))) * nor;\n"
     "  dif = diffuse;\n"
+    "  weights = corner;\n"
+    "  vertices = ivec3(tri + 0.5);\n"
+    "  gl_Position = ModelViewProjectionMatrix * vec4(pos, 1.0);\n"
+    "  gl_Position.z -= 2e-5 * gl_Position.w;  /* win the depth tie with the object's own draw */\n"
+    "}\n"
 )
 
 
-def glossy_vertex_source(K: int) -> str:
+def _glossy_fetch(K: int) -> str:
+    """The interpolated ``M·L`` of a fragment: its triangle's three vertices' ``n`` vec4 (a
+    stream texture, :func:`stream_texture`) weighted by the fragment's barycentric weights."""
     n = packing.attribute_count(K, True)
-    copies = "".join(f"  s{i} = t{i};\n" for i in range(n))
-    return (GLOSSY_VERTEX_HEAD + copies +
-            "  gl_Position = ModelViewProjectionMatrix * vec4(pos, 1.0);\n"
-            "  gl_Position.z -= 2e-5 * gl_Position.w;  /* win the depth tie with the object's own draw */\n"
-            "}\n")
+    w = STREAM_WIDTH
+    return (f"vec4 fetch(int i)\n{{\n  return texelFetch(stream, ivec2(i % {w}, i / {w}), 0);\n}}\n"
+            f"void prt_incident(out float f[{packing.GROUP * n}])\n{{\n"
+            f"  ivec3 first = vertices * {n};\n"
+            f"  for (int i = 0; i < {n}; i++) {{\n"
+            "    vec4 q = weights.x * fetch(first.x + i) + weights.y * fetch(first.y + i)\n"
+            "           + weights.z * fetch(first.z + i);\n"
+            f"    f[{packing.GROUP} * i] = q.x; f[{packing.GROUP} * i + 1] = q.y; f[{packing.GROUP} * i + 2] = q.z; "
+            f"f[{packing.GROUP} * i + 3] = q.w;\n"
+            "  }\n}\n")
+
+
+POLY = ("float prt_poly(vec4 a, vec4 b, float x)  /* a.x + a.y x + … + b.y x⁵ (Horner) */\n"
+        "{\n  return a.x + x * (a.y + x * (a.z + x * (a.w + x * (b.x + x * b.y))));\n}\n")
+
+
+def _axis_lines(j: int) -> str:
+    """Axis j at fraction axes[j] of the angle from n toward r, and the SH there."""
+    f = f"gloss.axes[{j}]"
+    return (f"  vec3 a{j} = s > 1e-6 ? normalize(sin((1.0 - {f}) * theta) * nn + sin({f} * theta) * r) : nn;\n"
+            f"  float Y{j}[K_];\n  prt_sh(a{j}, Y{j});\n")
 
 
 def glossy_fragment_source(K: int) -> str:
-    """Per fragment: the reflected view direction ``r``, then ``Σ_k λ_k (M·L)_k Y_k(r)`` over the
-    interpolated incident-radiance stream (RGB layout of :mod:`prt_addon.packing`) over the
-    horizon share's quartic in ``n·v``, times the glossy weight, plus the per-vertex diffuse
-    radiance: :func:`prt_addon.shading.glossy_radiance`."""
+    """Per fragment: ``x = n·v``, the two lobe axes between ``n`` and the reflected view direction
+    ``r``, then ``Σ_j Σ_k w_jl(x) Y_k(a_j) (M·L)_k`` over the interpolated incident-radiance stream
+    (RGB layout of :mod:`prt_addon.packing`, read by :func:`_glossy_fetch`: any degree), times the
+    glossy weight ``W(x)``, plus the
+    per-vertex diffuse radiance times ``D(x)``: :func:`prt_addon.shading.glossy_radiance`."""
+    L = _degree(K)
     n = packing.attribute_count(K, True)
     g = packing.GROUP
-    fill = "\n".join(f"  f[{g * i}] = s{i}.x; f[{g * i + 1}] = s{i}.y; f[{g * i + 2}] = s{i}.z; "
-                     f"f[{g * i + 3}] = s{i}.w;" for i in range(n))
-    terms = "".join(f"  c += gloss.lobe[{k}].x * Y[{k}] * vec3(f[{packing.float_index(k, 0, True)}], "
-                    f"f[{packing.float_index(k, 1, True)}], f[{packing.float_index(k, 2, True)}]);\n"
-                    for k in range(K))
+    weights = "".join(f"  float w{j}_{l} = prt_poly(gloss.band[{2 * (j * (L + 1) + l)}], "
+                      f"gloss.band[{2 * (j * (L + 1) + l) + 1}], x);\n"
+                      for j in range(view_lobes.AXES) for l in range(L + 1))
+    terms = "".join(f"  c += ({' + '.join(f'w{j}_{math.isqrt(k)} * Y{j}[{k}]' for j in range(view_lobes.AXES))}) * "
+                    f"vec3(f[{packing.float_index(k, 0, True)}], f[{packing.float_index(k, 1, True)}], "
+                    f"f[{packing.float_index(k, 2, True)}]);\n" for k in range(K))
+    axes = "".join(_axis_lines(j) for j in range(view_lobes.AXES)).replace("K_", str(K))
     return (
-        "void main()\n{\n"
+        POLY + _glossy_fetch(K) + "void main()\n{\n"
         "  vec3 nn = normalize(wnor);\n"
         "  vec3 v = gloss.eye.w > 0.5 ? normalize(gloss.eye.xyz - wpos) : normalize(gloss.eye.xyz);\n"
-        "  vec3 r = 2.0 * dot(nn, v) * nn - v;\n"
-        f"  float Y[{K}];\n  prt_sh(normalize(r), Y);\n"
-        f"  float f[{g * n}];\n{fill}\n"
+        "  float x = clamp(dot(nn, v), 0.0, 1.0);\n"
+        "  vec3 r = 2.0 * x * nn - v;\n"
+        "  float theta = acos(x);\n  float s = sin(theta);\n"
+        f"{axes}{weights}"
+        f"  float f[{g * n}];\n  prt_incident(f);\n"
         "  vec3 c = vec3(0.0);\n"
         f"{terms}"
-        "  float x = clamp(dot(nn, v), 0.0, 1.0);  /* the lobe's share above the horizon, E(n·v) */\n"
-        "  vec4 h = gloss.horizon[0];\n"
-        "  c /= h.x + x * (h.y + x * (h.z + x * (h.w + x * gloss.horizon[1].x)));\n"
-        "  fragColor = vec4((dif + gloss.specular.xyz * c) * gloss.exposure.x, 1.0);\n"
+        "  vec3 W = vec3(prt_poly(gloss.weight[0], gloss.weight[1], x), prt_poly(gloss.weight[2], gloss.weight[3], x),"
+        " prt_poly(gloss.weight[4], gloss.weight[5], x));\n"
+        "  float D = prt_poly(gloss.layer[0], gloss.layer[1], x);\n"
+        "  fragColor = vec4((D * dif + W * c) * gloss.exposure.x, 1.0);\n"
         "}\n"
     )
 
 
 def create_glossy_shader(K: int):
-    """Compile the glossy PRT shader (degree ≤ :data:`.budgets.GLOSSY_MAX_DISPLAY_DEGREE`)."""
+    """Compile the glossy PRT shader (any degree): per corner the position, normal, diffuse
+    radiance, its triangle's vertex indices ``tri`` and its barycentric one-hot ``corner``; the
+    incident radiance from the stream texture ``stream``."""
     import gpu
 
-    n = packing.attribute_count(K, True)
     iface = gpu.types.GPUStageInterfaceInfo(f"prt_glossy_iface_{K}")
-    for name in ("wpos", "wnor", "dif"):
+    for name in ("wpos", "wnor", "dif", "weights"):
         iface.smooth("VEC3", name)
-    for i in range(n):
-        iface.smooth("VEC4", f"s{i}")
+    iface.flat("IVEC3", "vertices")
     info = gpu.types.GPUShaderCreateInfo()
     info.typedef_source(glossy_typedef_source(K))
     info.uniform_buf(0, "PRTGloss", "gloss")
+    info.sampler(0, "FLOAT_2D", "stream")
     info.push_constant("MAT4", "ModelViewProjectionMatrix")
     info.push_constant("MAT4", "ModelMatrix")
-    for i, name in enumerate(("pos", "nor", "diffuse")):
-        info.vertex_in(i, "VEC3", name)
-    for i in range(n):
-        info.vertex_in(i + 3, "VEC4", f"t{i}")
+    for i, (name, kind) in enumerate((("pos", "VEC3"), ("nor", "VEC3"), ("diffuse", "VEC3"), ("corner", "VEC3"),
+                                      ("tri", "VEC3"))):
+        info.vertex_in(i, kind, name)
     info.vertex_out(iface)
     info.fragment_out(0, "VEC4", "fragColor")
-    info.vertex_source(glossy_vertex_source(K))
+    info.vertex_source(GLOSSY_VERTEX_SOURCE)
     info.fragment_source(sh_function_source(_degree(K)) + glossy_fragment_source(K))
-    return gpu.shader.create_from_info(info)
+    return gpu.shader.create_from_info(info)  # iface, alive until here, outlives the compile
 
 
 def _degree(K: int) -> int:
@@ -324,18 +362,20 @@ def _degree(K: int) -> int:
     return sh.degree_of_count(K)
 
 
-def gloss_buffer_data(lobe_factors, specular, eye, exposure: float, horizon):
-    """The std140 float block for ``PRTGloss``: λ_k per coefficient (x), the glossy weight, the eye
-    (xyz; w = 1 a point, 0 a direction toward the viewer), the exposure and the horizon quartic's
-    5 coefficients (:func:`prt_addon.lobes.horizon_fit`)."""
+def gloss_buffer_data(terms, eye, exposure: float):
+    """The std140 float block for ``PRTGloss`` from a slot's :class:`prt_addon.layers.Terms`: the
+    band weights' polynomials (two vec4 each), the glossy weight's per channel, the diffuse
+    layer's, the axes' fractions, the eye (xyz; w = 1 a point, 0 a direction toward the viewer)
+    and the exposure."""
     import numpy as np
 
-    lobe = np.asarray(lobe_factors, np.float32)
-    K = lobe.shape[0]
-    block = np.zeros((K + 5, 4), np.float32)
-    block[:K, 0] = lobe
-    block[K, :3] = specular
-    block[K + 1] = eye
-    block[K + 2, 0] = exposure
-    block[K + 3:].reshape(-1)[:len(horizon)] = horizon
-    return block
+    def polys(coeffs):  # (..., TERMS) → (2·…, 4): each polynomial in two vec4s
+        flat = np.asarray(coeffs, np.float32).reshape(-1, view_lobes.TERMS)
+        out = np.zeros((flat.shape[0], 8), np.float32)
+        out[:, :view_lobes.TERMS] = flat
+        return out.reshape(-1, 4)
+
+    axes = np.zeros((1, 4), np.float32)
+    axes[0, :view_lobes.AXES] = terms.fractions
+    return np.vstack([polys(terms.bands), polys(terms.weight), polys(terms.layer), axes,
+                      np.asarray(eye, np.float32)[None], np.array([[exposure, 0, 0, 0]], np.float32)])

@@ -13,8 +13,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Callable
 
-import numpy as np
-
 from ..prt_addon import sh
 from . import viewport_programs
 from .viewport_programs import ATTRIBUTES
@@ -50,19 +48,16 @@ class DrawItem:
 
 @dataclass
 class GlossyLook:
-    """What a glossy item draws with besides its arrays, per material slot: its lobe's factor per
-    coefficient (S, K), glossy weight (S, 3) and horizon share's quartic in n·v (S, 5,
-    :func:`prt_addon.lobes.horizon_fit`). Its ``build()`` gives ``(positions, incident groups (RGB
-    stream of M·L), diffuse radiance (N, 3), indices or None, normals (N, 3), slot of each drawn
-    triangle (T,))``, object space; each slot's triangles are drawn with its own lobe."""
+    """What a glossy item draws with besides its arrays: per material slot its
+    :class:`prt_addon.layers.Terms` (lobe axes and band weights, glossy weight and diffuse layer
+    by n·v). Its ``build()`` gives ``(positions, incident groups (RGB stream of M·L), diffuse
+    radiance (N, 3), indices or None, normals (N, 3), slot of each drawn triangle (T,))``, object
+    space; each slot's triangles are drawn with its own terms."""
 
-    lobe: np.ndarray
-    specular: np.ndarray
-    horizon: np.ndarray
+    terms: list
 
-    def slot(self, i: int) -> tuple:
-        i = min(max(i, 0), self.lobe.shape[0] - 1)  # a slot added after the bake: the last one's
-        return self.lobe[i], self.specular[i], self.horizon[i]
+    def slot(self, i: int):
+        return self.terms[min(max(i, 0), len(self.terms) - 1)]  # a slot added after the bake: the last one's
 
 
 def clear_cache() -> None:

@@ -6,8 +6,9 @@
   in a float texture read by vertex index (:func:`.glsl.create_stream_shader`), any degree;
 * :data:`TEXELS` — the bake's UVs as a vertex input, the atlas as a sampler
   (:func:`.glsl.create_texel_shader`);
-* :data:`GLOSSY` — the incident radiance ``M·L`` per vertex, the lobe, weight and eye per
-  material slot (:func:`.glsl.create_glossy_shader`); one vertex buffer, an index buffer per slot.
+* :data:`GLOSSY` — the incident radiance ``M·L`` per vertex in a stream texture (any degree),
+  interpolated per fragment from its triangle's vertices; the lobe, weights and eye per material
+  slot (:func:`.glsl.create_glossy_shader`); one corner buffer, an index buffer per slot.
 
 A program compiles its shader per layout ``(K, rgb)`` once, builds an item's batch from the
 arrays its ``build()`` gives, and draws it; :mod:`.viewport` groups items by program and layout
@@ -102,42 +103,56 @@ class TexelProgram(Program):
 
 
 class GlossyProgram(Program):
+    """Glossy bakes, any degree: triangles drawn corner by corner (each corner knows its triangle's
+    vertices and its own barycentric one-hot), the incident radiance ``M·L`` in a stream texture
+    the fragment shader reads and interpolates itself; an index buffer per material slot."""
+
     def create(self, K: int, rgb: bool):
         return glsl.create_glossy_shader(K)
 
-    def batch(self, item, K: int, arrays) -> list:
-        """One vertex buffer, and per material slot present an index buffer and a batch: ``[(batch, slot)]``."""
+    def batch(self, item, K: int, arrays):
+        """``([(batch, slot)], stream texture)``."""
         import gpu
 
         positions, groups, diffuse, indices, normals, slots = arrays
-        shader = self.shader(K, False)
-        content = {"pos": positions, "nor": normals, "diffuse": diffuse, **self.content(groups)}
-        fmt = gpu.types.GPUVertFormat()  # as gpu_extras.batch builds it (all inputs are float vectors here)
-        for name, kind in shader.attrs_info_get():
-            fmt.attr_add(id=name, comp_type="F32", len={"FLOAT": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4}[kind],
-                         fetch_mode="FLOAT")
-        vbo = gpu.types.GPUVertBuf(fmt, positions.shape[0])
+        if positions.shape[0] >= 1 << 24:
+            raise ValueError("more than 16.7 million vertices: too many to index in the glossy viewport shader")
+        tris = indices if indices is not None else np.arange(positions.shape[0], dtype=np.int32).reshape(-1, 3)
+        corners = tris.ravel()
+        content = {"pos": positions[corners], "nor": normals[corners], "diffuse": diffuse[corners],
+                   "corner": np.tile(np.eye(3, dtype=np.float32), (tris.shape[0], 1)),
+                   "tri": np.repeat(np.asarray(tris, np.float32), 3, axis=0)}  # exact below 2²⁴ vertices
+        # the format from the shader's own inputs, as gpu_extras.batch builds it: a format made
+        # without asking the shader drew the inputs after the third unbound on a batch's first
+        # draw (measured: every first frame of a glossy object dark)
+        fmt = gpu.types.GPUVertFormat()
+        for name, _kind in self.shader(K, False).attrs_info_get():
+            fmt.attr_add(id=name, comp_type="F32", len=3, fetch_mode="FLOAT")
+        vbo = gpu.types.GPUVertBuf(fmt, corners.size)
         for name, data in content.items():
             vbo.attr_fill(name, np.ascontiguousarray(data, np.float32))
-        tris = indices if indices is not None else np.arange(positions.shape[0], dtype=np.int32).reshape(-1, 3)
         out = []
         for slot in np.unique(slots):
-            ibo = gpu.types.GPUIndexBuf(type="TRIS", seq=np.ascontiguousarray(tris[slots == slot], np.int32))
+            seq = (np.flatnonzero(slots == slot)[:, None] * 3 + np.arange(3)).astype(np.int32)
+            ibo = gpu.types.GPUIndexBuf(type="TRIS", seq=np.ascontiguousarray(seq))
             out.append((gpu.types.GPUBatch(type="TRIS", buf=vbo, elem=ibo), int(slot)))
-        return out
+        return out, glsl.stream_texture(groups)
 
     def bind(self, shader, light, exposure: float, K: int):
-        shader.bind()  # the light is inside the batch (M·L)
+        shader.bind()  # the light is inside the stream (M·L)
         return None
 
     def draw(self, shader, item, batch, view_projection, eye, exposure: float, keep: list) -> None:
-        """The lobe, weight and eye per material slot."""
+        """The stream, then per material slot its terms and the eye."""
+        slot_batches, stream = batch
+        blocks = [_uniform_block(glsl.gloss_buffer_data(item.glossy.slot(slot), eye, exposure))
+                  for _, slot in slot_batches]
+        keep += blocks  # kept alive until the layout is drawn
         shader.uniform_float("ModelViewProjectionMatrix", view_projection @ item.matrix_world)
         shader.uniform_float("ModelMatrix", item.matrix_world)
-        for slot_batch, slot in batch:
-            lobe, specular, horizon = item.glossy.slot(slot)
-            keep.append(_uniform_block(glsl.gloss_buffer_data(lobe, specular, eye, exposure, horizon)))
-            shader.uniform_block("gloss", keep[-1])  # kept alive until the layout is drawn
+        for (slot_batch, _), block in zip(slot_batches, blocks):
+            shader.uniform_sampler("stream", stream)
+            shader.uniform_block("gloss", block)
             slot_batch.draw(shader)
 
 

@@ -3,7 +3,11 @@
 Eevee and Cycles cannot multiply a per-vertex matrix by the light, so for every glossy-baked object
 that shows PRT in renders, :func:`update` writes the stream the "PRT Glossy" group reads
 (:mod:`shaders.glossy_nodes`): the incident radiance ``M·L`` (K × 3) then the diffuse ``T·L``,
-at the shown degree, as ``_prt_l0 …`` colour attributes in the bake's domain. It runs from
+as ``_prt_l0 …`` colour attributes in the bake's domain. A bake beyond the renders' attribute
+budget (degree > 3) is shaded here instead, per face corner toward the scene's camera
+(:func:`toward_camera`: ``_prt_l0`` the diffuse light, ``_prt_l1`` the glossy radiance, read by
+the "PRT Glossy Camera" group) — every degree, the view lobe evaluated per corner and
+interpolated across faces; rewritten on every light change, frame change and render. It runs from
 :func:`..show.light_state.apply_light` — a light edit, an environment switch, every frame change (animated
 rotation renders right) — and when PRT shading is assigned. The matrices are read from the
 mesh once per bake and kept (:data:`_cache`; the viewport draws from the same, :func:`arrays`);
@@ -14,9 +18,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...prt_addon import glossy, packing, sh
+from ...prt_addon import glossy, packing, sh, shading
 from ...shaders import budgets, glossy_nodes
 from .. import guard
+from ..scene.geometry import read_local, to_world
 from ..store.originals import is_prt_copy
 from ..store.vertex_attributes import (
     META_KEY,
@@ -43,11 +48,12 @@ def read_diffuse(mesh, meta) -> np.ndarray:
     return packing.unpack(read_stream(mesh, meta.attributes, domain_size(mesh, meta.domain)), meta.K, meta.rgb)
 
 
-def arrays(obj, meta):
-    """``(M, T)`` of a glossy bake at the shown degree, per stored row: read once per bake and kept."""
-    key = (obj.data.as_pointer(), meta.bake_id)
+def arrays(obj, meta, degree: int):
+    """``(M, T)`` of a glossy bake cut to ``degree`` (the viewport's: the bake's; the renders':
+    :func:`shaders.budgets.glossy_render_degree`), per stored row: read once per bake and kept."""
+    key = (obj.data.as_pointer(), meta.bake_id, degree)
     if key not in _cache:
-        K = sh.sh_count(budgets.glossy_display_degree(meta.degree))
+        K = sh.sh_count(degree)
         M, T = read_matrices(obj.data, meta), read_diffuse(obj.data, meta)
         if len(_cache) > 64:  # bakes replaced many times over: start again
             _cache.clear()
@@ -78,22 +84,68 @@ def _is_glossy(mesh) -> bool:
     return hasattr(meta, "get") and meta.get("mode") == "GLOSSY"
 
 
-def write(obj, light) -> bool:
-    """Write ``obj``'s display stream under ``light``; False when it has no current glossy bake."""
+def write(obj, light, camera_only: bool = False) -> bool:
+    """Write ``obj``'s display stream under ``light``; False when it has no current glossy bake
+    (``camera_only``: or when its renders do not depend on the camera)."""
     mesh = obj.data
     if not _is_glossy(mesh) or meta_problem(mesh) or len(mesh.vertices) == 0:
         return False  # a damaged bake is shown as damaged (meta_problem), never stops the others
     meta = read_meta(mesh)
     if meta is None or meta.mode != "GLOSSY":
         return False
-    M, T = arrays(obj, meta)
-    names = glossy_nodes.attribute_names(M.shape[1])
+    camera = budgets.glossy_render_degree(meta.degree) < meta.degree
+    if camera_only and not camera:
+        return False
+    names = glossy_nodes.CAMERA_ATTRIBUTES if camera else glossy_nodes.attribute_names(sh.sh_count(meta.degree))
     try:
         check_writable(mesh, names)
     except AttributeConflict:
         return False  # the user's own attribute of that name stays untouched (the bake reports it)
+    if camera:
+        scene = next(iter(obj.users_scene), None)
+        if scene is None or scene.camera is None:
+            return False  # no camera to shade toward: a render would have none either
+        write_colors(mesh, names, toward_camera(obj, meta, light, scene.camera), "CORNER")
+        return True
+    M, T = arrays(obj, meta, meta.degree)
     write_colors(mesh, names, packing.pack(stream(M, T, light)), meta.domain)
     return True
+
+
+def _eye(camera, points) -> np.ndarray:
+    """Unit directions (N, 3) from ``points`` toward ``camera`` (an orthographic one: its axis)."""
+    m = np.array(camera.matrix_world)
+    if camera.type == "CAMERA" and camera.data.type == "ORTHO":
+        return np.broadcast_to(m[:3, 2] / np.linalg.norm(m[:3, 2]), points.shape)
+    return sh.normalize_dirs(m[:3, 3] - points)
+
+
+def _per_corner(items, name: str) -> np.ndarray:
+    out = np.empty(len(items), np.int32)
+    items.foreach_get(name, out)
+    return out.astype(np.int64)
+
+
+def toward_camera(obj, meta, light, camera) -> list:
+    """Per face corner of ``obj``'s mesh, toward ``camera``: ``[D(x) · diffuse weight · T·L (the
+    diffuse light, times the material's albedo in the group), W(x) · lobe radiance]`` (C, 3)
+    float32 each (:func:`prt_addon.shading.glossy_parts`, the corner's own normal and slot)."""
+    mesh = obj.data
+    world = to_world(read_local(mesh), obj.matrix_world)
+    M, T = arrays(obj, meta, meta.degree)
+    K = M.shape[1]
+    values = stream(M, T, light)
+    corners = _per_corner(mesh.loops, "vertex_index")
+    rows = corners if meta.domain == "POINT" else np.arange(corners.shape[0])
+    slots = np.repeat(_per_corner(mesh.polygons, "material_index"), _per_corner(mesh.polygons, "loop_total"))
+    finishes = meta.finishes()
+    slots = np.minimum(slots, len(finishes) - 1)  # a slot added after the bake: the last one's
+    normals = world.corner_normals if world.corner_normals is not None else world.normals[corners]
+    layer, glossy_part = shading.glossy_parts(values[rows, :3 * K].reshape(-1, K, 3), normals,
+                                              _eye(camera, world.verts[corners]), finishes, slots)
+    weight = np.array([f.dielectric_weight for f in finishes])[slots]
+    diffuse_light = (layer * weight)[:, None] * values[rows, 3 * K:]
+    return [diffuse_light.astype(np.float32), glossy_part.astype(np.float32)]
 
 
 OWN_WRITES: set = set()  # meshes whose next geometry update is a display stream written here, not an edit
@@ -117,10 +169,11 @@ def write_colors(mesh, names, values, domain: str) -> None:
     mesh.update()
 
 
-def update(scene, light) -> int:
-    """Write the display stream of every glossy object of ``scene`` that shows PRT in renders.
-    A scene without the :data:`FLAG` costs one property lookup (light changes stay flat in the
-    object count); a flagged scene found holding no glossy bake any more loses the flag."""
+def update(scene, light, camera_only: bool = False) -> int:
+    """Write the display stream of every glossy object of ``scene`` that shows PRT in renders
+    (``camera_only``: of those shaded toward the camera — before a render, the camera may have
+    moved). A scene without the :data:`FLAG` costs one property lookup (light changes stay flat
+    in the object count); a flagged scene found holding no glossy bake any more loses the flag."""
     if not scene.get(FLAG):
         return 0
     written, glossy_meshes = 0, 0
@@ -129,7 +182,7 @@ def update(scene, light) -> int:
             continue
         glossy_meshes += 1
         if obj.data.library is None and any(is_prt_copy(s.material) for s in obj.material_slots):
-            written += write(obj, light)
+            written += write(obj, light, camera_only)
     if not glossy_meshes and scene.library is None:
         scene[FLAG] = False
     return written

@@ -8,7 +8,7 @@ group that shows it in renders, its viewport entry and what a light change must 
 
 from __future__ import annotations
 
-from ...prt_addon import lobes, packing, sh
+from ...prt_addon import layers, lobes, packing, sh
 from ...shaders import budgets, glossy_nodes, nodes
 from ..scene import gloss_materials
 from ..scene.geometry import SceneDataError
@@ -106,17 +106,20 @@ class GlossyTransfer(Transfer):
         for o, slots in zip(meshes, found):
             notes += slots[0].notes
             if not cfg.auto_degree:
-                notes += [f"'{o.name}': {w}" for w in clamp_warnings(slots, budgets.glossy_display_degree(cfg.degree))]
+                notes += [f"'{o.name}': {w}" for w in clamp_warnings(slots, cfg.degree)]
         return found
 
     def meta_fields(self, lobes_of_receiver, result) -> dict:
         return dict(matrix_attributes=packing.matrix_attribute_names(sh.sh_count(result.degree)),
                     roughness=[float(g.roughness) for g in lobes_of_receiver],
                     specular=[[float(c) for c in g.specular] for g in lobes_of_receiver],
-                    diffuse_weight=[float(g.diffuse_weight) for g in lobes_of_receiver])
+                    diffuse_weight=[float(g.diffuse_weight) for g in lobes_of_receiver],
+                    conductor_tint=[list(g.finish.conductor_tint) for g in lobes_of_receiver],
+                    conductor_f0=[list(g.finish.conductor_f0) for g in lobes_of_receiver],
+                    dielectric_f0=[float(g.finish.dielectric_f0) for g in lobes_of_receiver])
 
     def log_note(self, lobes_of_receiver, degree: int) -> str:
-        warnings = clamp_warnings(lobes_of_receiver, budgets.glossy_display_degree(degree))
+        warnings = clamp_warnings(lobes_of_receiver, degree)
         return "".join(f"\nglossy: {w}" for w in warnings)
 
     def read_rows(self, mesh, meta, part: str):
@@ -125,24 +128,21 @@ class GlossyTransfer(Transfer):
         return glossy_streams.read_diffuse(mesh, meta)
 
     def render_group(self, obj, meta, reports: list):
-        shown = budgets.glossy_display_degree(meta.degree)
-        if shown < meta.degree:
-            reports.append(f"'{obj.name}': renders show glossy degree {shown} of {meta.degree} (attribute budget)")
-        return glossy_nodes.build_group(shown)
+        """Degree ≤ 3: the per-pixel group over M·L attributes; beyond: the camera group (the
+        handler shades each face corner toward the scene camera)."""
+        if budgets.glossy_render_degree(meta.degree) < meta.degree:
+            return glossy_nodes.build_camera_group()
+        return glossy_nodes.build_group(meta.degree)
 
     def set_render_inputs(self, node, meta, slot: int) -> None:
-        """Glossy weight, diffuse weight, lobe per band and horizon share of this material slot's entry."""
+        """This material slot's terms: lobe axes and band weights, glossy weight and diffuse layer."""
         if "prt_glossy_degree" not in node.node_tree:
             return
         degree = int(node.node_tree["prt_glossy_degree"])
-        slot = min(slot, len(meta.roughness) - 1)  # a slot added after the bake: the last one's lobe
-        node.inputs["Specular"].default_value = (*meta.specular[slot], 1.0)
-        node.inputs["Diffuse Weight"].default_value = meta.diffuse_weight[slot]
-        used = lobes.clamp(meta.roughness[slot], degree)[0]
-        for l, factor in enumerate(lobes.zonal(used, degree)):
-            node.inputs[f"Lobe {l}"].default_value = float(factor)
-        for i, h in enumerate(lobes.horizon_fit(used)):
-            node.inputs[f"Horizon {i}"].default_value = float(h)
+        finishes = meta.finishes()
+        finish = finishes[min(slot, len(finishes) - 1)]  # a slot added after the bake: the last one's lobe
+        node.inputs["Diffuse Weight"].default_value = finish.dielectric_weight
+        glossy_nodes.set_inputs(node, layers.terms(finish, degree))
 
     def write_render_stream(self, obj, light) -> bool:
         return glossy_streams.write(obj, light)

@@ -19,7 +19,7 @@ from typing import Callable
 
 import numpy as np
 
-from ...prt_addon import lobes, packing, sh
+from ...prt_addon import layers, lobes, packing, sh
 from ...shaders import budgets, viewport, viewport_programs
 from ..scene import albedo as albedo_mod
 from ..scene.geometry import read_local
@@ -149,16 +149,12 @@ def glossy_entry(obj_eval, scene, meta, storage) -> Entry:
     """A glossy bake: its matrices are read once, by :mod:`.glossy_streams`, for the renders and
     here; the light is inside the arrays (``M·L``), so it keys the batch."""
     original = obj_eval.original
-    degree = budgets.glossy_display_degree(meta.degree)
-    look = (tuple(meta.roughness), tuple(map(tuple, meta.specular)), tuple(meta.diffuse_weight))
-    notes = [f"shown at degree {degree} of {meta.degree} (glossy display limit)" if degree < meta.degree else ""]
-    notes += list(dict.fromkeys(w for r in meta.roughness if (w := lobes.clamp(r, degree)[1])))
-    note = "; ".join(n for n in notes if n)
+    degree = meta.degree  # every degree: M·L is read from a stream texture
+    look = tuple(meta.finishes())
+    note = "; ".join(dict.fromkeys(w for r in meta.roughness if (w := lobes.clamp(r, degree)[1])))
     key = (meta.bake_id, degree, meta.domain, len(obj_eval.data.vertices), len(obj_eval.data.polygons),
            material_key(original), look)
-    gloss = viewport.GlossyLook(np.array([lobes.band_factors(r, degree) for r in meta.roughness]),
-                                np.array(meta.specular),
-                                np.array([lobes.horizon_fit(lobes.clamp(r, degree)[0]) for r in meta.roughness]))
+    gloss = viewport.GlossyLook([layers.terms(f, degree) for f in meta.finishes()])
     K = sh.sh_count(degree)
 
     def make(obj_eval, key, light):
@@ -181,7 +177,7 @@ def _glossy_builder(obj_eval, storage, meta, K: int, light, base_key):
             rows = drawn_rows(obj_eval, storage, [], False, meta.diffuse_weight)
             cached = _glossy_rows[identity] = (base_key, rows)
         positions, _, weighted_albedo, indices, normals, slots, stored = cached[1]
-        values = glossy_streams.stream(*glossy_streams.arrays(obj_eval.original, meta), light)
+        values = glossy_streams.stream(*glossy_streams.arrays(obj_eval.original, meta, meta.degree), light)
         values = values if stored is None else values[stored]
         incident = values[:, :3 * K].reshape(-1, K, 3)
         diffuse = (weighted_albedo * values[:, 3 * K:]).astype(np.float32)

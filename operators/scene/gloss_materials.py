@@ -4,19 +4,22 @@ Read per material slot (a multi-material mesh has a lobe per material) from the 
 shader — a Principled BSDF or a Glossy BSDF, the user's original material, never a PRT copy —
 and the sockets' own values:
 
-* Principled: roughness ``Roughness``; glossy weight ``metallic · Base Color + (1 − metallic)
-  · F0`` with ``F0 = ((IOR − 1)/(IOR + 1))² · 2 · Specular IOR Level`` (Blender's dielectric
-  specular at normal incidence); diffuse weight ``1 − metallic``.
-* Glossy BSDF: roughness ``Roughness``, glossy weight ``Color``, no diffuse part.
+* Principled: roughness ``Roughness``; a conductor of F0 ``Base Color`` weighted ``metallic``
+  and a dielectric coat of ``F0 = ((IOR − 1)/(IOR + 1))² · 2 · Specular IOR Level`` (Blender's
+  dielectric specular at normal incidence) over the diffuse base, weighted ``1 − metallic``
+  (:func:`prt_addon.layers.principled`: Fresnel, multiscatter energy and layering by view).
+* Glossy BSDF: roughness ``Roughness``, glossy weight ``Color`` (no Fresnel), no diffuse part.
 
+``specular`` is the glossy weight at normal incidence (what the plan and logs state).
 Anything else (no material, another shader, linked roughness) falls back to :data:`DEFAULT`
-and says so. Fresnel's rise toward grazing angles is not modelled (a constant weight).
+and says so.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from ...prt_addon import layers
 from ..store.originals import original_of
 from .albedo import material_tree, surface_shader
 
@@ -27,6 +30,7 @@ class Gloss:
     specular: tuple = (0.04, 0.04, 0.04)
     diffuse_weight: float = 1.0
     notes: list = field(default_factory=list)
+    finish: layers.Finish = field(default_factory=lambda: layers.principled(0.5, 0.0, (0.8, 0.8, 0.8), 0.04))
 
 
 DEFAULT = Gloss()
@@ -50,7 +54,7 @@ def _principled(node, material, notes) -> Gloss:
     level = _value(node, "Specular IOR Level", 0.5, notes, material)
     f0 = ((ior - 1.0) / (ior + 1.0)) ** 2 * 2.0 * level
     spec = tuple(metallic * b + (1.0 - metallic) * f0 for b in base)
-    return Gloss(rough, spec, 1.0 - metallic, notes)
+    return Gloss(rough, spec, 1.0 - metallic, notes, layers.principled(rough, metallic, base, f0))
 
 
 def _slot_gloss(material, notes) -> Gloss | None:
@@ -61,7 +65,8 @@ def _slot_gloss(material, notes) -> Gloss | None:
         return _principled(shader, material, notes)
     if shader.bl_idname in ("ShaderNodeBsdfAnisotropic", "ShaderNodeBsdfGlossy"):
         color = _value(shader, "Color", (1.0, 1.0, 1.0), notes, material)
-        return Gloss(_value(shader, "Roughness", 0.5, notes, material), color, 0.0, notes)
+        rough = _value(shader, "Roughness", 0.5, notes, material)
+        return Gloss(rough, color, 0.0, notes, layers.glossy_bsdf(rough, color))
     return None
 
 

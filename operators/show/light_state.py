@@ -87,6 +87,17 @@ def _on_frame_change(scene, *_args):
         apply_light(scene)
 
 
+@persistent
+def _on_render_pre(scene, *_args):
+    """Before a render: glossy bakes beyond the renders' budget are shaded toward the camera, which
+    may have moved since the last light change."""
+    from ..kinds import glossy_streams
+
+    light = current_light(scene) if hasattr(scene, "prt") and scene.prt.environments else None
+    if light is not None:
+        glossy_streams.update(scene, light, camera_only=True)
+
+
 def refresh_stored_light() -> None:
     """Files saved by older versions: rebuild their PRT groups (the light moved to the scene)
     and write each scene's light properties."""
@@ -104,7 +115,8 @@ def _on_load_post(*_args):
     refresh_stored_light()
 
 
-_HANDLERS = ((bpy.app.handlers.frame_change_post, _on_frame_change), (bpy.app.handlers.load_post, _on_load_post))
+_HANDLERS = ((bpy.app.handlers.frame_change_post, _on_frame_change), (bpy.app.handlers.load_post, _on_load_post),
+             (bpy.app.handlers.render_pre, _on_render_pre))
 
 
 def register():

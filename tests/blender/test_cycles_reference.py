@@ -23,18 +23,19 @@ def core(addon):
         envmap = addon.sub("prt_addon.envmap")
         sh = addon.sub("prt_addon.sh")
         shading = addon.sub("prt_addon.shading")
+        lobes = addon.sub("prt_addon.lobes")
         ops = addon.sub("operators")
     return Core
 
 
-def _band_limited_world(scene, core, bundled_hdri, tmp_path, light_degree=2):
+def _band_limited_world(scene, core, bundled_hdri, tmp_path, light_degree=2, hdri="forest", degree=2):
     """The World of the module doc; returns its image's projection at ``light_degree``."""
-    px = core.envmap.load_image(bundled_hdri("forest")).pixels
-    coeffs = core.envmap.project_equirect(px, 2)  # plain: no window
+    px = core.envmap.load_image(bundled_hdri(hdri)).pixels
+    coeffs = core.envmap.project_equirect(px, degree)  # plain: no window
     img = core.envmap.render_equirect(coeffs, 128, 256)
     assert img.min() < 0  # the band limit rings below zero …
     img = np.maximum(img, 0.0).astype(np.float32)  # … where Cycles emits nothing (PLATFORM-NOTES)
-    path = tmp_path / "forest_L2.exr"
+    path = tmp_path / f"{hdri}_L{degree}.exr"
     core.envmap.save_image(path, img)
     world = bpy.data.worlds.new("Band-limited forest")
     nt = world.node_tree
@@ -177,3 +178,119 @@ def test_texel_contact_shadow_on_a_four_vertex_plane_matches_cycles(scene, core,
     # both estimators' noise (Cycles at 256–512 spp, ≈ 1–2% per texel; ours ≈ 0.4%) and,
     # interreflected, Suzanne's bounce light interpolated across her bounce nodes (docs/performance.md)
     assert err <= 0.03
+
+
+def _tori(finishes, segments=(64, 24)):
+    """A row of smooth tori (one Principled material each: roughness, metallic, base colour) of
+    ``segments`` (major, minor), tilted toward the camera, over a floor that shadows them and is
+    hidden from the camera."""
+    from bpy_scenes import new_material
+
+    floor = add_mesh("plane", size=30)
+    floor.visible_camera = False
+    tori = []
+    for i, (rough, metallic, base) in enumerate(finishes):
+        bpy.ops.mesh.primitive_torus_add(major_segments=segments[0], minor_segments=segments[1],
+                                         major_radius=0.8, minor_radius=0.32,
+                                         location=(2.1 * (i - (len(finishes) - 1) / 2), 0.0, 0.9),
+                                         rotation=(1.1, 0.0, 0.3))
+        torus = bpy.context.active_object
+        bpy.ops.object.shade_smooth()
+        mat = new_material(f"Finish {i}")
+        p = mat.node_tree.nodes["Principled BSDF"]
+        p.inputs["Roughness"].default_value, p.inputs["Metallic"].default_value = rough, metallic
+        p.inputs["Base Color"].default_value = (*base, 1.0)
+        torus.data.materials.append(mat)
+        tori.append(torus)
+    return floor, tori
+
+
+def _row_camera(scene, width, height):
+    from mathutils import Vector
+
+    cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+    scene.collection.objects.link(cam)
+    cam.data.type, cam.data.ortho_scale = "ORTHO", 8.6
+    cam.location = (0.0, -9.0, 3.2)
+    cam.rotation_euler = (Vector((0.0, 0.0, 0.9)) - cam.location).to_track_quat("-Z", "Y").to_euler()
+    scene.camera = cam
+    r = scene.render
+    r.resolution_x, r.resolution_y, r.resolution_percentage = width, height, 100
+    r.film_transparent = True
+    r.image_settings.file_format, r.image_settings.color_depth = "OPEN_EXR", "32"
+    scene.view_settings.view_transform = "Standard"
+
+
+def _render_exr(scene, path):
+    import OpenImageIO as oiio
+
+    scene.render.filepath = str(path)
+    bpy.ops.render.render(write_still=True)
+    inp = oiio.ImageInput.open(str(path))
+    px = np.asarray(inp.read_image(0, 0, 0, 4, oiio.FLOAT), np.float64)
+    inp.close()
+    return px
+
+
+def _blocks(img, mask, size=4):
+    """Means over size × size pixel blocks wholly inside ``mask`` (Cycles' noise averages down)."""
+    H, W = mask.shape
+    h, w = H // size, W // size
+    full = mask[:h * size, :w * size].reshape(h, size, w, size).all(axis=(1, 3))
+    means = img[:h * size, :w * size].reshape(h, size, w, size, -1).mean(axis=(1, 3))
+    return means[full]
+
+
+METALS = ((0.5, 1.0, (0.95, 0.64, 0.54)), (0.7, 1.0, (0.95, 0.64, 0.54)), (0.9, 1.0, (0.95, 0.64, 0.54)),
+          (0.5, 0.0, (0.6, 0.3, 0.2)))
+
+
+@pytest.mark.parametrize("degree", [3, 6])
+def test_glossy_metals_match_cycles_by_view(scene, core, bundled_hdri, tmp_path, degree):
+    """Issue 37: copper tori (Principled metallic, roughness 0.5 / 0.7 / 0.9) and a dielectric one
+    under *sunrise*'s plain degree-L SH World (L = the bake's), PRT glossy (Eevee) against Cycles
+    (direct light, the same World), relative RMS over 4 × 4-pixel blocks of each torus. A lobe about the
+    reflected view direction with constant weights was 20.7 / 10.0 / 24.8% (dielectric 2.6%) off
+    here at degree 3; the view lobe (leaning toward the normal, stretching), Fresnel and
+    multiscatter energy by n·v: 9.8 / 2.8 / 3.0% (1.7%) at degree 3 — roughness 0.5 needs degree
+    6 — and 4.3 / 1.4 / 2.1% (0.8%) at degree 6, rendered toward the camera beyond the attribute
+    budget. Cycles' own noise (two seeds, 0.1–0.3%) is measured and bounded."""
+    _band_limited_world(scene, core, bundled_hdri, tmp_path, light_degree=degree, hdri="sunrise", degree=degree)
+    # degree 6 renders through the camera group: the view lobe per face corner, interpolated —
+    # finer tori keep that interpolation below the lobe's own error (64 × 24: 7.9% at roughness 0.5)
+    _, tori = _tori(METALS, (64, 24) if degree == 3 else (128, 48))
+    _row_camera(scene, 344, 96)
+    select_only(*tori)
+    samples = 1024 if degree == 3 else 512
+    assert bpy.ops.prt.bake(mode="GLOSSY", degree=degree, samples=samples, occluders="VISIBLE") == {"FINISHED"}
+    assert bpy.ops.prt.assign_shading() == {"FINISHED"}
+    scene.render.engine = "BLENDER_EEVEE" if bpy.app.version >= (5, 0, 0) else "BLENDER_EEVEE_NEXT"
+    scene.eevee.taa_render_samples = 16
+    if hasattr(scene.eevee, "use_shadows"):
+        scene.eevee.use_shadows = False  # PRT carries the shadows
+    prt = _render_exr(scene, tmp_path / "prt.exr")
+    bpy.ops.prt.remove_shading()
+    scene.render.engine = "CYCLES"
+    scene.cycles.device, scene.cycles.samples, scene.cycles.use_denoising = "CPU", 256, False
+    scene.cycles.max_bounces = 0  # the environment through the lobe, shadowed: what the bake carries
+    cycles = []
+    for seed in (1, 2):
+        scene.cycles.seed = seed
+        cycles.append(_render_exr(scene, tmp_path / f"cycles{seed}.exr"))
+    columns = np.arange(prt.shape[1]) * len(METALS) // prt.shape[1]  # one torus per quarter of the row
+    covered = (prt[..., 3] > 0.999) & (cycles[0][..., 3] > 0.999)
+    found = []
+    for i, (rough, metallic, _) in enumerate(METALS):
+        mask = covered & (columns == i)[None]
+        ours, a, b = (_blocks(img[..., :3], mask) for img in (prt, *cycles))
+        err, noise = _rel_rms(ours, 0.5 * (a + b)), _rel_rms(a, b) / 2  # the mean's noise: half the seeds' gap
+        print(f"degree {degree} roughness {rough} metallic {metallic}: {len(ours)} blocks, "
+              f"PRT vs Cycles {100 * err:.1f}%, Cycles noise {100 * noise:.1f}%, "
+              f"mean ratio {ours.mean() / a.mean():.3f}")
+        found.append((len(ours), noise, err))
+    for (rough, _, _), (blocks, noise, err) in zip(METALS, found):
+        assert blocks > 60
+        assert noise < 0.01  # the reference is converged enough to judge a 6% bound
+        # roughness 0.5 needs degree 6 (lobes.degree_needed): degree 3 shows it band-limited, the
+        # rest of its gap; bounded so that it cannot grow unnoticed (measured 9.8%; 20.7% before)
+        assert err <= (0.06 if rough >= core.lobes.min_roughness(degree) else 0.11), found

@@ -64,14 +64,14 @@ def test_glossy_bake_to_texels_is_refused_with_the_way_forward(scene):
     assert "prt_bake" not in cube.data and not any(a.name.startswith("_prt") for a in cube.data.attributes)
 
 
-def test_a_sharp_material_is_clamped_and_the_plan_says_so(scene, core):
+def test_a_sharp_material_is_shown_band_limited_and_the_plan_says_so(scene, core):
     uniform_world(scene)
     sphere = add_mesh("uv_sphere", segments=16, ring_count=8)
     _principled(sphere, 0.2)
     select_only(sphere)
     assert bpy.ops.prt.bake(mode="GLOSSY", degree=2, samples=64) == {"FINISHED"}
     _, meta = core.ops.read_transport(sphere)
-    assert "roughness 0.20 needs degree" in meta["plan"] and "shown at degree 2" in meta["plan"]
+    assert "roughness 0.20 needs degree" in meta["plan"] and "degree 2 shows it band-limited" in meta["plan"]
 
 
 def test_light_changes_look_for_glossy_objects_only_where_a_glossy_bake_was_made(scene, core, addon):

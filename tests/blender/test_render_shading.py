@@ -19,6 +19,7 @@ def mods(addon):
         texels = addon.sub("prt_addon.texels")
         sh = addon.sub("prt_addon.sh")
         lobes = addon.sub("prt_addon.lobes")
+        bake_meta = addon.sub("prt_addon.bake_meta")
     return M
 
 
@@ -316,11 +317,11 @@ def _ortho_reference(verts, tris, values, cam, s, res):
     return out.reshape(res, res, -1), inner, back
 
 
-def _glossy_scene(scene, mods, hdri):
+def _glossy_scene(scene, mods, hdri, degree=2):
     from bpy_scenes import new_material
 
     image_world(scene, hdri)
-    scene.prt.degree = 2
+    scene.prt.degree = degree
     bpy.ops.prt.project_world()
     sphere = add_mesh("uv_sphere", segments=32, ring_count=16, radius=0.8, location=(0, 0, 0.9))
     bpy.ops.object.shade_smooth()
@@ -331,31 +332,34 @@ def _glossy_scene(scene, mods, hdri):
     sphere.data.materials.append(mat)
     plane = add_mesh("grid", x_subdivisions=8, y_subdivisions=8, size=3)
     select_only(sphere, plane)
-    bpy.ops.prt.bake(mode="GLOSSY", degree=2, samples=64)
+    bpy.ops.prt.bake(mode="GLOSSY", degree=degree, samples=64)
     assert bpy.ops.prt.assign_shading() == {"FINISHED"}
     scene.prt.env_rotation = (0.0, 0.0, 0.7)  # the handler rewrites M·L for the turned light
     scene.prt.exposure = 0.8
     objs = [sphere, plane]
     verts, tris, _ = world_triangles(objs)
-    light = mods.light.current_light(scene, 9)
-    rows = []
-    for o, albedo in zip(objs, ((0.8, 0.5, 0.3), (0.8, 0.8, 0.8))):
+    K = (degree + 1) ** 2
+    light = mods.light.current_light(scene, K)
+    rows, finishes = [], []
+    for i, (o, albedo) in enumerate(zip(objs, ((0.8, 0.5, 0.3), (0.8, 0.8, 0.8)))):
         M, meta = mods.ops.read_transport(o)
         T, _ = mods.ops.read_transport(o, part="diffuse")
         n = np.empty(len(o.data.vertices) * 3, np.float32)
         o.data.vertex_normals.foreach_get("vector", n)  # placed without rotation: world normals
-        rows.append(np.hstack([(M.astype(np.float64) @ light).reshape(-1, 27), n.reshape(-1, 3),
+        finishes += mods.bake_meta.BakeMeta.from_dict(meta).finishes()
+        rows.append(np.hstack([(M.astype(np.float64) @ light).reshape(-1, 3 * K), n.reshape(-1, 3),
                                meta["diffuse_weight"][0] * np.asarray(albedo) * (T @ light),
-                               np.tile(meta["specular"][0], (M.shape[0], 1)),
-                               np.full((M.shape[0], 1), meta["roughness"][0])]))
-    return verts, tris, np.vstack(rows)
+                               np.full((M.shape[0], 1), float(i))]))  # one slot each: the object's finish
+    return verts, tris, np.vstack(rows), finishes
 
 
-def _glossy_reference(values, toward_viewer, mods, exposure=0.8):
-    normal = values[:, 27:30] / np.linalg.norm(values[:, 27:30], axis=1, keepdims=True)
-    glossy = mods.shading.glossy_radiance(values[:, :27].reshape(-1, 9, 3), normal,
-                                          np.broadcast_to(toward_viewer, normal.shape), values[:, 36].round(6))
-    return (values[:, 30:33] + values[:, 33:36] * glossy) * exposure
+def _glossy_reference(values, toward_viewer, mods, finishes, exposure=0.8):
+    """``glossy_radiance`` of rows [M·L (3K), normal, diffuse part, slot] toward the viewer."""
+    c = values.shape[1] - 7
+    normal = values[:, c:c + 3] / np.linalg.norm(values[:, c:c + 3], axis=1, keepdims=True)
+    return mods.shading.glossy_radiance(values[:, :c].reshape(-1, c // 3, 3), normal,
+                                        np.broadcast_to(toward_viewer, normal.shape), finishes,
+                                        values[:, c + 6].round().astype(int), values[:, c + 3:c + 6]) * exposure
 
 
 @pytest.mark.parametrize("engine", ["BLENDER_EEVEE", "CYCLES"])
@@ -365,7 +369,7 @@ def test_glossy_render_matches_cpu_from_two_cameras(scene, mods, bundled_hdri, t
     the camera's view vector (the Reflection the node group reads)."""
     if engine == "BLENDER_EEVEE" and bpy.app.version < (5, 0, 0):
         engine = "BLENDER_EEVEE_NEXT"
-    verts, tris, values = _glossy_scene(scene, mods, bundled_hdri("sunset"))
+    verts, tris, values, finishes = _glossy_scene(scene, mods, bundled_hdri("sunset"))
     for i, location in enumerate(((0.0, 0.0, 10.0), (6.0, -5.0, 4.5))):
         cam = _camera(scene, 1.7, 64, location)
         if engine == "CYCLES":
@@ -376,13 +380,34 @@ def test_glossy_render_matches_cpu_from_two_cameras(scene, mods, bundled_hdri, t
             scene.render.filter_size = 0.0
         px = _render(scene, tmp_path / f"glossy{i}.exr")
         interp, inner, back = _ortho_reference(verts, tris, values, cam, 1.7, 64)
-        ref = _glossy_reference(interp[inner], back, mods)
+        ref = _glossy_reference(interp[inner], back, mods, finishes)
         err = np.abs(px[..., :3][inner] - ref) / np.abs(ref).max()
         print(f"{engine} glossy camera {location}: {inner.sum()} pixels, max relative error {err.max():.2e}")
         assert inner.sum() > 1000
         # Eevee: half-float output (2⁻¹¹ relative) and interpolated attributes, measured 1.0e-3;
         # Cycles: float32 through ~100 Math nodes, measured 2.8e-5
         assert err.max() < (1.5e-3 if engine != "CYCLES" else 1e-4), err.max()
+
+
+def test_glossy_render_beyond_the_budget_is_shaded_toward_the_camera(scene, mods, bundled_hdri, tmp_path):
+    """Issue 37: a degree-6 glossy bake (49 × 3 floats of M·L: beyond Eevee's attributes) renders
+    through the camera group — the handler shades every face corner toward the scene camera, again
+    before each render (the camera moved since the last light change) — so each pixel equals the
+    CPU's glossy radiance per vertex toward the camera, interpolated across the triangle."""
+    verts, tris, values, finishes = _glossy_scene(scene, mods, bundled_hdri("sunset"), degree=6)
+    scene.render.engine = "BLENDER_EEVEE" if bpy.app.version >= (5, 0, 0) else "BLENDER_EEVEE_NEXT"
+    scene.eevee.taa_render_samples = 1
+    scene.render.filter_size = 0.0
+    for i, location in enumerate(((0.0, 0.0, 10.0), (6.0, -5.0, 4.5))):
+        cam = _camera(scene, 1.7, 64, location)
+        px = _render(scene, tmp_path / f"camera{i}.exr")
+        per_vertex = _glossy_reference(values, cam[:3, 2], mods, finishes)  # ortho: one view direction
+        interp, inner, _ = _ortho_reference(verts, tris, per_vertex, cam, 1.7, 64)
+        err = np.abs(px[..., :3][inner] - interp[inner]) / np.abs(interp[inner]).max()
+        print(f"Eevee glossy degree 6 toward camera {location}: {inner.sum()} pixels, "
+              f"max relative error {err.max():.2e}")
+        assert inner.sum() > 1000
+        assert err.max() < 1.5e-3, err.max()  # half-float output and interpolated attributes, as above
 
 
 def test_eevee_glossy_render_gives_each_material_its_own_lobe(scene, mods, bundled_hdri, tmp_path):
@@ -406,7 +431,7 @@ def test_eevee_glossy_render_gives_each_material_its_own_lobe(scene, mods, bundl
     base = np.array([[0.9, 0.6, 0.3], [0.2, 0.5, 0.9]])
     values = np.hstack([(M.astype(np.float64) @ light).reshape(-1, 27), n.reshape(-1, 3).astype(np.float64),
                         np.asarray(meta["diffuse_weight"])[slot, None] * base[slot] * (T @ light),
-                        np.asarray(meta["specular"])[slot], np.asarray(meta["roughness"])[slot, None]])
+                        slot[:, None].astype(np.float64)])
     verts, tris, _ = world_triangles([islands])
     cam = _camera(scene, 1.7, 64, (0.0, 0.0, 10.0), target=(0.0, 0.0, 0.0))
     scene.render.engine = "BLENDER_EEVEE" if bpy.app.version >= (5, 0, 0) else "BLENDER_EEVEE_NEXT"
@@ -414,10 +439,10 @@ def test_eevee_glossy_render_gives_each_material_its_own_lobe(scene, mods, bundl
     scene.render.filter_size = 0.0
     px = _render(scene, tmp_path / "islands.exr")
     interp, inner, back = _ortho_reference(verts, tris, values, cam, 1.7, 64)
-    ref = _glossy_reference(interp[inner], back, mods, exposure=1.0)
+    ref = _glossy_reference(interp[inner], back, mods, mods.bake_meta.BakeMeta.from_dict(meta).finishes(), exposure=1.0)
     err = np.abs(px[..., :3][inner] - ref) / np.abs(ref).max()
     print(f"Eevee two materials: {inner.sum()} pixels, max relative error {err.max():.2e}")
-    assert set(np.unique(interp[inner][:, 36].round(6))) == {0.7, 1.0}
+    assert set(np.unique(interp[inner][:, 33].round())) == {0.0, 1.0}  # both materials are in view
     assert err.max() < 1.5e-3  # half-float output, as above
 
 

@@ -30,6 +30,7 @@ def mods(addon):
         light = addon.sub("operators.show.light_state")
         lobes = addon.sub("prt_addon.lobes")
         sh = addon.sub("prt_addon.sh")
+        bake_meta = addon.sub("prt_addon.bake_meta")
     return M
 
 
@@ -97,16 +98,18 @@ def _world_normals(objects):
     return np.vstack(out)
 
 
-@pytest.mark.parametrize("eye", [(0.0, 0.0, 1.0, 0.0), (2.5, -1.5, 4.0, 1.0)])
-def test_offscreen_glossy_draw_matches_the_cpu_per_pixel(scene, gpu_mod, mods, bundled_hdri, eye):
+@pytest.mark.parametrize("eye, degree", [((0.0, 0.0, 1.0, 0.0), 2), ((2.5, -1.5, 4.0, 1.0), 2),
+                                         ((2.5, -1.5, 4.0, 1.0), 6), ((0.0, 0.0, 1.0, 0.0), 8)])
+def test_offscreen_glossy_draw_matches_the_cpu_per_pixel(scene, gpu_mod, mods, bundled_hdri, eye, degree):
     """A glossy metal sphere over a glossy plane, drawn offscreen (orthographic raster) with the
-    viewer straight above or at a camera position: each pixel equals ``shade_glossy`` of the
-    pixel's interpolated incident radiance M·L and normal, with the view vector of that pixel
-    (``glossy_radiance``: the lobe at r over its horizon share)."""
+    viewer straight above or at a camera position, at degree 2, 6 and 8 (issue 37: every degree,
+    M·L from a stream texture): each pixel equals ``glossy_radiance`` of the pixel's interpolated
+    incident radiance M·L and normal, with the view vector of that pixel (the view lobe, glossy
+    weight and diffuse layer by n·v)."""
     from bpy_scenes import new_material
 
     image_world(scene, bundled_hdri("sunset"))
-    scene.prt.degree = 2
+    scene.prt.degree = degree
     bpy.ops.prt.project_world()
     sphere = add_mesh("uv_sphere", segments=32, ring_count=16, radius=1.0, location=(0.3, 0, 1.0))
     bpy.ops.object.shade_smooth()
@@ -118,35 +121,40 @@ def test_offscreen_glossy_draw_matches_the_cpu_per_pixel(scene, gpu_mod, mods, b
     p.inputs["Base Color"].default_value = (0.9, 0.6, 0.3, 1.0)
     sphere.data.materials.append(mat)
     select_only(sphere, plane)
-    bpy.ops.prt.bake(mode="GLOSSY", degree=2, samples=64)
+    bpy.ops.prt.bake(mode="GLOSSY", degree=degree, samples=64)
     scene.prt.exposure = 0.5
     n, px = _draw(gpu_mod, mods, scene, [sphere, plane], s=1.6, eye=eye)
     assert n == 2, mods.viewport.problems()
     verts, tris, _ = world_triangles([sphere, plane])
-    light = mods.light.current_light(scene, 9)
+    K = (degree + 1) ** 2
+    light = mods.light.current_light(scene, K)
     glossy = mods.ops.read_transport
-    incident, diffuse, spec, lobe = [], [], [], []
-    for o in (sphere, plane):
+    incident, diffuse, slot, finishes = [], [], [], []
+    for i, o in enumerate((sphere, plane)):
         M, meta = glossy(o)
         T, _ = glossy(o, part="diffuse")
-        incident.append((M.astype(np.float64) @ light).reshape(-1, 27))
+        incident.append((M.astype(np.float64) @ light).reshape(-1, 3 * K))
         diffuse.append(meta["diffuse_weight"][0] * 0.8 * (T @ light))  # the plane: no material, grey 0.8
-        spec.append(np.tile(meta["specular"][0], (M.shape[0], 1)))
-        lobe.append(np.full((M.shape[0], 1), meta["roughness"][0]))  # the plane's is clamped (0.5 at degree 2)
+        finishes += mods.bake_meta.BakeMeta.from_dict(meta).finishes()
+        slot.append(np.full((M.shape[0], 1), float(i)))  # one slot each: the object's finish
     values = np.hstack([np.vstack(incident), _world_normals([sphere, plane]), verts, np.vstack(diffuse),
-                        np.vstack(spec), np.vstack(lobe)])
+                        np.vstack(slot)])
     ref_values, inner = top_view_reference(verts, tris, values, 1.6, 96, 96)
     flat = ref_values[inner]
-    normal, pos = flat[:, 27:30], flat[:, 30:33]
+    c = 3 * K  # columns after M·L: normal, position, diffuse, slot
+    normal, pos = flat[:, c:c + 3], flat[:, c + 3:c + 6]
     normal /= np.linalg.norm(normal, axis=1, keepdims=True)
     view = np.broadcast_to(eye[:3], pos.shape) - pos if eye[3] else np.broadcast_to(eye[:3], pos.shape)
-    glossy_part = mods.shading.glossy_radiance(flat[:, :27].reshape(-1, 9, 3), normal, view, flat[:, 39].round(6))
-    ref = (flat[:, 33:36] + flat[:, 36:39] * glossy_part) * 0.5
+    ref = mods.shading.glossy_radiance(flat[:, :c].reshape(-1, K, 3), normal, view, finishes,
+                                       flat[:, c + 9].round().astype(int), flat[:, c + 6:c + 9]) * 0.5
     err = np.abs(px[..., :3][inner] - ref)
-    print(f"glossy eye {eye}: {inner.sum()} pixels, max |gpu - cpu| {err.max():.2e} of max {ref.max():.3f}")
+    print(f"glossy degree {degree} eye {eye}: {inner.sum()} pixels, max |gpu - cpu| {err.max():.2e} "
+          f"of max {ref.max():.3f}")
     assert inner.sum() > 2000 and ref.max() > 0.05
-    # float32 GPU arithmetic (Y at r, 27-term sums) vs float64; the rasteriser's barycentrics
-    assert err.max() <= 2e-5 * ref.max(), err.max()  # measured 8.2e-6 of the brightest pixel
+    # float32 GPU arithmetic (Y at two axes, 27-term sums) vs float64, the fragment's own barycentric
+    # interpolation of M·L; the largest at a few silhouette pixels (n·v → 0, where the lobe's
+    # polynomials are steepest): measured 3.7e-5 of the brightest pixel, 99.9% of pixels ≤ 1e-5
+    assert err.max() <= 6e-5 * ref.max(), err.max()
 
 
 def test_offscreen_glossy_draw_gives_each_material_its_own_lobe(scene, gpu_mod, mods, bundled_hdri):
@@ -172,16 +180,17 @@ def test_offscreen_glossy_draw_gives_each_material_its_own_lobe(scene, gpu_mod, 
     assert meta["roughness"] == [pytest.approx(0.7), pytest.approx(1.0)]
     diffuse = np.asarray(meta["diffuse_weight"])[slot, None] * base[slot] * (T @ light)
     values = np.hstack([(M.astype(np.float64) @ light).reshape(-1, 27), _world_normals([islands]), verts, diffuse,
-                        np.asarray(meta["specular"])[slot], np.asarray(meta["roughness"])[slot, None]])
+                        slot[:, None].astype(np.float64)])
     ref_values, inner = top_view_reference(verts, tris, values, 1.6, 96, 96)
     flat = ref_values[inner]
     normal = flat[:, 27:30] / np.linalg.norm(flat[:, 27:30], axis=1, keepdims=True)
     view = np.array([1.5, -2.0, 3.0]) - flat[:, 30:33]
-    glossy_part = mods.shading.glossy_radiance(flat[:, :27].reshape(-1, 9, 3), normal, view, flat[:, 39].round(6))
-    ref = flat[:, 33:36] + flat[:, 36:39] * glossy_part
+    drawn_slot = flat[:, 36].round().astype(int)
+    ref = mods.shading.glossy_radiance(flat[:, :27].reshape(-1, 9, 3), normal, view,
+                                       mods.bake_meta.BakeMeta.from_dict(meta).finishes(), drawn_slot, flat[:, 33:36])
     err = np.abs(px[..., :3][inner] - ref)
     print(f"two materials: {inner.sum()} pixels, max |gpu - cpu| {err.max():.2e} of max {ref.max():.3f}")
-    assert set(np.unique(flat[:, 39].round(6))) == {0.7, 1.0}  # both materials are in view
+    assert set(np.unique(drawn_slot)) == {0, 1}  # both materials are in view
     assert err.max() <= 2e-5 * ref.max(), err.max()
 
 

@@ -7,7 +7,7 @@ import pytest
 from meshes import grid_plane, merge, uv_sphere
 from quadrature import exact_sphere_quadrature, random_dirs
 
-from prt_addon import envmap, games202, glossy, lobes, rotation, shading, transport
+from prt_addon import envmap, games202, glossy, layers, lobes, rotation, sh, shading, transport, view_lobes
 from prt_addon.bake_input import BakeInput
 
 FIXTURES = Path(__file__).resolve().parents[3] / "shared" / "fixtures" / "games202"
@@ -48,74 +48,97 @@ def test_lobe_normalisation_and_zonal_factors_match_monte_carlo():
             assert value == pytest.approx(lam[l], abs=tol)
 
 
-def test_sharper_lobes_need_higher_degrees_and_are_clamped_with_a_message():
+def test_sharper_lobes_need_higher_degrees_and_are_shown_band_limited_with_a_message():
+    """A lobe sharper than its degree shows is shown as it is (its bands ≤ L exactly), with a
+    warning; only below the roughness a degree cannot tell from a mirror is it floored."""
     floors = [lobes.min_roughness(L) for L in range(1, 9)]
     assert all(a > b for a, b in zip(floors, floors[1:]))  # each degree carries a sharper lobe
-    used, warning = lobes.clamp(0.2, 3)
-    assert used == pytest.approx(lobes.min_roughness(3)) and "needs degree" in warning and "degree 3" in warning
+    used, warning = lobes.clamp(0.5, 3)
+    assert used == 0.5 and "needs degree" in warning and "degree 3" in warning
+    assert lobes.clamp(0.05, 3)[0] == pytest.approx(lobes.resolved_roughness(3))
+    assert lobes.zonal(lobes.resolved_roughness(3), 3)[3] == pytest.approx(lobes.RESOLVED, abs=1e-5)  # 6 digits cached
     assert lobes.clamp(0.9, 3) == (0.9, None)
     for L in (2, 4, 8):  # at the floor, the first dropped band is attenuated to CUT
         assert lobes.zonal(lobes.min_roughness(L), L + 1)[L + 1] == pytest.approx(lobes.CUT, abs=2e-3)
 
 
-def test_identity_transfer_gives_the_lobe_convolved_environment_exactly():
-    """M = I (a point seeing the whole sphere): the glossy radiance is the band-limited environment
-    integrated against the lobe around r — here by direct quadrature in the lobe's own polar
-    frame (800 Gauss nodes in θ × exact φ), not by Funk–Hecke — over the lobe's horizon share
-    E(n·v): equal to 1e-6."""
-    L, rough = 4, 0.7
-    light = project(sky, L)
-    n = random_dirs(6, seed=1)
-    v = random_dirs(6, seed=2)
-    v = np.where(np.einsum("vi,vi->v", n, v)[:, None] > 0, v, -v)
-    out = shading.shade_glossy(np.broadcast_to(np.eye(25), (6, 25, 25)), light, n, v, rough)
-    r = shading.reflect(n, v)
-    x, w = np.polynomial.legendre.leggauss(800)
-    theta, wt = 0.25 * np.pi * (x + 1), 0.25 * np.pi * w  # the lobe is 0 beyond θ = π/2
-    phi = (np.arange(2 * L + 1) + 0.5) * 2 * np.pi / (2 * L + 1)
-    g = lobes.profile(np.cos(theta), rough) * np.sin(theta) * wt * (2 * np.pi / phi.size)
-    frames = np.stack([np.cross(np.cross(ri, [0.3, 0.1, 1.0]), ri) for ri in r])
-    for i in range(6):
-        a = frames[i] / np.linalg.norm(frames[i])
-        b = np.cross(r[i], a)
-        local = (np.sin(theta)[:, None, None] * (np.cos(phi)[None, :, None] * a + np.sin(phi)[None, :, None] * b)
-                 + np.cos(theta)[:, None, None] * r[i]).reshape(-1, 3)
-        radiance = envmap.reconstruct(light, local)  # the band-limited environment, (N, 3)
-        ref = (np.repeat(g, phi.size)[:, None] * radiance).sum(0) / lobes.horizon(rough, n[i] @ v[i])
-        np.testing.assert_allclose(out[i], ref, rtol=1e-6, atol=1e-9)
+def _fine_hemisphere(n_z=600, n_phi=1200):
+    """Midpoint rule in (cos θ, φ): independent of the fit's Gauss grid."""
+    z = (np.arange(n_z) + 0.5) / n_z
+    phi = (np.arange(n_phi) + 0.5) * 2 * np.pi / n_phi
+    Z, P = np.meshgrid(z, phi, indexing="ij")
+    s = np.sqrt(1 - Z * Z)
+    return np.stack([s * np.cos(P), s * np.sin(P), Z], -1).reshape(-1, 3), 2 * np.pi / (n_z * n_phi)
 
 
-def test_constant_environment_gives_the_lobes_integral_for_every_view():
-    """A constant sky c: with M = I every view gives c / E(n·v) exactly (the lobe integrates to 1);
-    an open surface vertex (M = H(n), the hemisphere) reflects the sky's own radiance c — the
-    white furnace — up to the SH truncation of the hemisphere × lobe product (degree 3, roughness
-    0.8: measured ≤ 0.34% over 2,000 views)."""
+def test_view_lobe_reproduces_the_ggx_lobe_within_its_stated_residual():
+    """M = I (a point seeing the whole band-limited environment): the view lobe's radiance against
+    the GGX lobe itself integrated with the environment by an independent quadrature (a fine
+    midpoint grid, no SH in the lobe). The fit states its worst relative residual ρ over the
+    lobe's SH coefficients F; by Cauchy–Schwarz the radiance error is ≤ ρ‖F‖‖L‖ per channel,
+    which holds here at every view; and ρ itself stays small (≤ 10% at degree 3, roughness ≥ 0.6;
+    the axes are chosen for the views a screen shows most, so the worst, grazing, view is not
+    the smallest it could be)."""
+    dirs, w = _fine_hemisphere()
+    for L, rough in ((3, 0.6), (3, 0.9), (6, 0.5)):
+        lobe = view_lobes.fit(rough, L)
+        light = project(sky, L)
+        n = random_dirs(8, seed=1)
+        v = random_dirs(8, seed=2)
+        v = np.where(np.einsum("vi,vi->v", n, v)[:, None] > 0, v, -v)
+        out = shading.shade_glossy(np.broadcast_to(np.eye(light.shape[0]), (8,) + (light.shape[0],) * 2),
+                                   light, n, v, rough)
+        for i in range(8):
+            frame = view_lobes.local_frame(n[i], v[i])
+            g = view_lobes.reflectance(dirs, n[i] @ v[i], rough) * w
+            g /= g.sum()  # the quadrature's own normalisation of the lobe
+            world = dirs @ frame
+            ref = g @ envmap.reconstruct(light, world)
+            F_norm = np.linalg.norm(g @ sh.eval_sh(world, L))
+            bound = lobe.residual * F_norm * np.linalg.norm(light, axis=0) + 1e-4 * np.abs(ref)
+            assert np.all(np.abs(out[i] - ref) <= bound), (L, rough, out[i], ref, bound)
+        assert lobe.residual <= (0.10 if L == 3 else 0.14), lobe.residual
+
+
+def test_constant_environment_gives_the_sky_for_every_view():
+    """A constant sky c: an open surface vertex (M = H(n), the hemisphere) reflects the sky's own
+    radiance c — the white furnace — for every view: the fit is scaled for exactly this at its
+    nodes in n·v, so what is left is its quintics between them (degree 3, roughness 0.8:
+    measured ≤ 1e-4 over 50 views; 4.1% before that scaling)."""
     c = np.array([0.7, 0.5, 0.2])
     light = envmap.project_constant(c, 3)
     n = random_dirs(50, seed=4)
     v = random_dirs(50, seed=5)
     v = np.where(np.einsum("vi,vi->v", n, v)[:, None] > 0, v, -v)
-    out = shading.shade_glossy(np.broadcast_to(np.eye(16), (50, 16, 16)), light, n, v, 0.8)
-    E = lobes.horizon(0.8, np.einsum("vi,vi->v", n, v))
-    np.testing.assert_allclose(out * E[:, None], np.broadcast_to(c, (50, 3)), rtol=1e-12)
     H = glossy.unpack_symmetric(glossy.unoccluded(n, 3), 16, np.float64)
     furnace = shading.shade_glossy(H, light, n, v, 0.8)
-    assert np.abs(furnace / c - 1).max() < 0.01
+    print(f"white furnace: worst {np.abs(furnace / c - 1).max():.4f}")
+    assert np.abs(furnace / c - 1).max() < 1e-3
 
 
-def test_the_horizon_share_and_its_quartic_match_a_monte_carlo():
-    """E(x) = the lobe's share above the surface, by its cone formula, against a plain Monte
-    Carlo over the lobe (4 standard errors); its quartic within 1.5e-3 of it on [0, 1]; E(1) = 1."""
-    d = random_dirs(1_000_000, seed=9)
-    for rough in (0.6, 0.8, 1.0):
-        g = lobes.profile(d[:, 2], rough)  # the lobe about r = +Z
-        for x in (0.0, 0.3, 0.7):
-            n = np.array([np.sqrt(1 - x * x), 0.0, x])  # n·r = x
-            f = g * (d @ n > 0) * 4 * np.pi
-            assert abs(f.mean() - lobes.horizon_albedo(rough, x)[0]) < 4 * f.std() / np.sqrt(f.size)
-        xs = np.linspace(0, 1, 101)
-        assert np.abs(lobes.horizon(rough, xs) - lobes.horizon_albedo(rough, xs)).max() < 1.5e-3
-        assert lobes.horizon_albedo(rough, 1.0)[0] == pytest.approx(1.0, abs=1e-9)
+def test_layers_keep_energy_where_nothing_absorbs_and_match_their_integrals():
+    """A conductor of F0 = 1 reflects everything at every view (multiscatter compensation: W = 1
+    exactly, to the polynomial fit); a dielectric of F0 = 0 reflects nothing and leaves the
+    diffuse base whole; Principled's dielectric coat reflects more toward grazing views (Fresnel)
+    and takes it from the base; the single-scattering Fresnel integral by the fit's quadrature
+    equals a plain Monte Carlo (4 standard errors)."""
+    x = np.linspace(0, 1, 41)
+    white = layers.polynomials(layers.glossy_bsdf(0.7, (0.3, 0.6, 0.9)))
+    np.testing.assert_allclose(layers.evaluate(white[0], x), np.tile([0.3, 0.6, 0.9], (41, 1)), atol=2e-4)
+    np.testing.assert_allclose(layers.evaluate(white[1], x), 1.0, atol=2e-4)
+    coat = layers.principled(0.5, 0.0, (0.8, 0.8, 0.8), 0.04)
+    W, D = (layers.evaluate(p, x) for p in layers.polynomials(coat))
+    assert W[0, 0] > 3 * W[-1, 0] and np.allclose(W[:, 0] + D, 1.0, atol=2e-3) and W[-1, 0] < 0.04
+    d = random_dirs(1_000_000, seed=3)
+    d = d[d[:, 2] > 0]
+    for node in (3, 12):  # two of the fit's nodes in x = n·v
+        v = view_lobes.local_view(view_lobes.fit_nodes()[node])
+        f = view_lobes.ggx_reflectance(d, v, 0.5 ** 2) * 2 * np.pi
+        h = d + v
+        cos_h = (h / np.linalg.norm(h, axis=1, keepdims=True)) @ v
+        values = f * layers.dielectric_fresnel(cos_h, 0.04)
+        stored = layers._moments(0.5, 0.04)[2][node]  # noqa: SLF001
+        assert abs(values.mean() - stored) < 4 * values.std() / np.sqrt(values.size)
 
 
 def test_rotating_the_environment_equals_rotating_its_coefficients():
@@ -171,8 +194,11 @@ def _suzanne_over_plane():
 
 def test_glossy_prt_matches_brute_force_lobe_visibility_environment_on_suzanne_over_a_plane():
     """Degree 4, roughness 0.6: PRT glossy radiance toward two fixed eyes against a brute-force
-    integral of lobe × visibility × environment (the analytic sky, no SH anywhere; 256 × 256
-    stratified directions per vertex over its hemisphere, same rays tracer): ≤ 2% relative RMS."""
+    integral of the GGX lobe × visibility × environment (the analytic sky, no SH anywhere; 256 ×
+    256 stratified directions per vertex over its hemisphere, same rays tracer). The degree-4
+    truncation of visibility × sky bounds what any lobe can do: the GGX lobe's exact projection
+    applied to the same ``M·L`` is measured 2.8% / 2.0% here; the two-axis view lobe must stay
+    within 10% of that (measured 2.97% / 2.10%) and ≤ 3.5%."""
     verts, faces, plane = _suzanne_over_plane()
     L, rough = 4, 0.6
     res = transport.bake(verts, faces, occluders=plane, mode="GLOSSY", degree=L, samples=4096)
@@ -180,34 +206,37 @@ def test_glossy_prt_matches_brute_force_lobe_visibility_environment_on_suzanne_o
     inp = BakeInput.build(verts, faces, occluders=plane)
     n = inp.normals
     rng = np.random.default_rng(11)
+    dirs, w = _fine_hemisphere(300, 600)
     for eye in (np.array([6.0, -8.0, 4.0]), np.array([-7.0, 3.0, 6.0])):
         view = eye - verts
         view /= np.linalg.norm(view, axis=1, keepdims=True)
         rows = np.flatnonzero(inp.valid & (np.einsum("vi,vi->v", n, view) > 0.2))
         rows = rng.choice(rows, 60, replace=False)
-        prt = shading.shade_glossy(glossy.unpack_symmetric(res.glossy[rows], 25, np.float64), light,
-                                   n[rows], view[rows], rough)
+        incident = glossy.apply(glossy.unpack_symmetric(res.glossy[rows], 25, np.float64), light)
+        prt = shading.lobe_radiance(incident, n[rows], view[rows], rough)
+        exact = []
+        for k, i in enumerate(rows):
+            g = view_lobes.reflectance(dirs, n[i] @ view[i], rough) * w
+            exact.append((g / g.sum()) @ sh.eval_sh(dirs @ view_lobes.local_frame(n[i], view[i]), L) @ incident[k])
         ref = np.stack([_brute_force(inp, i, view[i], rough, rng) for i in rows])
-        rel = np.sqrt(np.mean((prt - ref) ** 2)) / np.sqrt(np.mean(ref ** 2))
-        print(f"eye {eye}: relative RMS {rel:.4f}")
-        assert rel < 0.02, rel
+        rel, limit = (np.sqrt(np.mean((x - ref) ** 2)) / np.sqrt(np.mean(ref ** 2)) for x in (prt, np.array(exact)))
+        print(f"eye {eye}: relative RMS {rel:.4f}, the exact lobe's {limit:.4f}")
+        assert rel < 0.035 and rel <= 1.1 * limit, (rel, limit)
     inp.close()
 
 
 def _brute_force(inp, i, view, rough, rng, n_side=256):
-    """∫_{n·ω>0} sky(ω) V(ω) g(ω·r) dω / E(n·v) for vertex ``i`` by a jittered 256² grid in (cos θ, φ)."""
+    """∫_{n·ω>0} sky(ω) V(ω) g(ω; v) dω for vertex ``i``, ``g`` the GGX lobe itself at this view
+    (:func:`view_lobes.reflectance`), by a jittered 256² grid in (cos θ, φ)."""
     a, b = np.meshgrid(np.arange(n_side), np.arange(n_side), indexing="ij")
     z = (a.ravel() + rng.random(a.size)) / n_side
     phi = 2 * np.pi * (b.ravel() + rng.random(a.size)) / n_side
     s = np.sqrt(1 - z * z)
     local = np.stack([s * np.cos(phi), s * np.sin(phi), z], axis=1)
     n = inp.normals[i]
-    t = np.cross(n, [0.0, 0.0, 1.0] if abs(n[2]) < 0.9 else [1.0, 0.0, 0.0])
-    t /= np.linalg.norm(t)
-    d = local @ np.stack([t, np.cross(n, t), n])
+    d = local @ view_lobes.local_frame(n, view)
     blocked = inp.tracer().occluded_here(np.repeat(inp.origins[i:i + 1], d.shape[0], 0), d.astype(np.float32))
-    r = shading.reflect(n[None], view[None])[0]
-    w = lobes.profile(d @ r, rough) * (~blocked) * (2 * np.pi / d.shape[0]) / lobes.horizon(rough, n @ view)
+    w = view_lobes.reflectance(local, n @ view, rough) * (~blocked) * (2 * np.pi / d.shape[0])
     return (w[:, None] * sky(d)).sum(0)
 
 

@@ -3,9 +3,12 @@ one run: for each degree, mono and RGB, a sphere over a plane baked per vertex, 
 Renders*, then two 64×64 Eevee renders — the first pays the material's compile, the second is
 the render alone. Within Eevee's 14 attributes the layout group sums the SH in the material
 (its node count grows with the degree); beyond, the material reads one radiance attribute the
-light handler writes (its compile does not grow).
+light handler writes (its compile does not grow). Glossy bakes: up to degree 3 the per-pixel
+group (the view lobe from Math nodes), beyond it the camera group (two attributes the handler
+shades toward the camera).
 
     PYTHONPATH=.:tests:scripts .venv/bin/python bench/bench_render_degree.py [--degrees 2 3 4 6 8]
+        [--modes mono RGB glossy]
 """
 
 from __future__ import annotations
@@ -67,12 +70,15 @@ def main():
     parser = argparse.ArgumentParser()
     parser.add_argument("--degrees", type=int, nargs="+", default=[2, 3, 4, 6, 8])
     parser.add_argument("--timeout", type=float, default=150.0, help="seconds a configuration may take")
+    parser.add_argument("--modes", nargs="+", default=["mono", "RGB", "glossy"])
     parser.add_argument("--one", nargs=2, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.one:
         return one(int(args.one[0]), args.one[1])
     print(f"{'degree':>6} {'layout':>6} {'first render':>13} {'second':>8}  group")
-    for mode, label in (("SHADOWED", "mono"), ("INTERREFLECTED", "RGB")):
+    for mode, label in (("SHADOWED", "mono"), ("INTERREFLECTED", "RGB"), ("GLOSSY", "glossy")):
+        if label not in args.modes:
+            continue
         for degree in args.degrees:  # each in its own process: a compile that never ends is cut off
             try:
                 out = subprocess.run([sys.executable, __file__, "--one", str(degree), mode], capture_output=True,

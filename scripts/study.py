@@ -229,12 +229,14 @@ def budget_sweep(scenes, rows_out, lines):
 
 
 def cycles_sweep(scene, monkey, plane, rows_out, lines, spp_list):
-    """Our bake vs Cycles DIFFUSE DIRECT under the same band-limited (L = 2) world."""
+    """Our bake vs Cycles DIFFUSE DIRECT under the same band-limited (L = 2) world: the plain
+    reconstruction (no window: it would change the light itself), clamped at 0 where it rings
+    below — Cycles emits nothing there — and our light that image's own projection."""
     import tempfile
 
     folder = Path(bpy.utils.system_resource("DATAFILES", path="studiolights/world"))
-    coeffs = sh.apply_window(envmap.project_equirect(envmap.load_image(folder / "forest.exr").pixels, 2), "nonneg")
-    img = envmap.render_equirect(coeffs, 128, 256).astype(np.float32)
+    coeffs = envmap.project_equirect(envmap.load_image(folder / "forest.exr").pixels, 2)
+    img = np.maximum(envmap.render_equirect(coeffs, 128, 256), 0.0).astype(np.float32)
     path = Path(tempfile.mkdtemp()) / "forest_L2.exr"
     envmap.save_image(path, img)
     image_world(scene, path, "Band-limited")
@@ -244,6 +246,7 @@ def cycles_sweep(scene, monkey, plane, rows_out, lines, spp_list):
     ours_ref = shade(transport.bake(v, t, mode="SHADOWED", degree=2, samples=REF_SAMPLES, seed=5).transport, light)[:nm]
     cyc_ref = cycles_vertex_bake(scene, monkey, {"DIRECT"}, max(spp_list) * 4)
     lines += ["", "## Our bake vs Cycles DIFFUSE (direct) bake, Suzanne on a plane, band-limited forest", "",
+              "The World: forest's plain degree-2 reconstruction, clamped at 0 (no window).", "",
               f"References: ours at {REF_SAMPLES:,} samples; Cycles at {max(spp_list) * 4} spp. They differ by "
               f"{100 * estimate.relative_rms(ours_ref, cyc_ref):.2f}% RMS (geometry handling: "
               "docs/how-it-works.md).", "",

@@ -294,3 +294,72 @@ def test_glossy_metals_match_cycles_by_view(scene, core, bundled_hdri, tmp_path,
         # roughness 0.5 needs degree 6 (lobes.degree_needed): degree 3 shows it band-limited, the
         # rest of its gap; bounded so that it cannot grow unnoticed (measured 9.8%; 20.7% before)
         assert err <= (0.06 if rough >= core.lobes.min_roughness(degree) else 0.11), found
+
+
+def _outdoor(scene, bundled_hdri):
+    """A torus and a box resting on a ground grid, one white diffuse material, the *sunset* HDRI
+    itself as the World (no SH anywhere in Cycles)."""
+    from bpy_scenes import image_world
+
+    image_world(scene, bundled_hdri("sunset"), "Sunset")
+    scene.world.cycles.sampling_method = "MANUAL"  # importance-sample the map (Cycles' noise, not a bias)
+    ground = add_mesh("grid", x_subdivisions=64, y_subdivisions=64, size=8)
+    bpy.ops.mesh.primitive_torus_add(major_segments=96, minor_segments=32, major_radius=0.9, minor_radius=0.35,
+                                     location=(-0.9, 0.3, 0.75), rotation=(1.0, 0.2, 0.0))
+    torus = bpy.context.active_object
+    bpy.ops.object.shade_smooth()
+    box = add_mesh("cube", size=1.0, location=(1.2, -0.2, 0.5))  # resting on the ground: a contact
+    box.modifiers.new("Subdivide", "SUBSURF").subdivision_type = "SIMPLE"
+    box.modifiers["Subdivide"].levels = 3
+    bpy.context.view_layer.objects.active = box
+    bpy.ops.object.modifier_apply(modifier="Subdivide")
+    mat = bpy.data.materials.new("White")
+    bsdf = mat.node_tree.nodes["Principled BSDF"]
+    bsdf.inputs["Base Color"].default_value = (0.8, 0.8, 0.8, 1.0)
+    bsdf.inputs["Roughness"].default_value = 1.0
+    bsdf.inputs["Specular IOR Level"].default_value = 0.0
+    for o in (ground, torus, box):
+        o.data.materials.append(mat)
+    return ground, [torus, box]
+
+
+def test_degree_6_prt_matches_cycles_under_the_full_hdri(scene, core, bundled_hdri, tmp_path):
+    """Issue 37, what users see: a torus and a box resting on a ground grid under the *sunset* HDRI
+    itself — Cycles lit by the image (direct light, no SH), PRT shadowed at degree 6 in Eevee (the
+    World projected as diffuse rays see it; degree 6 renders through the radiance attribute).
+    Relative RMS over 4 × 4-pixel blocks of the objects and of everything (objects and ground);
+    Cycles' noise measured from two seeds (0.4–0.6%). Measured 2.9% over the objects and 1.7% over
+    everything (the issue's aim: ≤ 3%); what is left is the band limit of a sunny sky at degree 6
+    and the per-vertex interpolation of the contact shadows — bounded with a margin for the noise."""
+    ground, objects = _outdoor(scene, bundled_hdri)
+    _row_camera(scene, 240, 144)
+    scene.camera.data.ortho_scale = 6.5
+    scene.prt.degree = 6
+    assert bpy.ops.prt.project_world() == {"FINISHED"}
+    select_only(ground, *objects)
+    assert bpy.ops.prt.bake(mode="SHADOWED", degree=6, samples=1024) == {"FINISHED"}
+    assert bpy.ops.prt.assign_shading() == {"FINISHED"}
+    scene.render.engine = "BLENDER_EEVEE" if bpy.app.version >= (5, 0, 0) else "BLENDER_EEVEE_NEXT"
+    scene.eevee.taa_render_samples = 16
+    if hasattr(scene.eevee, "use_shadows"):
+        scene.eevee.use_shadows = False
+    prt = _render_exr(scene, tmp_path / "prt.exr")
+    bpy.ops.prt.remove_shading()
+    scene.render.engine = "CYCLES"
+    scene.cycles.device, scene.cycles.samples, scene.cycles.use_denoising = "CPU", 256, False
+    scene.cycles.max_bounces = 0  # direct light: what a shadowed bake carries
+    cycles = []
+    for seed in (1, 2):
+        scene.cycles.seed = seed
+        cycles.append(_render_exr(scene, tmp_path / f"cycles{seed}.exr"))
+    ground.visible_camera, scene.cycles.samples = False, 1
+    objects_only = _render_exr(scene, tmp_path / "objects.exr")[..., 3] > 0.999  # the objects' pixels
+    covered = (prt[..., 3] > 0.999) & (cycles[0][..., 3] > 0.999)
+    errors = {}
+    for name, mask in (("objects", covered & objects_only), ("objects and ground", covered)):
+        ours, a, b = (_blocks(img[..., :3], mask) for img in (prt, *cycles))
+        errors[name] = (_rel_rms(ours, 0.5 * (a + b)), _rel_rms(a, b) / 2, len(ours))
+        print(f"degree 6 vs Cycles, full HDRI, {name}: {len(ours)} blocks, {100 * errors[name][0]:.1f}% "
+              f"(Cycles noise {100 * errors[name][1]:.1f}%)")
+    assert all(blocks > 150 and noise < 0.01 for _, noise, blocks in errors.values())
+    assert errors["objects"][0] <= 0.04 and errors["objects and ground"][0] <= 0.025, errors

@@ -8,8 +8,9 @@ incident radiance ``V · L``::
     M_ij = ∫ V(ω) Y_i(ω) Y_j(ω) dω        (K × K, world frame, symmetric, 0 ≤ M ≤ I)
 
 so ``(M L)`` is the SH projection of ``V(ω) L(ω)``. The glossy radiance toward the eye is that
-incident radiance convolved with the lobe (:mod:`.lobes`) and read at the reflected view
-direction ``r``: ``Σ_lm λ_l (M L)_lm Y_lm(r)`` (:func:`prt_addon.shading.shade_glossy`).
+incident radiance integrated against the GGX lobe of that view (:mod:`.view_lobes`: two zonal
+lobes between the normal and the reflected view direction; :func:`prt_addon.shading.shade_glossy`)
+times the finish's weight by view (:mod:`.layers`).
 A vertex that sees its whole hemisphere has ``M = H(n)``, the exact hemisphere matrix
 (:func:`unoccluded`); a point that saw the whole sphere would have ``M = I``.
 

@@ -81,3 +81,45 @@ def test_a_part_read_is_validated_or_one_clear_message(tmp_path_factory, meta, c
         assert "\n" not in str(exc) and str(path) in str(exc) or "shards" in str(exc)
         return
     assert np.all(np.isfinite(part.transport)) and part.rows.shape[0] == part.transport.shape[0]
+
+
+GLOSSY = BakeMeta(mode="GLOSSY", degree=1, rgb=False, attributes=["_prt_0"], matrix_attributes=["_prt_m0", "_prt_m1",
+                  "_prt_m2"], roughness=[0.6, 0.9], specular=[[0.5, 0.4, 0.3], [0.04] * 3], diffuse_weight=[0.0, 1.0],
+                  conductor_tint=[[1.0] * 3, [0.0] * 3], conductor_f0=[[0.5, 0.4, 0.3], [1.0] * 3],
+                  dielectric_f0=[0.04, 0.04]).to_dict()
+FINISH_FIELDS = ["roughness", "specular", "diffuse_weight", "conductor_tint", "conductor_f0", "dielectric_f0"]
+
+
+@SETTINGS
+@given(changes=st.dictionaries(st.sampled_from(FINISH_FIELDS), ANY, max_size=3),
+       dropped=st.sets(st.sampled_from(FINISH_FIELDS), max_size=2))
+def test_a_glossy_records_finishes_are_validated_or_one_clear_message(changes, dropped):
+    """Metadata v6: each material slot's finish — a read either gives one finish per slot (every
+    field a finite number) or one clear message; never an exception from finishes()."""
+    data = {k: v for k, v in dict(GLOSSY, **changes).items() if k not in dropped}
+    try:
+        meta = BakeMeta.from_dict(data, "Fuzz")
+    except BakeMetaError as exc:
+        assert str(exc).startswith("'Fuzz': ") and "\n" not in str(exc)
+        return
+    finishes = meta.finishes()
+    assert len(finishes) == len(meta.roughness) >= 1
+    assert all(math.isfinite(x) for f in finishes for x in (f.roughness, f.dielectric_weight, f.dielectric_f0,
+                                                            *f.conductor_tint, *f.conductor_f0))
+
+
+def test_a_version_5_glossy_bake_reads_with_its_constant_weights():
+    """A bake written before the finishes (v5: no conductor_* / dielectric_f0) still reads: each
+    slot a layer of F0 = 1 (no Fresnel) tinted by its stored weight over its diffuse weight —
+    what it showed then; lists of different lengths are refused."""
+    old = {k: v for k, v in dict(GLOSSY, version=5).items() if k not in FINISH_FIELDS[3:]}
+    finishes = BakeMeta.from_dict(old).finishes()
+    assert [f.conductor_tint for f in finishes] == [(0.5, 0.4, 0.3), (0.04, 0.04, 0.04)]
+    assert all(f.conductor_f0 == (1.0, 1.0, 1.0) and f.dielectric_f0 == 0.0 for f in finishes)
+    assert [f.dielectric_weight for f in finishes] == [0.0, 1.0]
+    try:
+        BakeMeta.from_dict(dict(GLOSSY, dielectric_f0=[0.04]), "X")
+    except BakeMetaError as exc:
+        assert "glossy material lists" in str(exc)
+    else:
+        raise AssertionError("accepted lists of different lengths")

@@ -298,7 +298,7 @@ def test_h67_a_glossy_bake_through_mirroring_save_reopen_reload_and_clear(scene,
     env.set_coeffs(c)
     scene.prt.env_rotation = (0.0, 0.0, 1.2)
     glossy_light = addon.sub("operators.kinds.glossy_streams")
-    M, T = glossy_light._cache[(monkey.data.as_pointer(), meta["bake_id"])]
+    M, T = glossy_light._cache[(monkey.data.as_pointer(), meta["bake_id"], meta["degree"])]
     want = glossy_light.stream(M, T, m.light.current_light(scene))
     names = [a.name for a in monkey.data.attributes if a.name.startswith("_prt_l")]
     got = np.empty((len(names), len(monkey.data.vertices) * 4), np.float32)

@@ -125,10 +125,15 @@ def world_reflectance(dirs, normal, view, roughness: float) -> np.ndarray:
     return reflectance(np.asarray(dirs, np.float64) @ local_frame(n, view).T, x, roughness)
 
 
+@lru_cache(maxsize=2)
+def _grid_sh(L: int) -> np.ndarray:
+    return sh.eval_sh(_hemisphere_grid()[0], L)
+
+
 def _projection(x: float, roughness: float, L: int) -> np.ndarray:
     """The normalised lobe's SH coefficients (K,) in the local frame at ``n·v = x``."""
     grid, w = _hemisphere_grid()
-    return (reflectance(grid, x, roughness) * w) @ sh.eval_sh(grid, L)
+    return (reflectance(grid, x, roughness) * w) @ _grid_sh(L)
 
 
 def axis_local(fraction: float, x: float) -> np.ndarray:
@@ -136,10 +141,19 @@ def axis_local(fraction: float, x: float) -> np.ndarray:
     return np.array([math.sin(fraction * theta), 0.0, math.cos(fraction * theta)])
 
 
+TENTHS = np.round(np.arange(11) / 10.0, 1)  # the axes' candidate fractions
+
+
+@lru_cache(maxsize=256)
+def _tenths_sh(x: float, L: int) -> np.ndarray:
+    """Y (11, K) at the axes of every candidate fraction at ``n·v = x``."""
+    return sh.eval_sh(np.array([axis_local(f, x) for f in TENTHS]), L)
+
+
 def _solve(F: np.ndarray, fractions, x: float, L: int):
     """Per band, the ridge least-squares weights (AXES, L+1) of zonal harmonics about the axes
     fitting ``F``, and the relative residual."""
-    Y = sh.eval_sh(np.array([axis_local(f, x) for f in fractions]), L)
+    Y = _tenths_sh(float(x), L)[np.rint(np.asarray(fractions) * 10).astype(int)]
     weights = np.zeros((len(fractions), L + 1))
     miss = 0.0
     for l in range(L + 1):
@@ -177,8 +191,7 @@ def fit_nodes() -> np.ndarray:
 def _fit(roughness: float, L: int) -> ViewLobe:
     xs = fit_nodes()
     F = [_projection(x, roughness, L) for x in xs]
-    tenths = np.round(np.arange(11) / 10.0, 1)
-    pairs = [(p, q) for i, p in enumerate(tenths) for q in tenths[i + 1:]]
+    pairs = [(p, q) for i, p in enumerate(TENTHS) for q in TENTHS[i + 1:]]
     # each pair's squared residual weighted by x = n·v: a surface seen at x covers a share of the
     # screen ∝ x (grazing views barely show; a worst case over x chose for them)
     misfit = [sum(x * _solve(f, pair, x, L)[1] ** 2 for f, x in zip(F, xs)) for pair in pairs]

@@ -408,6 +408,11 @@ def test_glossy_render_beyond_the_budget_is_shaded_toward_the_camera(scene, mods
               f"max relative error {err.max():.2e}")
         assert inner.sum() > 1000
         assert err.max() < 1.5e-3, err.max()  # half-float output and interpolated attributes, as above
+    sphere = bpy.data.objects["Sphere"]
+    assert sphere.data.attributes["_prt_l1"].domain == "CORNER"  # the glossy radiance, per face corner
+    select_only(sphere, bpy.data.objects["Grid"])
+    assert bpy.ops.prt.clear_bake() == {"FINISHED"}
+    assert not [a.name for a in sphere.data.attributes if a.name.startswith("_prt_")]  # Clear leaves none
 
 
 def test_eevee_glossy_render_gives_each_material_its_own_lobe(scene, mods, bundled_hdri, tmp_path):

@@ -100,3 +100,58 @@ def build_source_group(obj, image, uv_map: str, meta):
         tree.links.new(tex.outputs["Alpha"], out.inputs[f"T{i} Alpha"])
     tree["prt_texel_source"] = True
     return tree
+
+
+RADIANCE_GROUP_VERSION = 1
+
+
+def build_radiance_layout_group(rgb: bool):
+    """The layout group of a texel bake beyond the texel layout groups (any degree): its input
+    ``T0`` is the radiance the light handler writes per texel
+    (:mod:`operators.kinds.texel_radiance`), times the exposure (and the albedo for mono)."""
+    name = f"{nodes.RADIANCE_PREFIX} {'RGB' if rgb else 'Mono'} Texels"
+    existing = bpy.data.node_groups.get(name)
+    if existing is not None and existing.get("prt_group_version") == RADIANCE_GROUP_VERSION:
+        return existing
+    tree = existing if existing is not None else bpy.data.node_groups.new(name, "ShaderNodeTree")
+    tree.interface.clear()
+    nodes._interface(tree)
+    _tile_sockets(tree.interface, 1, "INPUT")
+    tree.nodes.clear()
+    g_in, g_out = tree.nodes.new("NodeGroupInput"), tree.nodes.new("NodeGroupOutput")
+    g_in.location, g_out.location = (-600, 0), (600, 0)
+    exposure = nodes._scene_value(tree.nodes, "PRT Exposure", nodes.EXPOSURE_PROPERTY, (-600, -250))
+    out = nodes._vmath(tree.nodes, "SCALE", 0, 0)
+    tree.links.new(g_in.outputs["T0"], out.inputs[0])
+    tree.links.new(exposure.outputs["Fac"], out.inputs["Scale"])
+    if not rgb:
+        tinted = nodes._vmath(tree.nodes, "MULTIPLY", 300, 0)
+        tree.links.new(out.outputs["Vector"], tinted.inputs[0])
+        tree.links.new(g_in.outputs["Albedo"], tinted.inputs[1])
+        out = tinted
+    tree.links.new(out.outputs["Vector"], g_out.inputs["Color"])
+    tree["prt_rgb"], tree["prt_texels"], tree["prt_group_version"] = rgb, True, RADIANCE_GROUP_VERSION
+    return tree
+
+
+def build_radiance_source_group(obj, image, uv_map: str):
+    """(Re)build ``obj``'s source group reading its radiance ``image`` through ``uv_map``: one tile."""
+    name = source_group_name(obj)
+    tree = bpy.data.node_groups.get(name) or bpy.data.node_groups.new(name, "ShaderNodeTree")
+    tree.interface.clear()
+    _tile_sockets(tree.interface, 1, "OUTPUT")
+    tree.nodes.clear()
+    uv = tree.nodes.new("ShaderNodeUVMap")
+    uv.uv_map = uv_map
+    uv.location = (-400, 0)
+    tex = tree.nodes.new("ShaderNodeTexImage")
+    tex.image, tex.interpolation, tex.extension = image, "Linear", "EXTEND"
+    tex.name = tex.label = "PRT Radiance"
+    tex.location = (-100, 0)
+    out = tree.nodes.new("NodeGroupOutput")
+    out.location = (200, 0)
+    tree.links.new(uv.outputs["UV"], tex.inputs["Vector"])
+    tree.links.new(tex.outputs["Color"], out.inputs["T0"])
+    tree.links.new(tex.outputs["Alpha"], out.inputs["T0 Alpha"])
+    tree["prt_texel_source"] = True
+    return tree

@@ -12,7 +12,7 @@ import dataclasses
 from ...prt_addon import texels
 from ...shaders import texel_nodes
 from ..store import texel_images, vertex_attributes
-from . import viewport_items
+from . import radiance_streams, texel_radiance, viewport_items
 
 
 class Storage:
@@ -131,8 +131,17 @@ class TexelStorage(Storage):
         return texel_images.texel_problem(mesh)
 
     def render_groups(self, obj, meta, transfer, reports) -> tuple:
-        return (texel_nodes.build_layout_group(meta.degree, meta.rgb),
-                texel_nodes.build_source_group(obj, obj.data[texel_images.IMAGE_KEY], meta.uv_map, meta))
+        """Within the texel layout groups the atlas itself; beyond, the radiance image the light
+        handler writes (:mod:`.texel_radiance`)."""
+        if texel_radiance.beyond_budget(meta):
+            radiance_streams.scene_flag_on(obj)
+            image = texel_radiance.radiance_image(obj, meta)
+            return (texel_nodes.build_radiance_layout_group(meta.rgb),
+                    texel_nodes.build_radiance_source_group(obj, image, meta.uv_map))
+        groups = (texel_nodes.build_layout_group(meta.degree, meta.rgb),
+                  texel_nodes.build_source_group(obj, obj.data[texel_images.IMAGE_KEY], meta.uv_map, meta))
+        texel_images.remove_radiance(obj.data)  # re-baked within the groups: no radiance left behind
+        return groups
 
     def viewport_entry(self, obj_eval, scene, meta, transfer):
         return viewport_items.texel_entry(obj_eval, scene, meta, obj_eval.original.data.get(texel_images.IMAGE_KEY))

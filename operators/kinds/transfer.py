@@ -12,7 +12,7 @@ from ...prt_addon import layers, lobes, packing, sh
 from ...shaders import budgets, glossy_nodes, nodes
 from ..scene import gloss_materials
 from ..scene.geometry import SceneDataError
-from . import glossy_streams, radiance_streams, viewport_items
+from . import glossy_streams, radiance_streams, texel_radiance, viewport_items
 
 
 class Transfer:
@@ -79,10 +79,10 @@ class DiffuseTransfer(Transfer):
         return nodes.build_group(meta.degree, meta.rgb)
 
     def write_render_stream(self, obj, light) -> bool:
-        return radiance_streams.write(obj, light)
+        return radiance_streams.write(obj, light) or texel_radiance.write(obj, light)
 
     def on_light_change(self, scene, light) -> int:
-        return radiance_streams.update(scene, light)
+        return radiance_streams.update(scene, light) + texel_radiance.update(scene, light)
 
 
 class GlossyTransfer(Transfer):

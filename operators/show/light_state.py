@@ -100,14 +100,17 @@ def _on_render_pre(scene, *_args):
 
 def refresh_stored_light() -> None:
     """Files saved by older versions: rebuild their PRT groups (the light moved to the scene)
-    and write each scene's light properties."""
+    and write each scene's light properties; the texel radiance images renders read (generated,
+    not saved with the file) are written again."""
     from ...shaders import nodes
+    from ..kinds import texel_radiance
 
     nodes.upgrade_groups()
     for scene in bpy.data.scenes:
         light = current_light(scene) if hasattr(scene, "prt") else None
         if light is not None:
             nodes.update_light_values(scene, light, scene.prt.exposure)
+            texel_radiance.update(scene, light)
 
 
 @persistent

@@ -29,6 +29,7 @@ from .vertex_attributes import read_meta as read_any_meta
 
 META_KEY = "prt_texel_bake"
 IMAGE_KEY = "prt_texel_image"
+RADIANCE_KEY = "prt_texel_radiance"  # the radiance image renders read beyond the layout groups
 IMAGE_OWNER = "prt_owner"
 IMAGE_META = "prt_bake"
 
@@ -169,7 +170,23 @@ def remove_texel_bake(obj) -> bool:
     for key in (META_KEY, IMAGE_KEY):
         if key in mesh:
             del mesh[key]
+    _remove_if_unused(image)
+    remove_radiance(mesh)
+    return found
+
+
+def remove_radiance(mesh) -> None:
+    """Remove the radiance image renders read of ``mesh``'s texel bake (ours, used by nothing else)."""
+    image = mesh.get(RADIANCE_KEY)
+    if RADIANCE_KEY in mesh:
+        guard.keep(mesh)
+        del mesh[RADIANCE_KEY]
+    _remove_if_unused(image)
+
+
+def _remove_if_unused(image) -> None:
+    import bpy
+
     image = image if isinstance(image, bpy.types.Image) and image.name in bpy.data.images else None
     if image is not None and hasattr(image, "pixels") and is_ours(image) and guard.users(image) == 0:
         guard.remove(image)
-    return found

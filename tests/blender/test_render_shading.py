@@ -227,6 +227,41 @@ def test_texel_bake_renders_match_the_cpu_texel_reference(scene, mods, bundled_h
     assert err.max() < (1.5e-3 if engine == "EEVEE" else 1e-5)
 
 
+@pytest.mark.parametrize("mode, degree", [("SHADOWED", 6), ("INTERREFLECTED", 4)])
+def test_a_texel_bake_beyond_the_layout_groups_renders_its_radiance_image(scene, mods, bundled_hdri, tmp_path,
+                                                                        mode, degree):
+    """Issue 37: texel bakes of any degree in Eevee — beyond the texel layout groups (degree 6
+    mono, 4 RGB: a degree-4 RGB texel material did not compile in 8 minutes) the material reads
+    one radiance image the light handler writes per texel; the render equals the CPU texel
+    reference (Closest, as above), again after save and reopen (the image is not saved: the
+    file's opening writes it), and Clear leaves no image behind."""
+    plane, reference = _texel_scene(scene, mods, bundled_hdri("forest"), degree=degree, mode=mode, nearest=True)
+    radiance = plane.data["prt_texel_radiance"]
+    assert radiance.name == f"PRT Radiance {plane.name}" and tuple(radiance.size) == (32, 32)
+    s, res = 1.4, 64  # no pixel centre on a texel edge (Closest would pick either side)
+    _top_camera(scene, s, res)
+    scene.render.engine = "BLENDER_EEVEE" if bpy.app.version >= (5, 0, 0) else "BLENDER_EEVEE_NEXT"
+    scene.eevee.taa_render_samples = 1
+    scene.render.filter_size = 0.0
+    x, y = _pixel_world(s, res)
+    off_sphere = np.hypot(x - 0.3, y + 0.2) > 0.5
+    ref = reference(x[off_sphere], y[off_sphere])
+    path = tmp_path / "texels.blend"
+    for shot in ("baked", "reopened"):
+        px = _render(scene, tmp_path / f"{shot}.exr")
+        err = np.abs(px[..., :3][off_sphere] - ref) / np.abs(ref).max()
+        print(f"Eevee {mode} degree {degree} texels ({shot}): max relative error {err.max():.2e}")
+        assert err.max() < 1.5e-3, (shot, err.max())  # half floats, as above
+        if shot == "baked":
+            bpy.ops.wm.save_as_mainfile(filepath=str(path))
+            bpy.ops.wm.open_mainfile(filepath=str(path))
+            scene = bpy.context.scene
+    plane = bpy.data.objects["Plane"]
+    select_only(plane)
+    assert bpy.ops.prt.clear_bake() == {"FINISHED"}
+    assert not [i.name for i in bpy.data.images if i.name.startswith("PRT ")]
+
+
 def test_eevee_render_of_a_subdivided_texel_bake_matches_the_cpu_reference(scene, mods, bundled_hdri, tmp_path):
     """A 4-vertex plane with a Subdivision Surface modifier (not applied: Catmull–Clark rounds it
     and smooths its UVs), baked per texel: the Eevee render (tiles set to Closest) shows at every

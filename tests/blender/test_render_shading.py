@@ -115,21 +115,25 @@ def test_cycles_render_matches_cpu(scene, mods, bundled_hdri, tmp_path):
     assert err.max() < 1e-5  # float32 evaluation of the same sum; measured 2.0e-6 (docs/performance.md)
 
 
-def test_eevee_render_of_a_flat_cube_shows_its_corner_bake(scene, mods, bundled_hdri, tmp_path):
+@pytest.mark.parametrize("mode, degree", [("UNSHADOWED", 2), ("UNSHADOWED", 8), ("INTERREFLECTED", 6)])
+def test_eevee_render_of_a_flat_cube_shows_its_corner_bake(scene, mods, bundled_hdri, tmp_path, mode, degree):
     """H53 (hard edges): the Eevee render of a flat-shaded cube seen from above shows the top face's
-    own per-corner shading, flat, equal to the CPU reconstruction (≤ 1.5e-3, half floats)."""
+    own per-corner shading, flat, equal to the CPU reconstruction (≤ 1.5e-3, half floats) — at
+    degree 2, and at 8 mono and 6 RGB through the radiance attribute per corner (issue 37)."""
     image_world(scene, bundled_hdri("forest"))
+    scene.prt.degree = degree
     bpy.ops.prt.project_world()
     cube = add_mesh("cube", size=1.0, location=(0, 0, 0.5))
     select_only(cube)
-    bpy.ops.prt.bake(mode="UNSHADOWED", degree=2)
+    bpy.ops.prt.bake(mode=mode, degree=degree)
     assert bpy.ops.prt.assign_shading() == {"FINISHED"}
     T, meta = mods.ops.read_transport(cube)
     assert meta["domain"] == "CORNER"
     n = np.empty(len(cube.data.loops) * 3, np.float32)
     cube.data.corner_normals.foreach_get("vector", n)
     top = n.reshape(-1, 3)[:, 2] > 0.99
-    expected = mods.shading.shade(T[top], mods.light.current_light(scene, 9), (0.8, 0.8, 0.8))
+    albedo = None if mode == "INTERREFLECTED" else (0.8, 0.8, 0.8)  # RGB transport holds its albedo
+    expected = mods.shading.shade(T[top], mods.light.current_light(scene, (degree + 1) ** 2), albedo)
     _top_camera(scene, 1.0, 32)
     scene.render.engine = "BLENDER_EEVEE" if bpy.app.version >= (5, 0, 0) else "BLENDER_EEVEE_NEXT"
     scene.eevee.taa_render_samples = 1
@@ -137,7 +141,7 @@ def test_eevee_render_of_a_flat_cube_shows_its_corner_bake(scene, mods, bundled_
     px = _render(scene, tmp_path / "cube.exr")
     inner = px[10:22, 10:22, :3].reshape(-1, 3)
     err = np.abs(inner - expected[0]).max() / np.abs(expected).max()
-    print(f"Eevee flat cube: max relative error {err:.2e}")
+    print(f"Eevee flat cube {mode} degree {degree}: max relative error {err:.2e}")
     assert err < 1.5e-3
 
 

@@ -238,15 +238,19 @@ def test_rebake_invalidates_the_cached_batch(scene, gpu_mod, mods):
     assert mods.viewport._batches[plane.as_pointer()][0] != first
 
 
-def test_offscreen_draw_of_a_texel_bake_matches_the_cpu_texel_reference(scene, gpu_mod, mods, addon, bundled_hdri):
+@pytest.mark.parametrize("mode, degree", [("SHADOWED", 2), ("SHADOWED", 6), ("INTERREFLECTED", 8)])
+def test_offscreen_draw_of_a_texel_bake_matches_the_cpu_texel_reference(scene, gpu_mod, mods, addon, bundled_hdri,
+                                                                       mode, degree):
     """The texel shader (atlas read with exact bilinear weights) against the CPU reference: the
-    same texels, the same sum, the material's albedo."""
+    same texels, the same sum, the material's albedo (mono) — degree 2, 6 mono and 8 RGB (issue 37:
+    every degree; the atlas holds any)."""
     image_world(scene, bundled_hdri("forest"))
+    scene.prt.degree = degree
     bpy.ops.prt.project_world()
     add_mesh("uv_sphere", segments=32, ring_count=16, radius=0.4, location=(0.3, -0.2, 0.6))
     plane = add_mesh("plane", size=3)
     select_only(plane)
-    assert bpy.ops.prt.bake(mode="SHADOWED", degree=2, samples=64, target="TEXELS", resolution=32) == {"FINISHED"}
+    assert bpy.ops.prt.bake(mode=mode, degree=degree, samples=64, target="TEXELS", resolution=32) == {"FINISHED"}
     scene.prt.exposure = 0.5
     scene.prt.env_rotation = (0.0, 0.0, 1.0)
     W = 96
@@ -256,9 +260,10 @@ def test_offscreen_draw_of_a_texel_bake_matches_the_cpu_texel_reference(scene, g
     c = (np.arange(W) + 0.5) / W * 2.8 - 1.4
     x, y = np.meshgrid(c, -c, indexing="xy")  # row 0 at the top, as _draw returns
     uv = np.column_stack([x.ravel() / 3 + 0.5, y.ravel() / 3 + 0.5])
-    t = addon.sub("prt_addon.texels").sample(T.reshape(32, 32, -1), uv)
-    ref = (mods.shading.shade(t, mods.light.current_light(scene, 9)) * 0.8 * 0.5).reshape(W, W, 3)
+    t = addon.sub("prt_addon.texels").sample(T.reshape(32, 32, -1), uv).reshape(-1, *T.shape[2:])
+    albedo = 1.0 if mode == "INTERREFLECTED" else 0.8  # RGB transport holds its albedo
+    ref = (mods.shading.shade(t, mods.light.current_light(scene, (degree + 1) ** 2)) * albedo * 0.5).reshape(W, W, 3)
     err = np.abs(px[..., :3] - ref)
-    print(f"texel viewport: max |gpu - cpu| {err.max():.2e} of max {np.abs(ref).max():.3f}")
+    print(f"texel viewport {mode} degree {degree}: max |gpu - cpu| {err.max():.2e} of max {np.abs(ref).max():.3f}")
     # float32 GPU arithmetic and the rasteriser's UV interpolation at pixel centres
     assert err.max() <= 5e-5 * np.abs(ref).max()

@@ -6,8 +6,11 @@ Per light change (median): ``apply_light`` after a rotation, the rotation proper
 with a depsgraph evaluation, ``frame_set`` with a keyframed rotation, an offscreen viewport draw
 of all objects, and rotate + draw; beside them Blender's own floor (a scene property changed
 and the depsgraph updated, no PRT work). ``--compare REV`` runs the same measurements on an
-earlier commit (exported to a temporary folder) right after, for a side-by-side table. Prints
-the fitted exponent of cost vs N (1 = linear, 0 = flat).
+earlier commit (exported to a temporary folder) right after, for a side-by-side table.
+``--interactive`` measures as an interactive session with no view in Material Preview or
+Rendered shading does: the renders' streams written once the light settles
+(:mod:`operators.show.render_streams`), that settled write timed on its own ("settled write").
+Prints the fitted exponent of cost vs N (1 = linear, 0 = flat).
 
     PYTHONPATH=.:tests:scripts .venv/bin/python bench/bench_relight.py [--counts 1 10 100 300 1000] [--compare 42cd927]
 """
@@ -56,6 +59,7 @@ def build(bpy, n, degree=2, mode="UNSHADOWED"):
 
 def measure(bpy, gpu, mods, n, repeats=7, degree=2, mode="UNSHADOWED"):
     scene, spheres = build(bpy, n, degree, mode)
+    streams = getattr(mods, "streams", None)
     deps = bpy.context.evaluated_depsgraph_get()
     angle = iter(np.linspace(0.1, 6.0, 1000))
 
@@ -85,10 +89,15 @@ def measure(bpy, gpu, mods, n, repeats=7, degree=2, mode="UNSHADOWED"):
     def floor():
         scene.render.fps_base = 1.0 + next(angle) * 1e-3  # any scene setting: Blender's own cost
         deps.update()
+    def settled():
+        streams._dirty.add(scene.name)  # noqa: SLF001 — as a light change left it
+        streams.flush(scene)
     draw()  # batches built once, as in a viewport
-    row = {name: timed(fn, repeats)[0] for name, fn in
-           (("apply_light", apply), ("rotate+depsgraph", rotate), ("frame_set", frame), ("draw", draw),
-            ("rotate+draw", rotate_draw), ("blender floor", floor))}
+    cases = [("apply_light", apply), ("rotate+depsgraph", rotate), ("frame_set", frame), ("draw", draw),
+             ("rotate+draw", rotate_draw), ("blender floor", floor)]
+    if streams is not None and streams.DEFER_IN_BACKGROUND:
+        cases.append(("settled write", settled))
+    row = {name: timed(fn, repeats)[0] for name, fn in cases}
     off.free()
     return row
 
@@ -113,6 +122,8 @@ def main():
     parser.add_argument("--degree", type=int, default=2, help="beyond Eevee's budget (mono 7+, RGB 4+) renders "
                                                                "read the radiance written per light change")
     parser.add_argument("--mode", default="UNSHADOWED", help="INTERREFLECTED for an RGB bake")
+    parser.add_argument("--interactive", action="store_true", help="as a session with no view in Material "
+                                                                   "Preview or Rendered shading")
     args = parser.parse_args()
     import devext
 
@@ -126,6 +137,9 @@ def main():
     class Mods:
         light = devext.submodule(name, "operators.show.light_state")
         overlay = devext.submodule(name, "operators.show.viewport_draw")
+        streams = devext.submodule(name, "operators.show.render_streams") if args.interactive else None
+    if args.interactive:
+        Mods.streams.DEFER_IN_BACKGROUND = True
     rows = {n: measure(bpy, gpu, Mods, n, args.repeats, args.degree, args.mode) for n in args.counts}
     cols = list(next(iter(rows.values())))
     print(f"{'objects':>8} " + " ".join(f"{c:>22}" for c in cols) + "   (ms, median)")

@@ -63,14 +63,14 @@ def apply_light(scene) -> int:
     light values were written (the same whatever the number of PRT-shaded objects; 0 when
     nothing changed)."""
     from ...shaders import nodes
-    from .. import kinds
+    from . import render_streams
     from .redraw import tag_redraw
     from .world_sync import restore_world, sync_world_mapping
 
     light = current_light(scene)
     written = 0 if light is None else nodes.update_light_values(scene, light, scene.prt.exposure)
     if light is not None:
-        kinds.on_light_change(scene, light)  # glossy objects in renders: their per-vertex M·L
+        render_streams.request(scene, light)  # what renders read beyond the groups: now or once settled
     if scene.prt.sync_world and light is not None:
         problem = sync_world_mapping(scene, active_environment(scene), rotation_matrix(scene))
         scene.prt["sync_problem"] = problem or ""
@@ -92,25 +92,29 @@ def _on_render_pre(scene, *_args):
     """Before a render: glossy bakes beyond the renders' budget are shaded toward the camera, which
     may have moved since the last light change."""
     from ..kinds import glossy_streams
+    from . import render_streams
 
     light = current_light(scene) if hasattr(scene, "prt") and scene.prt.environments else None
-    if light is not None:
+    if light is not None and not render_streams.flush(scene):  # a flush shades toward the camera too
         glossy_streams.update(scene, light, camera_only=True)
 
 
 def refresh_stored_light() -> None:
     """Files saved by older versions: rebuild their PRT groups (the light moved to the scene)
-    and write each scene's light properties; the texel radiance images renders read (generated,
-    not saved with the file) are written again."""
+    and write each scene's light properties; what renders read beyond the groups is written
+    again (texel radiance images are not saved with the file; the rest may have been saved
+    before a deferred write, :mod:`.render_streams`)."""
     from ...shaders import nodes
-    from ..kinds import texel_radiance
+    from .. import kinds
+    from . import render_streams
 
+    render_streams.forget()
     nodes.upgrade_groups()
     for scene in bpy.data.scenes:
         light = current_light(scene) if hasattr(scene, "prt") else None
         if light is not None:
             nodes.update_light_values(scene, light, scene.prt.exposure)
-            texel_radiance.update(scene, light)
+            kinds.on_light_change(scene, light)
 
 
 @persistent
@@ -133,6 +137,9 @@ def register():
 
 
 def unregister():
+    from . import render_streams
+
+    render_streams.forget()
     for handlers, fn in _HANDLERS:
         if fn in handlers:
             handlers.remove(fn)

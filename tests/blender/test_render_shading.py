@@ -176,16 +176,15 @@ def _texel_scene(scene, mods, hdri, degree=2, resolution=32, nearest=False, mode
     return plane, reference
 
 
-def test_texel_bake_of_degree_4_rgb_reads_one_image_through_19_tiles(scene, mods, bundled_hdri, tmp_path):
-    """Degree 4 RGB (interreflected) is 75 floats + validity: 19 atlas tiles, 19 Image Texture
-    nodes of one image — one texture sampler, within Eevee's budget whatever the degree (the
-    vertex layout would need 19 attributes; Eevee takes 14) — and the Cycles render of them
-    matches the CPU reference. (Eevee is not rendered here: on this machine's software GPU its
-    shader for 25 RGB terms compiles for minutes; degree 2 is checked above.)"""
+def test_texel_bake_of_degree_4_rgb_renders_its_radiance_image_in_cycles(scene, mods, bundled_hdri, tmp_path):
+    """Degree 4 RGB (interreflected) is 75 floats + validity per texel: 19 atlas tiles summed in the
+    material compiled for minutes in Eevee, so it renders through one radiance image (one Image
+    Texture, float32) in both engines — the Cycles render equals the CPU reference to float
+    precision (Eevee: test_a_texel_bake_beyond_the_layout_groups_renders_its_radiance_image)."""
     _, reference = _texel_scene(scene, mods, bundled_hdri("forest"), degree=4, mode="INTERREFLECTED")
     source = bpy.data.node_groups["PRT Texels Plane"]
     tiles = [n for n in source.nodes if n.bl_idname == "ShaderNodeTexImage"]
-    assert len(tiles) == 19 and len({n.image.name for n in tiles}) == 1
+    assert len(tiles) == 1 and tiles[0].image.name == "PRT Radiance Plane"
     s, res = 1.4, 48
     _top_camera(scene, s, res)
     _use_cycles(scene)
@@ -195,7 +194,7 @@ def test_texel_bake_of_degree_4_rgb_reads_one_image_through_19_tiles(scene, mods
     ref = reference(x[off_sphere], y[off_sphere])
     err = np.abs(px[..., :3][off_sphere] - ref) / np.abs(ref).max()
     print(f"Cycles degree 4 RGB texels: max relative error {err.max():.2e}")
-    assert err.max() < 1e-5  # float32, as the degree 2 Cycles render
+    assert err.max() < 1e-5  # float32 image and arithmetic, as the degree 2 Cycles render
 
 
 def _pixel_world(s, res):

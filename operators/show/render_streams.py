@@ -35,7 +35,8 @@ def _shown_in_renders(scene) -> bool:
 
 
 def writes_now(scene) -> bool:
-    return (bpy.app.background and not DEFER_IN_BACKGROUND) or _shown_in_renders(scene)
+    rendering = hasattr(bpy.app, "is_job_running") and bpy.app.is_job_running("RENDER")  # frame changes of a render
+    return (bpy.app.background and not DEFER_IN_BACKGROUND) or rendering or _shown_in_renders(scene)
 
 
 def request(scene, light) -> None:

@@ -259,3 +259,44 @@ def test_groups_of_older_files_are_rebuilt_in_place_and_read_the_scene(scene, mo
     reads = {n.attribute_name for n in group.nodes if n.bl_idname == "ShaderNodeAttribute"
              and n.attribute_type == "VIEW_LAYER"}
     assert reads == {mods.nodes.light_property(k) for k in range(9)} | {mods.nodes.EXPOSURE_PROPERTY}
+
+
+def test_render_streams_wait_for_the_light_to_settle_where_nothing_shows_them(scene, mods, addon, tmp_path,
+                                                                              bundled_hdri):
+    """Where no view shows the renders' light (an interactive session in Solid shading, stood in
+    for here), a light change leaves a degree-8 bake's radiance attribute as it was and marks the
+    scene; a render writes it first (render_pre), so the render shows the current light.
+    Background sessions write at once (every other test here), and so does a light change
+    while a render job runs (an animation's frame changes)."""
+    streams = addon.sub("operators.show.render_streams")
+    image_world(scene, bundled_hdri("forest"))
+    scene.prt.degree = 8
+    bpy.ops.prt.project_world()
+    sphere = add_mesh("uv_sphere", segments=16, ring_count=8)
+    bpy.ops.object.shade_smooth()  # stored per vertex
+    select_only(sphere)
+    assert bpy.ops.prt.bake(mode="INTERREFLECTED", degree=8, samples=32) == {"FINISHED"}
+    assert bpy.ops.prt.assign_shading() == {"FINISHED"}
+
+    def radiance():
+        values = np.empty(len(sphere.data.vertices) * 4, np.float32)
+        sphere.data.attributes["_prt_radiance"].data.foreach_get("color", values)
+        return values.reshape(-1, 4)[:, :3]
+    T, _ = mods.ops.read_transport(sphere)
+    before = radiance()
+    streams.DEFER_IN_BACKGROUND = True
+    try:
+        scene.prt.env_rotation = (0.0, 0.0, 1.3)
+        assert streams.pending() and np.array_equal(radiance(), before)
+        cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+        scene.collection.objects.link(cam)
+        scene.camera, cam.location, cam.rotation_euler = cam, (0.0, -4.0, 0.0), (math.pi / 2, 0.0, 0.0)
+        scene.render.engine = "BLENDER_EEVEE" if bpy.app.version >= (5, 0, 0) else "BLENDER_EEVEE_NEXT"
+        scene.render.resolution_x = scene.render.resolution_y = 16
+        scene.render.filepath = str(tmp_path / "settled.png")
+        bpy.ops.render.render(write_still=True)
+    finally:
+        streams.DEFER_IN_BACKGROUND = False
+    want = mods.shading.shade(T, mods.light.current_light(scene, 81))
+    np.testing.assert_allclose(radiance(), want, rtol=1e-5, atol=1e-6)
+    assert np.abs(radiance() - before).max() > 1e-3  # the light did turn

@@ -115,11 +115,11 @@ def test_cycles_render_matches_cpu(scene, mods, bundled_hdri, tmp_path):
     assert err.max() < 1e-5  # float32 evaluation of the same sum; measured 2.0e-6 (docs/performance.md)
 
 
-@pytest.mark.parametrize("mode, degree", [("UNSHADOWED", 2), ("UNSHADOWED", 8), ("INTERREFLECTED", 6)])
+@pytest.mark.parametrize("mode, degree", [("UNSHADOWED", 2), ("UNSHADOWED", 8), ("INTERREFLECTED", 8)])
 def test_eevee_render_of_a_flat_cube_shows_its_corner_bake(scene, mods, bundled_hdri, tmp_path, mode, degree):
     """H53 (hard edges): the Eevee render of a flat-shaded cube seen from above shows the top face's
     own per-corner shading, flat, equal to the CPU reconstruction (≤ 1.5e-3, half floats) — at
-    degree 2, and at 8 mono and 6 RGB through the radiance attribute per corner (issue 37)."""
+    degree 2, and at 8 mono and RGB through the radiance attribute per corner (issue 37)."""
     image_world(scene, bundled_hdri("forest"))
     scene.prt.degree = degree
     bpy.ops.prt.project_world()
@@ -230,11 +230,11 @@ def test_texel_bake_renders_match_the_cpu_texel_reference(scene, mods, bundled_h
     assert err.max() < (1.5e-3 if engine == "EEVEE" else 1e-5)
 
 
-@pytest.mark.parametrize("mode, degree", [("SHADOWED", 6), ("INTERREFLECTED", 4)])
+@pytest.mark.parametrize("mode, degree", [("SHADOWED", 6), ("INTERREFLECTED", 8)])
 def test_a_texel_bake_beyond_the_layout_groups_renders_its_radiance_image(scene, mods, bundled_hdri, tmp_path,
                                                                         mode, degree):
     """Issue 37: texel bakes of any degree in Eevee — beyond the texel layout groups (degree 6
-    mono, 4 RGB: a degree-4 RGB texel material did not compile in 8 minutes) the material reads
+    mono, 8 RGB: a degree-4 RGB texel material did not compile in 8 minutes) the material reads
     one radiance image the light handler writes per texel; the render equals the CPU texel
     reference (Closest, as above), again after save and reopen (the image is not saved: the
     file's opening writes it), and Clear leaves no image behind."""

@@ -90,7 +90,7 @@ def measure(bpy, gpu, mods, n, repeats=7, degree=2, mode="UNSHADOWED"):
         scene.render.fps_base = 1.0 + next(angle) * 1e-3  # any scene setting: Blender's own cost
         deps.update()
     def settled():
-        streams._dirty.add(scene.name)  # noqa: SLF001 — as a light change left it
+        streams._dirty[scene.name] = mods.light.current_light(scene)  # noqa: SLF001 — as a light change left it
         streams.flush(scene)
     draw()  # batches built once, as in a viewport
     cases = [("apply_light", apply), ("rotate+depsgraph", rotate), ("frame_set", frame), ("draw", draw),

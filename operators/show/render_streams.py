@@ -19,7 +19,7 @@ import bpy
 
 SETTLE = 0.25  # seconds after the last light change before a deferred write
 DEFER_IN_BACKGROUND = False  # the relight bench's stand-in for an interactive session
-_dirty: set = set()  # names of scenes whose render streams are behind their light
+_dirty: dict = {}  # scene name → the light its render streams are behind (the latest change's)
 
 
 def _shown_in_renders(scene) -> bool:
@@ -44,24 +44,21 @@ def request(scene, light) -> None:
     from .. import kinds
 
     if writes_now(scene):
-        _dirty.discard(scene.name)
+        _dirty.pop(scene.name, None)
         kinds.on_light_change(scene, light)
         return
-    _dirty.add(scene.name)
+    _dirty[scene.name] = light
     if bpy.app.timers.is_registered(_settled):
         bpy.app.timers.unregister(_settled)
     bpy.app.timers.register(_settled, first_interval=SETTLE)
 
 
 def flush(scene) -> int:
-    """Write ``scene``'s render streams if a light change left them behind; returns objects written."""
+    """Write ``scene``'s render streams if a light change left them behind (under that change's
+    light); returns the objects written."""
     from .. import kinds
-    from .light_state import current_light
 
-    if scene.name not in _dirty:
-        return 0
-    _dirty.discard(scene.name)
-    light = current_light(scene)
+    light = _dirty.pop(scene.name, None)
     return 0 if light is None else kinds.on_light_change(scene, light)
 
 
@@ -73,7 +70,7 @@ def _settled():
     for name in list(_dirty):
         scene = bpy.data.scenes.get(name)
         if scene is None:
-            _dirty.discard(name)
+            _dirty.pop(name, None)
         else:
             flush(scene)
     return None  # one shot: the next light change registers it again

@@ -40,18 +40,26 @@ def _tile_sockets(iface, n_tiles: int, in_out: str) -> None:
         iface.new_socket(f"T{i} Alpha", in_out=in_out, socket_type="NodeSocketFloat")
 
 
-def build_layout_group(degree: int, rgb: bool):
-    """Create (or return) the layout group of texel bakes of this degree and colour."""
-    name = layout_group_name(degree, rgb)
+def _layout_tree(name: str, version: int, n_tiles: int):
+    """``(group, True)``: the group ``name`` emptied, with the Albedo and tile inputs and the Color
+    output, to fill; ``(group, False)`` when it is already of ``version``."""
     existing = bpy.data.node_groups.get(name)
-    if existing is not None and existing.get("prt_group_version") == TEXEL_GROUP_VERSION:
-        return existing
+    if existing is not None and existing.get("prt_group_version") == version:
+        return existing, False
     tree = existing if existing is not None else bpy.data.node_groups.new(name, "ShaderNodeTree")
     tree.interface.clear()
     nodes._interface(tree)
-    n_tiles = packing.attribute_count(sh.sh_count(degree), rgb)
     _tile_sockets(tree.interface, n_tiles, "INPUT")
     tree.nodes.clear()
+    return tree, True
+
+
+def build_layout_group(degree: int, rgb: bool):
+    """Create (or return) the layout group of texel bakes of this degree and colour."""
+    tree, fill = _layout_tree(layout_group_name(degree, rgb), TEXEL_GROUP_VERSION,
+                              packing.attribute_count(sh.sh_count(degree), rgb))
+    if not fill:
+        return tree
 
     def stream(tree, n):
         g_in = next(node for node in tree.nodes if node.bl_idname == "NodeGroupInput")
@@ -109,15 +117,9 @@ def build_radiance_layout_group(rgb: bool):
     """The layout group of a texel bake beyond the texel layout groups (any degree): its input
     ``T0`` is the radiance the light handler writes per texel
     (:mod:`operators.kinds.texel_radiance`), times the exposure (and the albedo for mono)."""
-    name = f"{nodes.RADIANCE_PREFIX} {'RGB' if rgb else 'Mono'} Texels"
-    existing = bpy.data.node_groups.get(name)
-    if existing is not None and existing.get("prt_group_version") == RADIANCE_GROUP_VERSION:
-        return existing
-    tree = existing if existing is not None else bpy.data.node_groups.new(name, "ShaderNodeTree")
-    tree.interface.clear()
-    nodes._interface(tree)
-    _tile_sockets(tree.interface, 1, "INPUT")
-    tree.nodes.clear()
+    tree, fill = _layout_tree(f"{nodes.RADIANCE_PREFIX} {'RGB' if rgb else 'Mono'} Texels", RADIANCE_GROUP_VERSION, 1)
+    if not fill:
+        return tree
     g_in, g_out = tree.nodes.new("NodeGroupInput"), tree.nodes.new("NodeGroupOutput")
     g_in.location, g_out.location = (-600, 0), (600, 0)
     exposure = nodes._scene_value(tree.nodes, "PRT Exposure", nodes.EXPOSURE_PROPERTY, (-600, -250))

@@ -125,7 +125,8 @@ def evaluate(coeffs, x) -> np.ndarray:
 @dataclass(frozen=True)
 class Terms:
     """Everything a display shades one material slot with at degree L: the lobe axes' fractions
-    (AXES,), band weights (AXES, L+1, TERMS), glossy weight (3, TERMS) and diffuse layer (TERMS,)."""
+    (A,), band weights (A, L+1, TERMS) (A = :func:`.view_lobes.axis_count`), glossy weight (3,
+    TERMS) and diffuse layer (TERMS,)."""
 
     fractions: np.ndarray
     bands: np.ndarray

@@ -1,4 +1,4 @@
-"""GGX lobes as the view sees them: two zonal lobes on axes between the normal and the reflection.
+"""GGX lobes as the view sees them: zonal lobes on axes between the normal and the reflection.
 
 Convention: ``n`` the shading normal, ``v`` the unit direction from the surface to the eye,
 ``x = n·v`` (clamped to [0, 1]), ``θ = arccos x``, ``r = 2xn − v`` the reflected view direction.
@@ -10,23 +10,26 @@ cosine with height-correlated Smith masking and no Fresnel, divided by its direc
 (Cycles' multiscatter GGX keeps that energy; :func:`reflectance`). For incident-radiance SH
 coefficients ``c`` (the bake's ``M·L``) the glossy radiance toward the eye is
 
-    ``Σ_j Σ_l w_jl(x) Σ_m c_lm Y_lm(a(f_j))``,   j = 0, 1,
+    ``Σ_j Σ_l w_jl(x) Σ_m c_lm Y_lm(a(f_j))``,   j = 0 … :func:`axis_count` − 1,
 
-two zonal lobes whose per-band weights ``w_jl`` are polynomials in ``x`` (:data:`TERMS`
-coefficients, power basis). The weights are, per band, the least-squares fit of the lobe's own
-SH projection ``F_lm(x)`` (local frame, no rotational symmetry assumed) by zonal harmonics
-about the two axes; the axes' fractions are the pair (tenths) with the smallest squared fit
-residual weighted by ``x`` (the share of a screen a view covers); then scaled per ``x`` so that
+zonal lobes whose per-band weights ``w_jl`` are polynomials in ``x`` (:data:`TERMS`
+coefficients, power basis): two axes up to degree 3 (what the per-pixel node group evaluates),
+three beyond (the mean residual over views 5–8% → 1–3% at degrees 6–8). The weights are, per
+band, the least-squares fit of the lobe's own SH projection ``F_lm(x)`` (local frame, no
+rotational symmetry assumed) by zonal harmonics about the axes; the axes' fractions are the
+set of tenths with the smallest squared fit residual weighted by ``x`` (the share of a screen
+a view covers); then scaled per ``x`` so that
 an open vertex under a constant sky reflects the sky exactly (white furnace). A GGX lobe leans
 toward the normal and stretches as the view tilts and the roughness grows — a single lobe about
-``r`` cannot (it was 24.8% off Cycles at roughness 0.9), two axes follow it (:func:`fit` reports
-the residual). Since the lobe's projection is fitted,
+``r`` cannot (it was 24.8% off Cycles at roughness 0.9), two or three axes follow it (:func:`fit`
+reports the residual). Since the lobe's projection is fitted,
 not a symmetric lobe about ``r``, nothing of it reaches below the horizon and no horizon share
 is divided out. The matrices stay light- and view-independent: all of this is shading.
 """
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 from functools import lru_cache
@@ -35,17 +38,22 @@ import numpy as np
 
 from . import lobes, sh
 
-AXES = 2
 TERMS = 6  # weights are quintics in x = n·v
 _FIT_NODES = 17  # Chebyshev nodes in x on [0, 1]
-_RIDGE = 1e-4  # keeps the two axes' weights bounded where the axes meet (x → 1)
+_RIDGE = 1e-4  # keeps the axes' weights bounded where the axes meet (x → 1)
 _GRID_Z, _GRID_PHI = 160, 320  # the projection's quadrature over the upper hemisphere
+
+
+def axis_count(L: int) -> int:
+    """Lobe axes at degree L: 2 up to degree 3 (the per-pixel node group's), 3 beyond."""
+    return 2 if L <= 3 else 3
 
 
 @dataclass(frozen=True)
 class ViewLobe:
-    """A fitted view lobe: axis fractions ``fractions`` (AXES,), weight polynomials ``weights``
-    (AXES, L+1, TERMS) in x = n·v, and the fit's worst relative residual ``residual``."""
+    """A fitted view lobe: axis fractions ``fractions`` (A,), weight polynomials ``weights``
+    (A, L+1, TERMS) in x = n·v (A = :func:`axis_count`), and the fit's worst relative residual
+    ``residual``."""
 
     roughness: float
     degree: int
@@ -54,7 +62,7 @@ class ViewLobe:
     residual: float
 
     def band_weights(self, x) -> np.ndarray:
-        """``w_jl(x)`` (N, AXES, L+1) at ``x`` (N,), clamped to [0, 1]."""
+        """``w_jl(x)`` (N, A, L+1) at ``x`` (N,), clamped to [0, 1]."""
         x = np.clip(np.atleast_1d(np.asarray(x, np.float64)), 0.0, 1.0)
         powers = x[:, None] ** np.arange(TERMS)[None]
         return np.einsum("nt,jlt->njl", powers, self.weights)
@@ -151,14 +159,14 @@ def _tenths_sh(x: float, L: int) -> np.ndarray:
 
 
 def _solve(F: np.ndarray, fractions, x: float, L: int):
-    """Per band, the ridge least-squares weights (AXES, L+1) of zonal harmonics about the axes
+    """Per band, the ridge least-squares weights (A, L+1) of zonal harmonics about the axes
     fitting ``F``, and the relative residual."""
     Y = _tenths_sh(float(x), L)[np.rint(np.asarray(fractions) * 10).astype(int)]
     weights = np.zeros((len(fractions), L + 1))
     miss = 0.0
     for l in range(L + 1):
         band = slice(l * l, (l + 1) ** 2)
-        A = Y[:, band].T  # (2l+1, AXES): Σ_m c_lm Y_lm(a) is the zonal harmonic's response
+        A = Y[:, band].T  # (2l+1, axes): Σ_m c_lm Y_lm(a) is the zonal harmonic's response
         ridge = _RIDGE * (2 * l + 1) / (4 * math.pi) * np.eye(A.shape[1])  # Σ_m Y_lm² = (2l+1)/4π
         weights[:, l] = np.linalg.solve(A.T @ A + ridge, A.T @ F[band])
         miss += float(np.sum((A @ weights[:, l] - F[band]) ** 2))
@@ -191,15 +199,15 @@ def fit_nodes() -> np.ndarray:
 def _fit(roughness: float, L: int) -> ViewLobe:
     xs = fit_nodes()
     F = [_projection(x, roughness, L) for x in xs]
-    pairs = [(p, q) for i, p in enumerate(TENTHS) for q in TENTHS[i + 1:]]
-    # each pair's squared residual weighted by x = n·v: a surface seen at x covers a share of the
+    sets = list(itertools.combinations(TENTHS, axis_count(L)))
+    # each set's squared residual weighted by x = n·v: a surface seen at x covers a share of the
     # screen ∝ x (grazing views barely show; a worst case over x chose for them)
-    misfit = [sum(x * _solve(f, pair, x, L)[1] ** 2 for f, x in zip(F, xs)) for pair in pairs]
-    fractions = np.array(pairs[int(np.argmin(misfit))])
-    at_nodes = np.stack([_solve(f, fractions, x, L)[0] for f, x in zip(F, xs)])  # (X, AXES, L+1)
+    misfit = [sum(x * _solve(f, axes_set, x, L)[1] ** 2 for f, x in zip(F, xs)) for axes_set in sets]
+    fractions = np.array(sets[int(np.argmin(misfit))])
+    at_nodes = np.stack([_solve(f, fractions, x, L)[0] for f, x in zip(F, xs)])  # (X, A, L+1)
     at_nodes /= np.array([_furnace(w, fractions, x, L) for w, x in zip(at_nodes, xs)])[:, None, None]
     weights = np.polynomial.polynomial.polyfit(xs, at_nodes.reshape(len(xs), -1), TERMS - 1)
-    weights = weights.T.reshape(AXES, L + 1, TERMS)
+    weights = weights.T.reshape(len(fractions), L + 1, TERMS)
     lobe = ViewLobe(roughness, L, fractions, weights, 0.0)
     return ViewLobe(roughness, L, fractions, weights, _polynomial_residual(lobe, roughness, L))
 
@@ -223,7 +231,7 @@ def fit(roughness: float, L: int) -> ViewLobe:
 
 
 def axes(normals, view_dirs, fractions) -> np.ndarray:
-    """World axes (N, AXES, 3) of unit ``normals`` and eye directions ``view_dirs`` (N, 3)."""
+    """World axes (N, A, 3) of unit ``normals`` and eye directions ``view_dirs`` (N, 3)."""
     n = np.asarray(normals, np.float64)
     v = sh.normalize_dirs(view_dirs)
     x = np.clip(np.einsum("vi,vi->v", n, v), 0.0, 1.0)
@@ -240,9 +248,9 @@ def radiance(incident, normals, view_dirs, lobe: ViewLobe) -> np.ndarray:
     """Glossy radiance (N, 3) of incident coefficients ``incident`` (N, K, 3) through ``lobe``."""
     L = lobe.degree
     x = np.einsum("vi,vi->v", np.asarray(normals, np.float64), sh.normalize_dirs(view_dirs))
-    w = np.repeat(lobe.band_weights(x), 2 * np.arange(L + 1) + 1, axis=2)  # (N, AXES, K)
+    w = np.repeat(lobe.band_weights(x), 2 * np.arange(L + 1) + 1, axis=2)  # (N, A, K)
     a = axes(normals, view_dirs, lobe.fractions)
     out = np.zeros((a.shape[0], 3))
-    for j in range(AXES):
+    for j in range(len(lobe.fractions)):
         out += np.einsum("vk,vkc->vc", sh.eval_sh(a[:, j], L) * w[:, j], incident)
     return out

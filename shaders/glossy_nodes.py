@@ -168,9 +168,10 @@ def _interface(tree, L: int) -> None:
     iface.clear()
     iface.new_socket("Albedo", in_out="INPUT", socket_type="NodeSocketColor").default_value = (0.8, 0.8, 0.8, 1.0)
     iface.new_socket("Diffuse Weight", in_out="INPUT", socket_type="NodeSocketFloat").default_value = 1.0
-    for j in range(view_lobes.AXES):
+    axes = view_lobes.axis_count(L)
+    for j in range(axes):
         iface.new_socket(f"Axis {j}", in_out="INPUT", socket_type="NodeSocketFloat")
-    names = [band_input(j, l, t) for j in range(view_lobes.AXES) for l in range(L + 1) for t in range(view_lobes.TERMS)]
+    names = [band_input(j, l, t) for j in range(axes) for l in range(L + 1) for t in range(view_lobes.TERMS)]
     for name in names + [f"Layer {t}" for t in range(view_lobes.TERMS)]:
         iface.new_socket(name, in_out="INPUT", socket_type="NodeSocketFloat")
     for t in range(view_lobes.TERMS):
@@ -275,14 +276,17 @@ def _lobe_sum(tree, m: _Math, g_in, stream, L: int):
     """``Σ_k (Σ_j w_jl(x) Y_k(a_j)) (M·L)_k`` (RGB vector socket) and x."""
     normal, x, r, theta = _view(tree, m)
     Y, w = [], []
-    for j in range(view_lobes.AXES):
+    for j in range(view_lobes.axis_count(L)):
         Y.append(_sh_sockets(m, _axis(tree, m, normal, r, theta, g_in.outputs[f"Axis {j}"], 900 + 300 * j), L))
         w.append([_horner(m, [g_in.outputs[band_input(j, l, t)] for t in range(view_lobes.TERMS)], x, -900)
                   for l in range(L + 1)])
     total = None
     for k in range(sh.sh_count(L)):
         l = math.isqrt(k)
-        weight = m.add(*(m.mul(w[j][l], Y[j][k], -700) for j in range(view_lobes.AXES)), -650)
+        parts = [m.mul(w[j][l], Y[j][k], -700) for j in range(len(Y))]
+        weight = parts[0]
+        for part in parts[1:]:
+            weight = m.add(weight, part, -650)
         term = _vmath(tree.nodes, "SCALE", -500, -160 * k)
         tree.links.new(_rgb(tree, [stream[packing.float_index(k, c, True)] for c in range(3)], -600, -160 * k),
                        term.inputs[0])

@@ -243,8 +243,8 @@ def sh_function_source(L: int) -> str:
 
 
 def _gloss_vectors(L: int) -> int:
-    """vec4s of the band weights: AXES × (L+1) polynomials of TERMS (≤ 8) coefficients, two each."""
-    return 2 * view_lobes.AXES * (L + 1)
+    """vec4s of the band weights: axes × (L+1) polynomials of TERMS (≤ 8) coefficients, two each."""
+    return 2 * view_lobes.axis_count(L) * (L + 1)
 
 
 def glossy_typedef_source(K: int) -> str:
@@ -304,13 +304,14 @@ def glossy_fragment_source(K: int) -> str:
     L = _degree(K)
     n = packing.attribute_count(K, True)
     g = packing.GROUP
+    A = view_lobes.axis_count(L)
     weights = "".join(f"  float w{j}_{l} = prt_poly(gloss.band[{2 * (j * (L + 1) + l)}], "
                       f"gloss.band[{2 * (j * (L + 1) + l) + 1}], x);\n"
-                      for j in range(view_lobes.AXES) for l in range(L + 1))
-    terms = "".join(f"  c += ({' + '.join(f'w{j}_{math.isqrt(k)} * Y{j}[{k}]' for j in range(view_lobes.AXES))}) * "
+                      for j in range(A) for l in range(L + 1))
+    terms = "".join(f"  c += ({' + '.join(f'w{j}_{math.isqrt(k)} * Y{j}[{k}]' for j in range(A))}) * "
                     f"vec3(f[{packing.float_index(k, 0, True)}], f[{packing.float_index(k, 1, True)}], "
                     f"f[{packing.float_index(k, 2, True)}]);\n" for k in range(K))
-    axes = "".join(_axis_lines(j) for j in range(view_lobes.AXES)).replace("K_", str(K))
+    axes = "".join(_axis_lines(j) for j in range(A)).replace("K_", str(K))
     return (
         POLY + _glossy_fetch(K) + "void main()\n{\n"
         "  vec3 nn = normalize(wnor);\n"
@@ -376,6 +377,6 @@ def gloss_buffer_data(terms, eye, exposure: float):
         return out.reshape(-1, 4)
 
     axes = np.zeros((1, 4), np.float32)
-    axes[0, :view_lobes.AXES] = terms.fractions
+    axes[0, :len(terms.fractions)] = terms.fractions
     return np.vstack([polys(terms.bands), polys(terms.weight), polys(terms.layer), axes,
                       np.asarray(eye, np.float32)[None], np.array([[exposure, 0, 0, 0]], np.float32)])

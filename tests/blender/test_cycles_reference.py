@@ -253,7 +253,7 @@ def test_glossy_metals_match_cycles_by_view(scene, core, bundled_hdri, tmp_path,
     reflected view direction with constant weights was 20.7 / 10.0 / 24.8% (dielectric 2.6%) off
     here at degree 3; the view lobe (leaning toward the normal, stretching), Fresnel and
     multiscatter energy by n·v: 9.8 / 2.8 / 3.0% (1.7%) at degree 3 — roughness 0.5 needs degree
-    6 — and 4.3 / 1.4 / 2.1% (0.8%) at degree 6, rendered toward the camera beyond the attribute
+    6 — and 3.9 / 1.4 / 2.2% (0.8%) at degree 6 (three axes), rendered toward the camera beyond the attribute
     budget. Cycles' own noise (two seeds, 0.1–0.3%) is measured and bounded."""
     _band_limited_world(scene, core, bundled_hdri, tmp_path, light_degree=degree, hdri="sunrise", degree=degree)
     # degree 6 renders through the camera group: the view lobe per face corner, interpolated —

@@ -76,9 +76,9 @@ def test_view_lobe_reproduces_the_ggx_lobe_within_its_stated_residual():
     the GGX lobe itself integrated with the environment by an independent quadrature (a fine
     midpoint grid, no SH in the lobe). The fit states its worst relative residual ρ over the
     lobe's SH coefficients F; by Cauchy–Schwarz the radiance error is ≤ ρ‖F‖‖L‖ per channel,
-    which holds here at every view; and ρ itself stays small (≤ 10% at degree 3, roughness ≥ 0.6;
-    the axes are chosen for the views a screen shows most, so the worst, grazing, view is not
-    the smallest it could be)."""
+    which holds here at every view; and ρ itself stays small (≤ 10%: degree 3, roughness ≥ 0.6,
+    two axes; degree 6, roughness 0.5, three axes — 13% with two; the axes are chosen for the
+    views a screen shows most, so the worst, grazing, view is not the smallest it could be)."""
     dirs, w = _fine_hemisphere()
     for L, rough in ((3, 0.6), (3, 0.9), (6, 0.5)):
         lobe = view_lobes.fit(rough, L)
@@ -97,7 +97,7 @@ def test_view_lobe_reproduces_the_ggx_lobe_within_its_stated_residual():
             F_norm = np.linalg.norm(g @ sh.eval_sh(world, L))
             bound = lobe.residual * F_norm * np.linalg.norm(light, axis=0) + 1e-4 * np.abs(ref)
             assert np.all(np.abs(out[i] - ref) <= bound), (L, rough, out[i], ref, bound)
-        assert lobe.residual <= (0.10 if L == 3 else 0.14), lobe.residual
+        assert len(lobe.fractions) == view_lobes.axis_count(L) and lobe.residual <= 0.10, lobe.residual
 
 
 def test_constant_environment_gives_the_sky_for_every_view():
@@ -197,8 +197,8 @@ def test_glossy_prt_matches_brute_force_lobe_visibility_environment_on_suzanne_o
     integral of the GGX lobe × visibility × environment (the analytic sky, no SH anywhere; 256 ×
     256 stratified directions per vertex over its hemisphere, same rays tracer). The degree-4
     truncation of visibility × sky bounds what any lobe can do: the GGX lobe's exact projection
-    applied to the same ``M·L`` is measured 2.8% / 2.0% here; the two-axis view lobe must stay
-    within 10% of that (measured 2.97% / 2.10%) and ≤ 3.5%."""
+    applied to the same ``M·L`` is measured 2.8% / 2.0% here; the view lobe (three axes at degree
+    4) must stay within 10% of that (measured 2.94% / 2.06%; two axes 2.97% / 2.10%) and ≤ 3.5%."""
     verts, faces, plane = _suzanne_over_plane()
     L, rough = 4, 0.6
     res = transport.bake(verts, faces, occluders=plane, mode="GLOSSY", degree=L, samples=4096)

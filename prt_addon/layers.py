@@ -40,6 +40,12 @@ class Finish:
     dielectric_weight: float = 1.0
     dielectric_f0: float = 0.04
 
+    @property
+    def normal_weight(self) -> tuple:
+        """The glossy weight (RGB) at normal incidence, Fresnel's F0 of each layer: what plans state."""
+        return tuple(t * f + self.dielectric_weight * self.dielectric_f0
+                     for t, f in zip(self.conductor_tint, self.conductor_f0))
+
 
 def principled(roughness: float, metallic: float, base, dielectric_f0: float) -> Finish:
     m = min(max(float(metallic), 0.0), 1.0)
@@ -73,11 +79,11 @@ def _hemispherical_average(fresnel) -> float:
 def _moments(roughness: float, f0_dielectric: float) -> tuple:
     """Per Chebyshev node x: E(x), ∫ f_ss (1 − v·h)⁵ cos, ∫ f_ss F_d(v·h) cos."""
     alpha = max(roughness, lobes.MIN_ROUGHNESS) ** 2
-    grid, w = view_lobes._hemisphere_grid()  # noqa: SLF001 — the one quadrature of the lobes
+    grid, _ = view_lobes._hemisphere_grid()  # noqa: SLF001 — the one quadrature of the lobes
     rows = []
     for x in view_lobes.fit_nodes():
         v = view_lobes.local_view(x)
-        f = view_lobes.ggx_reflectance(grid, v, alpha) * w
+        f = view_lobes.lobe_on_grid(float(x), alpha)
         h = grid + v
         cos_h = np.clip((h / np.linalg.norm(h, axis=1, keepdims=True)) @ v, 0.0, 1.0)
         rows.append((f.sum(), f @ (1.0 - cos_h) ** 5, f @ dielectric_fresnel(cos_h, f0_dielectric)))

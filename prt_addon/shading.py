@@ -36,13 +36,6 @@ def shade(T, light, albedo=None, exposure: float = 1.0, dtype=np.float64) -> np.
     return out * exposure
 
 
-def reflect(normals, view_dirs) -> np.ndarray:
-    """Reflected view directions ``r = 2(n·v)n − v`` (V, 3); ``v`` points from the surface to the eye."""
-    n = np.asarray(normals, np.float64)
-    v = sh.normalize_dirs(view_dirs)
-    return 2.0 * np.einsum("vi,vi->v", n, v)[:, None] * n - v
-
-
 def shade_glossy(M, light, normals, view_dirs, roughness, exposure: float = 1.0) -> np.ndarray:
     """The white lobe's radiance (V, 3) float64 toward the eye. ``M`` (V, K, K) transfer matrices
     (rows: transferred-radiance coefficients, columns: light coefficients, world frame); ``light``

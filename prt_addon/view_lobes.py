@@ -18,13 +18,13 @@ three beyond (the mean residual over views 5–8% → 1–3% at degrees 6–8). 
 band, the least-squares fit of the lobe's own SH projection ``F_lm(x)`` (local frame, no
 rotational symmetry assumed) by zonal harmonics about the axes; the axes' fractions are the
 set of tenths with the smallest squared fit residual weighted by ``x`` (the share of a screen
-a view covers); then scaled per ``x`` so that
-an open vertex under a constant sky reflects the sky exactly (white furnace). A GGX lobe leans
-toward the normal and stretches as the view tilts and the roughness grows — a single lobe about
-``r`` cannot (it was 24.8% off Cycles at roughness 0.9), two or three axes follow it (:func:`fit`
-reports the residual). Since the lobe's projection is fitted,
-not a symmetric lobe about ``r``, nothing of it reaches below the horizon and no horizon share
-is divided out. The matrices stay light- and view-independent: all of this is shading.
+a view covers); then scaled per ``x`` so that an open vertex under a constant sky reflects the
+sky exactly (white furnace). A GGX lobe leans toward the normal and stretches as the view tilts
+and the roughness grows — a single lobe about ``r`` cannot (it was 24.8% off Cycles at roughness
+0.9), two or three axes follow it (:func:`fit` reports the residual). Since the lobe's
+projection is fitted, not a symmetric lobe about ``r``, nothing of it reaches below the horizon
+and no horizon share is divided out. The matrices stay light- and view-independent: all of this
+is shading.
 """
 
 from __future__ import annotations
@@ -103,14 +103,24 @@ def local_view(x: float) -> np.ndarray:
     return np.array([-math.sqrt(max(1.0 - x * x, 0.0)), 0.0, x])
 
 
+def _alpha(roughness: float) -> float:
+    return max(float(roughness), lobes.MIN_ROUGHNESS) ** 2
+
+
+@lru_cache(maxsize=32)
+def lobe_on_grid(x: float, alpha: float) -> np.ndarray:
+    """:func:`ggx_reflectance` at ``n·v = x`` times the weights of the hemisphere grid
+    (:func:`_hemisphere_grid`): the one quadrature of the lobe the fit, its normalisation and the
+    layers' albedos (:mod:`.layers`) share — computed once per node and roughness."""
+    grid, w = _hemisphere_grid()
+    return ggx_reflectance(grid, local_view(x), alpha) * w
+
+
 def reflectance(local_dirs, x: float, roughness: float) -> np.ndarray:
     """The normalised lobe at ``n·v = x``: :func:`ggx_reflectance` over its directional albedo
     (∫ = 1 over the hemisphere) — what the fit approximates and brute-force references integrate."""
-    alpha = max(float(roughness), lobes.MIN_ROUGHNESS) ** 2
-    grid, w = _hemisphere_grid()
-    v = local_view(x)
-    albedo = ggx_reflectance(grid, v, alpha) @ w
-    return ggx_reflectance(local_dirs, v, alpha) / albedo
+    alpha = _alpha(roughness)
+    return ggx_reflectance(local_dirs, local_view(x), alpha) / float(np.sum(lobe_on_grid(float(x), alpha)))
 
 
 def local_frame(normal, view) -> np.ndarray:
@@ -140,8 +150,8 @@ def _grid_sh(L: int) -> np.ndarray:
 
 def _projection(x: float, roughness: float, L: int) -> np.ndarray:
     """The normalised lobe's SH coefficients (K,) in the local frame at ``n·v = x``."""
-    grid, w = _hemisphere_grid()
-    return (reflectance(grid, x, roughness) * w) @ _grid_sh(L)
+    weighted = lobe_on_grid(float(x), _alpha(roughness))
+    return (weighted / np.sum(weighted)) @ _grid_sh(L)
 
 
 def axis_local(fraction: float, x: float) -> np.ndarray:
@@ -158,10 +168,15 @@ def _tenths_sh(x: float, L: int) -> np.ndarray:
     return sh.eval_sh(np.array([axis_local(f, x) for f in TENTHS]), L)
 
 
+def _axes_sh(fractions, x: float, L: int) -> np.ndarray:
+    """Y (A, K) at the axes of ``fractions`` (tenths) at ``n·v = x``."""
+    return _tenths_sh(float(x), L)[np.rint(np.asarray(fractions) * 10).astype(int)]
+
+
 def _solve(F: np.ndarray, fractions, x: float, L: int):
     """Per band, the ridge least-squares weights (A, L+1) of zonal harmonics about the axes
     fitting ``F``, and the relative residual."""
-    Y = _tenths_sh(float(x), L)[np.rint(np.asarray(fractions) * 10).astype(int)]
+    Y = _axes_sh(fractions, x, L)
     weights = np.zeros((len(fractions), L + 1))
     miss = 0.0
     for l in range(L + 1):
@@ -186,7 +201,7 @@ def _furnace(weights, fractions, x: float, L: int) -> float:
     """The lobe's radiance for an open vertex under a unit sky (the SH hemisphere of degree L):
     the weights are divided by it, so that a white furnace reflects the sky exactly."""
     h = _hemisphere_zonal(L)
-    Y = sh.eval_sh(np.array([axis_local(f, x) for f in fractions]), L)[:, [l * (l + 1) for l in range(L + 1)]]
+    Y = _axes_sh(fractions, x, L)[:, [l * (l + 1) for l in range(L + 1)]]
     return float(np.sum(weights * Y * h[None]))
 
 
@@ -218,7 +233,7 @@ def _polynomial_residual(lobe: ViewLobe, roughness: float, L: int) -> float:
     worst = 0.0
     for x in np.linspace(0.02, 0.98, 9):
         F = _projection(x, roughness, L)
-        Y = sh.eval_sh(np.array([axis_local(f, x) for f in lobe.fractions]), L)
+        Y = _axes_sh(lobe.fractions, x, L)
         G = np.einsum("jk,jk->k", Y, np.repeat(lobe.band_weights(x)[0], 2 * np.arange(L + 1) + 1, axis=1))
         worst = max(worst, math.sqrt(float((G - F) @ (G - F)) / float(F @ F)))
     return worst

@@ -150,11 +150,11 @@ def glossy_entry(obj_eval, scene, meta, storage) -> Entry:
     here; the light is inside the arrays (``M·L``), so it keys the batch."""
     original = obj_eval.original
     degree = meta.degree  # every degree: M·L is read from a stream texture
-    look = tuple(meta.finishes())
+    look = tuple(meta.finishes())  # one finish per material slot: part of the batch's key
     note = "; ".join(dict.fromkeys(w for r in meta.roughness if (w := lobes.clamp(r, degree)[1])))
     key = (meta.bake_id, degree, meta.domain, len(obj_eval.data.vertices), len(obj_eval.data.polygons),
            material_key(original), look)
-    gloss = viewport.GlossyLook([layers.terms(f, degree) for f in meta.finishes()])
+    gloss = viewport.GlossyLook([layers.terms(f, degree) for f in look])
     K = sh.sh_count(degree)
 
     def make(obj_eval, key, light):

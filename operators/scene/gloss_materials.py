@@ -26,11 +26,22 @@ from .albedo import material_tree, surface_shader
 
 @dataclass
 class Gloss:
-    roughness: float = 0.5
-    specular: tuple = (0.04, 0.04, 0.04)
-    diffuse_weight: float = 1.0
-    notes: list = field(default_factory=list)
+    """A slot's :class:`prt_addon.layers.Finish` and what reading it noted; the rest derives from the finish."""
+
     finish: layers.Finish = field(default_factory=lambda: layers.principled(0.5, 0.0, (0.8, 0.8, 0.8), 0.04))
+    notes: list = field(default_factory=list)
+
+    @property
+    def roughness(self) -> float:
+        return self.finish.roughness
+
+    @property
+    def specular(self) -> tuple:
+        return self.finish.normal_weight
+
+    @property
+    def diffuse_weight(self) -> float:
+        return self.finish.dielectric_weight
 
 
 DEFAULT = Gloss()
@@ -53,8 +64,7 @@ def _principled(node, material, notes) -> Gloss:
     ior = max(_value(node, "IOR", 1.5, notes, material), 1.0)
     level = _value(node, "Specular IOR Level", 0.5, notes, material)
     f0 = ((ior - 1.0) / (ior + 1.0)) ** 2 * 2.0 * level
-    spec = tuple(metallic * b + (1.0 - metallic) * f0 for b in base)
-    return Gloss(rough, spec, 1.0 - metallic, notes, layers.principled(rough, metallic, base, f0))
+    return Gloss(layers.principled(rough, metallic, base, f0), notes)
 
 
 def _slot_gloss(material, notes) -> Gloss | None:
@@ -66,7 +76,7 @@ def _slot_gloss(material, notes) -> Gloss | None:
     if shader.bl_idname in ("ShaderNodeBsdfAnisotropic", "ShaderNodeBsdfGlossy"):
         color = _value(shader, "Color", (1.0, 1.0, 1.0), notes, material)
         rough = _value(shader, "Roughness", 0.5, notes, material)
-        return Gloss(rough, color, 0.0, notes, layers.glossy_bsdf(rough, color))
+        return Gloss(layers.glossy_bsdf(rough, color), notes)
     return None
 
 

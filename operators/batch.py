@@ -353,7 +353,8 @@ def _bake_shard(args, job, params, values, shards, bake_job) -> int:
     rows, share = traced[first:end], float(cost[first:end].sum() / max(cost.sum(), 1e-12))
     started = time.perf_counter()
     albedo = job.albedo if params["mode"] == "INTERREFLECTED" else None
-    result, bounce = _drain(bake_job.ray_budgets.traced_steps(job.inputs(), rows, budget, albedo=albedo, **params))
+    result, bounce = _drain(bake_job.ray_budgets.traced_steps(job.inputs(), rows, budget, albedo=albedo,
+                                                               universe=traced, **params))
     seconds = time.perf_counter() - started
     meta = dict(_part_meta(job, values, shards), shard=i, count=n, rays=int(result.rays))
     out = os.path.abspath(args.output)

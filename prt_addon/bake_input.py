@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import contacts, raytrace
+from . import contacts, raytrace, spatial
 
 
 def face_normals(verts: np.ndarray, tris: np.ndarray) -> np.ndarray:
@@ -90,6 +90,7 @@ class BakeInput:
     _tracer: object = None
     _scene_normals: np.ndarray | None = None
     _contacts: object = None
+    _hierarchies: dict = dataclasses.field(default_factory=dict)
 
     @classmethod
     def build(cls, verts, tris, normals=None, occluders=None, workers=None, scale=None, parts=None) -> BakeInput:
@@ -140,7 +141,7 @@ class BakeInput:
         if occ.shape == self.occluders.shape and np.array_equal(occ, self.occluders):
             return self
         return dataclasses.replace(self, occluders=occ, _tracer=None, bvh_seconds=None, _scene_normals=None,
-                                   _contacts=None)
+                                   _contacts=None, _hierarchies={})
 
     def contacts(self) -> contacts.Contacts:
         """Every row's contacts with other parts' and occluders' triangles (found once)."""
@@ -157,6 +158,15 @@ class BakeInput:
             self._contacts = contacts.find(self.verts - self.centre, self.radius, self.parts, corners, tri_part,
                                            rows)
         return self._contacts
+
+    def hierarchy(self, rows: np.ndarray, depth: int) -> spatial.Hierarchy:
+        """The spatial-reuse hierarchy of ``rows`` (:mod:`.spatial`; contacts and open edges always
+        traced), built once per set of rows."""
+        key = (depth, rows.size, hash(np.ascontiguousarray(rows, np.int64).tobytes()))
+        if key not in self._hierarchies:
+            forced = spatial.boundary_rows(self.tris, self.V) | self.contacts().has
+            self._hierarchies[key] = spatial.hierarchy(self.verts, self.normals, self.tris, rows, forced, depth)
+        return self._hierarchies[key]
 
     def starts(self, rows: np.ndarray, dirs: np.ndarray) -> np.ndarray:
         """Where rays of ``rows`` (N,) with directions ``dirs`` (N, 3) start (:mod:`.raytrace`)."""

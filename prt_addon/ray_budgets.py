@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import transport
+from . import reuse, transport
 from .bounce import Rows8
 
 BOUNCE_SHARE = 4  # bounce-only rows trace samples / BOUNCE_SHARE … (bench/bench_interior.py)
@@ -46,21 +46,32 @@ def point_samples(samples: int, share: np.ndarray) -> np.ndarray:
     return np.minimum(samples, np.maximum(MIN_POINT_SAMPLES, rays)).astype(np.int64)
 
 
-def traced_steps(inputs, rows, budget, *, samples: int, mode: str, **params):
+def traced_steps(inputs, rows, budget, *, samples: int, mode: str, universe=None, spatial_reuse: bool = False,
+                 **params):
     """Generator of progress; returns ``(result, canonical bounce rows or None)``: ``rows`` traced,
     row ``r`` with ``budget[r]`` rays (an array over all rows; None: ``samples`` each), one pass per
-    budget, the largest first. INTERREFLECTED: the direct pass (``bounce_pass=False``)."""
+    budget, the largest first. INTERREFLECTED: the direct pass (``bounce_pass=False``).
+    ``spatial_reuse`` (SHADOWED): each pass predicts what it can of its rows (:mod:`.reuse`) over
+    the pass's rows of ``universe`` — every row of the bake (default ``rows``; a shard's ``rows``
+    are a part of it: it then gives the same bits as one process)."""
     rows = np.asarray(rows, np.int64)
+    universe = rows if universe is None else np.asarray(universe, np.int64)
     per_row = np.full(rows.size, samples, np.int64) if budget is None else np.asarray(budget, np.int64)[rows]
+    every = np.full(universe.size, samples, np.int64) if budget is None else np.asarray(budget, np.int64)[universe]
     levels = np.union1d(per_row, [samples])[::-1].tolist()  # the largest first
     done, coded = None, []
     for k, S in enumerate(levels):
         subset = rows[per_row == S]
         if S != samples and subset.size == 0:
             continue
-        steps = transport.bake_steps(inputs=inputs, vertices=subset, samples=S, mode=mode, bounce_pass=False,
-                                     **params)
-        res = yield from _scaled(steps, k, len(levels), 0.9 if mode == "INTERREFLECTED" else 1.0)
+        pass_rows = universe[every == S]
+        if spatial_reuse and reuse.applies(pass_rows, mode) and subset.size:
+            steps = reuse.bake_steps(inputs, subset, pass_rows, samples=S, **params)
+        else:
+            steps = transport.bake_steps(inputs=inputs, vertices=subset, samples=S, mode=mode, bounce_pass=False,
+                                         **params)
+        top = 0.9 if mode == "INTERREFLECTED" else 1.0
+        res = yield from transport.scaled(steps, top * k / len(levels), top * (k + 1) / len(levels))
         if res.bounce_operator is not None:
             coded.append(res.bounce_operator.coded)
             res.bounce_operator = None  # a dense operator is V × V: one at a time
@@ -89,17 +100,5 @@ def _joined(done, res, subset):
     done.blocked_rays += res.blocked_rays
     done.seconds += res.seconds
     done.warnings = list(dict.fromkeys(done.warnings + res.warnings))
+    done.reuse = done.reuse or res.reuse
     return done
-
-
-def _scaled(steps, k: int, n: int, top: float):
-    """``yield from`` a bake generator with its fractions mapped to pass ``k`` of ``n`` (up to
-    ``top``); closing this one (a cancel) closes it."""
-    try:
-        while True:
-            fraction, phase = next(steps)
-            yield top * (k + min(fraction, 1.0)) / n, phase
-    except StopIteration as stop:
-        return stop.value
-    finally:
-        steps.close()

@@ -78,7 +78,7 @@ def random_frames(normals: np.ndarray, seed: int, first_index: int = 0, indices=
         idx = np.arange(first_index, first_index + F.shape[0], dtype=np.uint64)
     else:
         idx = np.asarray(indices).astype(np.uint64)
-    angle = _hash_uniform(idx, seed) * (2.0 * np.pi)
+    angle = hash_uniform(idx, seed) * (2.0 * np.pi)
     c, s = np.cos(angle), np.sin(angle)
     t, b = F[:, :, 0].copy(), F[:, :, 1].copy()
     F[:, :, 0] = c[:, None] * t + s[:, None] * b
@@ -86,7 +86,7 @@ def random_frames(normals: np.ndarray, seed: int, first_index: int = 0, indices=
     return F
 
 
-def _hash_uniform(idx: np.ndarray, seed: int) -> np.ndarray:
+def hash_uniform(idx: np.ndarray, seed: int) -> np.ndarray:
     """A counter-based uniform [0, 1) per index (SplitMix64), independent of chunking."""
     with np.errstate(over="ignore"):
         x = idx + np.uint64((seed * 0x9E3779B97F4A7C15) & 0xFFFFFFFFFFFFFFFF)

@@ -105,6 +105,10 @@ BAKE_SETTINGS = (
             "used for rendering", only_with=_MAY_STORE_TEXELS),
     Setting("plan", "Plan", bool, True, "Skip work that cannot change the result: parts nothing can "
             "shadow get their exact light without rays, objects that cannot shadow are left out"),
+    Setting("spatial_reuse", "Reuse Between Vertices", bool, True, "On fine meshes, trace a subset of the "
+            "vertices and predict the rest from their neighbours where the shadows vary slowly (each "
+            "prediction checked; contacts and edges always traced): fewer rays for the same noise",
+            only_with=("mode", ("SHADOWED",))),
     Setting("auto_degree", "Auto Lighting Detail", bool, False, "Pick the smallest lighting detail (degree) "
             "the environment needs for the target error"),
     Setting("auto_samples", "Auto Samples", bool, False, "Pick the samples the target error needs "
@@ -120,7 +124,8 @@ BAKE_SETTINGS = (
     Setting("apply_modifiers", "Apply Modifiers", bool, False, "Apply the modifiers that change the "
             "vertex count (Subdivision Surface, …) into the mesh, then bake the result"),
 )
-CORE_SETTINGS = ("mode", "degree", "samples", "seed", "bounces", "tolerance")  # what the core bake takes
+# what the core bake takes
+CORE_SETTINGS = ("mode", "degree", "samples", "seed", "bounces", "tolerance", "spatial_reuse")
 BY_NAME = {s.name: s for s in BAKE_SETTINGS}
 
 BakeSettings = make_dataclass(

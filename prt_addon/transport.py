@@ -62,6 +62,7 @@ class BakeResult:
     glossy: np.ndarray | None = None  # GLOSSY: packed transfer matrices (V, K(K+1)/2) float32 (:mod:`.glossy`)
     noise_pilot: object = None  # a merged sharded bake: its parts' traced noise pilot (estimate.NoisePilot)
     direct: np.ndarray | None = None  # INTERREFLECTED: the direct transport (V, K) float32 the bounces started from
+    reuse: object = None  # what spatial reuse predicted instead of tracing (:class:`.reuse.Reuse`), if it ran
 
     def glossy_rows(self, rows) -> np.ndarray | None:
         """The packed transfer matrices of ``rows`` (an index or a slice); None for a diffuse bake."""
@@ -292,6 +293,19 @@ def bounce_result(direct: BakeResult, coded, albedo, *, bounces=DEFAULTS.bounces
                                            result=result)).astype(np.float32)
     result.seconds = direct.seconds + time.perf_counter() - started
     return result
+
+
+def scaled(steps, low: float, high: float):
+    """``yield from`` a bake generator with its fractions mapped onto ``[low, high]``; its return
+    value is the generator's. Closing this one (a cancel) closes it."""
+    try:
+        while True:
+            fraction, phase = next(steps)
+            yield low + (high - low) * min(fraction, 1.0), phase
+    except StopIteration as stop:
+        return stop.value
+    finally:
+        steps.close()
 
 
 def drain(steps):

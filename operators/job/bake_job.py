@@ -141,7 +141,7 @@ class BakeJob:
 def core_params(cfg: BakeSettings, workers=None) -> dict:
     """The arguments of :func:`prt_addon.transport.bake_steps` for these settings."""
     return dict(mode=cfg.mode, degree=cfg.degree, samples=cfg.samples, seed=cfg.seed, bounces=cfg.bounces,
-                tolerance=cfg.tolerance, workers=workers)
+                tolerance=cfg.tolerance, spatial_reuse=cfg.spatial_reuse, workers=workers)
 
 
 def plan_job(job: BakeJob, cfg: BakeSettings, params: dict, light=None) -> dict:
@@ -250,4 +250,6 @@ def summary(job: BakeJob, result: transport.BakeResult, error: float | None = No
         text += f", {result.bounces} bounce(s)"
     if error is not None and result.mode != "UNSHADOWED":
         text += f", noise ≈ {100 * error:.2g}% of the brightness"
+    if result.reuse is not None:
+        text += f"; {result.reuse.describe()}"
     return text

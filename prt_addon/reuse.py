@@ -1,0 +1,146 @@
+"""A shadowed bake with spatial reuse (issue 38): trace the anchors, predict the rest, check.
+
+The rows of one pass (a budget of :mod:`.ray_budgets`) are split by :mod:`.spatial` into a
+hierarchy. This module runs it, coarsest first:
+
+1. **Anchors** — the coarsest rows (and every row on a contact or an open edge) — traced at the
+   full budget.
+2. **Tolerance**: :data:`CALIBRATION_ROWS` of them traced again with the next seed give the
+   bake's own noise per row ``σ`` (``‖T_a − T_b‖/√2`` over ``‖U‖``); a prediction may differ
+   from the fit through its anchors by ``τ = TOLERANCE_NOISE · σ`` (``make study``: the error
+   of the whole bake then stays within a tenth of a full bake's).
+3. **Per level**, finer and finer: each row's prediction (:mod:`.spatial`) is kept where its
+   anchors' fit passes the leave-one-out test (``misfit ≤ τ``) *and* a **check** agrees:
+   :data:`CHECK_RAYS` uniform QMC rays of the row itself, in two independent halves, within ``τ``
+   plus :data:`CHECK_SIGMAS` of the check's own noise (the halves' difference, or the level's
+   pooled one where larger) — an occluder between the anchors that none of them sees is caught
+   there. Every other row is traced at the full budget and serves the next level as an anchor.
+
+Norms are ``‖·‖₂`` over the SH coefficients relative to ``‖U‖`` (the same for every normal): a
+bound for every light of unit norm.
+
+Deterministic, and a row's bits do not depend on which other rows are asked for: a shard asks for
+its rows and traces every anchor they read (:meth:`.spatial.Hierarchy.closure`) — the same
+bits as one process. Below :data:`MIN_ROWS` rows a pass traces every row (nothing to gain).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import transport
+
+MIN_ROWS = 4096  # passes with fewer rows trace them all
+DEPTH = 2  # rounds of anchors (each round predicts about two thirds of its rows)
+CALIBRATION_ROWS = 64  # anchors traced twice to measure the bake's own noise
+TOLERANCE_NOISE = 6.0  # τ over the per-row noise σ (the leave-one-out misfit is a pessimistic error)
+CHECK_RAYS = 32  # uniform QMC rays per predicted row, in two halves (its noise from their difference)
+CHECK_SIGMAS = 3.0  # a check fails beyond this many of its own standard errors (plus the tolerance)
+CHECK_SEED = 0x51A7  # the check rays' seeds: seed + this, + this + 1 (apart from the noise estimate's)
+
+
+@dataclass
+class Reuse:
+    """What spatial reuse did in one bake (:attr:`.transport.BakeResult.reuse`)."""
+
+    rows: int = 0  # rows asked for
+    predicted: int = 0  # of them, predicted (not traced)
+    refused: int = 0  # predictions refused by the fit or the check, traced instead
+    check_rays: int = 0
+    tolerance: float = 0.0  # τ (relative to ‖U‖)
+    noise: float = 0.0  # σ, the calibration's per-row noise
+
+    def describe(self) -> str:
+        share = self.predicted / max(self.rows, 1)
+        return (f"{self.predicted:,} of {self.rows:,} vertices ({100 * share:.0f}%) predicted from their "
+                f"neighbours within {100 * self.tolerance:.2g}% (checked; {self.refused:,} refused and traced)")
+
+
+def open_norm(degree: int) -> float:
+    """``‖U‖``: the norm of an open vertex's transport (the same for every normal)."""
+    return float(np.linalg.norm(transport.unshadowed(np.array([[0.0, 0.0, 1.0]]), degree)))
+
+
+def applies(rows, mode: str) -> bool:
+    """Does a pass over ``rows`` predict (SHADOWED, at least :data:`MIN_ROWS` rows)?"""
+    return mode == "SHADOWED" and np.asarray(rows).size >= MIN_ROWS
+
+
+def _spread(rows: np.ndarray, count: int) -> np.ndarray:
+    """``count`` of ``rows`` evenly along them (deterministic)."""
+    if rows.size <= count:
+        return rows
+    return rows[np.linspace(0, rows.size - 1, count).round().astype(np.int64)]
+
+
+def _traced(inputs, rows, samples, seed, params, sampler=None):
+    """The transport (V, K) float64 of ``rows`` traced in full, and its rays."""
+    kw = dict(params, seed=seed) if sampler is None else dict(params, seed=seed, sampler=sampler)
+    res = transport.bake(inputs=inputs, vertices=rows, samples=samples, mode="SHADOWED", **kw)
+    return np.asarray(res.transport, np.float64), res.rays
+
+
+def _checked(inputs, rows, predicted, unorm, tau, seed, params):
+    """Bool per row: its check rays agree with its prediction (module doc), and the rays."""
+    halves = [_traced(inputs, rows, CHECK_RAYS // 2, seed + CHECK_SEED + k, params, "qmc")
+              for k in range(2)]
+    C = 0.5 * (halves[0][0][rows] + halves[1][0][rows])
+    noise = np.linalg.norm(halves[0][0][rows] - halves[1][0][rows], axis=1) / (2.0 * unorm)
+    pooled = math.sqrt(float(np.mean(noise ** 2))) if rows.size else 0.0
+    off = np.linalg.norm(C - predicted, axis=1) / unorm
+    return off <= tau + CHECK_SIGMAS * np.maximum(noise, pooled), halves[0][1] + halves[1][1]
+
+
+def _calibrate(inputs, T, rows, unorm, samples, seed, params):
+    """The per-row noise σ of the traced ``rows`` (at ``seed``, in ``T``) against the next seed."""
+    second, rays = _traced(inputs, rows, samples, seed + 1, params)
+    sigma = np.linalg.norm(T[rows] - second[rows], axis=1) / (math.sqrt(2.0) * unorm)
+    return math.sqrt(float(np.mean(sigma ** 2))), rays
+
+
+def bake_steps(inputs, rows, universe, *, samples: int, **params):
+    """Generator of progress; returns the SHADOWED :class:`.transport.BakeResult` of ``rows``
+    (and of the anchors they read) with spatial reuse over ``universe``, the pass's every row."""
+    degree, seed = params["degree"], params.get("seed", 0)
+    hier = inputs.hierarchy(np.asarray(universe, np.int64), DEPTH)
+    need = hier.closure(rows)
+    U, unorm = transport.unshadowed(inputs.normals, degree), open_norm(degree)
+    calibration = _spread(hier.coarsest, CALIBRATION_ROWS)
+    first = need.copy()
+    for st in hier.levels:
+        first[st.rows] = False
+    first[calibration] = True
+    steps = transport.bake_steps(inputs=inputs, vertices=np.flatnonzero(first), samples=samples, mode="SHADOWED",
+                                 **params)
+    result = yield from transport.scaled(steps, 0.0, 0.8)
+    T = np.asarray(result.transport, np.float64)
+    stats = Reuse(rows=int(np.asarray(rows).size))
+    stats.noise, rays = _calibrate(inputs, T, calibration, unorm, samples, seed, params)
+    stats.tolerance = TOLERANCE_NOISE * stats.noise
+    result.rays += rays
+    for k, st in enumerate(reversed(hier.levels)):
+        yield 0.8 + 0.2 * k / len(hier.levels), "reuse"
+        st = st.restricted(need)
+        R = T - U
+        guess = U[st.rows] + st.mean(R)
+        fits = st.misfit(R) / unorm <= stats.tolerance
+        good = np.zeros(st.rows.size, bool)
+        good[fits], rays = _checked(inputs, st.rows[fits], guess[fits], unorm, stats.tolerance, seed, params)
+        stats.check_rays += rays
+        T[st.rows[good]] = guess[good]
+        refused = st.rows[~good]
+        if refused.size:
+            traced, rays = _traced(inputs, refused, samples, seed, params)
+            T[refused] = traced[refused]
+            result.rays += rays
+        asked = np.zeros(hier.V, bool)
+        asked[np.asarray(rows, np.int64)] = True
+        stats.predicted += int(np.count_nonzero(asked[st.rows[good]]))
+        stats.refused += int(np.count_nonzero(asked[refused]))
+    result.rays += stats.check_rays
+    result.transport = T.astype(np.float32)
+    result.reuse = stats
+    return result

@@ -1,0 +1,243 @@
+"""Spatial reuse's geometry (issue 38): which rows of a mesh to trace, how to predict the rest.
+
+Neighbouring vertices of a fine mesh have nearly the same transport. The rows of a bake on one
+mesh graph (the edges of the receivers' triangles) form a :class:`Hierarchy`: a round of
+**anchors** — a maximal independent set of the graph, by hashed priorities (deterministic, a
+function of the mesh and the rows alone), every row on a contact or an open edge included —
+and the other rows, **predicted** from the anchors within :data:`RINGS` edges; the next round
+does the same on the graph of the anchors (:func:`coarsen`). Each round predicts about two
+thirds of its rows.
+
+A predicted row ``i`` reads the normal-corrected values of its anchors, ``R_j = T_j − U(n_j)``
+with ``U`` the unshadowed (analytic) transport — an open vertex is exact whatever its normal,
+only the occluded part is interpolated — through a weighted least-squares plane in its tangent
+plane (weights ``1/d²``): ``P_i = U(n_i) + Σ_j c_ij R_j``, exact for values linear across the
+surface (:class:`Stencil`). How far the values bend is the fit's **leave-one-out misfit**: the
+RMS of each anchor's distance from the plane through the others, standardised by its leverage
+(:meth:`Stencil.misfit`) — of the anchors' own noise where the transport is linear, larger at a
+shadow's edge. :mod:`.reuse` keeps a prediction only where it is small and a check agrees.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import sampling
+
+RINGS = 3  # a prediction reads the anchors within this many edges
+MIN_FREEDOM = 0.05  # an anchor the others' fit predicts with less than this share of its own weight: unpredictable
+MAX_CONDITION = 1e3  # a plane fit worse conditioned than this (anchors on one side, in a line): traced
+
+
+def edge_graph(tris: np.ndarray, V: int):
+    """The mesh's vertex graph as CSR ``(indptr (V+1,), indices)``: each edge both ways, once."""
+    tris = np.asarray(tris, np.int64).reshape(-1, 3)
+    a = np.concatenate([tris[:, 0], tris[:, 1], tris[:, 2]])
+    b = np.concatenate([tris[:, 1], tris[:, 2], tris[:, 0]])
+    key = np.sort(np.concatenate([a * V + b, b * V + a]))
+    key = key[np.r_[True, key[1:] != key[:-1]] & (key // V != key % V)] if key.size else key
+    indptr = np.searchsorted(key // V, np.arange(V + 1))
+    return indptr, key % V
+
+
+def _row_max(indptr, values, default):
+    """Per row the maximum of ``values`` (one per CSR entry); ``default`` for empty rows."""
+    out = np.full(indptr.size - 1, default, values.dtype)
+    full = np.flatnonzero(np.diff(indptr) > 0)
+    if full.size:
+        out[full] = np.maximum.reduceat(values, indptr[full])
+    return out
+
+
+def _neighbour_mask(graph, mask) -> np.ndarray:
+    """Bool (V,): rows with a graph neighbour in ``mask``."""
+    indptr, indices = graph
+    owner = np.repeat(np.arange(indptr.size - 1), np.diff(indptr))
+    out = np.zeros(indptr.size - 1, bool)
+    out[indices[mask[owner]]] = True
+    return out
+
+
+def anchors(graph, rows, forced=None) -> np.ndarray:
+    """Bool (V,): ``forced`` rows (bool (V,)) and a maximal independent set of the other ``rows``
+    away from them (Luby's rounds with hashed priorities: deterministic, independent of the order
+    of ``rows``)."""
+    indptr, indices = graph
+    V = indptr.size - 1
+    priority = sampling.hash_uniform(np.arange(V, dtype=np.uint64), 0x5EED) + 1.0
+    open_ = np.zeros(V, bool)
+    open_[np.asarray(rows, np.int64)] = True
+    chosen = open_ & (np.zeros(V, bool) if forced is None else forced)
+    open_ &= ~(chosen | _neighbour_mask(graph, chosen))
+    while open_.any():
+        rival = _row_max(indptr, np.where(open_[indices], priority[indices], 0.0), 0.0)
+        pick = open_ & (priority > rival)
+        chosen |= pick
+        open_ &= ~(pick | _neighbour_mask(graph, pick))
+    return chosen
+
+
+@dataclass(frozen=True)
+class Stencil:
+    """The anchors each predicted row reads: ``(row, anchor, weight)`` entries, rows sorted."""
+
+    rows: np.ndarray  # (P,) predicted rows
+    row: np.ndarray  # (E,) index into ``rows`` of each entry
+    anchor: np.ndarray  # (E,) anchor row
+    weight: np.ndarray  # (E,) float64, summing to 1 per predicted row
+    design: np.ndarray  # (E, 3) the anchor's row of the local plane fit: (1, u, v)
+    hat: np.ndarray  # (E, 3) the anchor's column of the fit's (value, gradient) operator
+
+    def restricted(self, keep: np.ndarray) -> Stencil:
+        """The stencil of the predicted rows where ``keep`` (bool (V,)) holds."""
+        mine = keep[self.rows]
+        entry = mine[self.row]
+        index = np.cumsum(mine) - 1
+        return Stencil(self.rows[mine], index[self.row[entry]], self.anchor[entry], self.weight[entry],
+                       self.design[entry], self.hat[entry])
+
+    def mean(self, values: np.ndarray) -> np.ndarray:
+        """(P, …) the weighted mean of ``values[anchor]`` per predicted row."""
+        out = np.zeros((self.rows.size,) + values.shape[1:])
+        np.add.at(out, self.row, values[self.anchor] * self.weight.reshape((-1,) + (1,) * (values.ndim - 1)))
+        return out
+
+    def misfit(self, values: np.ndarray) -> np.ndarray:
+        """(P,) the RMS over each row's anchors of the standardised leave-one-out residuals
+        ``‖values[anchor] − plane without it‖ · √(1 − h)`` (``h`` the anchor's leverage): of the
+        size of the anchors' noise where the values are linear, larger where they bend (curvature,
+        an edge) — ``inf`` where an anchor cannot be predicted from the others (fewer than four
+        anchors, or one alone on a side)."""
+        flat = values.reshape(values.shape[0], -1)[self.anchor]  # (E, C)
+        coef = np.zeros((self.rows.size, 3, flat.shape[1]))
+        np.add.at(coef, self.row, self.hat[:, :, None] * flat[:, None, :])
+        fitted = np.einsum("ej,ejc->ec", self.design, coef[self.row])
+        free = 1.0 - np.einsum("ej,ej->e", self.design, self.hat)
+        dev2 = np.sum((flat - fitted) ** 2, axis=1) / np.maximum(free, 1e-12)
+        dev2[free < MIN_FREEDOM] = np.inf
+        count = np.bincount(self.row, minlength=self.rows.size)
+        return np.sqrt(np.bincount(self.row, dev2, minlength=self.rows.size) / np.maximum(count, 1))
+
+
+def _ring(graph, rows):
+    """CSR-style ``(owner, neighbour)`` pairs: every graph neighbour of each of ``rows``."""
+    indptr, indices = graph
+    counts = indptr[rows + 1] - indptr[rows]
+    owner = np.repeat(np.arange(rows.size), counts)
+    start = np.repeat(indptr[rows] - np.cumsum(counts) + counts, counts)
+    return owner, indices[start + np.arange(owner.size)]
+
+
+def boundary_rows(tris, V: int) -> np.ndarray:
+    """Bool (V,): rows on an open edge of the mesh (an edge of one triangle): a fit there
+    extrapolates."""
+    tris = np.asarray(tris, np.int64).reshape(-1, 3)
+    e = np.sort(np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]]), axis=1)
+    key, count = np.unique(e[:, 0] * np.int64(V) + e[:, 1], return_counts=True)
+    out = np.zeros(V, bool)
+    out[key[count == 1] // V] = True
+    out[key[count == 1] % V] = True
+    return out
+
+
+def _unique_pairs(owner, near, V: int):
+    """``(owner, near)`` pairs, each once, sorted by owner (a sort: faster here than ``np.unique``)."""
+    key = np.sort(owner * np.int64(V) + near)
+    if key.size:
+        key = key[np.r_[True, key[1:] != key[:-1]]]
+    return key // V, key % V
+
+
+def _candidates(graph, is_anchor, rows, rings: int):
+    """``(owner, anchor)``: the anchors within ``rings`` rings of each of ``rows``, each pair once."""
+    V = graph[0].size - 1
+    owner, near = np.arange(rows.size), rows
+    for _ in range(rings):
+        o, n = _ring(graph, near)
+        owner, near = _unique_pairs(np.concatenate([owner, owner[o]]), np.concatenate([near, n]), V)
+    keep = is_anchor[near]
+    return owner[keep], near[keep]
+
+
+def stencil(graph, verts, normals, is_anchor, rows) -> Stencil:
+    """The prediction stencil of the non-anchor ``rows`` (module doc): a weighted least-squares
+    plane through the anchors within two rings, in each row's tangent plane, weights ``1/d²``;
+    its value at the row is a linear combination of the anchors (exact for linear functions).
+    Rows whose anchors do not surround them well enough (an ill-conditioned fit) are dropped:
+    ``Stencil.rows`` lists the predicted ones."""
+    rows = np.asarray(rows, np.int64)
+    owner, near = _candidates(graph, is_anchor, rows, RINGS)
+    counts = np.bincount(owner, minlength=rows.size)
+    width = int(counts.max()) if counts.size else 0
+    slot = np.arange(owner.size) - np.repeat(np.cumsum(counts) - counts, counts)
+    frames = sampling.orthonormal_frames(normals[rows])
+    d = verts[near] - verts[rows[owner]]
+    uv = np.einsum("ei,eij->ej", d, frames[owner][:, :, :2])
+    scale = np.sqrt(np.bincount(owner, np.sum(uv * uv, 1), minlength=rows.size) / np.maximum(counts, 1))
+    uv /= np.maximum(scale[owner], 1e-30)[:, None]
+    A = np.zeros((rows.size, width, 3))
+    W = np.zeros((rows.size, width))
+    A[owner, slot] = np.column_stack([np.ones(owner.size), uv])
+    W[owner, slot] = 1.0 / np.maximum(np.sum(uv * uv, 1), 1e-12)
+    normal = np.einsum("pmi,pm,pmj->pij", A, W, A)
+    conditioned = np.linalg.cond(normal) < MAX_CONDITION
+    hat = np.zeros((rows.size, 3, width))
+    hat[conditioned] = np.linalg.solve(normal[conditioned], (A * W[:, :, None])[conditioned].transpose(0, 2, 1))
+    ok = conditioned[owner]
+    kept = np.flatnonzero(conditioned)
+    index = np.full(rows.size, -1)
+    index[kept] = np.arange(kept.size)
+    return Stencil(rows[kept], index[owner[ok]], near[ok], hat[owner[ok], 0, slot[ok]],
+                   A[owner[ok], slot[ok]], hat[owner[ok], :, slot[ok]])
+
+
+def coarsen(graph, is_anchor):
+    """The graph between anchors: two anchors are neighbours when at most two edges apart."""
+    V = graph[0].size - 1
+    rows = np.flatnonzero(is_anchor)
+    o1, n1 = _ring(graph, rows)
+    o2, n2 = _ring(graph, n1)
+    owner = np.concatenate([o1, o1[o2]])
+    near = np.concatenate([n1, n2])
+    keep = is_anchor[near] & (rows[owner] != near)
+    first, second = _unique_pairs(rows[owner[keep]], near[keep], V)
+    return np.searchsorted(first, np.arange(V + 1)), second
+
+
+@dataclass(frozen=True)
+class Hierarchy:
+    """Rows by level: ``coarsest`` always traced; ``levels[k]`` the stencils of the rows predicted
+    at level ``k`` (0 finest) from rows of the levels above it. A function of the mesh and the
+    rows alone (:func:`hierarchy`)."""
+
+    V: int
+    coarsest: np.ndarray
+    levels: tuple  # of Stencil, finest first
+
+    def closure(self, rows) -> np.ndarray:
+        """Bool (V,): ``rows`` and every row their predictions read, level by level."""
+        need = np.zeros(self.V, bool)
+        need[np.asarray(rows, np.int64)] = True
+        for st in self.levels:
+            need[st.anchor[need[st.rows][st.row]]] = True
+        return need
+
+
+def hierarchy(verts, normals, tris, rows, forced, depth: int) -> Hierarchy:
+    """The rows' :class:`Hierarchy`: ``depth`` rounds of anchors, each on the graph of the last
+    round's anchors (:func:`coarsen`); ``forced`` rows (bool (V,)) are anchors in every round."""
+    V = verts.shape[0]
+    graph = edge_graph(tris, V)
+    current, levels = np.asarray(rows, np.int64), []
+    for _ in range(depth):
+        is_anchor = anchors(graph, current, forced)
+        predicted = current[~is_anchor[current]]
+        if predicted.size == 0:
+            break
+        st = stencil(graph, verts, normals, is_anchor, predicted)
+        levels.append(st)
+        current = np.setdiff1d(current, st.rows)  # rows no fit serves stay for the next round
+        graph = coarsen(graph, is_anchor)
+    return Hierarchy(V, current, tuple(levels))

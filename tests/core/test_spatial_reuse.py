@@ -1,0 +1,141 @@
+"""Spatial reuse (prt_addon/spatial.py, prt_addon/reuse.py): a box resting on a fine floor — sharp
+contact shadows — baked with predictions against a reference and against the same bake traced in
+full; the prediction stencil's exactness; the same bits however the bake is cut up."""
+
+import numpy as np
+import pytest
+from meshes import grid_plane, merge
+
+from prt_addon import envmap, estimate, ray_budgets, reuse, sh, shading, spatial, transport
+from prt_addon.bake_input import BakeInput
+
+SAMPLES = 512
+LIGHT = envmap.project_constant([1.0, 1.0, 1.0], 2) + 1.5 * sh.eval_sh(np.array([[0.6, 0.3, 0.74]]), 2)[0][:, None]
+
+
+def _cube(n: int):
+    """A unit cube of n×n quads per face (faces not welded), resting on z = 0."""
+    v, t = grid_plane(size=1.0, n=n, z=0.5)
+    turns = [np.eye(3), np.diag([1.0, -1.0, -1.0]), np.array([[0, 0, 1], [0, 1, 0], [-1, 0, 0]], float),
+             np.array([[0, 0, -1], [0, 1, 0], [1, 0, 0]], float), np.array([[1, 0, 0], [0, 0, 1], [0, -1, 0]], float),
+             np.array([[1, 0, 0], [0, 0, -1], [0, 1, 0]], float)]
+    return merge(*[(v @ r.T + [0.05, 0.05, 0.5], t) for r in turns])
+
+
+@pytest.fixture(scope="module")
+def box_on_floor():
+    """A box resting on a 110×110 floor (two objects: the floor's foot row touches the box)."""
+    floor = grid_plane(size=4.0, n=110)
+    v, t = merge(floor, _cube(12))
+    parts = np.r_[np.zeros(floor[0].shape[0], np.int64), np.ones(v.shape[0] - floor[0].shape[0], np.int64)]
+    inputs = BakeInput.build(v, t, parts=parts)
+    rows = np.flatnonzero(inputs.valid)
+    reference = transport.bake(inputs=inputs, mode="SHADOWED", degree=2, samples=8192, seed=11).transport
+    full = transport.bake(inputs=inputs, mode="SHADOWED", degree=2, samples=SAMPLES, seed=0)
+    reused = transport.drain(reuse.bake_steps(inputs, rows, rows, samples=SAMPLES, degree=2, seed=0))
+    return inputs, rows, reference, full, reused
+
+
+def _shaded(T, rows):
+    return shading.shade(np.asarray(T, np.float64)[rows], LIGHT)
+
+
+def _predicted(inputs, rows, reused_T, full_T):
+    """Rows whose values are not the full bake's (predicted ones: a traced row is the same bits)."""
+    return rows[np.any(reused_T[rows] != full_T[rows], axis=1)]
+
+
+def test_predictions_on_a_box_resting_on_a_floor_are_as_accurate_as_tracing(box_on_floor):
+    """More than half the rows predicted, for less than half the rays (39% here); over the predicted
+    rows the error against an 8,192-sample reference is no larger than the full bake's (5% slack:
+    the RMS of ~10⁴ rows' noise), and so over the whole bake."""
+    inputs, rows, reference, full, reused = box_on_floor
+    predicted = _predicted(inputs, rows, reused.transport, full.transport)
+    assert predicted.size == reused.reuse.predicted and predicted.size > 0.5 * rows.size
+    assert reused.rays < 0.45 * full.rays, (reused.rays, full.rays)
+    ref_p = _shaded(reference, predicted)
+    err_reused = estimate.relative_rms(_shaded(reused.transport, predicted), ref_p)
+    err_full = estimate.relative_rms(_shaded(full.transport, predicted), ref_p)
+    assert err_reused <= 1.05 * err_full, (err_reused, err_full)
+    ref = _shaded(reference, rows)
+    assert estimate.relative_rms(_shaded(reused.transport, rows), ref) <= 1.05 * estimate.relative_rms(
+        _shaded(full.transport, rows), ref)
+
+
+def test_no_prediction_exceeds_its_stated_bound_and_contacts_are_traced(box_on_floor):
+    """Each predicted row is within the stated bound of the reference: the tolerance τ plus four
+    of the bake's own per-row noise σ (its anchors' noise reaches the prediction, averaged), and
+    the reference's noise (a sixteenth of the bake's: 16× the samples). Every floor row at the
+    box's foot — the contact shadow — is traced, as in the full bake."""
+    inputs, rows, reference, full, reused = box_on_floor
+    stats = reused.reuse
+    predicted = _predicted(inputs, rows, reused.transport, full.transport)
+    unorm = reuse.open_norm(2)
+    err = np.linalg.norm(reused.transport[predicted] - reference[predicted], axis=1) / unorm
+    bound = stats.tolerance + 4.0 * stats.noise * (1 + 1 / 16)
+    assert err.max() <= bound, (err.max(), bound)
+    foot = inputs.contacts().has
+    assert foot.sum() > 100 and not np.isin(np.flatnonzero(foot), predicted).any()
+    np.testing.assert_array_equal(reused.transport[foot], full.transport[foot])
+
+
+def test_a_bake_with_reuse_is_the_same_however_it_is_cut_up(box_on_floor):
+    """Other work items, and two 'shards' each asking for half the rows of the same bake: the same
+    bits, row for row, as one bake (each shard traces the anchors its rows read)."""
+    inputs, rows, _, _, reused = box_on_floor
+    other = transport.drain(reuse.bake_steps(inputs, rows, rows, samples=SAMPLES, degree=2, seed=0,
+                                             rays_per_chunk=SAMPLES * 37))
+    np.testing.assert_array_equal(other.transport, reused.transport)
+    for half in (rows[::2], rows[1::2]):
+        part, _ = transport.drain(ray_budgets.traced_steps(inputs, half, None, samples=SAMPLES, mode="SHADOWED",
+                                                           universe=rows, spatial_reuse=True, degree=2, seed=0))
+        np.testing.assert_array_equal(part.transport[half], reused.transport[half])
+
+
+def test_with_no_tolerance_nothing_is_predicted_and_the_bake_is_the_full_one(box_on_floor, monkeypatch):
+    """τ = 0: every prediction is refused and traced — the full bake, bit for bit."""
+    inputs, rows, _, full, _ = box_on_floor
+    monkeypatch.setattr(reuse, "TOLERANCE_NOISE", 0.0)
+    strict = transport.drain(reuse.bake_steps(inputs, rows, rows, samples=SAMPLES, degree=2, seed=0))
+    assert strict.reuse.predicted == 0
+    np.testing.assert_array_equal(strict.transport[rows], full.transport[rows])
+
+
+def _bumpy_grid(n=24):
+    v, t = grid_plane(size=2.0, n=n)
+    v[:, 2] = 0.05 * np.sin(3 * v[:, 0]) * np.cos(2 * v[:, 1])
+    return v, t
+
+
+def test_the_stencil_is_exact_for_linear_values_and_its_misfit_sees_curvature():
+    """Across a grid: the prediction of a linear function of position is exact, its leave-one-out
+    misfit zero; a quadratic one bends, and the misfit grows with it."""
+    v, t = grid_plane(size=2.0, n=24)
+    inputs = BakeInput.build(v, t)
+    rows = np.arange(v.shape[0])
+    graph = spatial.edge_graph(t, v.shape[0])
+    is_anchor = spatial.anchors(graph, rows, spatial.boundary_rows(t, v.shape[0]))
+    st = spatial.stencil(graph, v, inputs.normals, is_anchor, rows[~is_anchor])
+    assert st.rows.size > 0.5 * (~is_anchor).sum()
+    linear = (v @ [0.3, -0.7, 0.2] + 0.5)[:, None]
+    np.testing.assert_allclose(st.mean(linear), linear[st.rows], atol=1e-12)
+    assert st.misfit(linear).max() < 1e-10
+    bent = (v[:, 0] ** 2)[:, None]
+    assert np.abs(st.mean(bent) - bent[st.rows]).max() > 1e-4
+    assert np.all(st.misfit(4 * bent) > 3.9 * st.misfit(bent))
+
+
+def test_anchors_are_a_maximal_independent_set_with_the_forced_rows():
+    """No two anchors share an edge (forced rows aside); every other row has an anchor neighbour."""
+    v, t = _bumpy_grid(30)
+    graph = spatial.edge_graph(t, v.shape[0])
+    forced = spatial.boundary_rows(t, v.shape[0])
+    is_anchor = spatial.anchors(graph, np.arange(v.shape[0]), forced)
+    indptr, indices = graph
+    owner = np.repeat(np.arange(v.shape[0]), np.diff(indptr))
+    free = is_anchor & ~forced
+    assert not np.any(free[owner] & is_anchor[indices])
+    has_anchor = np.bincount(owner, is_anchor[indices], minlength=v.shape[0]) > 0
+    assert np.all(is_anchor | has_anchor) and np.all(is_anchor[forced])
+    again = spatial.anchors(graph, np.arange(v.shape[0])[::-1], forced)
+    np.testing.assert_array_equal(again, is_anchor)

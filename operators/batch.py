@@ -380,8 +380,9 @@ def _merged_result(job, params, merged, shards, bake_job):
                          "bake the shards again from this file")
     if not np.array_equal(np.sort(merged.rows), np.sort(_traced(job))):
         raise BatchError("the parts do not cover the traced vertices exactly: bake the shards again")
+    untraced = {k: v for k, v in params.items() if k != "spatial_reuse"}  # no row is traced here
     result = _drain(bake_job.transport.bake_steps(inputs=job.inputs(), vertices=np.zeros(0, np.int64),
-                                                  bounce_pass=False, **params))
+                                                  bounce_pass=False, **untraced))
     shards.fill(result, merged)
     if merged.pilot is not None:
         result.noise_pilot = bake_job.estimate.NoisePilot(*merged.pilot)

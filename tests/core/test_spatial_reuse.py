@@ -48,7 +48,8 @@ def _predicted(inputs, rows, reused_T, full_T):
 def test_predictions_on_a_box_resting_on_a_floor_are_as_accurate_as_tracing(box_on_floor):
     """More than half the rows predicted, for less than half the rays (39% here); over the predicted
     rows the error against an 8,192-sample reference is no larger than the full bake's (5% slack:
-    the RMS of ~10⁴ rows' noise), and so over the whole bake."""
+    the RMS of ~10⁴ rows' noise), and so over the whole bake — whose stated noise is within 2× of
+    its true error (the noise estimate re-traces predicted rows too)."""
     inputs, rows, reference, full, reused = box_on_floor
     predicted = _predicted(inputs, rows, reused.transport, full.transport)
     assert predicted.size == reused.reuse.predicted and predicted.size > 0.5 * rows.size
@@ -58,8 +59,11 @@ def test_predictions_on_a_box_resting_on_a_floor_are_as_accurate_as_tracing(box_
     err_full = estimate.relative_rms(_shaded(full.transport, predicted), ref_p)
     assert err_reused <= 1.05 * err_full, (err_reused, err_full)
     ref = _shaded(reference, rows)
-    assert estimate.relative_rms(_shaded(reused.transport, rows), ref) <= 1.05 * estimate.relative_rms(
-        _shaded(full.transport, rows), ref)
+    true_error = estimate.relative_rms(_shaded(reused.transport, rows), ref)
+    assert true_error <= 1.05 * estimate.relative_rms(_shaded(full.transport, rows), ref)
+    # the stored noise estimate re-traces rows predicted and traced alike: it sees the predictions' error
+    stated = estimate.estimate_error(reused, inputs=inputs, light=LIGHT)
+    assert 0.5 < stated / true_error < 2.0, (stated, true_error)
 
 
 def test_no_prediction_exceeds_its_stated_bound_and_contacts_are_traced(box_on_floor):

@@ -18,7 +18,6 @@ import numpy as np
 from common import suzanne_on_plane, timed
 
 
-
 def box_on_floor(n: int):
     from meshes import grid_plane, merge
 

@@ -65,7 +65,7 @@ def traced_steps(inputs, rows, budget, *, samples: int, mode: str, universe=None
         if S != samples and subset.size == 0:
             continue
         pass_rows = universe[every == S]
-        if spatial_reuse and reuse.applies(pass_rows, mode) and subset.size:
+        if spatial_reuse and reuse.applies(pass_rows, mode, S) and subset.size:
             steps = reuse.bake_steps(inputs, subset, pass_rows, samples=S, **params)
         else:
             steps = transport.bake_steps(inputs=inputs, vertices=subset, samples=S, mode=mode, bounce_pass=False,

@@ -21,7 +21,8 @@ bound for every light of unit norm.
 
 Deterministic, and a row's bits do not depend on which other rows are asked for: a shard asks for
 its rows and traces every anchor they read (:meth:`.spatial.Hierarchy.closure`) — the same
-bits as one process. Below :data:`MIN_ROWS` rows a pass traces every row (nothing to gain).
+bits as one process. Below :data:`MIN_ROWS` rows, or the adaptive sampler's budget, a pass traces every row
+(:func:`applies`).
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import transport
+from . import adaptive, transport
 
 MIN_ROWS = 4096  # passes with fewer rows trace them all
 DEPTH = 2  # rounds of anchors (each round predicts about two thirds of its rows)
@@ -39,6 +40,7 @@ CALIBRATION_ROWS = 64  # anchors traced twice to measure the bake's own noise
 TOLERANCE_NOISE = 6.0  # τ over the per-row noise σ (the leave-one-out misfit is a pessimistic error)
 CHECK_RAYS = 32  # uniform QMC rays per predicted row, in two halves (its noise from their difference)
 CHECK_SIGMAS = 3.0  # a check fails beyond this many of its own standard errors (plus the tolerance)
+CHECK_DEGREE = 1  # the bands the check compares
 CHECK_SEED = 0x51A7  # the check rays' seeds: seed + this, + this + 1 (apart from the noise estimate's)
 
 
@@ -64,9 +66,11 @@ def open_norm(degree: int) -> float:
     return float(np.linalg.norm(transport.unshadowed(np.array([[0.0, 0.0, 1.0]]), degree)))
 
 
-def applies(rows, mode: str) -> bool:
-    """Does a pass over ``rows`` predict (SHADOWED, at least :data:`MIN_ROWS` rows)?"""
-    return mode == "SHADOWED" and np.asarray(rows).size >= MIN_ROWS
+def applies(rows, mode: str, samples: int) -> bool:
+    """Does a pass over ``rows`` predict? SHADOWED, at least :data:`MIN_ROWS` rows, and the adaptive
+    sampler's budget (below it a row's noise is so large that a tolerance of its size lets a
+    prediction miss a crease: Suzanne at 128 samples, τ 10%, one row 34% off)."""
+    return mode == "SHADOWED" and np.asarray(rows).size >= MIN_ROWS and adaptive.uses_adaptive(samples)
 
 
 def _spread(rows: np.ndarray, count: int) -> np.ndarray:
@@ -83,14 +87,17 @@ def _traced(inputs, rows, samples, seed, params, sampler=None):
     return np.asarray(res.transport, np.float64), res.rays
 
 
-def _checked(inputs, rows, predicted, unorm, tau, seed, params):
-    """Bool per row: its check rays agree with its prediction (module doc), and the rays."""
-    halves = [_traced(inputs, rows, CHECK_RAYS // 2, seed + CHECK_SEED + k, params, "qmc")
-              for k in range(2)]
-    C = 0.5 * (halves[0][0][rows] + halves[1][0][rows])
-    noise = np.linalg.norm(halves[0][0][rows] - halves[1][0][rows], axis=1) / (2.0 * unorm)
+def _checked(inputs, rows, predicted, tau, seed, params):
+    """Bool per row: its check rays agree with its prediction (module doc), and the rays. The
+    check compares bands 0–1 (the occluded share and its direction: what a few rays measure well;
+    a missed occluder shows there)."""
+    low = dict(params, degree=CHECK_DEGREE)
+    halves = [_traced(inputs, rows, CHECK_RAYS // 2, seed + CHECK_SEED + k, low, "qmc") for k in range(2)]
+    a, b = halves[0][0][rows], halves[1][0][rows]
+    unorm = open_norm(CHECK_DEGREE)
+    noise = np.linalg.norm(a - b, axis=1) / (2.0 * unorm)
     pooled = math.sqrt(float(np.mean(noise ** 2))) if rows.size else 0.0
-    off = np.linalg.norm(C - predicted, axis=1) / unorm
+    off = np.linalg.norm(0.5 * (a + b) - predicted[:, :a.shape[1]], axis=1) / unorm
     return off <= tau + CHECK_SIGMAS * np.maximum(noise, pooled), halves[0][1] + halves[1][1]
 
 
@@ -128,7 +135,7 @@ def bake_steps(inputs, rows, universe, *, samples: int, **params):
         guess = U[st.rows] + st.mean(R)
         fits = st.misfit(R) / unorm <= stats.tolerance
         good = np.zeros(st.rows.size, bool)
-        good[fits], rays = _checked(inputs, st.rows[fits], guess[fits], unorm, stats.tolerance, seed, params)
+        good[fits], rays = _checked(inputs, st.rows[fits], guess[fits], stats.tolerance, seed, params)
         stats.check_rays += rays
         T[st.rows[good]] = guess[good]
         refused = st.rows[~good]

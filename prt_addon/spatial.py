@@ -98,11 +98,17 @@ class Stencil:
         return Stencil(self.rows[mine], index[self.row[entry]], self.anchor[entry], self.weight[entry],
                        self.design[entry], self.hat[entry])
 
+    def _sum(self, entries: np.ndarray) -> np.ndarray:
+        """(P, …): ``entries`` (E, …) summed per predicted row (entries are sorted by row)."""
+        out = np.zeros((self.rows.size, int(np.prod(entries.shape[1:]))))
+        if self.row.size:
+            starts = np.flatnonzero(np.r_[True, self.row[1:] != self.row[:-1]])
+            out[self.row[starts]] = np.add.reduceat(entries.reshape(entries.shape[0], -1), starts, axis=0)
+        return out.reshape((self.rows.size,) + entries.shape[1:])
+
     def mean(self, values: np.ndarray) -> np.ndarray:
         """(P, …) the weighted mean of ``values[anchor]`` per predicted row."""
-        out = np.zeros((self.rows.size,) + values.shape[1:])
-        np.add.at(out, self.row, values[self.anchor] * self.weight.reshape((-1,) + (1,) * (values.ndim - 1)))
-        return out
+        return self._sum(values[self.anchor] * self.weight.reshape((-1,) + (1,) * (values.ndim - 1)))
 
     def misfit(self, values: np.ndarray) -> np.ndarray:
         """(P,) the RMS over each row's anchors of the standardised leave-one-out residuals
@@ -111,8 +117,7 @@ class Stencil:
         an edge) — ``inf`` where an anchor cannot be predicted from the others (fewer than four
         anchors, or one alone on a side)."""
         flat = values.reshape(values.shape[0], -1)[self.anchor]  # (E, C)
-        coef = np.zeros((self.rows.size, 3, flat.shape[1]))
-        np.add.at(coef, self.row, self.hat[:, :, None] * flat[:, None, :])
+        coef = self._sum(self.hat[:, :, None] * flat[:, None, :])
         fitted = np.einsum("ej,ejc->ec", self.design, coef[self.row])
         free = 1.0 - np.einsum("ej,ej->e", self.design, self.hat)
         dev2 = np.sum((flat - fitted) ** 2, axis=1) / np.maximum(free, 1e-12)
@@ -151,14 +156,20 @@ def _unique_pairs(owner, near, V: int):
 
 
 def _candidates(graph, is_anchor, rows, rings: int):
-    """``(owner, anchor)``: the anchors within ``rings`` rings of each of ``rows``, each pair once."""
+    """``(owner, anchor)``: the anchors within ``rings`` rings of each of ``rows`` (an index into
+    ``rows``), each pair once, by owner. Grown from the anchors (fewer than the rows: a third of
+    the work) — distance is symmetric."""
     V = graph[0].size - 1
-    owner, near = np.arange(rows.size), rows
+    origin = np.flatnonzero(is_anchor)
+    source, near = np.arange(origin.size), origin
     for _ in range(rings):
         o, n = _ring(graph, near)
-        owner, near = _unique_pairs(np.concatenate([owner, owner[o]]), np.concatenate([near, n]), V)
-    keep = is_anchor[near]
-    return owner[keep], near[keep]
+        source, near = _unique_pairs(np.concatenate([source, source[o]]), np.concatenate([near, n]), V)
+    slot = np.full(V, -1)
+    slot[rows] = np.arange(rows.size)
+    hit = slot[near] >= 0
+    owner, anchor = _unique_pairs(slot[near[hit]], origin[source[hit]], V)
+    return owner, anchor
 
 
 def stencil(graph, verts, normals, is_anchor, rows) -> Stencil:
@@ -170,27 +181,27 @@ def stencil(graph, verts, normals, is_anchor, rows) -> Stencil:
     rows = np.asarray(rows, np.int64)
     owner, near = _candidates(graph, is_anchor, rows, RINGS)
     counts = np.bincount(owner, minlength=rows.size)
-    width = int(counts.max()) if counts.size else 0
-    slot = np.arange(owner.size) - np.repeat(np.cumsum(counts) - counts, counts)
     frames = sampling.orthonormal_frames(normals[rows])
     d = verts[near] - verts[rows[owner]]
     uv = np.einsum("ei,eij->ej", d, frames[owner][:, :, :2])
     scale = np.sqrt(np.bincount(owner, np.sum(uv * uv, 1), minlength=rows.size) / np.maximum(counts, 1))
     uv /= np.maximum(scale[owner], 1e-30)[:, None]
-    A = np.zeros((rows.size, width, 3))
-    W = np.zeros((rows.size, width))
-    A[owner, slot] = np.column_stack([np.ones(owner.size), uv])
-    W[owner, slot] = 1.0 / np.maximum(np.sum(uv * uv, 1), 1e-12)
-    normal = np.einsum("pmi,pm,pmj->pij", A, W, A)
-    conditioned = np.linalg.cond(normal) < MAX_CONDITION
-    hat = np.zeros((rows.size, 3, width))
-    hat[conditioned] = np.linalg.solve(normal[conditioned], (A * W[:, :, None])[conditioned].transpose(0, 2, 1))
+    design = np.column_stack([np.ones(owner.size), uv])  # (E, 3): the plane's (1, u, v)
+    w = 1.0 / np.maximum(np.sum(uv * uv, 1), 1e-12)
+    normal = np.empty((rows.size, 3, 3))
+    for i in range(3):
+        for j in range(i, 3):
+            normal[:, i, j] = normal[:, j, i] = np.bincount(owner, w * design[:, i] * design[:, j], rows.size)
+    eig = np.linalg.eigvalsh(normal)  # ascending
+    conditioned = eig[:, -1] < MAX_CONDITION * np.maximum(eig[:, 0], 1e-300)
+    inverse = np.zeros_like(normal)
+    inverse[conditioned] = np.linalg.inv(normal[conditioned])
+    hat = np.einsum("eij,ej->ei", inverse[owner], design) * w[:, None]  # (E, 3): its column of N⁻¹AᵀW
     ok = conditioned[owner]
     kept = np.flatnonzero(conditioned)
     index = np.full(rows.size, -1)
     index[kept] = np.arange(kept.size)
-    return Stencil(rows[kept], index[owner[ok]], near[ok], hat[owner[ok], 0, slot[ok]],
-                   A[owner[ok], slot[ok]], hat[owner[ok], :, slot[ok]])
+    return Stencil(rows[kept], index[owner[ok]], near[ok], hat[ok, 0], design[ok], hat[ok])
 
 
 def coarsen(graph, is_anchor):

@@ -361,8 +361,9 @@ def _bake_shard(args, job, params, values, shards, bake_job) -> int:
     estimate = bake_job.estimate
     pilot_rows = np.intersect1d(estimate.noise_rows(job.noise_rows(params["samples"])[0]), rows)
     pilot = estimate.trace_noise_pilot(result, job.inputs(), pilot_rows)  # the merge then traces no ray
+    predicted = None if result.reuse is None else np.intersect1d(result.reuse.accepted, rows)
     shards.write_part(out, rows, result.transport[rows], meta, glossy=result.glossy_rows(rows), bounce=bounce,
-                      pilot=(pilot.rows, pilot.first, pilot.second))
+                      pilot=(pilot.rows, pilot.first, pilot.second), predicted=predicted)
     extra = "" if bounce is None else f", {bounce.nnz:,} bounce entries"
     extra += f", part file {os.path.getsize(out) / max(rows.size, 1):,.0f} B per vertex"
     _log(f"shard {i}/{n}: {rows.size:,} of {meta['traced']:,} traced vertices, {result.rays:,} rays{extra}; "
@@ -390,8 +391,10 @@ def _merged_result(job, params, merged, shards, bake_job):
         return result
     if merged.bounce is None:
         raise BatchError("the parts carry no bounce-operator entries (baked by another version): bake the shards again")
+    fill = bake_job.ray_budgets.reuse_fill(job.inputs(), _traced(job), job.ray_budget(params["samples"]),
+                                           params["samples"], params["mode"], merged.predicted)
     return bake_job.transport.bounce_result(result, merged.bounce, job.albedo, bounces=params["bounces"],
-                                            tolerance=params["tolerance"])
+                                            tolerance=params["tolerance"], fill=fill)
 
 
 def main():

@@ -161,11 +161,13 @@ class BakeInput:
 
     def hierarchy(self, rows: np.ndarray, depth: int) -> spatial.Hierarchy:
         """The spatial-reuse hierarchy of ``rows`` (:mod:`.spatial`; contacts and open edges always
-        traced), built once per set of rows."""
+        traced, contacts never read by a prediction), built once per set of rows."""
         key = (depth, rows.size, hash(np.ascontiguousarray(rows, np.int64).tobytes()))
         if key not in self._hierarchies:
-            forced = spatial.boundary_rows(self.tris, self.V) | self.contacts().has
-            self._hierarchies[key] = spatial.hierarchy(self.verts, self.normals, self.tris, rows, forced, depth)
+            touching = self.contacts().has
+            forced = spatial.boundary_rows(self.tris, self.V) | touching
+            self._hierarchies[key] = spatial.hierarchy(self.verts, self.normals, self.tris, rows, forced, depth,
+                                                       touching)
         return self._hierarchies[key]
 
     def starts(self, rows: np.ndarray, dirs: np.ndarray) -> np.ndarray:

@@ -70,6 +70,14 @@ class Rows8:
                          ("row_ids", "counts", "cols", "codes", "scales")))
         return joined if np.all(np.diff(joined.row_ids.astype(np.int64)) > 0) else joined.by_row()
 
+    def subset(self, rows) -> Rows8:
+        """The rows among ``rows`` (a shard's own, without the anchors it traced for them)."""
+        keep = np.isin(self.row_ids, np.asarray(rows))
+        if keep.all():
+            return self
+        entry = np.repeat(keep, self.counts)
+        return Rows8(self.row_ids[keep], self.counts[keep], self.cols[entry], self.codes[entry], self.scales[keep])
+
     def by_row(self) -> Rows8:
         """The same rows in ascending row order (parts given out of order; a row appears once)."""
         order = np.argsort(self.row_ids, kind="stable")

@@ -46,37 +46,57 @@ def point_samples(samples: int, share: np.ndarray) -> np.ndarray:
     return np.minimum(samples, np.maximum(MIN_POINT_SAMPLES, rays)).astype(np.int64)
 
 
+def passes(universe, budget, samples: int) -> list:
+    """``[(S, rows)]``: the bake's passes, the largest budget first — the rows of ``universe`` that
+    trace ``S`` rays (``budget`` an array over all rows; None: ``samples`` each)."""
+    universe = np.asarray(universe, np.int64)
+    every = np.full(universe.size, samples, np.int64) if budget is None else np.asarray(budget, np.int64)[universe]
+    return [(int(S), universe[every == S]) for S in np.union1d(every, [samples])[::-1]]
+
+
 def traced_steps(inputs, rows, budget, *, samples: int, mode: str, universe=None, spatial_reuse: bool = False,
                  **params):
     """Generator of progress; returns ``(result, canonical bounce rows or None)``: ``rows`` traced,
     row ``r`` with ``budget[r]`` rays (an array over all rows; None: ``samples`` each), one pass per
     budget, the largest first. INTERREFLECTED: the direct pass (``bounce_pass=False``).
-    ``spatial_reuse`` (SHADOWED): each pass predicts what it can of its rows (:mod:`.reuse`) over
-    the pass's rows of ``universe`` — every row of the bake (default ``rows``; a shard's ``rows``
-    are a part of it: it then gives the same bits as one process)."""
+    ``spatial_reuse`` (SHADOWED, INTERREFLECTED): each pass predicts what it can of its rows
+    (:mod:`.reuse`) over the pass's rows of ``universe`` — every row of the bake (default ``rows``;
+    a shard's ``rows`` are a part of it: it then gives the same bits as one process)."""
     rows = np.asarray(rows, np.int64)
     universe = rows if universe is None else np.asarray(universe, np.int64)
-    per_row = np.full(rows.size, samples, np.int64) if budget is None else np.asarray(budget, np.int64)[rows]
-    every = np.full(universe.size, samples, np.int64) if budget is None else np.asarray(budget, np.int64)[universe]
-    levels = np.union1d(per_row, [samples])[::-1].tolist()  # the largest first
+    asked = np.zeros(inputs.V, bool)
+    asked[rows] = True
+    todo = passes(universe, budget, samples)
     done, coded = None, []
-    for k, S in enumerate(levels):
-        subset = rows[per_row == S]
+    for k, (S, pass_rows) in enumerate(todo):
+        subset = pass_rows[asked[pass_rows]]
         if S != samples and subset.size == 0:
             continue
-        pass_rows = universe[every == S]
         if spatial_reuse and reuse.applies(pass_rows, mode, S) and subset.size:
-            steps = reuse.bake_steps(inputs, subset, pass_rows, samples=S, **params)
+            steps = reuse.bake_steps(inputs, subset, pass_rows, samples=S, mode=mode, **params)
         else:
             steps = transport.bake_steps(inputs=inputs, vertices=subset, samples=S, mode=mode, bounce_pass=False,
                                          **params)
         top = 0.9 if mode == "INTERREFLECTED" else 1.0
-        res = yield from transport.scaled(steps, top * k / len(levels), top * (k + 1) / len(levels))
+        res = yield from transport.scaled(steps, top * k / len(todo), top * (k + 1) / len(todo))
         if res.bounce_operator is not None:
             coded.append(res.bounce_operator.coded)
             res.bounce_operator = None  # a dense operator is V × V: one at a time
         done = res if done is None else _joined(done, res, subset)
     return done, (Rows8.join(coded) if mode == "INTERREFLECTED" else None)
+
+
+def reuse_fill(inputs, universe, budget, samples: int, mode: str, accepted) -> tuple:
+    """The stencils that give an interreflected bake's predicted rows (``accepted``) their anchors'
+    bounced light (:func:`.reuse.fill`), over every pass that reuses: the same in one process and
+    after a merge of shards."""
+    if accepted is None or not np.asarray(accepted).size:
+        return ()
+    out = ()
+    for S, pass_rows in passes(universe, budget, samples):
+        if reuse.applies(pass_rows, mode, S):
+            out += reuse.fill(inputs, pass_rows, np.intersect1d(accepted, pass_rows))
+    return out
 
 
 def bake_steps(inputs, rows, budget, *, samples: int, mode: str, albedo=None, bounces=0, tolerance=1e-3,
@@ -88,7 +108,9 @@ def bake_steps(inputs, rows, budget, *, samples: int, mode: str, albedo=None, bo
     if mode != "INTERREFLECTED":
         return result
     yield 0.9, "bounces"
-    return transport.bounce_result(result, coded, albedo, bounces=bounces, tolerance=tolerance)
+    accepted = None if result.reuse is None else result.reuse.accepted
+    fill = reuse_fill(inputs, rows, budget, samples, mode, accepted)
+    return transport.bounce_result(result, coded, albedo, bounces=bounces, tolerance=tolerance, fill=fill)
 
 
 def _joined(done, res, subset):
@@ -100,5 +122,5 @@ def _joined(done, res, subset):
     done.blocked_rays += res.blocked_rays
     done.seconds += res.seconds
     done.warnings = list(dict.fromkeys(done.warnings + res.warnings))
-    done.reuse = done.reuse or res.reuse
+    done.reuse = res.reuse.joined(done.reuse) if res.reuse is not None else done.reuse
     return done

@@ -28,16 +28,17 @@ bits as one process. Below :data:`MIN_ROWS` rows, or the adaptive sampler's budg
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from . import adaptive, transport
+from .bounce import Rows8
 
 MIN_ROWS = 4096  # passes with fewer rows trace them all
 DEPTH = 2  # rounds of anchors (each round predicts about two thirds of its rows)
-CALIBRATION_ROWS = 64  # anchors traced twice to measure the bake's own noise
-TOLERANCE_NOISE = 6.0  # τ over the per-row noise σ (the leave-one-out misfit is a pessimistic error)
+CALIBRATION_ROWS = 128  # anchors (off contacts and borders) traced twice to measure the bake's own noise
+TOLERANCE_NOISE = 4.0  # τ over the per-row noise σ (the leave-one-out misfit is a pessimistic error)
 CHECK_RAYS = 32  # uniform QMC rays per predicted row, in two halves (its noise from their difference)
 CHECK_SIGMAS = 3.0  # a check fails beyond this many of its own standard errors (plus the tolerance)
 CHECK_DEGREE = 1  # the bands the check compares
@@ -54,6 +55,15 @@ class Reuse:
     check_rays: int = 0
     tolerance: float = 0.0  # τ (relative to ‖U‖)
     noise: float = 0.0  # σ, the calibration's per-row noise
+    accepted: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))  # predicted rows (all levels)
+
+    def joined(self, other: Reuse | None) -> Reuse:
+        """Two passes' reuse as one (their rows are disjoint)."""
+        if other is None:
+            return self
+        return Reuse(self.rows + other.rows, self.predicted + other.predicted, self.refused + other.refused,
+                     self.check_rays + other.check_rays, max(self.tolerance, other.tolerance),
+                     max(self.noise, other.noise), np.union1d(self.accepted, other.accepted))
 
     def describe(self) -> str:
         share = self.predicted / max(self.rows, 1)
@@ -67,10 +77,11 @@ def open_norm(degree: int) -> float:
 
 
 def applies(rows, mode: str, samples: int) -> bool:
-    """Does a pass over ``rows`` predict? SHADOWED, at least :data:`MIN_ROWS` rows, and the adaptive
+    """Does a pass over ``rows`` predict? SHADOWED or INTERREFLECTED, at least :data:`MIN_ROWS` rows, and the adaptive
     sampler's budget (below it a row's noise is so large that a tolerance of its size lets a
     prediction miss a crease: Suzanne at 128 samples, τ 10%, one row 34% off)."""
-    return mode == "SHADOWED" and np.asarray(rows).size >= MIN_ROWS and adaptive.uses_adaptive(samples)
+    return (mode in ("SHADOWED", "INTERREFLECTED") and np.asarray(rows).size >= MIN_ROWS
+            and adaptive.uses_adaptive(samples))
 
 
 def _spread(rows: np.ndarray, count: int) -> np.ndarray:
@@ -108,26 +119,47 @@ def _calibrate(inputs, T, rows, unorm, samples, seed, params):
     return math.sqrt(float(np.mean(sigma ** 2))), rays
 
 
-def bake_steps(inputs, rows, universe, *, samples: int, **params):
-    """Generator of progress; returns the SHADOWED :class:`.transport.BakeResult` of ``rows``
-    (and of the anchors they read) with spatial reuse over ``universe``, the pass's every row."""
+def _direct_pass(inputs, subset, samples, mode, params):
+    """Generator: ``subset`` traced in full (INTERREFLECTED: its direct pass, gathering); returns the
+    result, its transport float64 and its canonical bounce rows (None for SHADOWED)."""
+    steps = transport.bake_steps(inputs=inputs, vertices=subset, samples=samples, mode=mode, bounce_pass=False,
+                                 **params)
+    result = yield from steps
+    coded = result.bounce_operator.coded if result.bounce_operator is not None else None
+    result.bounce_operator = None
+    return result, np.asarray(result.transport, np.float64), coded
+
+
+def _asked(hier, rows) -> np.ndarray:
+    asked = np.zeros(hier.V, bool)
+    asked[np.asarray(rows, np.int64)] = True
+    return asked
+
+
+def bake_steps(inputs, rows, universe, *, samples: int, mode: str = "SHADOWED", **params):
+    """Generator of progress; returns the :class:`.transport.BakeResult` of ``rows`` (and of the
+    anchors they read) with spatial reuse over ``universe``, the pass's every row — SHADOWED, or an
+    INTERREFLECTED direct pass (``result.transport`` direct; ``result.bounce_operator.coded`` the
+    traced rows' bounce rows; predicted rows gather nothing: :func:`fill` gives them their anchors'
+    bounced light)."""
     degree, seed = params["degree"], params.get("seed", 0)
     hier = inputs.hierarchy(np.asarray(universe, np.int64), DEPTH)
-    need = hier.closure(rows)
+    need, asked = hier.closure(rows), _asked(hier, rows)
     U, unorm = transport.unshadowed(inputs.normals, degree), open_norm(degree)
-    calibration = _spread(hier.coarsest, CALIBRATION_ROWS)
+    free = hier.coarsest[~hier.forced[hier.coarsest]]  # rows like the predicted ones: no contact, no border
+    calibration = _spread(free if free.size else hier.coarsest, CALIBRATION_ROWS)
     first = need.copy()
     for st in hier.levels:
         first[st.rows] = False
     first[calibration] = True
-    steps = transport.bake_steps(inputs=inputs, vertices=np.flatnonzero(first), samples=samples, mode="SHADOWED",
-                                 **params)
-    result = yield from transport.scaled(steps, 0.0, 0.8)
-    T = np.asarray(result.transport, np.float64)
-    stats = Reuse(rows=int(np.asarray(rows).size))
+    result, T, coded = yield from transport.scaled(
+        _direct_pass(inputs, np.flatnonzero(first), samples, mode, params), 0.0, 0.8)
+    codes = [coded]
+    stats = Reuse(rows=int(asked.sum()))
     stats.noise, rays = _calibrate(inputs, T, calibration, unorm, samples, seed, params)
     stats.tolerance = TOLERANCE_NOISE * stats.noise
     result.rays += rays
+    accepted = []
     for k, st in enumerate(reversed(hier.levels)):
         yield 0.8 + 0.2 * k / len(hier.levels), "reuse"
         st = st.restricted(need)
@@ -138,16 +170,37 @@ def bake_steps(inputs, rows, universe, *, samples: int, **params):
         good[fits], rays = _checked(inputs, st.rows[fits], guess[fits], stats.tolerance, seed, params)
         stats.check_rays += rays
         T[st.rows[good]] = guess[good]
+        accepted.append(st.rows[good])
         refused = st.rows[~good]
         if refused.size:
-            traced, rays = _traced(inputs, refused, samples, seed, params)
+            res, traced, coded = transport.drain(_direct_pass(inputs, refused, samples, mode, params))
             T[refused] = traced[refused]
-            result.rays += rays
-        asked = np.zeros(hier.V, bool)
-        asked[np.asarray(rows, np.int64)] = True
+            result.rays += res.rays
+            codes.append(coded)
         stats.predicted += int(np.count_nonzero(asked[st.rows[good]]))
         stats.refused += int(np.count_nonzero(asked[refused]))
     result.rays += stats.check_rays
     result.transport = T.astype(np.float32)
+    stats.accepted = np.sort(np.concatenate(accepted)) if accepted else np.zeros(0, np.int64)
     result.reuse = stats
+    if mode == "INTERREFLECTED":
+        result.bounce_operator = Gathered(Rows8.join(codes).subset(np.flatnonzero(asked)))
     return result
+
+
+@dataclass(frozen=True)
+class Gathered:
+    """A direct pass's bounce rows without their operator (what :mod:`.ray_budgets` reads)."""
+
+    coded: object  # bounce.Rows8
+
+
+def fill(inputs, universe, accepted) -> tuple:
+    """The predicted rows' stencils, coarsest first, restricted to ``accepted`` (the rows a bake
+    predicted over ``universe``, its pass's rows): what gives each of them, at every bounce, the
+    plane fit of its anchors' bounced light (:func:`.transport.bounce_series`) — the same in one
+    process and after a merge of shards."""
+    hier = inputs.hierarchy(np.asarray(universe, np.int64), DEPTH)
+    keep = np.zeros(hier.V, bool)
+    keep[np.asarray(accepted, np.int64)] = True
+    return tuple(st.restricted(keep) for st in reversed(hier.levels))

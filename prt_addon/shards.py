@@ -76,17 +76,20 @@ def digest(*arrays) -> str:
     return h.hexdigest()
 
 
-def write_part(path, rows, transport, meta: dict, glossy=None, bounce=None, pilot=None) -> None:
+def write_part(path, rows, transport, meta: dict, glossy=None, bounce=None, pilot=None, predicted=None) -> None:
     """A part file: ``transport`` float32, ``glossy`` the rows' packed matrices, ``bounce`` the
     rows' canonical bounce-operator rows (:class:`prt_addon.bounce.Rows8`), ``pilot`` the noise
     estimate's rows among them traced at two seeds (``rows, first, second``: the merge then
-    traces no ray)."""
+    traces no ray), ``predicted`` its rows spatial reuse predicted (:mod:`.reuse`: an
+    interreflected merge gives them their anchors' bounced light)."""
     arrays = dict(rows=np.asarray(rows, np.int64), meta=np.array(json.dumps(dict(meta, version=PART_VERSION))),
                   transport=np.asarray(transport, np.float32))
     if glossy is not None:
         arrays["glossy"] = np.asarray(glossy, np.float32)
     if bounce is not None:
         arrays.update(bounce.to_arrays())
+    if predicted is not None:
+        arrays["predicted"] = np.asarray(predicted, np.int64)
     if pilot is not None:
         arrays.update(zip(PILOT_KEYS, (np.asarray(pilot[0], np.int64), *map(np.asarray, pilot[1:]))))
     path = os.path.abspath(path)
@@ -110,6 +113,7 @@ class Merged:
     glossy: np.ndarray | None = None  # GLOSSY parts: the rows' packed matrices
     bounce: object = None  # INTERREFLECTED parts: the operator's canonical rows (Rows8), in row order
     pilot: tuple | None = None  # the noise pilot's (rows, first, second) from every part, in row order
+    predicted: np.ndarray | None = None  # the rows spatial reuse predicted, every part's (ascending)
 
 
 def fill(result, merged: Merged) -> None:
@@ -172,6 +176,10 @@ def _part_problem(rows, transport, meta, extra) -> str | None:
     glossy = extra.get("glossy")
     if glossy is not None and (glossy.shape[:1] != rows.shape or not np.all(np.isfinite(glossy))):
         return "its glossy matrices do not match its rows or are not finite"
+    predicted = extra.get("predicted")
+    if predicted is not None and (predicted.ndim != 1 or predicted.dtype.kind not in "iu"
+                                  or not np.all(np.isin(predicted, rows))):
+        return "its predicted rows are not among its rows"
     return _pilot_problem(rows, transport, extra)
 
 
@@ -216,9 +224,11 @@ def read_parts(paths) -> Merged:
         return np.concatenate([p[4][key] for p in parts]) if all(key in p[4] for p in parts) else None
     bounce = Rows8.join(p[4]["bounce"] for p in parts) if all("bounce" in p[4] for p in parts) else None
     pilot = tuple(joined(k) for k in PILOT_KEYS) if all(PILOT_KEYS[0] in p[4] for p in parts) else None
+    predicted = joined("predicted")
     return Merged(np.concatenate([p[1] for p in parts]), np.concatenate([p[2] for p in parts]), common,
-                  sum(int(p[3]["rays"]) for p in parts), joined("glossy"), bounce, pilot)
+                  sum(int(p[3]["rays"]) for p in parts), joined("glossy"), bounce, pilot,
+                  None if predicted is None else np.sort(predicted).astype(np.int64))
 
 
 PILOT_KEYS = ("pilot_rows", "pilot_first", "pilot_second")
-EXTRA = ("glossy", *BOUNCE_KEYS, *PILOT_KEYS)
+EXTRA = ("glossy", "predicted", *BOUNCE_KEYS, *PILOT_KEYS)

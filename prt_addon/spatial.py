@@ -26,8 +26,12 @@ import numpy as np
 
 from . import sampling
 
-RINGS = 3  # a prediction reads the anchors within this many edges
+RINGS = 3  # a prediction reads the anchors within this many edges …
+COARSE_RINGS = 2  # … of the coarser rounds' graphs this many (their edges span two or three of the mesh's)
+MIN_ANCHORS = 6  # a plane (3 unknowns) through fewer anchors cannot tell a bend from noise
+WORST_OVER_RMS = 2.0  # the misfit: the RMS of the residuals, or their largest over this if larger
 MIN_FREEDOM = 0.05  # an anchor the others' fit predicts with less than this share of its own weight: unpredictable
+MAX_GAP = np.radians(120.0)  # the widest gap between a row's anchors (seen from it) a fit may bridge
 MAX_CONDITION = 1e3  # a plane fit worse conditioned than this (anchors on one side, in a line): traced
 
 
@@ -123,7 +127,10 @@ class Stencil:
         dev2 = np.sum((flat - fitted) ** 2, axis=1) / np.maximum(free, 1e-12)
         dev2[free < MIN_FREEDOM] = np.inf
         count = np.bincount(self.row, minlength=self.rows.size)
-        return np.sqrt(np.bincount(self.row, dev2, minlength=self.rows.size) / np.maximum(count, 1))
+        rms = np.sqrt(np.bincount(self.row, dev2, minlength=self.rows.size) / np.maximum(count, 1))
+        worst = np.zeros(self.rows.size)
+        np.maximum.at(worst, self.row, dev2)
+        return np.maximum(rms, np.sqrt(worst) / WORST_OVER_RMS)
 
 
 def _ring(graph, rows):
@@ -172,14 +179,31 @@ def _candidates(graph, is_anchor, rows, rings: int):
     return owner, anchor
 
 
-def stencil(graph, verts, normals, is_anchor, rows) -> Stencil:
+def _surrounded(owner, uv, count: int) -> np.ndarray:
+    """Bool per row: its anchors lie all round it — no gap wider than :data:`MAX_GAP` between their
+    directions in its tangent plane (else its plane fit extrapolates: beside a contact, a border) —
+    and are at least :data:`MIN_ANCHORS` (fewer leave the leave-one-out test blind to a bend)."""
+    angle = np.arctan2(uv[:, 1], uv[:, 0])
+    order = np.lexsort((angle, owner))
+    o, a = owner[order], angle[order]
+    first = np.r_[True, o[1:] != o[:-1]]
+    last = np.r_[o[1:] != o[:-1], True]
+    gap = np.empty_like(a)
+    gap[:-1] = a[1:] - a[:-1]
+    gap[last] = a[first] + 2 * np.pi - a[last]  # the wrap-around gap of each row
+    widest = np.zeros(count)
+    np.maximum.at(widest, o, gap)
+    return (widest < MAX_GAP) & (np.bincount(owner, minlength=count) >= MIN_ANCHORS)
+
+
+def stencil(graph, verts, normals, is_anchor, rows, rings: int = RINGS) -> Stencil:
     """The prediction stencil of the non-anchor ``rows`` (module doc): a weighted least-squares
     plane through the anchors within two rings, in each row's tangent plane, weights ``1/d²``;
     its value at the row is a linear combination of the anchors (exact for linear functions).
     Rows whose anchors do not surround them well enough (an ill-conditioned fit) are dropped:
     ``Stencil.rows`` lists the predicted ones."""
     rows = np.asarray(rows, np.int64)
-    owner, near = _candidates(graph, is_anchor, rows, RINGS)
+    owner, near = _candidates(graph, is_anchor, rows, rings)
     counts = np.bincount(owner, minlength=rows.size)
     frames = sampling.orthonormal_frames(normals[rows])
     d = verts[near] - verts[rows[owner]]
@@ -193,7 +217,7 @@ def stencil(graph, verts, normals, is_anchor, rows) -> Stencil:
         for j in range(i, 3):
             normal[:, i, j] = normal[:, j, i] = np.bincount(owner, w * design[:, i] * design[:, j], rows.size)
     eig = np.linalg.eigvalsh(normal)  # ascending
-    conditioned = eig[:, -1] < MAX_CONDITION * np.maximum(eig[:, 0], 1e-300)
+    conditioned = (eig[:, -1] < MAX_CONDITION * np.maximum(eig[:, 0], 1e-300)) & _surrounded(owner, uv, rows.size)
     inverse = np.zeros_like(normal)
     inverse[conditioned] = np.linalg.inv(normal[conditioned])
     hat = np.einsum("eij,ej->ei", inverse[owner], design) * w[:, None]  # (E, 3): its column of N⁻¹AᵀW
@@ -226,6 +250,7 @@ class Hierarchy:
     V: int
     coarsest: np.ndarray
     levels: tuple  # of Stencil, finest first
+    forced: np.ndarray  # (V,) bool: anchors in every round (contacts, open edges)
 
     def closure(self, rows) -> np.ndarray:
         """Bool (V,): ``rows`` and every row their predictions read, level by level."""
@@ -236,19 +261,23 @@ class Hierarchy:
         return need
 
 
-def hierarchy(verts, normals, tris, rows, forced, depth: int) -> Hierarchy:
+def hierarchy(verts, normals, tris, rows, forced, depth: int, aside=None) -> Hierarchy:
     """The rows' :class:`Hierarchy`: ``depth`` rounds of anchors, each on the graph of the last
-    round's anchors (:func:`coarsen`); ``forced`` rows (bool (V,)) are anchors in every round."""
+    round's anchors (:func:`coarsen`); ``forced`` rows (bool (V,)) are anchors in every round,
+    and of them ``aside`` (bool (V,), contacts) are traced but never read by a prediction: their
+    transport is singular (a contact's gather misses the surface it rests on, its shadow's slope
+    breaks there), a plane through it would bend its neighbours' values."""
     V = verts.shape[0]
     graph = edge_graph(tris, V)
     current, levels = np.asarray(rows, np.int64), []
-    for _ in range(depth):
+    for k in range(depth):
         is_anchor = anchors(graph, current, forced)
         predicted = current[~is_anchor[current]]
         if predicted.size == 0:
             break
-        st = stencil(graph, verts, normals, is_anchor, predicted)
+        st = stencil(graph, verts, normals, is_anchor if aside is None else is_anchor & ~aside, predicted,
+                     RINGS if k == 0 else COARSE_RINGS)
         levels.append(st)
         current = np.setdiff1d(current, st.rows)  # rows no fit serves stay for the next round
         graph = coarsen(graph, is_anchor)
-    return Hierarchy(V, current, tuple(levels))
+    return Hierarchy(V, current, tuple(levels), np.asarray(forced, bool))

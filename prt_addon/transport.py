@@ -173,9 +173,11 @@ def _untraced(normals, valid, degree: int, mode: str) -> np.ndarray:
     return T
 
 
-def bounce_series(bounce_op, direct, rho, *, bounces, tolerance, max_bounces, result):
+def bounce_series(bounce_op, direct, rho, *, bounces, tolerance, max_bounces, result, fill=()):
     """Generator of ``(fraction, "bounces")`` adding ``T_k = ρ ⊙ (B · T_{k−1})`` to ``ρ ⊙ T_direct``;
-    returns the total (V, K, 3) float64 and records the bounce count and energies in ``result``."""
+    returns the total (V, K, 3) float64 and records the bounce count and energies in ``result``.
+    ``fill``: the stencils of rows a spatial-reuse bake predicted (they gather nothing): each bounce
+    gives them their anchors' bounced light (:func:`.reuse.fill`)."""
     current = direct[:, :, None] * rho[:, None, :]
     total = current.copy()
     base = float(np.linalg.norm(total)) or 1.0
@@ -183,7 +185,10 @@ def bounce_series(bounce_op, direct, rho, *, bounces, tolerance, max_bounces, re
     if not bounce_op.has_entries or rho.max() == 0:
         limit = 0  # no ray hit a receiver, or nothing reflects: nothing can bounce
     for k in range(limit):
-        current = bounce_op.apply(current) * rho[:, None, :]
+        current = bounce_op.apply(current)
+        for st in fill:  # coarsest first: each level's anchors are known before it
+            current[st.rows] = st.mean(current)
+        current *= rho[:, None, :]
         energy = float(np.linalg.norm(current)) / base
         total += current
         result.bounce_energy.append(energy)
@@ -276,7 +281,7 @@ def bake_steps(verts=None, tris=None, normals=None, *, mode=DEFAULTS.mode, degre
 
 
 def bounce_result(direct: BakeResult, coded, albedo, *, bounces=DEFAULTS.bounces, tolerance=DEFAULTS.tolerance,
-                  max_bounces=32, bounce_stride: int = 1) -> BakeResult:
+                  max_bounces=32, bounce_stride: int = 1, fill=()) -> BakeResult:
     """The interreflected result of a direct pass (``bounce_pass=False``) and its bounce operator's
     canonical rows ``coded`` (:class:`.bounce.Rows8`) — gathered from shards, joined in row order:
     the same operator and the same bounce series as one process, so the same transport bit for bit."""
@@ -290,7 +295,7 @@ def bounce_result(direct: BakeResult, coded, albedo, *, bounces=DEFAULTS.bounces
     result.warnings = list(dict.fromkeys(direct.warnings + result.warnings))  # the direct pass said it too
     result.transport = drain(bounce_series(op, direct.transport.astype(np.float64), rho, bounces=bounces,
                                            tolerance=tolerance, max_bounces=max_bounces,
-                                           result=result)).astype(np.float32)
+                                           result=result, fill=fill)).astype(np.float32)
     result.seconds = direct.seconds + time.perf_counter() - started
     return result
 

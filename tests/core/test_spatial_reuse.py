@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from meshes import grid_plane, merge
 
-from prt_addon import envmap, estimate, ray_budgets, reuse, sh, shading, spatial, transport
+from prt_addon import bounce, envmap, estimate, ray_budgets, reuse, sh, shading, spatial, transport
 from prt_addon.bake_input import BakeInput
 
 SAMPLES = 512
@@ -143,3 +143,48 @@ def test_anchors_are_a_maximal_independent_set_with_the_forced_rows():
     assert np.all(is_anchor | has_anchor) and np.all(is_anchor[forced])
     again = spatial.anchors(graph, np.arange(v.shape[0])[::-1], forced)
     np.testing.assert_array_equal(again, is_anchor)
+
+
+@pytest.fixture(scope="module")
+def interreflected(box_on_floor):
+    """The box on the floor, albedo 0.7, three bounces: traced in full, with reuse, and a reference."""
+    inputs, rows, _, _, _ = box_on_floor
+    albedo = np.full((inputs.V, 3), 0.7)
+    kw = dict(mode="INTERREFLECTED", albedo=albedo, bounces=3, degree=2)
+    def bake(samples, seed, reuse_on):
+        return transport.drain(ray_budgets.bake_steps(inputs, rows, None, samples=samples, seed=seed,
+                                                      spatial_reuse=reuse_on, **kw))
+    return bake(SAMPLES, 0, False), bake(SAMPLES, 0, True), bake(4096, 5, False), kw
+
+
+def test_interreflected_predictions_get_their_anchors_bounced_light(box_on_floor, interreflected):
+    """Predicted rows gather no bounce light of their own; each bounce gives them their anchors'
+    (the same plane fit): the whole bake's error against a 4,096-sample reference stays within 10%
+    of the full bake's (measured 0.86×), for fewer than half its rays (45%). Without that fill the
+    bake is 4.2% off (its predicted rows get no bounced light); with contact rows among the anchors
+    0.90% (a contact's gather misses the floor it stands on: they are traced, never read)."""
+    inputs, rows, _, _, _ = box_on_floor
+    full, reused, reference, _ = interreflected
+    assert reused.reuse.predicted > 0.5 * rows.size and reused.rays < 0.5 * full.rays
+    ref = _shaded(reference.transport, rows)
+    err_reused = estimate.relative_rms(_shaded(reused.transport, rows), ref)
+    err_full = estimate.relative_rms(_shaded(full.transport, rows), ref)
+    assert err_reused <= 1.1 * err_full, (err_reused, err_full)
+
+
+def test_an_interreflected_bake_with_reuse_merges_from_shards_bit_for_bit(box_on_floor, interreflected):
+    """Two shards' direct passes (each tracing the anchors its rows read, keeping its own bounce
+    rows), joined and bounced with the predicted rows they list: the one-process bake's bits."""
+    inputs, rows, _, _, _ = box_on_floor
+    _, reused, _, kw = interreflected
+    parts = [transport.drain(ray_budgets.traced_steps(inputs, half, None, samples=SAMPLES, universe=rows,
+                                                      spatial_reuse=True, seed=0, **kw))
+             for half in (rows[: rows.size // 3], rows[rows.size // 3:])]
+    direct = parts[0][0]
+    direct.transport[rows.size // 3:] = parts[1][0].transport[rows.size // 3:]
+    predicted = np.union1d(parts[0][0].reuse.accepted[parts[0][0].reuse.accepted < rows.size // 3],
+                           parts[1][0].reuse.accepted[parts[1][0].reuse.accepted >= rows.size // 3])
+    coded = bounce.Rows8.join([parts[0][1], parts[1][1]])
+    fill = ray_budgets.reuse_fill(inputs, rows, None, SAMPLES, "INTERREFLECTED", predicted)
+    merged = transport.bounce_result(direct, coded, kw["albedo"], bounces=3, fill=fill)
+    np.testing.assert_array_equal(merged.transport, reused.transport)

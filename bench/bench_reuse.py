@@ -5,7 +5,8 @@ The same shadowed bake (degree 2, adaptive) with and without predictions between
 against an 8,192-sample reference under courtyard.exr, on
 
 * a unit box resting on a 4 m floor of 300 × 300 quads (91k vertices: a fine mesh, sharp contacts),
-* Suzanne level 2 (7,958 vertices) over a plane — the seed comparison's scene — and level 3.
+* Suzanne level 2 (7,958 vertices) over a plane — the seed comparison's scene — and level 3;
+* the box on its floor interreflected (albedo 0.7, three bounces).
 
 ``--quick``: the floor at 150 × 150 and Suzanne level 2 only.
 """
@@ -36,30 +37,48 @@ def suzanne(level: int):
     return mv, mt, pv[pt], None
 
 
-def compare(name, scene, light, samples):
+def compare(name, scene, light, samples, mode="SHADOWED"):
     from prt_addon import estimate, ray_budgets, shading, transport
     from prt_addon.bake_input import BakeInput
 
     verts, tris, occluders, parts = scene
     inputs = BakeInput.build(verts, tris, occluders=occluders, parts=parts)
     rows = np.flatnonzero(inputs.valid)
-    reference = transport.bake(inputs=inputs, mode="SHADOWED", degree=2, samples=8192, seed=101).transport
-    ref = shading.shade(reference[rows], light)
-    print(f"{name}: {rows.size:,} vertices")
+    kw = dict(mode=mode, degree=2) if mode == "SHADOWED" else dict(mode=mode, degree=2, bounces=3,
+                                                                       albedo=np.full((inputs.V, 3), 0.7))
+    reference = transport.drain(ray_budgets.bake_steps(inputs, rows, None, samples=8192, seed=101, **kw))
+    ref = shading.shade(reference.transport[rows], light)
+    print(f"{name}, {mode.lower()}: {rows.size:,} vertices")
+    curves = {False: [], True: []}
     for S in samples:
         out = {}
         for on in (False, True):
             def run(on=on, S=S):
                 inputs._hierarchies.clear()  # each run pays for its hierarchy
-                return ray_budgets.traced_steps(inputs, rows, None, samples=S, mode="SHADOWED", spatial_reuse=on,
-                                                degree=2, seed=0)
+                return ray_budgets.bake_steps(inputs, rows, None, samples=S, spatial_reuse=on, seed=0, **kw)
 
-            secs, (res, _) = timed(lambda run=run: transport.drain(run()), 2)
+            secs, res = timed(lambda run=run: transport.drain(run()), 2)
             out[on] = (secs, res.rays, estimate.relative_rms(shading.shade(res.transport[rows], light), ref), res)
         (t0, r0, e0, _), (t1, r1, e1, res) = out[False], out[True]
+        curves[False].append((t0, e0))
+        curves[True].append((t1, e1))
         print(f"  {S:5,} samples: traced {t0:6.2f} s {r0 / 1e6:7.1f} M rays {100 * e0:.3f}% | reuse {t1:6.2f} s "
               f"{r1 / 1e6:7.1f} M rays {100 * e1:.3f}% | time {t0 / t1:.2f}×, rays {r0 / max(r1, 1):.2f}×, error "
               f"{e1 / e0:.2f}× — {res.reuse.describe() if res.reuse else 'not applied'}")
+    if len(samples) > 1:
+        equal_error(curves, (1e-3, 3e-4))
+
+
+def equal_error(curves, targets):
+    """Time to each target error, traced and with reuse: each curve's two points joined in log-log."""
+    for target in targets:
+        times = []
+        for on in (False, True):
+            (ta, ea), (tb, eb) = curves[on][0], curves[on][-1]
+            slope = np.log(tb / ta) / np.log(eb / ea)
+            times.append(ta * (target / ea) ** slope)
+        print(f"  to {100 * target:.2g}%: traced {times[0]:.2f} s, reuse {times[1]:.2f} s — {times[0] / times[1]:.2f}× "
+              "sooner at equal error")
 
 
 def main():
@@ -74,6 +93,7 @@ def main():
     light = courtyard()
     for name, scene in scenes:
         compare(name, scene, light, (512, 2048))
+    compare("box on a floor", scenes[0][1], light, (512,), "INTERREFLECTED")
 
 
 if __name__ == "__main__":

@@ -105,10 +105,10 @@ BAKE_SETTINGS = (
             "used for rendering", only_with=_MAY_STORE_TEXELS),
     Setting("plan", "Plan", bool, True, "Skip work that cannot change the result: parts nothing can "
             "shadow get their exact light without rays, objects that cannot shadow are left out"),
-    Setting("spatial_reuse", "Reuse Between Vertices", bool, True, "On fine meshes, trace a subset of the "
-            "vertices and predict the rest from their neighbours where the shadows vary slowly (each "
-            "prediction checked; contacts and edges always traced): fewer rays for the same noise",
-            only_with=("mode", ("SHADOWED",))),
+    Setting("spatial_reuse", "Reuse Between Vertices", bool, True, "On fine meshes (4,096 vertices and more, "
+            "512 samples and more), trace a subset of the vertices and predict the rest from their neighbours "
+            "where the light varies slowly (each prediction checked; contacts and borders always traced): "
+            "fewer rays for the same noise", only_with=("mode", ("SHADOWED", "INTERREFLECTED"))),
     Setting("auto_degree", "Auto Lighting Detail", bool, False, "Pick the smallest lighting detail (degree) "
             "the environment needs for the target error"),
     Setting("auto_samples", "Auto Samples", bool, False, "Pick the samples the target error needs "

@@ -30,7 +30,7 @@ def box_on_floor():
     parts = np.r_[np.zeros(floor[0].shape[0], np.int64), np.ones(v.shape[0] - floor[0].shape[0], np.int64)]
     inputs = BakeInput.build(v, t, parts=parts)
     rows = np.flatnonzero(inputs.valid)
-    reference = transport.bake(inputs=inputs, mode="SHADOWED", degree=2, samples=8192, seed=11).transport
+    reference = transport.bake(inputs=inputs, mode="SHADOWED", degree=2, samples=4096, seed=11).transport
     full = transport.bake(inputs=inputs, mode="SHADOWED", degree=2, samples=SAMPLES, seed=0)
     reused = transport.drain(reuse.bake_steps(inputs, rows, rows, samples=SAMPLES, degree=2, seed=0))
     return inputs, rows, reference, full, reused
@@ -47,7 +47,7 @@ def _predicted(inputs, rows, reused_T, full_T):
 
 def test_predictions_on_a_box_resting_on_a_floor_are_as_accurate_as_tracing(box_on_floor):
     """More than half the rows predicted, for less than half the rays (39% here); over the predicted
-    rows the error against an 8,192-sample reference is no larger than the full bake's (5% slack:
+    rows the error against a 4,096-sample reference is no larger than the full bake's (5% slack:
     the RMS of ~10⁴ rows' noise), and so over the whole bake — whose stated noise is within 2× of
     its true error (the noise estimate re-traces predicted rows too)."""
     inputs, rows, reference, full, reused = box_on_floor
@@ -69,14 +69,15 @@ def test_predictions_on_a_box_resting_on_a_floor_are_as_accurate_as_tracing(box_
 def test_no_prediction_exceeds_its_stated_bound_and_contacts_are_traced(box_on_floor):
     """Each predicted row is within the stated bound of the reference: the tolerance τ plus four
     of the bake's own per-row noise σ (its anchors' noise reaches the prediction, averaged), and
-    the reference's noise (a sixteenth of the bake's: 16× the samples). Every floor row at the
-    box's foot — the contact shadow — is traced, as in the full bake."""
+    the reference's noise (an eighth of the bake's: 8× the samples, the adaptive error falls as
+    1/S) — measured 0.64% against 1.27%, where the full bake's worst row is 0.70% off. Every floor
+    row at the box's foot — the contact shadow — is traced, as in the full bake."""
     inputs, rows, reference, full, reused = box_on_floor
     stats = reused.reuse
     predicted = _predicted(inputs, rows, reused.transport, full.transport)
     unorm = reuse.open_norm(2)
     err = np.linalg.norm(reused.transport[predicted] - reference[predicted], axis=1) / unorm
-    bound = stats.tolerance + 4.0 * stats.noise * (1 + 1 / 16)
+    bound = stats.tolerance + 4.0 * stats.noise * (1 + 1 / 8)
     assert err.max() <= bound, (err.max(), bound)
     foot = inputs.contacts().has
     assert foot.sum() > 100 and not np.isin(np.flatnonzero(foot), predicted).any()

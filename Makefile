@@ -64,6 +64,7 @@ study: $(STAMP)
 bench: $(STAMP)
 	$(RUN) bench/bench_sh.py
 	$(RUN) bench/bench_transport.py
+	$(RUN) bench/bench_reuse.py
 	$(RUN) bench/bench_memory.py
 	$(RUN) bench/bench_planner.py
 	$(RUN) bench/bench_prediction.py

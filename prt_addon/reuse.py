@@ -37,6 +37,8 @@ from .bounce import Rows8
 
 MIN_ROWS = 4096  # passes with fewer rows trace them all
 DEPTH = 2  # rounds of anchors (each round predicts about two thirds of its rows)
+SAMPLE_ROWS = 64  # rows of the finest round whose fits decide whether predicting pays …
+WORTH_IT = 0.4  # … it does where at least this share of them would be predicted (bench/bench_reuse.py)
 CALIBRATION_ROWS = 128  # anchors (off contacts and borders) traced twice to measure the bake's own noise
 TOLERANCE_NOISE = 4.0  # τ over the per-row noise σ (the leave-one-out misfit is a pessimistic error)
 CHECK_RAYS = 32  # uniform QMC rays per predicted row, in two halves (its noise from their difference)
@@ -56,6 +58,8 @@ class Reuse:
     tolerance: float = 0.0  # τ (relative to ‖U‖)
     noise: float = 0.0  # σ, the calibration's per-row noise
     accepted: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))  # predicted rows (all levels)
+    sample_share: float = 1.0  # of the worth-it sample, the share a fit could predict
+    refused_rows: list = field(default_factory=list)  # (while baking) each round's refused rows
 
     def joined(self, other: Reuse | None) -> Reuse:
         """Two passes' reuse as one (their rows are disjoint)."""
@@ -63,9 +67,14 @@ class Reuse:
             return self
         return Reuse(self.rows + other.rows, self.predicted + other.predicted, self.refused + other.refused,
                      self.check_rays + other.check_rays, max(self.tolerance, other.tolerance),
-                     max(self.noise, other.noise), np.union1d(self.accepted, other.accepted))
+                     max(self.noise, other.noise), np.union1d(self.accepted, other.accepted),
+                     max(self.sample_share, other.sample_share))
 
     def describe(self) -> str:
+        if self.sample_share < WORTH_IT:
+            return (f"no vertex predicted from its neighbours: the light varies too fast across these meshes "
+                    f"for it to pay ({100 * self.sample_share:.0f}% of a sample could be, "
+                    f"{100 * WORTH_IT:.0f}% needed); every vertex traced")
         share = self.predicted / max(self.rows, 1)
         return (f"{self.predicted:,} of {self.rows:,} vertices ({100 * share:.0f}%) predicted from their "
                 f"neighbours within {100 * self.tolerance:.2g}% (checked; {self.refused:,} refused and traced)")
@@ -136,33 +145,34 @@ def _asked(hier, rows) -> np.ndarray:
     return asked
 
 
-def bake_steps(inputs, rows, universe, *, samples: int, mode: str = "SHADOWED", **params):
-    """Generator of progress; returns the :class:`.transport.BakeResult` of ``rows`` (and of the
-    anchors they read) with spatial reuse over ``universe``, the pass's every row — SHADOWED, or an
-    INTERREFLECTED direct pass (``result.transport`` direct; ``result.bounce_operator.coded`` the
-    traced rows' bounce rows; predicted rows gather nothing: :func:`fill` gives them their anchors'
-    bounced light)."""
-    degree, seed = params["degree"], params.get("seed", 0)
-    hier = inputs.hierarchy(np.asarray(universe, np.int64), DEPTH)
-    need, asked = hier.closure(rows), _asked(hier, rows)
-    U, unorm = transport.unshadowed(inputs.normals, degree), open_norm(degree)
-    free = hier.coarsest[~hier.forced[hier.coarsest]]  # rows like the predicted ones: no contact, no border
-    calibration = _spread(free if free.size else hier.coarsest, CALIBRATION_ROWS)
+def _first_rows(hier, need, calibration, sample) -> np.ndarray:
+    """Bool (V,): the first pass's rows — every needed row no round predicts, the calibration's,
+    and the worth-it sample with every row it reads (traced in every shard alike)."""
     first = need.copy()
     for st in hier.levels:
         first[st.rows] = False
     first[calibration] = True
-    result, T, coded = yield from transport.scaled(
-        _direct_pass(inputs, np.flatnonzero(first), samples, mode, params), 0.0, 0.8)
-    codes = [coded]
-    stats = Reuse(rows=int(asked.sum()))
-    stats.noise, rays = _calibrate(inputs, T, calibration, unorm, samples, seed, params)
-    stats.tolerance = TOLERANCE_NOISE * stats.noise
-    result.rays += rays
-    accepted = []
+    return first | hier.closure(sample)
+
+
+def _sample_share(hier, R, unorm, tau, sample) -> float:
+    """The share of ``sample`` (rows of the finest round) whose fit passes the misfit test."""
+    if sample.size == 0:
+        return 0.0
+    keep = np.zeros(hier.V, bool)
+    keep[sample] = True
+    st = hier.levels[0].restricted(keep)
+    return float(np.count_nonzero(st.misfit(R) / unorm <= tau)) / sample.size
+
+
+def _predict_levels(inputs, hier, T, U, todo, stats, samples, mode, params):
+    """Generator: each round's predictions of the ``todo`` rows (bool (V,)), coarsest first, checked,
+    the refused traced (module doc); fills ``T`` and ``stats``; returns the traced rows' results
+    ``[(result, coded)]`` and the accepted rows."""
+    unorm, seed, passes, accepted = open_norm(params["degree"]), params.get("seed", 0), [], []
     for k, st in enumerate(reversed(hier.levels)):
         yield 0.8 + 0.2 * k / len(hier.levels), "reuse"
-        st = st.restricted(need)
+        st = st.restricted(todo)
         R = T - U
         guess = U[st.rows] + st.mean(R)
         fits = st.misfit(R) / unorm <= stats.tolerance
@@ -175,15 +185,48 @@ def bake_steps(inputs, rows, universe, *, samples: int, mode: str = "SHADOWED", 
         if refused.size:
             res, traced, coded = transport.drain(_direct_pass(inputs, refused, samples, mode, params))
             T[refused] = traced[refused]
-            result.rays += res.rays
-            codes.append(coded)
-        stats.predicted += int(np.count_nonzero(asked[st.rows[good]]))
-        stats.refused += int(np.count_nonzero(asked[refused]))
-    result.rays += stats.check_rays
+            passes.append((res, coded))
+        stats.refused_rows.append(refused)
+    return passes, (np.sort(np.concatenate(accepted)) if accepted else np.zeros(0, np.int64))
+
+
+def bake_steps(inputs, rows, universe, *, samples: int, mode: str = "SHADOWED", **params):
+    """Generator of progress; returns the :class:`.transport.BakeResult` of ``rows`` (and of the
+    anchors they read) with spatial reuse over ``universe``, the pass's every row — SHADOWED, or an
+    INTERREFLECTED direct pass (``result.transport`` direct; ``result.bounce_operator.coded`` the
+    traced rows' bounce rows; predicted rows gather nothing: :func:`fill` gives them their anchors'
+    bounced light)."""
+    degree, seed = params["degree"], params.get("seed", 0)
+    hier = inputs.hierarchy(np.asarray(universe, np.int64), DEPTH)
+    need, asked = hier.closure(rows), _asked(hier, rows)
+    U, unorm = transport.unshadowed(inputs.normals, degree), open_norm(degree)
+    free = hier.coarsest[~hier.forced[hier.coarsest]]  # rows like the predicted ones: no contact, no border
+    calibration = _spread(free if free.size else hier.coarsest, CALIBRATION_ROWS)
+    sample = _spread(hier.levels[0].rows, SAMPLE_ROWS) if hier.levels else np.zeros(0, np.int64)
+    first = _first_rows(hier, need, calibration, sample)
+    result, T, coded = yield from transport.scaled(
+        _direct_pass(inputs, np.flatnonzero(first), samples, mode, params), 0.0, 0.8)
+    stats = Reuse(rows=int(asked.sum()))
+    stats.noise, rays = _calibrate(inputs, T, calibration, unorm, samples, seed, params)
+    stats.tolerance = TOLERANCE_NOISE * stats.noise
+    stats.sample_share = _sample_share(hier, T - U, unorm, stats.tolerance, sample)
+    result.rays += rays
+    todo = need & ~first
+    if stats.sample_share < WORTH_IT:  # predictions would not pay here: every row traced
+        rest = transport.drain(_direct_pass(inputs, np.flatnonzero(todo), samples, mode, params))
+        T[todo] = rest[1][todo]
+        passes, accepted = [(rest[0], rest[2])], np.zeros(0, np.int64)
+    else:
+        passes, accepted = yield from _predict_levels(inputs, hier, T, U, todo, stats, samples, mode, params)
+    result.rays += stats.check_rays + sum(res.rays for res, _ in passes)
     result.transport = T.astype(np.float32)
-    stats.accepted = np.sort(np.concatenate(accepted)) if accepted else np.zeros(0, np.int64)
+    stats.accepted = accepted
+    stats.predicted = int(np.count_nonzero(asked[accepted]))
+    stats.refused = int(sum(np.count_nonzero(asked[r]) for r in stats.refused_rows))
+    stats.refused_rows = []
     result.reuse = stats
     if mode == "INTERREFLECTED":
+        codes = [coded] + [c for _, c in passes]
         result.bounce_operator = Gathered(Rows8.join(codes).subset(np.flatnonzero(asked)))
     return result
 

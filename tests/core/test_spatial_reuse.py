@@ -46,14 +46,14 @@ def _predicted(inputs, rows, reused_T, full_T):
 
 
 def test_predictions_on_a_box_resting_on_a_floor_are_as_accurate_as_tracing(box_on_floor):
-    """More than half the rows predicted, for less than half the rays (39% here); over the predicted
+    """More than half the rows predicted, for less than half the rays (46% here); over the predicted
     rows the error against a 4,096-sample reference is no larger than the full bake's (5% slack:
     the RMS of ~10⁴ rows' noise), and so over the whole bake — whose stated noise is within 2× of
     its true error (the noise estimate re-traces predicted rows too)."""
     inputs, rows, reference, full, reused = box_on_floor
     predicted = _predicted(inputs, rows, reused.transport, full.transport)
     assert predicted.size == reused.reuse.predicted and predicted.size > 0.5 * rows.size
-    assert reused.rays < 0.45 * full.rays, (reused.rays, full.rays)
+    assert reused.rays < 0.5 * full.rays, (reused.rays, full.rays)
     ref_p = _shaded(reference, predicted)
     err_reused = estimate.relative_rms(_shaded(reused.transport, predicted), ref_p)
     err_full = estimate.relative_rms(_shaded(full.transport, predicted), ref_p)
@@ -189,3 +189,18 @@ def test_an_interreflected_bake_with_reuse_merges_from_shards_bit_for_bit(box_on
     fill = ray_budgets.reuse_fill(inputs, rows, None, SAMPLES, "INTERREFLECTED", predicted)
     merged = transport.bounce_result(direct, coded, kw["albedo"], bounces=3, fill=fill)
     np.testing.assert_array_equal(merged.transport, reused.transport)
+
+
+def test_where_predictions_would_not_pay_every_vertex_is_traced_and_the_log_says_why():
+    """Bumps four edges wide: neighbouring vertices see different shadows, so no fit of a sample of
+    the finest round passes — the bake traces every vertex (the full bake's bits; the calibration's
+    re-trace the only extra rays, 2.5%) and says why it predicted none."""
+    v, t = grid_plane(size=2.0, n=70)
+    v[:, 2] = 0.04 * np.sin(2 * np.pi * v[:, 0] / 0.12) * np.cos(2 * np.pi * v[:, 1] / 0.12)
+    inputs = BakeInput.build(v, t)
+    rows = np.arange(v.shape[0])
+    full = transport.bake(inputs=inputs, mode="SHADOWED", degree=2, samples=SAMPLES, seed=0)
+    gated = transport.drain(reuse.bake_steps(inputs, rows, rows, samples=SAMPLES, degree=2, seed=0))
+    assert gated.reuse.sample_share < reuse.WORTH_IT and gated.reuse.predicted == 0
+    np.testing.assert_array_equal(gated.transport, full.transport)
+    assert gated.rays < 1.05 * full.rays and "every vertex traced" in gated.reuse.describe()

@@ -66,12 +66,15 @@ def compare(name, scene, light, samples, mode="SHADOWED"):
               f"{r1 / 1e6:7.1f} M rays {100 * e1:.3f}% | time {t0 / t1:.2f}×, rays {r0 / max(r1, 1):.2f}×, error "
               f"{e1 / e0:.2f}× — {res.reuse.describe() if res.reuse else 'not applied'}")
     if len(samples) > 1:
-        equal_error(curves, (1e-3, 3e-4))
+        equal_error(curves, (2e-3, 1e-3, 5e-4, 3e-4))
 
 
 def equal_error(curves, targets):
-    """Time to each target error, traced and with reuse: each curve's two points joined in log-log."""
+    """Time to each target error, traced and with reuse: each curve's two points joined in log-log
+    (targets outside either curve's measured errors are left out: no extrapolation)."""
     for target in targets:
+        if not all(min(e for _, e in c) <= target <= max(e for _, e in c) for c in curves.values()):
+            continue
         times = []
         for on in (False, True):
             (ta, ea), (tb, eb) = curves[on][0], curves[on][-1]

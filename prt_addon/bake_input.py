@@ -159,15 +159,22 @@ class BakeInput:
                                            rows)
         return self._contacts
 
-    def hierarchy(self, rows: np.ndarray, depth: int) -> spatial.Hierarchy:
-        """The spatial-reuse hierarchy of ``rows`` (:mod:`.spatial`; contacts and open edges always
-        traced, contacts never read by a prediction), built once per set of rows."""
-        key = (depth, rows.size, hash(np.ascontiguousarray(rows, np.int64).tobytes()))
+    def first_round(self, rows: np.ndarray) -> spatial.FirstRound:
+        """Spatial reuse's first round of anchors over ``rows`` (:mod:`.spatial`; contacts and open
+        edges always traced, contacts never read by a prediction), built once per set of rows."""
+        key = ("first", rows.size, hash(np.ascontiguousarray(rows, np.int64).tobytes()))
         if key not in self._hierarchies:
             touching = self.contacts().has
             forced = spatial.boundary_rows(self.tris, self.V) | touching
-            self._hierarchies[key] = spatial.hierarchy(self.verts, self.normals, self.tris, rows, forced, depth,
-                                                       touching)
+            self._hierarchies[key] = spatial.first_round(self.tris, self.V, rows, forced, touching)
+        return self._hierarchies[key]
+
+    def hierarchy(self, rows: np.ndarray, depth: int) -> spatial.Hierarchy:
+        """The spatial-reuse hierarchy of ``rows`` from :meth:`first_round`, built once per set of rows."""
+        key = (depth, rows.size, hash(np.ascontiguousarray(rows, np.int64).tobytes()))
+        if key not in self._hierarchies:
+            self._hierarchies[key] = spatial.hierarchy(self.verts, self.normals, self.first_round(rows), rows,
+                                                       depth)
         return self._hierarchies[key]
 
     def starts(self, rows: np.ndarray, dirs: np.ndarray) -> np.ndarray:

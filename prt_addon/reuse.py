@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import adaptive, transport
+from . import adaptive, spatial, transport
 from .bounce import Rows8
 
 MIN_ROWS = 4096  # passes with fewer rows trace them all
@@ -139,30 +139,28 @@ def _direct_pass(inputs, subset, samples, mode, params):
     return result, np.asarray(result.transport, np.float64), coded
 
 
-def _asked(hier, rows) -> np.ndarray:
-    asked = np.zeros(hier.V, bool)
+def _asked(V: int, rows) -> np.ndarray:
+    asked = np.zeros(V, bool)
     asked[np.asarray(rows, np.int64)] = True
     return asked
 
 
-def _first_rows(hier, need, calibration, sample) -> np.ndarray:
-    """Bool (V,): the first pass's rows — every needed row no round predicts, the calibration's,
-    and the worth-it sample with every row it reads (traced in every shard alike)."""
-    first = need.copy()
-    for st in hier.levels:
-        first[st.rows] = False
-    first[calibration] = True
-    return first | hier.closure(sample)
+def _gate(inputs, universe, unorm):
+    """``(sample, its stencil, calibration rows)`` — global choices over the pass's rows, the same
+    in every shard: a spread of the first round's predicted rows and of its anchors off contacts
+    and borders."""
+    first = inputs.first_round(universe)
+    candidates = universe[~first.is_anchor[universe]]
+    sample = _spread(candidates, SAMPLE_ROWS)
+    st = spatial.stencil(first.graph, inputs.verts, inputs.normals, first.readers, sample)
+    anchored = universe[first.is_anchor[universe]]
+    free = anchored[~first.forced[anchored]]  # rows like the predicted ones: no contact, no border
+    return sample, st, _spread(free if free.size else anchored, CALIBRATION_ROWS)
 
 
-def _sample_share(hier, R, unorm, tau, sample) -> float:
-    """The share of ``sample`` (rows of the finest round) whose fit passes the misfit test."""
-    if sample.size == 0:
-        return 0.0
-    keep = np.zeros(hier.V, bool)
-    keep[sample] = True
-    st = hier.levels[0].restricted(keep)
-    return float(np.count_nonzero(st.misfit(R) / unorm <= tau)) / sample.size
+def _pays(st, sample, R, unorm, tau) -> float:
+    """The share of ``sample`` whose first-round fit passes the misfit test (``st``: its stencil)."""
+    return float(np.count_nonzero(st.misfit(R) / unorm <= tau)) / max(sample.size, 1)
 
 
 def _predict_levels(inputs, hier, T, U, todo, stats, samples, mode, params):
@@ -195,30 +193,43 @@ def bake_steps(inputs, rows, universe, *, samples: int, mode: str = "SHADOWED", 
     anchors they read) with spatial reuse over ``universe``, the pass's every row — SHADOWED, or an
     INTERREFLECTED direct pass (``result.transport`` direct; ``result.bounce_operator.coded`` the
     traced rows' bounce rows; predicted rows gather nothing: :func:`fill` gives them their anchors'
-    bounced light)."""
-    degree, seed = params["degree"], params.get("seed", 0)
-    hier = inputs.hierarchy(np.asarray(universe, np.int64), DEPTH)
-    need, asked = hier.closure(rows), _asked(hier, rows)
+    bounced light). First the gate (module doc): the sample, what it reads and the calibration."""
+    universe, degree, seed = np.asarray(universe, np.int64), params["degree"], params.get("seed", 0)
+    asked = _asked(inputs.V, rows)
     U, unorm = transport.unshadowed(inputs.normals, degree), open_norm(degree)
-    free = hier.coarsest[~hier.forced[hier.coarsest]]  # rows like the predicted ones: no contact, no border
-    calibration = _spread(free if free.size else hier.coarsest, CALIBRATION_ROWS)
-    sample = _spread(hier.levels[0].rows, SAMPLE_ROWS) if hier.levels else np.zeros(0, np.int64)
-    first = _first_rows(hier, need, calibration, sample)
+    sample, st, calibration = _gate(inputs, universe, unorm)
+    gate = np.zeros(inputs.V, bool)
+    gate[np.concatenate([sample, st.anchor, calibration])] = True
     result, T, coded = yield from transport.scaled(
-        _direct_pass(inputs, np.flatnonzero(first), samples, mode, params), 0.0, 0.8)
+        _direct_pass(inputs, np.flatnonzero(gate), samples, mode, params), 0.0, 0.3)
     stats = Reuse(rows=int(asked.sum()))
     stats.noise, rays = _calibrate(inputs, T, calibration, unorm, samples, seed, params)
     stats.tolerance = TOLERANCE_NOISE * stats.noise
-    stats.sample_share = _sample_share(hier, T - U, unorm, stats.tolerance, sample)
+    stats.sample_share = _pays(st, sample, T - U, unorm, stats.tolerance)
     result.rays += rays
-    todo = need & ~first
+    passes, accepted = [(result, coded)], np.zeros(0, np.int64)
     if stats.sample_share < WORTH_IT:  # predictions would not pay here: every row traced
-        rest = transport.drain(_direct_pass(inputs, np.flatnonzero(todo), samples, mode, params))
-        T[todo] = rest[1][todo]
-        passes, accepted = [(rest[0], rest[2])], np.zeros(0, np.int64)
+        todo = asked & ~gate
     else:
-        passes, accepted = yield from _predict_levels(inputs, hier, T, U, todo, stats, samples, mode, params)
-    result.rays += stats.check_rays + sum(res.rays for res, _ in passes)
+        hier = inputs.hierarchy(universe, DEPTH)
+        need = hier.closure(rows) & ~gate
+        todo = need.copy()
+        for level in hier.levels:
+            todo[level.rows] = False  # the rows no round predicts (coarsest, forced)
+        need &= ~todo
+    res, traced, coded = yield from transport.scaled(
+        _direct_pass(inputs, np.flatnonzero(todo), samples, mode, params), 0.3, 0.8)
+    T[todo] = traced[todo]
+    passes.append((res, coded))
+    if stats.sample_share >= WORTH_IT:
+        more, accepted = yield from _predict_levels(inputs, hier, T, U, need, stats, samples, mode, params)
+        passes += more
+    return _finished(result, T, passes, stats, asked, accepted, mode)
+
+
+def _finished(result, T, passes, stats, asked, accepted, mode):
+    """The bake result of the passes (the first one's ``result``, its rays counted once)."""
+    result.rays += stats.check_rays + sum(res.rays for res, _ in passes[1:])
     result.transport = T.astype(np.float32)
     stats.accepted = accepted
     stats.predicted = int(np.count_nonzero(asked[accepted]))
@@ -226,7 +237,7 @@ def bake_steps(inputs, rows, universe, *, samples: int, mode: str = "SHADOWED", 
     stats.refused_rows = []
     result.reuse = stats
     if mode == "INTERREFLECTED":
-        codes = [coded] + [c for _, c in passes]
+        codes = [c for _, c in passes if c is not None]
         result.bounce_operator = Gathered(Rows8.join(codes).subset(np.flatnonzero(asked)))
     return result
 

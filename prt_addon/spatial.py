@@ -261,23 +261,46 @@ class Hierarchy:
         return need
 
 
-def hierarchy(verts, normals, tris, rows, forced, depth: int, aside=None) -> Hierarchy:
-    """The rows' :class:`Hierarchy`: ``depth`` rounds of anchors, each on the graph of the last
-    round's anchors (:func:`coarsen`); ``forced`` rows (bool (V,)) are anchors in every round,
-    and of them ``aside`` (bool (V,), contacts) are traced but never read by a prediction: their
+@dataclass(frozen=True)
+class FirstRound:
+    """The first round's anchors of a set of rows (cheap: the gate of :mod:`.reuse` reads it before
+    the rest of the :class:`Hierarchy` is built)."""
+
+    graph: tuple  # the mesh's edge graph (CSR)
+    is_anchor: np.ndarray  # (V,) bool
+    forced: np.ndarray  # (V,) bool: anchors in every round (contacts, open edges)
+    aside: np.ndarray  # (V,) bool: of them, never read by a prediction (contacts)
+
+    @property
+    def readers(self) -> np.ndarray:
+        """The anchors a prediction may read."""
+        return self.is_anchor & ~self.aside
+
+
+def first_round(tris, V: int, rows, forced, aside) -> FirstRound:
+    """``rows``' first round: a maximal independent set of the mesh's edge graph with ``forced``;
+    ``aside`` (contacts, among ``forced``) are traced but never read by a prediction: their
     transport is singular (a contact's gather misses the surface it rests on, its shadow's slope
     breaks there), a plane through it would bend its neighbours' values."""
-    V = verts.shape[0]
     graph = edge_graph(tris, V)
+    forced, aside = np.asarray(forced, bool), np.asarray(aside, bool)
+    return FirstRound(graph, anchors(graph, rows, forced), forced, aside)
+
+
+def hierarchy(verts, normals, first: FirstRound, rows, depth: int) -> Hierarchy:
+    """The rows' :class:`Hierarchy`: ``depth`` rounds of anchors from ``first``, each next one on
+    the graph of the last round's anchors (:func:`coarsen`), the forced rows anchors in every round."""
+    V = verts.shape[0]
+    graph, is_anchor = first.graph, first.is_anchor
     current, levels = np.asarray(rows, np.int64), []
     for k in range(depth):
-        is_anchor = anchors(graph, current, forced)
+        if k:
+            is_anchor = anchors(graph, current, first.forced)
         predicted = current[~is_anchor[current]]
         if predicted.size == 0:
             break
-        st = stencil(graph, verts, normals, is_anchor if aside is None else is_anchor & ~aside, predicted,
-                     RINGS if k == 0 else COARSE_RINGS)
+        st = stencil(graph, verts, normals, is_anchor & ~first.aside, predicted, RINGS if k == 0 else COARSE_RINGS)
         levels.append(st)
         current = np.setdiff1d(current, st.rows)  # rows no fit serves stay for the next round
         graph = coarsen(graph, is_anchor)
-    return Hierarchy(V, current, tuple(levels), np.asarray(forced, bool))
+    return Hierarchy(V, current, tuple(levels), first.forced)

@@ -183,6 +183,8 @@ def _surrounded(owner, uv, count: int) -> np.ndarray:
     """Bool per row: its anchors lie all round it — no gap wider than :data:`MAX_GAP` between their
     directions in its tangent plane (else its plane fit extrapolates: beside a contact, a border) —
     and are at least :data:`MIN_ANCHORS` (fewer leave the leave-one-out test blind to a bend)."""
+    if owner.size == 0:
+        return np.zeros(count, bool)
     angle = np.arctan2(uv[:, 1], uv[:, 0])
     order = np.lexsort((angle, owner))
     o, a = owner[order], angle[order]

@@ -46,7 +46,7 @@ def _predicted(inputs, rows, reused_T, full_T):
 
 
 def test_predictions_on_a_box_resting_on_a_floor_are_as_accurate_as_tracing(box_on_floor):
-    """More than half the rows predicted, for less than half the rays (46% here); over the predicted
+    """More than half the rows predicted, for less than half the rays (47% here); over the predicted
     rows the error against a 4,096-sample reference is no larger than the full bake's (5% slack:
     the RMS of ~10⁴ rows' noise), and so over the whole bake — whose stated noise is within 2× of
     its true error (the noise estimate re-traces predicted rows too)."""
@@ -70,7 +70,7 @@ def test_no_prediction_exceeds_its_stated_bound_and_contacts_are_traced(box_on_f
     """Each predicted row is within the stated bound of the reference: the tolerance τ plus four
     of the bake's own per-row noise σ (its anchors' noise reaches the prediction, averaged), and
     the reference's noise (an eighth of the bake's: 8× the samples, the adaptive error falls as
-    1/S) — measured 0.64% against 1.27%, where the full bake's worst row is 0.70% off. Every floor
+    1/S) — measured 0.64% against 1.14%, where the full bake's worst row is 0.57% off. Every floor
     row at the box's foot — the contact shadow — is traced, as in the full bake."""
     inputs, rows, reference, full, reused = box_on_floor
     stats = reused.reuse
@@ -161,8 +161,8 @@ def interreflected(box_on_floor):
 def test_interreflected_predictions_get_their_anchors_bounced_light(box_on_floor, interreflected):
     """Predicted rows gather no bounce light of their own; each bounce gives them their anchors'
     (the same plane fit): the whole bake's error against a 4,096-sample reference stays within 10%
-    of the full bake's (measured 0.86×), for fewer than half its rays (45%). Without that fill the
-    bake is 4.2% off (its predicted rows get no bounced light); with contact rows among the anchors
+    of the full bake's (measured 0.85×), for fewer than half its rays (47%). Without that fill the
+    bake is 3.7% off (its predicted rows get no bounced light); with contact rows among the anchors
     0.90% (a contact's gather misses the floor it stands on: they are traced, never read)."""
     inputs, rows, _, _, _ = box_on_floor
     full, reused, reference, _ = interreflected
@@ -204,3 +204,17 @@ def test_where_predictions_would_not_pay_every_vertex_is_traced_and_the_log_says
     assert gated.reuse.sample_share < reuse.WORTH_IT and gated.reuse.predicted == 0
     np.testing.assert_array_equal(gated.transport, full.transport)
     assert gated.rays < 1.05 * full.rays and "every vertex traced" in gated.reuse.describe()
+
+
+def test_rows_without_a_mesh_texel_points_are_traced():
+    """Rows no triangle joins (texel points) have no neighbours: the gate finds nothing to predict
+    and the bake is the full one."""
+    floor = grid_plane(size=1.0, n=4)
+    points = np.random.default_rng(3).uniform(-0.5, 0.5, (5000, 3)) * [1, 1, 0] + [0, 0, 0.001]
+    verts = np.vstack([floor[0], points])
+    inputs = BakeInput.build(verts, floor[1], normals=np.tile([0.0, 0.0, 1.0], (verts.shape[0], 1)))
+    rows = np.arange(floor[0].shape[0], verts.shape[0])
+    full = transport.bake(inputs=inputs, mode="SHADOWED", degree=2, samples=SAMPLES, seed=0, vertices=rows)
+    gated = transport.drain(reuse.bake_steps(inputs, rows, rows, samples=SAMPLES, degree=2, seed=0))
+    assert gated.reuse.predicted == 0
+    np.testing.assert_array_equal(gated.transport[rows], full.transport[rows])

@@ -164,19 +164,23 @@ def _unique_pairs(owner, near, V: int):
 
 def _candidates(graph, is_anchor, rows, rings: int):
     """``(owner, anchor)``: the anchors within ``rings`` rings of each of ``rows`` (an index into
-    ``rows``), each pair once, by owner. Grown from the anchors (fewer than the rows: a third of
-    the work) — distance is symmetric."""
+    ``rows``), each pair once, by owner. Grown from whichever side has fewer seeds — the anchors
+    (a third of a round's rows) or the rows (a sample) —: distance is symmetric."""
     V = graph[0].size - 1
-    origin = np.flatnonzero(is_anchor)
+    anchor_rows = np.flatnonzero(is_anchor)
+    from_rows = rows.size < anchor_rows.size
+    origin = rows if from_rows else anchor_rows
     source, near = np.arange(origin.size), origin
     for _ in range(rings):
         o, n = _ring(graph, near)
         source, near = _unique_pairs(np.concatenate([source, source[o]]), np.concatenate([near, n]), V)
+    if from_rows:
+        keep = is_anchor[near]
+        return source[keep], near[keep]
     slot = np.full(V, -1)
     slot[rows] = np.arange(rows.size)
     hit = slot[near] >= 0
-    owner, anchor = _unique_pairs(slot[near[hit]], origin[source[hit]], V)
-    return owner, anchor
+    return _unique_pairs(slot[near[hit]], origin[source[hit]], V)
 
 
 def _surrounded(owner, uv, count: int) -> np.ndarray:

@@ -1,28 +1,32 @@
-"""A shadowed bake with spatial reuse (issue 38): trace the anchors, predict the rest, check.
+"""A bake with spatial reuse (issue 38): trace the anchors, predict the rest, check.
 
-The rows of one pass (a budget of :mod:`.ray_budgets`) are split by :mod:`.spatial` into a
-hierarchy. This module runs it, coarsest first:
+The rows of one pass (a budget of :mod:`.ray_budgets`, shadowed or an interreflected direct
+pass) are split by :mod:`.spatial` into rounds of anchors. This module runs them:
 
-1. **Anchors** — the coarsest rows (and every row on a contact or an open edge) — traced at the
-   full budget.
-2. **Tolerance**: :data:`CALIBRATION_ROWS` of them traced again with the next seed give the
-   bake's own noise per row ``σ`` (``‖T_a − T_b‖/√2`` over ``‖U‖``); a prediction may differ
-   from the fit through its anchors by ``τ = TOLERANCE_NOISE · σ`` (``make study``: the error
-   of the whole bake then stays within a tenth of a full bake's).
-3. **Per level**, finer and finer: each row's prediction (:mod:`.spatial`) is kept where its
+1. **The gate**, before the rest of the hierarchy is built: :data:`SAMPLE_ROWS` of the first
+   round's predicted rows, every anchor their fits read, and :data:`CALIBRATION_ROWS` anchors
+   (off contacts and borders) are traced at the full budget. The calibration rows traced again
+   with the next seed give the bake's own noise per row ``σ`` (``‖T_a − T_b‖/√2`` over ``‖U‖``),
+   and a prediction may differ from the fit through its anchors by ``τ = TOLERANCE_NOISE · σ``.
+   Where less than :data:`WORTH_IT` of the sample's fits pass, predicting would not pay: every
+   row is traced (the full bake's bits) and the log says why.
+2. **Anchors** — the rows no round predicts (the coarsest, every row on a contact or an open
+   edge) — traced at the full budget.
+3. **Per round**, coarsest first: each row's prediction (:mod:`.spatial`) is kept where its
    anchors' fit passes the leave-one-out test (``misfit ≤ τ``) *and* a **check** agrees:
    :data:`CHECK_RAYS` uniform QMC rays of the row itself, in two independent halves, within ``τ``
-   plus :data:`CHECK_SIGMAS` of the check's own noise (the halves' difference, or the level's
-   pooled one where larger) — an occluder between the anchors that none of them sees is caught
-   there. Every other row is traced at the full budget and serves the next level as an anchor.
+   plus :data:`CHECK_SIGMAS` of the check's own noise in bands 0–1 (the halves' difference, or
+   the round's pooled one where larger) — an occluder between the anchors that none of them sees
+   is caught there. Every other row is traced at the full budget and serves the next round as
+   an anchor. (Measured: ``tests/core/test_spatial_reuse.py``, ``bench/bench_reuse.py``.)
 
 Norms are ``‖·‖₂`` over the SH coefficients relative to ``‖U‖`` (the same for every normal): a
 bound for every light of unit norm.
 
-Deterministic, and a row's bits do not depend on which other rows are asked for: a shard asks for
-its rows and traces every anchor they read (:meth:`.spatial.Hierarchy.closure`) — the same
-bits as one process. Below :data:`MIN_ROWS` rows, or the adaptive sampler's budget, a pass traces every row
-(:func:`applies`).
+Deterministic, and a row's bits do not depend on which other rows are asked for: the gate's rows
+are global choices, and a shard asks for its rows and traces every anchor they read
+(:meth:`.spatial.Hierarchy.closure`) — the same bits as one process. Below :data:`MIN_ROWS` rows,
+or the adaptive sampler's budget, a pass traces every row (:func:`applies`).
 """
 
 from __future__ import annotations
@@ -59,7 +63,6 @@ class Reuse:
     noise: float = 0.0  # σ, the calibration's per-row noise
     accepted: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))  # predicted rows (all levels)
     sample_share: float = 1.0  # of the worth-it sample, the share a fit could predict
-    refused_rows: list = field(default_factory=list)  # (while baking) each round's refused rows
 
     def joined(self, other: Reuse | None) -> Reuse:
         """Two passes' reuse as one (their rows are disjoint)."""
@@ -145,7 +148,7 @@ def _asked(V: int, rows) -> np.ndarray:
     return asked
 
 
-def _gate(inputs, universe, unorm):
+def _gate(inputs, universe):
     """``(sample, its stencil, calibration rows)`` — global choices over the pass's rows, the same
     in every shard: a spread of the first round's predicted rows and of its anchors off contacts
     and borders."""
@@ -166,8 +169,8 @@ def _pays(st, sample, R, unorm, tau) -> float:
 def _predict_levels(inputs, hier, T, U, todo, stats, samples, mode, params):
     """Generator: each round's predictions of the ``todo`` rows (bool (V,)), coarsest first, checked,
     the refused traced (module doc); fills ``T`` and ``stats``; returns the traced rows' results
-    ``[(result, coded)]`` and the accepted rows."""
-    unorm, seed, passes, accepted = open_norm(params["degree"]), params.get("seed", 0), [], []
+    ``[(result, coded)]``, the accepted rows and the refused ones."""
+    unorm, seed, passes, accepted, refusals = open_norm(params["degree"]), params.get("seed", 0), [], [], []
     for k, st in enumerate(reversed(hier.levels)):
         yield 0.8 + 0.2 * k / len(hier.levels), "reuse"
         st = st.restricted(todo)
@@ -184,8 +187,12 @@ def _predict_levels(inputs, hier, T, U, todo, stats, samples, mode, params):
             res, traced, coded = transport.drain(_direct_pass(inputs, refused, samples, mode, params))
             T[refused] = traced[refused]
             passes.append((res, coded))
-        stats.refused_rows.append(refused)
-    return passes, (np.sort(np.concatenate(accepted)) if accepted else np.zeros(0, np.int64))
+        refusals.append(refused)
+    return passes, _joined_rows(accepted), _joined_rows(refusals)
+
+
+def _joined_rows(parts) -> np.ndarray:
+    return np.sort(np.concatenate(parts)) if parts else np.zeros(0, np.int64)
 
 
 def bake_steps(inputs, rows, universe, *, samples: int, mode: str = "SHADOWED", **params):
@@ -197,7 +204,7 @@ def bake_steps(inputs, rows, universe, *, samples: int, mode: str = "SHADOWED", 
     universe, degree, seed = np.asarray(universe, np.int64), params["degree"], params.get("seed", 0)
     asked = _asked(inputs.V, rows)
     U, unorm = transport.unshadowed(inputs.normals, degree), open_norm(degree)
-    sample, st, calibration = _gate(inputs, universe, unorm)
+    sample, st, calibration = _gate(inputs, universe)
     gate = np.zeros(inputs.V, bool)
     gate[np.concatenate([sample, st.anchor, calibration])] = True
     result, T, coded = yield from transport.scaled(
@@ -207,23 +214,27 @@ def bake_steps(inputs, rows, universe, *, samples: int, mode: str = "SHADOWED", 
     stats.tolerance = TOLERANCE_NOISE * stats.noise
     stats.sample_share = _pays(st, sample, T - U, unorm, stats.tolerance)
     result.rays += rays
-    passes, accepted = [(result, coded)], np.zeros(0, np.int64)
-    if stats.sample_share < WORTH_IT:  # predictions would not pay here: every row traced
-        todo = asked & ~gate
-    else:
+    passes, accepted, refused = [(result, coded)], np.zeros(0, np.int64), np.zeros(0, np.int64)
+    pays = stats.sample_share >= WORTH_IT
+    if pays:
         hier = inputs.hierarchy(universe, DEPTH)
         need = hier.closure(rows) & ~gate
         todo = need.copy()
         for level in hier.levels:
             todo[level.rows] = False  # the rows no round predicts (coarsest, forced)
         need &= ~todo
+    else:  # predictions would not pay here: every row traced
+        todo = asked & ~gate
     res, traced, coded = yield from transport.scaled(
         _direct_pass(inputs, np.flatnonzero(todo), samples, mode, params), 0.3, 0.8)
     T[todo] = traced[todo]
     passes.append((res, coded))
-    if stats.sample_share >= WORTH_IT:
-        more, accepted = yield from _predict_levels(inputs, hier, T, U, need, stats, samples, mode, params)
+    if pays:
+        more, accepted, refused = yield from _predict_levels(inputs, hier, T, U, need, stats, samples, mode,
+                                                             params)
         passes += more
+    stats.predicted = int(np.count_nonzero(asked[accepted]))
+    stats.refused = int(np.count_nonzero(asked[refused]))
     return _finished(result, T, passes, stats, asked, accepted, mode)
 
 
@@ -232,9 +243,6 @@ def _finished(result, T, passes, stats, asked, accepted, mode):
     result.rays += stats.check_rays + sum(res.rays for res, _ in passes[1:])
     result.transport = T.astype(np.float32)
     stats.accepted = accepted
-    stats.predicted = int(np.count_nonzero(asked[accepted]))
-    stats.refused = int(sum(np.count_nonzero(asked[r]) for r in stats.refused_rows))
-    stats.refused_rows = []
     result.reuse = stats
     if mode == "INTERREFLECTED":
         codes = [c for _, c in passes if c is not None]

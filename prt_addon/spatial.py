@@ -85,22 +85,27 @@ def anchors(graph, rows, forced=None) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Stencil:
-    """The anchors each predicted row reads: ``(row, anchor, weight)`` entries, rows sorted."""
+    """The anchors each predicted row reads: ``(row, anchor)`` entries, rows sorted, with the
+    plane fit's terms."""
 
     rows: np.ndarray  # (P,) predicted rows
     row: np.ndarray  # (E,) index into ``rows`` of each entry
     anchor: np.ndarray  # (E,) anchor row
-    weight: np.ndarray  # (E,) float64, summing to 1 per predicted row
     design: np.ndarray  # (E, 3) the anchor's row of the local plane fit: (1, u, v)
     hat: np.ndarray  # (E, 3) the anchor's column of the fit's (value, gradient) operator
+
+    @property
+    def weight(self) -> np.ndarray:
+        """(E,) each anchor's weight in the fit's value at its row (summing to 1 per row)."""
+        return self.hat[:, 0]
 
     def restricted(self, keep: np.ndarray) -> Stencil:
         """The stencil of the predicted rows where ``keep`` (bool (V,)) holds."""
         mine = keep[self.rows]
         entry = mine[self.row]
         index = np.cumsum(mine) - 1
-        return Stencil(self.rows[mine], index[self.row[entry]], self.anchor[entry], self.weight[entry],
-                       self.design[entry], self.hat[entry])
+        return Stencil(self.rows[mine], index[self.row[entry]], self.anchor[entry], self.design[entry],
+                       self.hat[entry])
 
     def _sum(self, entries: np.ndarray) -> np.ndarray:
         """(P, …): ``entries`` (E, …) summed per predicted row (entries are sorted by row)."""
@@ -118,8 +123,8 @@ class Stencil:
         """(P,) the RMS over each row's anchors of the standardised leave-one-out residuals
         ``‖values[anchor] − plane without it‖ · √(1 − h)`` (``h`` the anchor's leverage): of the
         size of the anchors' noise where the values are linear, larger where they bend (curvature,
-        an edge) — ``inf`` where an anchor cannot be predicted from the others (fewer than four
-        anchors, or one alone on a side)."""
+        an edge) — or the largest of them over :data:`WORST_OVER_RMS` where that is more; ``inf``
+        where an anchor cannot be predicted from the others (:data:`MIN_FREEDOM`)."""
         flat = values.reshape(values.shape[0], -1)[self.anchor]  # (E, C)
         coef = self._sum(self.hat[:, :, None] * flat[:, None, :])
         fitted = np.einsum("ej,ejc->ec", self.design, coef[self.row])
@@ -204,10 +209,10 @@ def _surrounded(owner, uv, count: int) -> np.ndarray:
 
 def stencil(graph, verts, normals, is_anchor, rows, rings: int = RINGS) -> Stencil:
     """The prediction stencil of the non-anchor ``rows`` (module doc): a weighted least-squares
-    plane through the anchors within two rings, in each row's tangent plane, weights ``1/d²``;
-    its value at the row is a linear combination of the anchors (exact for linear functions).
-    Rows whose anchors do not surround them well enough (an ill-conditioned fit) are dropped:
-    ``Stencil.rows`` lists the predicted ones."""
+    plane through the anchors within ``rings`` edges, in each row's tangent plane, weights
+    ``1/d²``; its value at the row is a linear combination of the anchors (exact for linear
+    functions). Rows whose anchors do not surround them (:func:`_surrounded`) or whose fit is
+    ill-conditioned are dropped: ``Stencil.rows`` lists the predicted ones."""
     rows = np.asarray(rows, np.int64)
     owner, near = _candidates(graph, is_anchor, rows, rings)
     counts = np.bincount(owner, minlength=rows.size)
@@ -231,32 +236,26 @@ def stencil(graph, verts, normals, is_anchor, rows, rings: int = RINGS) -> Stenc
     kept = np.flatnonzero(conditioned)
     index = np.full(rows.size, -1)
     index[kept] = np.arange(kept.size)
-    return Stencil(rows[kept], index[owner[ok]], near[ok], hat[ok, 0], design[ok], hat[ok])
+    return Stencil(rows[kept], index[owner[ok]], near[ok], design[ok], hat[ok])
 
 
 def coarsen(graph, is_anchor):
     """The graph between anchors: two anchors are neighbours when at most two edges apart."""
     V = graph[0].size - 1
     rows = np.flatnonzero(is_anchor)
-    o1, n1 = _ring(graph, rows)
-    o2, n2 = _ring(graph, n1)
-    owner = np.concatenate([o1, o1[o2]])
-    near = np.concatenate([n1, n2])
-    keep = is_anchor[near] & (rows[owner] != near)
-    first, second = _unique_pairs(rows[owner[keep]], near[keep], V)
-    return np.searchsorted(first, np.arange(V + 1)), second
+    owner, near = _candidates(graph, is_anchor, rows, 2)
+    keep = rows[owner] != near
+    return np.searchsorted(rows[owner[keep]], np.arange(V + 1)), near[keep]
 
 
 @dataclass(frozen=True)
 class Hierarchy:
-    """Rows by level: ``coarsest`` always traced; ``levels[k]`` the stencils of the rows predicted
-    at level ``k`` (0 finest) from rows of the levels above it. A function of the mesh and the
-    rows alone (:func:`hierarchy`)."""
+    """Rows by level: ``levels[k]`` the stencils of the rows predicted at level ``k`` (0 finest)
+    from rows of the levels above it; every other row is always traced. A function of the mesh
+    and the rows alone (:func:`hierarchy`)."""
 
     V: int
-    coarsest: np.ndarray
     levels: tuple  # of Stencil, finest first
-    forced: np.ndarray  # (V,) bool: anchors in every round (contacts, open edges)
 
     def closure(self, rows) -> np.ndarray:
         """Bool (V,): ``rows`` and every row their predictions read, level by level."""
@@ -309,4 +308,4 @@ def hierarchy(verts, normals, first: FirstRound, rows, depth: int) -> Hierarchy:
         levels.append(st)
         current = np.setdiff1d(current, st.rows)  # rows no fit serves stay for the next round
         graph = coarsen(graph, is_anchor)
-    return Hierarchy(V, current, tuple(levels), first.forced)
+    return Hierarchy(V, tuple(levels))

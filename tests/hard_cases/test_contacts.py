@@ -293,3 +293,30 @@ def test_v03_point_clouds_shadow_and_curves_are_traced_once(lit, read, addon):
     job = addon.sub("operators.job.gather").check_and_gather(bpy.context, [floor], cfg, dry_run=True)
     names = sorted(s.name for s in job.sources)
     assert names.count("Occ curve") == 1 and not [n for n in names if n.startswith("Occ curve ›")], names
+
+
+def test_c07_reuse_on_a_fine_floor_under_a_mirrored_bevelled_box(lit, read, capsys):
+    """C07: *Reuse Between Vertices* as artists build the scene: a box with a Bevel modifier,
+    mirrored (scale x −1), resting on a finely gridded floor (6,561 vertices: reuse runs), the
+    floor baked at 512 samples, the box casting its bevelled shadow. The bake predicts floor
+    vertices and says so; at the box's foot (the contact shadow, traced) and over the whole floor
+    it agrees with the same bake traced in full within the module's noise; the box's modifier
+    stays, unapplied."""
+    floor = add_mesh("grid", x_subdivisions=80, y_subdivisions=80, size=4)
+    box = add_mesh("cube", size=1.0, location=(0.05, 0.05, 0.5))
+    box.scale.x = -1.0
+    bevel = box.modifiers.new("Bevel", "BEVEL")
+    bevel.width = 0.05
+    _white_material(floor, box)
+    select_only(floor)
+    capsys.readouterr()
+    bpy.ops.prt.bake(mode="SHADOWED", samples=512, spatial_reuse=True)
+    reused = white(read(floor)[0])
+    assert "predicted from their neighbours" in capsys.readouterr().out
+    bpy.ops.prt.bake(mode="SHADOWED", samples=512, spatial_reuse=False)
+    traced = white(read(floor)[0])
+    v = _world_verts(floor)
+    reach = np.maximum(np.abs(v[:, 0] - 0.05), np.abs(v[:, 1] - 0.05))
+    _compare("floor at the box's foot, reuse against traced", reused, traced, (reach > 0.5) & (reach < 0.6))
+    assert np.sqrt(np.mean((reused - traced) ** 2)) < NOISE
+    assert [m.name for m in box.modifiers] == ["Bevel"] and len(box.data.vertices) == 8

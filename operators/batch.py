@@ -352,18 +352,23 @@ def _bake_shard(args, job, params, values, shards, bake_job) -> int:
     first, end = shards.cost_bounds(cost, n)[i:i + 2]  # about equal time per shard (the same cuts in each)
     rows, share = traced[first:end], float(cost[first:end].sum() / max(cost.sum(), 1e-12))
     started = time.perf_counter()
-    albedo = job.albedo if params["mode"] == "INTERREFLECTED" else None
-    result, bounce = _drain(bake_job.ray_budgets.traced_steps(job.inputs(), rows, budget, albedo=albedo,
-                                                               universe=traced, **params))
+    result, bounce = _drain(bake_job.ray_budgets.traced_steps(job.inputs(), rows, budget,
+                                                               albedo=job.bounce_albedo(params["mode"]),
+                                                               glossy_rows=job.stored_rows(), universe=traced,
+                                                               **params))
     seconds = time.perf_counter() - started
     meta = dict(_part_meta(job, values, shards), shard=i, count=n, rays=int(result.rays))
+    if result.rgb_matrices:  # every shard traced the same diffuse solution: the same bounces
+        meta.update(bounces=int(result.bounces), bounce_energy=[float(e) for e in result.bounce_energy])
     out = os.path.abspath(args.output)
     estimate = bake_job.estimate
     pilot_rows = np.intersect1d(estimate.noise_rows(job.noise_rows(params["samples"])[0]), rows)
     pilot = estimate.trace_noise_pilot(result, job.inputs(), pilot_rows)  # the merge then traces no ray
     predicted = None if result.reuse is None else np.intersect1d(result.reuse.accepted, rows)
+    rows_of = (lambda values: None if values is None else values[rows])
     shards.write_part(out, rows, result.transport[rows], meta, glossy=result.glossy_rows(rows), bounce=bounce,
-                      pilot=(pilot.rows, pilot.first, pilot.second), predicted=predicted)
+                      pilot=(pilot.rows, pilot.first, pilot.second), predicted=predicted,
+                      direct=rows_of(result.direct), glossy_direct=rows_of(result.glossy_direct))
     extra = "" if bounce is None else f", {bounce.nnz:,} bounce entries"
     extra += f", part file {os.path.getsize(out) / max(rows.size, 1):,.0f} B per vertex"
     _log(f"shard {i}/{n}: {rows.size:,} of {meta['traced']:,} traced vertices, {result.rays:,} rays{extra}; "
@@ -382,6 +387,8 @@ def _merged_result(job, params, merged, shards, bake_job):
     if not np.array_equal(np.sort(merged.rows), np.sort(_traced(job))):
         raise BatchError("the parts do not cover the traced vertices exactly: bake the shards again")
     untraced = {k: v for k, v in params.items() if k != "spatial_reuse"}  # no row is traced here
+    if merged.glossy_direct is not None:  # a bounced glossy bake's layout (no light: nothing is traced)
+        untraced["radiance"] = np.zeros((job.verts.shape[0], (params["degree"] + 1) ** 2, 3), np.float32)
     result = _drain(bake_job.transport.bake_steps(inputs=job.inputs(), vertices=np.zeros(0, np.int64),
                                                   bounce_pass=False, **untraced))
     shards.fill(result, merged)

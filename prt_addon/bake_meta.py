@@ -19,10 +19,11 @@ from . import layers, packing, sh
 from .settings import BY_NAME, MAX_BAKE_DEGREE
 from .texels import TEXEL_LAYOUT
 
-VERSION = 6  # 2: domain, depends, per-object plan text; 3: texel bakes (uv_map, resolution); 4: sampler;
+VERSION = 7  # 2: domain, depends, per-object plan text; 3: texel bakes (uv_map, resolution); 4: sampler;
 #             5: glossy bakes (matrix_attributes, roughness, specular); 6: glossy finishes (conductor_*,
-#             dielectric_f0: Fresnel and multiscatter energy by view)
-READABLE_VERSIONS = (1, 2, 3, 4, 5, 6)  # same attribute layout; v1 lacks the stale-bake record
+#             dielectric_f0: Fresnel and multiscatter energy by view); 7: glossy bakes with bounced light
+#             (``rgb``: the diffuse stream and the matrices per channel, :mod:`.glossy_bounce`)
+READABLE_VERSIONS = (1, 2, 3, 4, 5, 6, 7)  # same attribute layout; v1 lacks the stale-bake record
 
 
 @dataclass(frozen=True)
@@ -143,7 +144,7 @@ class BakeMeta:
             raise BakeMetaError(f"{where}bake data damaged (glossy material lists of lengths {slots + finish}): "
                                 "Clear PRT Bake and bake again")
         expected = packing.attribute_names(self.K, self.rgb)
-        matrices = packing.matrix_attribute_names(self.K) if self.mode == "GLOSSY" else []
+        matrices = packing.matrix_attribute_names(self.K, self.rgb) if self.mode == "GLOSSY" else []
         if list(self.attributes) != expected or list(self.matrix_attributes) != matrices:
             raise BakeMetaError(f"{where}the PRT bake lists attributes {list(self.attributes)[:8]} "
                                 f"{list(self.matrix_attributes)[:8]}, its layout needs {expected[:8]} {matrices[:8]}: "

@@ -385,12 +385,12 @@ def trace_noise_pilot(result, inputs: BakeInput, rows) -> NoisePilot:
     kw = dict(inputs=inputs, mode="GLOSSY" if result.mode == "GLOSSY" else "SHADOWED", degree=result.degree,
               samples=result.samples, vertices=rows, rays_per_chunk=max(result.samples, 8192),
               sampler=result.sampler)
-    if result.mode in ("SHADOWED", "GLOSSY"):  # the bake's own rows (glossy: its diffuse part, same rays)
+    if result.direct is not None:  # the direct transport the bounces started from (a bounced glossy bake:
+        first = result.direct[rows]  # its shadowed diffuse part): the re-bake's very numbers
+    elif result.mode in ("SHADOWED", "GLOSSY"):  # the bake's own rows (glossy: its diffuse part, same rays)
         first = np.asarray(result.transport, np.float64)[rows]
     elif result.transport.ndim == 2:  # an interreflected direct pass: the re-bake's very numbers
         first = result.transport[rows]
-    elif result.direct is not None:  # the direct transport the bounces started from: the same numbers
-        first = result.direct[rows]
     else:
         first = transport.bake(seed=result.seed, **kw).transport[rows]
     second = transport.bake(seed=result.seed + 1, **kw).transport[rows]

@@ -26,6 +26,7 @@ weights would make it unbounded near the horizon), turned per vertex as the diff
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
@@ -107,25 +108,46 @@ def unoccluded(normals: np.ndarray, L: int) -> np.ndarray:
     return pack_symmetric(to_world(H, sampling.orthonormal_frames(normals)))
 
 
+@dataclass(frozen=True)
+class Tables:
+    """What every vertex of a glossy pass shares: the local set (S, 3) and its weighted integrands —
+    ``YY`` (S, P) the matrix's, ``Ycos`` (S, K) the diffuse transport's — and ``Y`` (S, K)."""
+
+    local: np.ndarray
+    Y: np.ndarray
+    YY: np.ndarray
+    Ycos: np.ndarray
+
+    @staticmethod
+    def build(S: int, L: int) -> Tables:
+        local = uniform_fibonacci(S)
+        Y = sh.eval_sh(local, L)
+        i, j = _triangle(Y.shape[1])
+        return Tables(local, Y, Y[:, i] * Y[:, j] * (2.0 * np.pi / S), Y * (local[:, 2:3] * 2.0 / S))
+
+    def rays(self, setup: TraceSetup, vid):
+        """``(frames (C, 3, 3), world directions (C·S, 3) float32)`` of the vertices ``vid``."""
+        frames = sampling.random_frames(setup.normals[vid], setup.seed, indices=vid)
+        local32 = self.local.astype(np.float32)
+        return frames, (local32 @ frames.transpose(0, 2, 1).astype(np.float32)).reshape(-1, 3)
+
+    def direct(self, vis: np.ndarray, frames: np.ndarray) -> np.ndarray:
+        """``[T | M packed]`` (C, K + P) world of the visibility ``vis`` (C, S) float64."""
+        # einsum, not `@`: BLAS threads would fight the ray workers (see transport.qmc_work)
+        T = rotation.rotate_batch(np.einsum("cs,sk->ck", vis, self.Ycos), frames)
+        M = to_world(unpack_symmetric(np.einsum("cs,sp->cp", vis, self.YY), self.Y.shape[1], np.float64), frames)
+        return np.hstack([T, pack_symmetric(M)])
+
+
 def work(setup: TraceSetup):
     """The glossy trace strategy: ``vid → (vid, [T | M packed] (C, K + P), blocked, None, rays)``."""
-    S, L = setup.samples, setup.degree
-    local = uniform_fibonacci(S)
-    Y = sh.eval_sh(local, L)  # (S, K)
-    i, j = _triangle(Y.shape[1])
-    YY = Y[:, i] * Y[:, j] * (2.0 * np.pi / S)  # (S, P): the matrix's integrand, weighted
-    Ycos = Y * (local[:, 2:3] * 2.0 / S)  # (S, K): the diffuse transport's, weighted
-    local32 = local.astype(np.float32)
+    tables = Tables.build(setup.samples, setup.degree)
 
     def trace(vid):
-        frames = sampling.random_frames(setup.normals[vid], setup.seed, indices=vid)
-        dirs = (local32 @ frames.transpose(0, 2, 1).astype(np.float32)).reshape(-1, 3)
+        frames, dirs = tables.rays(setup, vid)
         blocked, _ = trace_rays(setup, vid, None, dirs, 0.0)
-        vis = (~blocked).reshape(vid.size, S).astype(np.float64)
-        # einsum, not `@`: BLAS threads would fight the ray workers (see transport.qmc_work)
-        T = rotation.rotate_batch(np.einsum("cs,sk->ck", vis, Ycos), frames)
-        M = to_world(unpack_symmetric(np.einsum("cs,sp->cp", vis, YY), Y.shape[1], np.float64), frames)
-        return vid, np.hstack([T, pack_symmetric(M)]), int(np.count_nonzero(blocked)), None, dirs.shape[0]
+        vis = (~blocked).reshape(vid.size, setup.samples).astype(np.float64)
+        return vid, tables.direct(vis, frames), int(np.count_nonzero(blocked)), None, dirs.shape[0]
 
     return trace
 

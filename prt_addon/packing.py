@@ -12,8 +12,10 @@ attributes; degree 3 RGB = 48 floats = 12 attributes.
 
 Glossy bakes add their transfer matrices (:mod:`.glossy`: the upper triangle, P = K(K+1)/2
 floats) as a second stream cut the same way into ``_prt_m0, _prt_m1, …`` (degree 2: 12,
-degree 3: 34). The glossy *display* stream — the per-vertex incident radiance ``M·L`` the light
-handler writes for the renders — is an RGB stream (K × 3) named ``_prt_l0, _prt_l1, …``.
+degree 3: 34); a glossy bake with bounced light (:mod:`.glossy_bounce`) stores its diffuse stream
+RGB and its full matrices per channel, 3K² floats (degree 2: 61 attributes, degree 3: 192).
+The glossy *display* stream — the per-vertex incident radiance ``M·L`` the light handler writes
+for the renders — is an RGB stream (K × 3) named ``_prt_l0, _prt_l1, …``.
 """
 
 from __future__ import annotations
@@ -43,9 +45,15 @@ MATRIX_PREFIX = PREFIX + "m"
 INCIDENT_PREFIX = PREFIX + "l"
 
 
-def matrix_attribute_names(K: int) -> list:
-    """The glossy transfer matrices' attributes: P = K(K+1)/2 floats in groups of 4."""
-    return [f"{MATRIX_PREFIX}{i}" for i in range(math.ceil(K * (K + 1) // 2 / GROUP))]
+def matrix_float_count(K: int, rgb: bool = False) -> int:
+    """Floats per row of a glossy bake's matrices: the upper triangle P = K(K+1)/2, or for a bake
+    with bounced light (``rgb``) the full matrix per channel, 3K² (:mod:`.glossy_bounce`)."""
+    return 3 * K * K if rgb else K * (K + 1) // 2
+
+
+def matrix_attribute_names(K: int, rgb: bool = False) -> list:
+    """The glossy transfer matrices' attributes: :func:`matrix_float_count` floats in groups of 4."""
+    return [f"{MATRIX_PREFIX}{i}" for i in range(math.ceil(matrix_float_count(K, rgb) / GROUP))]
 
 
 def incident_attribute_names(K: int) -> list:

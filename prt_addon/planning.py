@@ -12,7 +12,9 @@ Proofs, not guesses — everything skipped is exactly what a full bake would giv
   one, 0 rays. A convex object alone is proven everywhere.
 * **Occluders.** An object that lies below the tangent plane of every receiver vertex it
   could shadow is left out of the ray-tracing scene.
-* **Interreflection** needs albedo > 0 and occlusion to bounce from; otherwise 0 bounces.
+* **Interreflection** needs albedo > 0 and occlusion to bounce from; otherwise 0 bounces. A
+  glossy bake with bounced light (:mod:`.glossy_bounce`) the same: without both it runs no
+  bounce pass (:attr:`Plan.bounce_possible`).
   With occlusion, the bake bounces until a bounce adds less than a tolerance tied to the
   target error (``target/4``, or the caller's tolerance if smaller) and reports how many it took.
 * **Degree.** The shading of an unoccluded vertex has band energies ``A_l² Σ_m |L_lm|²``
@@ -47,6 +49,7 @@ class Receiver:
     tris: np.ndarray  # (T, 3)
     normals: np.ndarray | None = None
     albedo: np.ndarray | None = None  # (V, 3) for interreflection
+    bounce_only: bool = False  # a surface that only passes light on (not stored)
 
 
 @dataclass
@@ -247,6 +250,10 @@ def _plan_object(p: _Prepared, others, owner, occ, mode, bounce_tolerance, sampl
     reasons = [_proof_reason(idx.size, shadowed, free, skipped, shadowers)]
     if mode == "INTERREFLECTED":
         reasons.append(_bounce_reason(p, n_proven == idx.size, bounce_tolerance, bounces))
+    elif mode == "GLOSSY" and p.r.albedo is not None and not p.r.bounce_only:
+        reasons.append("sees nothing: no bounced light to reflect" if n_proven == idx.size else
+                       "reflects the light its surroundings bounce (kept where it adds more than "
+                       f"{100 * bounce_tolerance:.2g}%)")
     return ObjectPlan(p.r.name, p.verts.shape[0], n_proven, shadowers, reasons), idx[~proven], needed
 
 
@@ -344,8 +351,11 @@ def make_plan(receivers, occluders=(), *, mode=DEFAULTS.mode, degree=DEFAULTS.de
         any_occlusion |= unproven.size > 0
     traced = np.concatenate(traced) if traced else np.zeros(0, np.int64)
     dropped = [o.name for o in occluders if o.name not in needed_occluders]
-    bounce_possible = mode == "INTERREFLECTED" and any_occlusion and any(
-        r.albedo is not None and np.size(r.albedo) and np.max(r.albedo) > 0 for r in receivers)
+    reflecting = any(r.albedo is not None and np.size(r.albedo) and np.max(r.albedo) > 0 for r in receivers)
+    bounce_possible = mode in ("INTERREFLECTED", "GLOSSY") and any_occlusion and reflecting
+    if mode == "GLOSSY" and any(r.albedo is not None for r in receivers) and not bounce_possible:
+        notes.append("glossy: no bounced light can reach a reflection (" + ("every albedo is 0" if not reflecting
+                     else "nothing is seen from any surface") + "): the environment's only, no bounce pass")
     plan = Plan(mode, degree, samples, bounce_tolerance, plans, traced,
                 [o.name for o in occluders if o.name in needed_occluders], dropped, bounce_possible, notes)
     if auto_samples and pilot is not None and traced.size and mode != "UNSHADOWED":

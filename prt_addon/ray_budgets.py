@@ -55,13 +55,18 @@ def passes(universe, budget, samples: int) -> list:
 
 
 def traced_steps(inputs, rows, budget, *, samples: int, mode: str, universe=None, spatial_reuse: bool = False,
-                 **params):
+                 glossy_rows=None, **params):
     """Generator of progress; returns ``(result, canonical bounce rows or None)``: ``rows`` traced,
     row ``r`` with ``budget[r]`` rays (an array over all rows; None: ``samples`` each), one pass per
-    budget, the largest first. INTERREFLECTED: the direct pass (``bounce_pass=False``).
+    budget, the largest first. INTERREFLECTED: the direct pass (``bounce_pass=False``); GLOSSY with
+    an ``albedo``: the whole bounced bake of ``rows`` (:func:`bounced_glossy_steps`, no bounce rows).
     ``spatial_reuse`` (SHADOWED, INTERREFLECTED): each pass predicts what it can of its rows
     (:mod:`.reuse`) over the pass's rows of ``universe`` — every row of the bake (default ``rows``;
     a shard's ``rows`` are a part of it: it then gives the same bits as one process)."""
+    if mode == "GLOSSY" and params.get("albedo") is not None:
+        result = yield from bounced_glossy_steps(inputs, rows, budget, samples=samples, universe=universe,
+                                                 glossy_rows=glossy_rows, spatial_reuse=spatial_reuse, **params)
+        return result, None
     rows = np.asarray(rows, np.int64)
     universe = rows if universe is None else np.asarray(universe, np.int64)
     asked = np.zeros(inputs.V, bool)
@@ -111,6 +116,33 @@ def bake_steps(inputs, rows, budget, *, samples: int, mode: str, albedo=None, bo
     accepted = None if result.reuse is None else result.reuse.accepted
     fill = reuse_fill(inputs, rows, budget, samples, mode, accepted)
     return transport.bounce_result(result, coded, albedo, bounces=bounces, tolerance=tolerance, fill=fill)
+
+
+GLOSSY_SHARE = 0.5  # of the progress bar: the diffuse solution, then the glossy rows
+
+
+def bounced_glossy_steps(inputs, rows, budget, *, samples: int, albedo, glossy_rows=None, universe=None,
+                         bounces=0, tolerance=1e-3, **params):
+    """A glossy bake that gathers the light its surroundings bounce (:mod:`.glossy_bounce`): the
+    diffuse interreflected bake of ``universe`` (every traced row: receivers and bounce surfaces,
+    default ``rows``), then the glossy pass over ``glossy_rows`` among ``rows`` (default all of
+    them) with its radiance. A shard passes its own ``rows`` and the whole ``universe``: it traces
+    the diffuse solution in full (the same bits in every shard), and only its glossy rows."""
+    universe = np.asarray(rows if universe is None else universe, np.int64)
+    diffuse = yield from transport.scaled(
+        bake_steps(inputs, universe, budget, samples=samples, mode="INTERREFLECTED", albedo=albedo,
+                   bounces=bounces, tolerance=tolerance, **params), 0.0, GLOSSY_SHARE)
+    mine = np.asarray(rows, np.int64) if glossy_rows is None else np.intersect1d(rows, glossy_rows)
+    params = {k: v for k, v in params.items() if k != "spatial_reuse"}  # glossy rows do not reuse
+    steps = transport.bake_steps(inputs=inputs, mode="GLOSSY", samples=samples, vertices=mine,
+                                 radiance=diffuse.transport, **params)
+    result = yield from transport.scaled(steps, GLOSSY_SHARE, 1.0)
+    result.bounces, result.bounce_energy, result.reuse = diffuse.bounces, diffuse.bounce_energy, diffuse.reuse
+    result.rays += diffuse.rays
+    result.blocked_rays += diffuse.blocked_rays
+    result.seconds += diffuse.seconds
+    result.warnings = list(dict.fromkeys(diffuse.warnings + result.warnings))
+    return result
 
 
 def _joined(done, res, subset):

@@ -30,6 +30,7 @@ TARGET_ITEMS = (
      "(a 4-vertex floor under a character), vertices for the rest; the plan says why"),
 )
 _MAY_STORE_TEXELS = ("target", ("TEXELS", "AUTO"))  # Texels, or Auto (which may pick texels)
+_BOUNCING = ("mode", ("INTERREFLECTED", "GLOSSY"))  # glossy bakes bounce too (Reflect Bounced Light)
 MAX_BAKE_DEGREE = 8  # 81 coefficients (243 floats RGB): the largest layout worth storing per vertex
 
 
@@ -89,9 +90,13 @@ BAKE_SETTINGS = (
             "each vertex spends them where its shadows have edges (open sky and solid walls need few)",
             1, 1 << 20, auto="auto_samples"),
     Setting("bounces", "Bounces", int, 0, "Interreflection bounces; 0 = until a bounce adds less than "
-            "the tolerance", 0, 64, auto_means=0, only_with=("mode", ("INTERREFLECTED",))),
+            "the tolerance", 0, 64, auto_means=0, only_with=_BOUNCING),
     Setting("tolerance", "Tolerance", float, 1e-3, "Stop bouncing when a bounce adds less than this "
-            "fraction of the energy", 1e-6, 0.5, only_with=("mode", ("INTERREFLECTED",))),
+            "fraction of the energy", 1e-6, 0.5, only_with=_BOUNCING),
+    Setting("glossy_bounces", "Reflect Bounced Light", bool, True, "Glossy: reflections and the diffuse part "
+            "show the light the surroundings bounce, in their color (a red floor in a shiny ball), not only "
+            "the environment's; the plan skips it where nothing around reflects light",
+            only_with=("mode", ("GLOSSY",))),
     Setting("seed", "Seed", int, 0, "Another seed gives another, equally good pattern of noise",
             0, (1 << 31) - 1),
     Setting("occluders", "Occluders", "enum", "VISIBLE", "Which other objects cast shadows on the baked "
@@ -133,6 +138,13 @@ BakeSettings = make_dataclass(
     frozen=True)
 BakeSettings.__doc__ = "A complete, checked set of bake settings (the defaults: ``BakeSettings()``)."
 DEFAULTS = BakeSettings()
+
+
+def gathers_bounces(cfg: BakeSettings) -> bool:
+    """Does a bake of these settings gather the light surfaces bounce (albedo, bounce surfaces)?
+    Interreflected bakes, and glossy ones with Reflect Bounced Light (the plan may still find
+    nothing to bounce: :attr:`.planning.Plan.bounce_possible`)."""
+    return cfg.mode == "INTERREFLECTED" or (cfg.mode == "GLOSSY" and cfg.glossy_bounces)
 
 
 def check(values: dict) -> BakeSettings:

@@ -1,19 +1,21 @@
-"""Sharded bakes: split the traced vertices into ``n`` deterministic parts, bake each anywhere,
-and put the parts back together exactly (``operators/batch.py --shard i/n`` / ``--merge``).
+"""Sharded bakes: split the traced vertices into ``n`` deterministic parts, bake each anywhere, and put
+the parts back together exactly (``operators/batch.py --shard i/n`` / ``--merge``).
 
 Part file (``.npz``, zlib-compressed, :data:`PART_VERSION`): ``rows`` (R,) int64 global vertex
-indices of the bake (receivers in order), ``transport`` (R, K) or (R, K, 3) float32 — those rows
-of the bake (interreflected: their *direct* transport (R, K), with the arrays of
-:meth:`prt_addon.bounce.Rows8.to_arrays`: those rows of the bounce operator in its canonical
-8-bit form, ~0.6 KB per vertex, so the merge runs the bounces; glossy: ``glossy`` (R, P)
-float32, the rows' matrices) — and ``meta``, a JSON string: ``version``, ``shard`` and ``count``
-(i of n), ``settings`` (every bake setting), ``objects`` (receiver names), ``vertices`` (V),
-``traced`` (how many vertices the plan traces), ``digest`` (SHA-256 of the baked geometry and
-normals) and ``rays``. The sampling is per vertex (a vertex's rays and reduction never depend
-on the other vertices of its work item), a bounce-operator row is one vertex's coalesced hits
-quantised on its own, and one process bounces from the same float32 direct transport and the
-same canonical rows, so the merged transport is bitwise the one-process bake whatever ``n``,
-interreflected too.
+indices of the bake (receivers in order), ``transport`` (R, K) or (R, K, 3) float32 — those rows of
+the bake (interreflected: their *direct* transport (R, K), with the arrays of
+:meth:`prt_addon.bounce.Rows8.to_arrays`: those rows of the bounce operator in its canonical 8-bit
+form, ~0.6 KB per vertex, so the merge runs the bounces; glossy: ``glossy`` (R, P) float32, the
+rows' matrices; glossy with bounced light: ``transport`` (R, K, 3), ``glossy`` (R, 3K²) and the same
+without the bounced light, ``direct`` (R, K) and ``glossy_direct`` (R, P), each shard having traced
+the whole diffuse solution it reflects) — and ``meta``, a JSON string: ``version``, ``shard`` and
+``count`` (i of n), ``settings`` (every bake setting), ``objects`` (receiver names), ``vertices``
+(V), ``traced`` (how many vertices the plan traces), ``digest`` (SHA-256 of the baked geometry and
+normals) and ``rays`` (bounced glossy parts: ``bounces`` and ``bounce_energy`` too). The sampling is
+per vertex (a vertex's rays and reduction never depend on the other vertices of its work item), a
+bounce-operator row is one vertex's coalesced hits quantised on its own, and one process bounces
+from the same float32 direct transport and the same canonical rows, so the merged transport is
+bitwise the one-process bake whatever ``n``, interreflected too.
 """
 
 from __future__ import annotations
@@ -76,16 +78,19 @@ def digest(*arrays) -> str:
     return h.hexdigest()
 
 
-def write_part(path, rows, transport, meta: dict, glossy=None, bounce=None, pilot=None, predicted=None) -> None:
-    """A part file: ``transport`` float32, ``glossy`` the rows' packed matrices, ``bounce`` the
+def write_part(path, rows, transport, meta: dict, glossy=None, bounce=None, pilot=None, predicted=None,
+               direct=None, glossy_direct=None) -> None:
+    """A part file: ``transport`` float32, ``glossy`` the rows' packed matrices (``direct``,
+    ``glossy_direct``: a bounced glossy bake's rows without the bounced light), ``bounce`` the
     rows' canonical bounce-operator rows (:class:`prt_addon.bounce.Rows8`), ``pilot`` the noise
     estimate's rows among them traced at two seeds (``rows, first, second``: the merge then
     traces no ray), ``predicted`` its rows spatial reuse predicted (:mod:`.reuse`: an
     interreflected merge gives them their anchors' bounced light)."""
     arrays = dict(rows=np.asarray(rows, np.int64), meta=np.array(json.dumps(dict(meta, version=PART_VERSION))),
                   transport=np.asarray(transport, np.float32))
-    if glossy is not None:
-        arrays["glossy"] = np.asarray(glossy, np.float32)
+    for key, values in (("glossy", glossy), ("direct", direct), ("glossy_direct", glossy_direct)):
+        if values is not None:
+            arrays[key] = np.asarray(values, np.float32)
     if bounce is not None:
         arrays.update(bounce.to_arrays())
     if predicted is not None:
@@ -114,14 +119,20 @@ class Merged:
     bounce: object = None  # INTERREFLECTED parts: the operator's canonical rows (Rows8), in row order
     pilot: tuple | None = None  # the noise pilot's (rows, first, second) from every part, in row order
     predicted: np.ndarray | None = None  # the rows spatial reuse predicted, every part's (ascending)
+    direct: np.ndarray | None = None  # bounced GLOSSY parts: the rows' shadowed diffuse transport …
+    glossy_direct: np.ndarray | None = None  # … and shadowed matrices
 
 
 def fill(result, merged: Merged) -> None:
     """Write the merged parts' rows into ``result`` (a :class:`prt_addon.transport.BakeResult` of
-    the untraced rows): their transport, their matrices where glossy, and the rays they traced."""
+    the untraced rows): their transport, their matrices where glossy (bounced: with and without the
+    bounced light, and the bounces of the diffuse solution), and the rays they traced."""
     result.transport[merged.rows] = merged.transport
-    if merged.glossy is not None:
-        result.glossy[merged.rows] = merged.glossy
+    for key in ("glossy", "direct", "glossy_direct"):
+        if getattr(merged, key) is not None:
+            getattr(result, key)[merged.rows] = getattr(merged, key)
+    if "bounces" in merged.meta:
+        result.bounces, result.bounce_energy = merged.meta["bounces"], list(merged.meta["bounce_energy"])
     result.rays = merged.rays
 
 
@@ -173,14 +184,25 @@ def _part_problem(rows, transport, meta, extra) -> str | None:
         return f"rows {rows.dtype} {rows.shape} and transport {transport.shape} do not match"
     if transport.dtype.kind != "f" or not np.all(np.isfinite(transport)):
         return "its transport is not all finite numbers"
-    glossy = extra.get("glossy")
-    if glossy is not None and (glossy.shape[:1] != rows.shape or not np.all(np.isfinite(glossy))):
-        return "its glossy matrices do not match its rows or are not finite"
+    for key in ("glossy", "direct", "glossy_direct"):
+        values = extra.get(key)
+        if values is not None and (values.shape[:1] != rows.shape or values.dtype.kind != "f"
+                                   or not np.all(np.isfinite(values))):
+            return f"its {key.replace('_', ' ')} rows do not match its rows or are not finite"
+    if "bounces" in meta and not _bounce_record(meta):
+        return "its bounce count or energies are not numbers"
     predicted = extra.get("predicted")
     if predicted is not None and (predicted.ndim != 1 or predicted.dtype.kind not in "iu"
                                   or not np.all(np.isin(predicted, rows))):
         return "its predicted rows are not among its rows"
     return _pilot_problem(rows, transport, extra)
+
+
+def _bounce_record(meta) -> bool:
+    """A bounced glossy part's ``bounces`` (a whole number ≥ 0) and ``bounce_energy`` (finite numbers)."""
+    count, energy = meta["bounces"], meta.get("bounce_energy")
+    return (isinstance(count, int) and not isinstance(count, bool) and count >= 0 and isinstance(energy, list)
+            and all(isinstance(e, (int, float)) and not isinstance(e, bool) and np.isfinite(e) for e in energy))
 
 
 def _pilot_problem(rows, transport, extra) -> str | None:
@@ -227,8 +249,9 @@ def read_parts(paths) -> Merged:
     predicted = joined("predicted")
     return Merged(np.concatenate([p[1] for p in parts]), np.concatenate([p[2] for p in parts]), common,
                   sum(int(p[3]["rays"]) for p in parts), joined("glossy"), bounce, pilot,
-                  None if predicted is None else np.sort(predicted).astype(np.int64))
+                  None if predicted is None else np.sort(predicted).astype(np.int64), joined("direct"),
+                  joined("glossy_direct"))
 
 
 PILOT_KEYS = ("pilot_rows", "pilot_first", "pilot_second")
-EXTRA = ("glossy", "predicted", *BOUNCE_KEYS, *PILOT_KEYS)
+EXTRA = ("glossy", "direct", "glossy_direct", "predicted", *BOUNCE_KEYS, *PILOT_KEYS)

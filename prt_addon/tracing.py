@@ -47,22 +47,30 @@ class TraceSetup:
         return np.repeat(vid, self.samples) if owner is None else vid[owner]
 
 
+def receiver_hits(inputs: BakeInput, prim, u, v, dirs, gathers=None):
+    """``(rays, triangles, barycentrics (H, 3) float64)`` of the rays that hit a receiver's front
+    face (``gathers``: of those rays only). Back faces and occluder-only geometry give nothing:
+    they block light and pass none on (:mod:`.transport`)."""
+    hits = (prim >= 0) & (prim < inputs.tris.shape[0])
+    rays = np.flatnonzero(hits if gathers is None else hits & gathers)
+    p = prim[rays]
+    front = np.einsum("ij,ij->i", inputs.face_normals[p], dirs[rays]) < 0
+    rays, p = rays[front], p[front]
+    bu, bv = u[rays].astype(np.float64), v[rays].astype(np.float64)
+    return rays, p, np.stack([1.0 - bu - bv, bu, bv], axis=1)
+
+
 def record_hits(setup: TraceSetup, vid, owner, dirs, prim, u, v, weight):
     """Coalesced bounce-operator entries of one work item: each front-facing receiver hit spreads
-    ``weight`` over the hit triangle's corners by its barycentrics. Back faces and occluder-only
-    geometry record nothing (they block light). ``owner``: the index in ``vid`` of each ray's
-    vertex, or None for ``ray // samples`` (the QMC layout)."""
+    ``weight`` over the hit triangle's corners by its barycentrics (:func:`receiver_hits`).
+    ``owner``: the index in ``vid`` of each ray's vertex, or None for ``ray // samples`` (the QMC
+    layout)."""
     inp = setup.inputs
-    gathers = (prim >= 0) & (prim < inp.tris.shape[0])
+    gathers = None
     if owner is None and setup.stride > 1:
-        gathers &= (np.arange(prim.size) % setup.samples) % setup.stride == 0
-    rows = np.flatnonzero(gathers)
-    p = prim[rows]
-    front = np.einsum("ij,ij->i", inp.face_normals[p], dirs[rows]) < 0
-    rows, p = rows[front], p[front]
-    bu, bv = u[rows].astype(np.float64), v[rows].astype(np.float64)
-    w = weight if np.isscalar(weight) else weight[rows][:, None]
-    bary = np.stack([1.0 - bu - bv, bu, bv], axis=1) * w
+        gathers = (np.arange(prim.size) % setup.samples) % setup.stride == 0
+    rows, p, bary = receiver_hits(inp, prim, u, v, dirs, gathers)
+    bary *= weight if np.isscalar(weight) else weight[rows][:, None]
     ray_vertex = rows // setup.samples if owner is None else owner[rows]
     return coalesce(inp.V, np.repeat(vid[ray_vertex], 3), inp.tris[p].reshape(-1), bary.reshape(-1))
 

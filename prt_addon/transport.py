@@ -31,7 +31,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from . import adaptive, baselines, bounce, glossy, raytrace, rotation, sampling, sh
+from . import adaptive, baselines, bounce, glossy, glossy_bounce, raytrace, rotation, sampling, sh
 from .bake_input import BakeInput, face_normals, vertex_normals  # noqa: F401 (vertex_normals: public)
 from .bounce import DenseBounce, SparseBounce, bounce_operator, bounce_rays  # noqa: F401 (public here too)
 from .settings import DEFAULTS
@@ -59,10 +59,18 @@ class BakeResult:
     blocked_rays: int = 0
     bounce_operator: object = None  # kept only with keep_operator=True
     sampler: str = "adaptive"  # the direction sampler used (``"qmc"`` where adaptive fell back: see :func:`bake_steps`)
-    glossy: np.ndarray | None = None  # GLOSSY: packed transfer matrices (V, K(K+1)/2) float32 (:mod:`.glossy`)
+    glossy: np.ndarray | None = None  # GLOSSY: packed transfer matrices (V, K(K+1)/2) float32 (:mod:`.glossy`);
+    #                                    bounced (``rgb_matrices``): (V, 3K²) per channel (:mod:`.glossy_bounce`)
     noise_pilot: object = None  # a merged sharded bake: its parts' traced noise pilot (estimate.NoisePilot)
-    direct: np.ndarray | None = None  # INTERREFLECTED: the direct transport (V, K) float32 the bounces started from
+    direct: np.ndarray | None = None  # INTERREFLECTED: the direct transport (V, K) float32 the bounces started
+    #                                  from; a bounced GLOSSY bake: the glossy rows' shadowed T
+    glossy_direct: np.ndarray | None = None  # a bounced GLOSSY bake: the shadowed matrices (V, P) packed
     reuse: object = None  # what spatial reuse predicted instead of tracing (:class:`.reuse.Reuse`), if it ran
+
+    @property
+    def rgb_matrices(self) -> bool:
+        """A bounced glossy bake: its matrices are per channel (:mod:`.glossy_bounce`)."""
+        return self.glossy is not None and self.transport.ndim == 3
 
     def glossy_rows(self, rows) -> np.ndarray | None:
         """The packed transfer matrices of ``rows`` (an index or a slice); None for a diffuse bake."""
@@ -136,10 +144,11 @@ def effective_sampler(sampler: str, samples: int, mode: str = "SHADOWED") -> str
     return sampler
 
 
-def _work(setup: TraceSetup, sampler: str, mode: str):
-    """The work function of a mode and an effective sampler (:func:`effective_sampler`)."""
+def _work(setup: TraceSetup, sampler: str, mode: str, radiance=None):
+    """The work function of a mode and an effective sampler (:func:`effective_sampler`); a GLOSSY
+    bake's with the receivers' diffuse ``radiance`` gathers it too (:mod:`.glossy_bounce`)."""
     if mode == "GLOSSY":
-        return glossy.work(setup)
+        return glossy.work(setup) if radiance is None else glossy_bounce.work(setup, radiance)
     if sampler == "adaptive":
         return adaptive_work(setup)
     return qmc_work(setup) if sampler == "qmc" else baselines.work(setup, sampler)
@@ -162,14 +171,16 @@ def _gather_operator(V: int, samples: int, sampler: str, bounce_stride: int, war
     return bounce_op, stride
 
 
-def _untraced(normals, valid, degree: int, mode: str) -> np.ndarray:
+def _untraced(normals, valid, degree: int, mode: str, bounced: bool = False) -> np.ndarray:
     """The transport of rows no ray reaches (a subset bake keeps it): unshadowed, and for GLOSSY
-    the hemisphere's transfer matrix after it (V, K [+ P]) float64; invalid rows zero."""
+    the hemisphere's transfer matrix after it (V, K [+ P]) float64 — ``bounced``: then zero bounce
+    columns (:func:`.glossy_bounce.columns`); invalid rows zero."""
     K = sh.sh_count(degree)
-    T = np.zeros((normals.shape[0], K + (glossy.pair_count(K) if mode == "GLOSSY" else 0)))
+    glossy_columns = glossy.pair_count(K) + (glossy_bounce.columns(K) if bounced else 0)
+    T = np.zeros((normals.shape[0], K + (glossy_columns if mode == "GLOSSY" else 0)))
     T[valid, :K] = unshadowed(normals[valid], degree)
     if mode == "GLOSSY":
-        T[valid, K:] = glossy.unoccluded(normals[valid], degree)
+        T[valid, K:K + glossy.pair_count(K)] = glossy.unoccluded(normals[valid], degree)
     return T
 
 
@@ -203,7 +214,8 @@ def bake_steps(verts=None, tris=None, normals=None, *, mode=DEFAULTS.mode, degre
                samples=DEFAULTS.samples, seed=DEFAULTS.seed, bounces=DEFAULTS.bounces, albedo=None,
                occluders=None, tolerance=DEFAULTS.tolerance, max_bounces=32,
                rays_per_chunk=raytrace.BATCH, workers=None, keep_operator=False, sampler="adaptive",
-               vertices=None, inputs: BakeInput | None = None, bounce_stride: int = 1, bounce_pass: bool = True):
+               vertices=None, inputs: BakeInput | None = None, bounce_stride: int = 1, bounce_pass: bool = True,
+               radiance=None):
     """Generator of ``(fraction, phase)`` progress; its return value is a :class:`BakeResult`.
 
     ``verts`` (V,3) and ``tris`` (T,3) are the receivers in world space; ``normals``
@@ -222,7 +234,8 @@ def bake_steps(verts=None, tris=None, normals=None, *, mode=DEFAULTS.mode, degre
     (at least; the memory bound may raise it). ``bounce_pass=False`` (INTERREFLECTED): stop after
     the rays — ``transport`` is the direct (mono) transport and ``bounce_operator`` the finished
     operator, for a sharded bake's part (:func:`bounce_result` runs the bounces after the merge).
-    """
+    ``radiance`` (GLOSSY): the receivers' diffuse interreflected transport (V, K, 3): the glossy
+    rows gather the light it bounces too (:mod:`.glossy_bounce`; what is stored: :func:`_store`)."""
     t_start = time.perf_counter()
     mode = _check_settings(mode, samples, sampler)
     if inputs is None:
@@ -235,7 +248,8 @@ def bake_steps(verts=None, tris=None, normals=None, *, mode=DEFAULTS.mode, degre
         result.warnings.append(f"{result.invalid_vertices} vertex/vertices without faces or a "
                                "usable normal get zero transport")
     yield 0.0, "normals"
-    T = _untraced(n, valid, degree, mode)
+    bounced = mode == "GLOSSY" and radiance is not None
+    T = _untraced(n, valid, degree, mode, bounced)
     if mode == "UNSHADOWED":
         result.transport = T.astype(np.float32)
         result.seconds = time.perf_counter() - t_start
@@ -250,7 +264,7 @@ def bake_steps(verts=None, tris=None, normals=None, *, mode=DEFAULTS.mode, degre
         idx = np.intersect1d(idx, np.asarray(vertices, dtype=np.int64))
     per_task = max(1, min(rays_per_chunk, raytrace.BATCH) // samples)  # vertices per work item
     tasks = [idx[a:a + per_task] for a in range(0, idx.size, per_task)]
-    work = _work(setup, sampler, mode) if tasks else None  # no tables to build for a merge's untraced rows
+    work = _work(setup, sampler, mode, radiance) if tasks else None  # no tables to build for a merge's untraced rows
     try:
         done = 0
         for vid, t_world, n_blocked, hits, n_rays in (setup.tracer.map_ordered(work, tasks) if tasks else ()):
@@ -272,12 +286,21 @@ def bake_steps(verts=None, tris=None, normals=None, *, mode=DEFAULTS.mode, degre
             result.direct = T[:, :K].astype(np.float32)
             T = yield from bounce_series(bounce_op, result.direct.astype(np.float64), rho, bounces=bounces,
                                          tolerance=tolerance, max_bounces=max_bounces, result=result)
-    result.transport = T[:, :K].astype(np.float32)
-    if mode == "GLOSSY":
-        result.glossy = T[:, K:].astype(np.float32)
+    _store(result, T, K, bounced)
     result.seconds = time.perf_counter() - t_start
     yield 1.0, "done"
     return result
+
+
+def _store(result: BakeResult, T: np.ndarray, K: int, bounced: bool) -> None:
+    """The traced columns ``T`` into ``result``: the transport, and a glossy bake's matrices — with
+    bounced light ``transport`` the incident diffuse transport (V, K, 3), ``glossy`` the matrices per
+    channel (V, 3K²), ``direct`` and ``glossy_direct`` the same without the bounced light."""
+    result.transport = T[:, :K].astype(np.float32)
+    if bounced:
+        result.transport, result.glossy, result.direct, result.glossy_direct = glossy_bounce.combine(T, K)
+    elif result.mode == "GLOSSY":
+        result.glossy = T[:, K:].astype(np.float32)
 
 
 def bounce_result(direct: BakeResult, coded, albedo, *, bounces=DEFAULTS.bounces, tolerance=DEFAULTS.tolerance,

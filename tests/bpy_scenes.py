@@ -309,3 +309,13 @@ def two_material_islands(materials):
     for poly in obj.data.polygons:
         slot[list(poly.vertices)] = poly.material_index
     return obj, slot
+
+
+def glossy_light(M, T, light):
+    """The CPU reference of a glossy bake's display under ``light`` (K, 3): the incident radiance
+    ``M·L`` (V, 3K) and the diffuse ``T·L`` (V, 3) — per channel where the bake has bounced light
+    (M (V, K, K, 3), T (V, K, 3)), else the one matrix and vector for every channel."""
+    M, T, light = (np.asarray(x, np.float64) for x in (M, T, light))
+    incident = np.einsum("vijc,jc->vic", M, light) if M.ndim == 4 else M @ light
+    diffuse = np.einsum("vkc,kc->vc", T, light) if T.ndim == 3 else T @ light
+    return incident.reshape(M.shape[0], -1), diffuse

@@ -22,3 +22,32 @@ def exact_sphere_quadrature(degree: int):
 def random_dirs(n: int, seed: int = 0) -> np.ndarray:
     d = np.random.default_rng(seed).normal(size=(n, 3))
     return d / np.linalg.norm(d, axis=1, keepdims=True)
+
+
+def fine_hemisphere(n_z=600, n_phi=1200):
+    """Midpoint rule in (cos θ, φ) over the upper hemisphere: ``(dirs (N, 3), the weight 2π/N)``."""
+    z = (np.arange(n_z) + 0.5) / n_z
+    phi = (np.arange(n_phi) + 0.5) * 2 * np.pi / n_phi
+    Z, P = np.meshgrid(z, phi, indexing="ij")
+    s = np.sqrt(1 - Z * Z)
+    return np.stack([s * np.cos(P), s * np.sin(P), Z], -1).reshape(-1, 3), 2 * np.pi / (n_z * n_phi)
+
+
+SUN = np.array([0.45, -0.3, 0.84]) / np.linalg.norm([0.45, -0.3, 0.84])
+
+
+def sky(dirs):
+    """A smooth analytic environment (no SH): a blue sky fading to a dim warm ground, a broad sun."""
+    d = np.asarray(dirs, np.float64)
+    sun = 4.0 * np.exp(3.0 * (d @ SUN - 1.0))
+    up = 0.5 * (1.0 + np.tanh(3.0 * d[:, 2:3]))
+    base = up * [0.35, 0.45, 0.6] + (1.0 - up) * [0.15, 0.1, 0.05]
+    return base + sun[:, None] * np.array([1.0, 0.9, 0.7])
+
+
+def project_sky(fn, L, degree=80):
+    """The SH coefficients (K, 3) of an environment function by :func:`exact_sphere_quadrature`."""
+    from prt_addon import envmap
+
+    dirs, w = exact_sphere_quadrature(degree)
+    return envmap.project_directions(dirs, fn(dirs), w, L)

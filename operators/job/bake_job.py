@@ -18,6 +18,7 @@ import numpy as np
 from ...prt_addon import estimate, packing, planning, ray_budgets, sh, transport
 from ...prt_addon.bake_input import BakeInput
 from ...prt_addon.settings import BakeSettings
+from .. import kinds
 from ..scene import texel_points
 from ..store import freshness
 from ..store.vertex_attributes import check_writable
@@ -107,6 +108,15 @@ class BakeJob:
         rows = [np.arange(first + kept, first + size) for first, kept, size in zip(self.offsets, own, sizes)]
         return np.concatenate(rows).astype(np.int64) if rows else np.zeros(0, np.int64)
 
+    def bounce_albedo(self, mode: str):
+        """The albedo of every row when the bake bounces light (the transfer decides: interreflected,
+        or glossy with Reflect Bounced Light where the plan finds light to bounce), else None."""
+        return kinds.transfer(mode).bounce_albedo(mode, self.albedo, self.plan) if len(self.albedo) else None
+
+    def stored_rows(self) -> np.ndarray:
+        """The rows written to the receivers (not the bounce-only ones)."""
+        return np.setdiff1d(np.arange(self.verts.shape[0]), self.bounce_rows())
+
     def ray_budget(self, samples: int) -> np.ndarray:
         """Rays per row (:mod:`prt_addon.ray_budgets`): ``samples``, a bounce-only row's own budget,
         a texel point's share of its texel's."""
@@ -161,7 +171,7 @@ def plan_job(job: BakeJob, cfg: BakeSettings, params: dict, light=None) -> dict:
     for obj, target in zip(job.receivers, job.targets):
         if target is None:
             check_writable(obj.data, packing.attribute_names(sh.sh_count(updated["degree"]),
-                                                             params["mode"] == "INTERREFLECTED"))
+                                                             job.bounce_albedo(params["mode"]) is not None))
         else:
             texel_points.check_target(obj, cfg, updated["degree"])
     return updated
@@ -170,9 +180,9 @@ def plan_job(job: BakeJob, cfg: BakeSettings, params: dict, light=None) -> dict:
 def job_steps(job: BakeJob, params: dict):
     """The core bake, then (texel targets, with rays) the probes that find points inside geometry."""
     rows = np.arange(job.verts.shape[0]) if job.traced is None else job.traced
-    albedo = job.albedo if params["mode"] == "INTERREFLECTED" else None
     result = yield from ray_budgets.bake_steps(job.inputs(), rows, job.ray_budget(params["samples"]),
-                                               albedo=albedo, **params)
+                                               albedo=job.bounce_albedo(params["mode"]),
+                                               glossy_rows=job.stored_rows(), **params)
     if params["mode"] != "UNSHADOWED" and any(job.targets):
         yield 0.99, "texels"
         probe_texels(job, params["seed"])
@@ -191,7 +201,7 @@ def probe_texels(job: BakeJob, seed: int) -> None:
 
 
 def predict_job(job: BakeJob, params: dict, light=None) -> estimate.Prediction:
-    albedo = job.albedo if params["mode"] == "INTERREFLECTED" and len(job.albedo) else None
+    albedo = job.bounce_albedo(params["mode"])
     rows = np.arange(job.verts.shape[0]) if job.traced is None else np.asarray(job.traced, np.int64)
     budget = job.ray_budget(params["samples"])[rows]
     share = float(budget.mean() / params["samples"]) if rows.size else 1.0
@@ -246,7 +256,7 @@ def summary(job: BakeJob, result: transport.BakeResult, error: float | None = No
     text = (f"PRT {result.mode.lower()} bake of {len(job.receivers)} object(s), "
             f"{job.rows_text()}, degree {result.degree}: {result.rays:,} rays in "
             f"{result.seconds:.2f} s")
-    if result.mode == "INTERREFLECTED":
+    if result.mode == "INTERREFLECTED" or result.rgb_matrices:
         text += f", {result.bounces} bounce(s)"
     if error is not None and result.mode != "UNSHADOWED":
         text += f", noise ≈ {100 * error:.2g}% of the brightness"

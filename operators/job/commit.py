@@ -46,23 +46,24 @@ def commit(job: BakeJob, result: transport.BakeResult, params: dict, error: floa
     stamp = time.strftime("%Y-%m-%d %H:%M:%S")
     if result.mode != "UNSHADOWED":
         probe_texels(job, result.seed)  # done by job_steps; a merged sharded bake does it here
-    rgb = result.transport.ndim == 3
     for i, (obj, start, depends, count, split) in enumerate(zip(job.receivers, job.offsets, job.depends,
                                                                 job.stored, job.nodes)):
         kind = job.kinds[i]
         lobes_of = job.gloss[i] if job.gloss else []
-        rows = kind.storage.node_rows(result.transport[start:start + count], split)
-        matrices = result.glossy_rows(slice(start, start + count))
+        values, matrices, note = kind.transfer.stored_rows(result, slice(start, start + count), params["tolerance"])
+        rgb = values.ndim == 3
+        rows = kind.storage.node_rows(values, split)
         matrices = None if matrices is None else kind.storage.node_rows(matrices, split)
         meta = BakeMeta(
             mode=result.mode, degree=result.degree, rgb=rgb,
             attributes=packing.attribute_names(sh.sh_count(result.degree), rgb), samples=result.samples,
-            sampler=result.sampler, seed=result.seed, bounces=result.bounces, bounce_energy=list(result.bounce_energy),
+            sampler=result.sampler, seed=result.seed, bounces=result.bounces if rgb else 0,
+            bounce_energy=list(result.bounce_energy) if rgb else [],
             tolerance=params["tolerance"], seconds=round(result.seconds, 4), rays=result.rays,
             occluders=sorted(kept), error_estimate=-1.0 if error is None else float(error),
-            plan=_object_plan(job.plan, obj.name) + kind.transfer.log_note(lobes_of, result.degree),
+            plan=_object_plan(job.plan, obj.name) + kind.transfer.log_note(lobes_of, result.degree) + note,
             baked_at=stamp, bake_id=uuid.uuid4().hex, depends=_own_depends(job, obj, depends),
-            domain=kind.storage.domain, rows=rows.shape[0], **kind.transfer.meta_fields(lobes_of, result))
+            domain=kind.storage.domain, rows=rows.shape[0], **kind.transfer.meta_fields(lobes_of, result, rgb))
         kind.storage.write(obj, rows, matrices, meta, job.targets[i] if job.targets else None, job.usable.get(i))
 
 

@@ -13,7 +13,7 @@ import itertools
 import numpy as np
 
 from ...prt_addon import packing, planning, sh, target_choice
-from ...prt_addon.settings import BakeSettings
+from ...prt_addon.settings import BakeSettings, gathers_bounces
 from .. import kinds
 from ..reporting import PlanNote
 from ..scene import albedo as albedo_mod
@@ -64,7 +64,7 @@ def check_receivers(context, meshes, cfg: BakeSettings, texel_names=None) -> lis
     users = mesh_users(bpy.data.objects)
     depsgraph = context.evaluated_depsgraph_get()
     fixes = []
-    names = packing.attribute_names(sh.sh_count(cfg.degree), cfg.mode == "INTERREFLECTED")
+    names = packing.attribute_names(sh.sh_count(cfg.degree), gathers_bounces(cfg))
     if texel_names is None:
         texel_names = kinds.fixed_texel_receivers(cfg, meshes, []) or set()
     for o in meshes:
@@ -107,9 +107,10 @@ def check_and_gather(context, objects, cfg: BakeSettings, *, dry_run: bool = Fal
         done = "made single-user" if fix is make_single_user else "modifiers applied"
         notes.append(f"'{obj.name}': {'would be ' if dry_run else ''}{done}")
     depsgraph = context.evaluated_depsgraph_get()
-    interreflected = cfg.mode == "INTERREFLECTED"
+    interreflected = gathers_bounces(cfg)
+    gloss = kinds.transfer(cfg.mode).material_lobes(meshes, cfg, notes)
     parts, albedos, nodes, targets = [], [], [], []
-    for o in meshes:
+    for i, o in enumerate(meshes):
         notes += subdivision_notes(o, texels=o.name in texel_names)
         if o.name in texel_names:
             part, target, rho = _texel_receiver(o, depsgraph, cfg, notes)
@@ -133,8 +134,9 @@ def check_and_gather(context, objects, cfg: BakeSettings, *, dry_run: bool = Fal
         nodes.append(split)
         arrays = split.node_arrays(arrays) if split is not None else arrays
         parts.append(arrays)
-        if interreflected:
-            albedos.append(albedo_mod.vertex_albedo(o, arrays, sources, notes))
+        if interreflected:  # a glossy object reflects diffusely its base colour's dielectric share
+            weights = [g.diffuse_weight for g in gloss[i]] if gloss else None
+            albedos.append(albedo_mod.vertex_albedo(o, arrays, sources, notes, weights))
     occ = occluder_sources(context, depsgraph, meshes, cfg.occluders) if cfg.mode != "UNSHADOWED" else []
     depends = _depends(meshes, occ, depsgraph, cfg.occluders == "VISIBLE" and cfg.mode != "UNSHADOWED")
     names = [o.name for o in meshes]
@@ -149,8 +151,8 @@ def check_and_gather(context, objects, cfg: BakeSettings, *, dry_run: bool = Fal
         parts, albedos = bounce_surfaces.refine_parts(parts, albedos, stored, names, notes,
                                                       min(sides, default=np.inf))
     offsets = list(np.cumsum([0] + [p.verts.shape[0] for p in parts])[:-1])
-    receivers = [planning.Receiver(n, p.verts, p.tris, p.normals, albedos[i] if albedos else None)
-                 for i, (n, p) in enumerate(zip(names, parts))]
+    receivers = [planning.Receiver(n, p.verts, p.tris, p.normals, albedos[i] if albedos else None,
+                                   bounce_only=i >= len(meshes)) for i, (n, p) in enumerate(zip(names, parts))]
     scale = None  # texel points: a texel's side; vertices: their edges (0 here); bounce parts have none
     if any(targets):
         scale = np.concatenate([np.zeros(p.verts.shape[0]) if t is None else  # bounce nodes after the points
@@ -161,7 +163,7 @@ def check_and_gather(context, objects, cfg: BakeSettings, *, dry_run: bool = Fal
                    np.concatenate([p.normals for p in parts]),
                    np.concatenate(albedos) if albedos else np.zeros((0, 3)), receivers, occ,
                    depends, notes, nodes=nodes, stored=stored, targets=targets, scale=scale,
-                   gloss=kinds.transfer(cfg.mode).material_lobes(meshes, cfg, notes),
+                   gloss=gloss,
                    kinds=[kinds.for_receiver(cfg.mode, n, t) for n, t in zip(nodes, targets)])
 
 

@@ -79,8 +79,9 @@ def read_transport(obj, part: str = "auto"):
     Blender's loop order, when it is ``"CORNER"`` (meshes with split normals).
 
     A GLOSSY bake gives its transfer matrices M (N, K, K) float32 (rows: transferred-radiance
-    coefficients, columns: light coefficients, world frame: :mod:`prt_addon.glossy`);
-    ``part="diffuse"`` gives its diffuse shadowed transport (N, K) instead.
+    coefficients, columns: light coefficients, world frame: :mod:`prt_addon.glossy`) — with bounced
+    light per channel, (N, K, K, 3) (:mod:`prt_addon.glossy_bounce`); ``part="diffuse"`` gives its
+    diffuse transport instead: shadowed (N, K), or with bounced light incident (N, K, 3).
 
     Raises ``KeyError`` if the mesh holds no PRT bake or its attributes are missing, and
     :class:`BakeMetaError` (a ``ValueError``) for metadata this version cannot read.

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...prt_addon import glossy, packing, sh, shading
+from ...prt_addon import glossy, glossy_bounce, packing, sh, shading
 from ...shaders import budgets, glossy_nodes
 from .. import guard
 from ..scene.geometry import read_local, to_world
@@ -37,10 +37,11 @@ _cache: dict = {}  # (mesh pointer, bake id) → (M (N, K, K) shown degree, T (N
 
 
 def read_matrices(mesh, meta) -> np.ndarray:
-    """A glossy bake's transfer matrices M (N, K, K) float32, per stored row."""
-    packed = packing.unpack(read_stream(mesh, meta.matrix_attributes, domain_size(mesh, meta.domain)),
-                            glossy.pair_count(meta.K), False)
-    return glossy.unpack_symmetric(packed, meta.K)
+    """A glossy bake's transfer matrices M (N, K, K) float32 per stored row — with bounced light
+    (``meta.rgb``) per channel, (N, K, K, 3) (:mod:`prt_addon.glossy_bounce`)."""
+    floats = packing.matrix_float_count(meta.K, meta.rgb)
+    packed = packing.unpack(read_stream(mesh, meta.matrix_attributes, domain_size(mesh, meta.domain)), floats, False)
+    return glossy_bounce.unpack_rgb(packed, meta.K) if meta.rgb else glossy.unpack_symmetric(packed, meta.K)
 
 
 def read_diffuse(mesh, meta) -> np.ndarray:
@@ -62,10 +63,13 @@ def arrays(obj, meta, degree: int):
 
 
 def stream(M, T, light) -> np.ndarray:
-    """The display stream (N, 3K + 3) float32 under ``light``: ``M·L`` (k-major, RGB), then ``T·L``."""
+    """The display stream (N, 3K + 3) float32 under ``light``: ``M·L`` (k-major, RGB), then ``T·L``
+    — ``M`` (N, K, K) or per channel (N, K, K, 3), ``T`` (N, K) or (N, K, 3) (bounced light)."""
     K = M.shape[1]
     L = sh.fit_coeffs(light, K, np.float32)
-    return np.hstack([glossy.apply(M, L).reshape(M.shape[0], 3 * K), T @ L])
+    incident = glossy_bounce.apply(M, L) if M.ndim == 4 else glossy.apply(M, L)
+    diffuse = np.einsum("nkc,kc->nc", T, L) if T.ndim == 3 else T @ L
+    return np.hstack([incident.reshape(M.shape[0], 3 * K), diffuse]).astype(np.float32)
 
 
 FLAG = "prt_glossy_bakes"  # scene ID property: the file may hold glossy bakes (saved, undone with the data)

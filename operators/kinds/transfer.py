@@ -8,7 +8,7 @@ group that shows it in renders, its viewport entry and what a light change must 
 
 from __future__ import annotations
 
-from ...prt_addon import layers, lobes, packing, sh
+from ...prt_addon import glossy_bounce, layers, lobes, packing, sh
 from ...shaders import budgets, glossy_nodes, nodes
 from ..scene import gloss_materials
 from ..scene.geometry import SceneDataError
@@ -31,9 +31,17 @@ class Transfer:
         """Per receiver what its materials give the bake besides albedo ([] for none)."""
         return []
 
-    def meta_fields(self, lobes_of_receiver, result) -> dict:
-        """The metadata fields this transfer adds for one receiver."""
+    def meta_fields(self, lobes_of_receiver, result, rgb: bool) -> dict:
+        """The metadata fields this transfer adds for one receiver (``rgb``: as stored)."""
         return {}
+
+    def bounce_albedo(self, mode: str, albedo, plan):
+        """The rows' ``albedo`` when a bake of ``mode`` bounces light under ``plan`` (None: no plan), else None."""
+        return albedo if mode == "INTERREFLECTED" else None
+
+    def stored_rows(self, result, rows: slice, tolerance: float) -> tuple:
+        """``(transport rows, matrices or None, what the log adds)`` one receiver stores of ``result``."""
+        return result.transport[rows], result.glossy_rows(rows), ""
 
     def log_note(self, lobes_of_receiver, degree: int) -> str:
         """What the object's stored log adds for this transfer ("" for nothing)."""
@@ -109,14 +117,32 @@ class GlossyTransfer(Transfer):
                 notes += [f"'{o.name}': {w}" for w in clamp_warnings(slots, cfg.degree)]
         return found
 
-    def meta_fields(self, lobes_of_receiver, result) -> dict:
-        return dict(matrix_attributes=packing.matrix_attribute_names(sh.sh_count(result.degree)),
+    def meta_fields(self, lobes_of_receiver, result, rgb: bool) -> dict:
+        return dict(matrix_attributes=packing.matrix_attribute_names(sh.sh_count(result.degree), rgb),
                     roughness=[float(g.roughness) for g in lobes_of_receiver],
                     specular=[[float(c) for c in g.specular] for g in lobes_of_receiver],
                     diffuse_weight=[float(g.diffuse_weight) for g in lobes_of_receiver],
                     conductor_tint=[list(g.finish.conductor_tint) for g in lobes_of_receiver],
                     conductor_f0=[list(g.finish.conductor_f0) for g in lobes_of_receiver],
                     dielectric_f0=[float(g.finish.dielectric_f0) for g in lobes_of_receiver])
+
+    def bounce_albedo(self, mode: str, albedo, plan):
+        """With Reflect Bounced Light (the albedo was gathered) where some albedo is > 0 and something
+        is seen (:attr:`prt_addon.planning.Plan.bounce_possible`)."""
+        return albedo if (albedo.max() > 0 if plan is None else plan.bounce_possible) else None
+
+    def stored_rows(self, result, rows: slice, tolerance: float) -> tuple:
+        """With bounced light, per channel (:mod:`prt_addon.glossy_bounce`: 3K² floats a row) — or,
+        where that light adds no more than the bounce ``tolerance``, the shadowed rows (K(K+1)/2),
+        said in the log."""
+        if not result.rgb_matrices:
+            return super().stored_rows(result, rows, tolerance)
+        E, M, T, M_d = result.transport[rows], result.glossy[rows], result.direct[rows], result.glossy_direct[rows]
+        share = glossy_bounce.bounce_share(E, M, T, M_d)
+        if share > tolerance:
+            return E, M, f"\nglossy: bounced light adds {100 * share:.2g}% to its light: kept, in color"
+        return T, M_d, (f"\nglossy: bounced light adds {100 * share:.2g}% (≤ {100 * tolerance:.2g}%): stored "
+                        "without it (the environment's reflections only, a third of the size)")
 
     def log_note(self, lobes_of_receiver, degree: int) -> str:
         warnings = clamp_warnings(lobes_of_receiver, degree)

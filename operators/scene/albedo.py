@@ -123,8 +123,17 @@ def corner_angles(verts: np.ndarray, tris: np.ndarray) -> np.ndarray:
     return angles
 
 
-def corner_albedo(obj, arrays: MeshArrays, sources, notes: list) -> np.ndarray:
-    """Albedo (T, 3, 3) of every triangle corner, as the material shows it there (unclamped)."""
+def corner_albedo(obj, arrays: MeshArrays, sources, notes: list, slot_weights=None) -> np.ndarray:
+    """Albedo (T, 3, 3) of every triangle corner, as the material shows it there (unclamped);
+    ``slot_weights``: a factor per material slot (a glossy material's diffuse share), or None."""
+    corner = _corner_colour(obj, arrays, sources, notes)
+    if slot_weights is not None:
+        slot = np.clip(arrays.tri_material, 0, len(slot_weights) - 1)
+        corner = corner * np.asarray(slot_weights, np.float64)[slot][:, None, None]
+    return corner
+
+
+def _corner_colour(obj, arrays: MeshArrays, sources, notes: list) -> np.ndarray:
     settings = getattr(obj, "prt", None)
     T = arrays.tris.shape[0]
     if settings is not None and settings.use_albedo_override:
@@ -159,13 +168,14 @@ def corner_albedo(obj, arrays: MeshArrays, sources, notes: list) -> np.ndarray:
     return corner
 
 
-def vertex_albedo(obj, arrays: MeshArrays, sources, notes: list) -> np.ndarray:
-    """Per-vertex albedo (V, 3) in [0, 1] for ``obj``'s evaluated mesh."""
+def vertex_albedo(obj, arrays: MeshArrays, sources, notes: list, slot_weights=None) -> np.ndarray:
+    """Per-vertex albedo (V, 3) in [0, 1] for ``obj``'s evaluated mesh (``slot_weights``: see
+    :func:`corner_albedo`)."""
     V = arrays.verts.shape[0]
     settings = getattr(obj, "prt", None)
     if settings is not None and settings.use_albedo_override:
         return np.tile(np.asarray(settings.albedo_override, np.float64), (V, 1))
-    corner = corner_albedo(obj, arrays, sources, notes)
+    corner = corner_albedo(obj, arrays, sources, notes, slot_weights)
     # each corner weighted by its angle, so material seams follow the faces, not the triangulation
     weight = corner_angles(arrays.verts, arrays.tris).ravel() + 1e-12  # degenerate-only vertices still average
     total = np.zeros((V, 3))

@@ -163,11 +163,12 @@ def _write_stream(mesh, names, stream: np.ndarray, domain: str) -> None:
 
 def write_transport(mesh, transport: np.ndarray, meta: BakeMeta, matrices: np.ndarray | None = None) -> list:
     """Replace our attributes on ``mesh`` by ``transport`` (V, K) or (V, K, 3) and, for a glossy
-    bake, its packed transfer ``matrices`` (V, K(K+1)/2); returns the names written."""
+    bake, its packed transfer ``matrices`` (V, K(K+1)/2; with bounced light, RGB: (V, 3K²)); returns
+    the names written."""
     rgb = transport.ndim == 3
     K = transport.shape[1]
     names = packing.attribute_names(K, rgb)
-    matrix_names = packing.matrix_attribute_names(K) if matrices is not None else []
+    matrix_names = packing.matrix_attribute_names(K, rgb) if matrices is not None else []
     check_writable(mesh, names + matrix_names)
     if transport.shape[0] != domain_size(mesh, meta.domain):
         raise ValueError(f"transport has {transport.shape[0]} rows, mesh '{mesh.name}' has "

@@ -94,13 +94,15 @@ def test_installed_extension_command_runs_a_batch_bake(blend, tmp_path, addon):
 @pytest.mark.parametrize("mode, n, extra", [("shadowed", 1, []), ("shadowed", 2, []), ("shadowed", 7, []),
                                              ("shadowed", 2, ["--no-plan"]), ("interreflected", 1, []),
                                              ("interreflected", 2, []), ("interreflected", 7, []),
-                                             ("interreflected", 3, ["--samples", "600"]), ("glossy", 3, [])])
+                                             ("interreflected", 3, ["--samples", "600"]), ("glossy", 3, []),
+                                             ("glossy", 2, ["--no-glossy-bounces"])])
 def test_sharded_bake_merges_bitwise_into_the_one_process_bake(blend, tmp_path, addon, mode, n, extra):
     """Issue 16: ``--shard i/n`` parts merged with ``--merge`` give exactly (bitwise) the
     transport of the same bake run in one process, whatever n (with the plan, and without:
     then every vertex is traced). Interreflected parts carry their direct transport and their
     rows of the bounce operator, and the merge runs the bounces (600 samples: the adaptive
-    sampler's pilot gathers); glossy parts carry their matrices."""
+    sampler's pilot gathers); glossy parts carry their matrices — with the light the ground bounces,
+    per channel, each shard tracing the diffuse solution in full (issue 40)."""
     cli = addon.sub("operators.cli")
     common = ["--mode", mode, "--degree", "2", "--samples", "32", "--objects", "Ground,Monkey", *extra]
     one = tmp_path / "one.blend"
@@ -112,6 +114,8 @@ def test_sharded_bake_merges_bitwise_into_the_one_process_bake(blend, tmp_path, 
     assert cli.execute([str(blend), "--merge", *map(str, parts[::-1]), "--output", str(merged)]) == 0
     want, got = prt_attributes(one), prt_attributes(merged)
     assert want.keys() == got.keys() and all(want[o].keys() == got[o].keys() for o in want)
+    if mode == "glossy":  # degree 2 per channel: 243 floats in 61 attributes; shadowed: 45 in 12
+        assert ("_prt_m60" in want["Monkey"]) == (not extra) and "_prt_m11" in want["Monkey"]
     for o in want:
         for name in want[o]:
             assert np.array_equal(want[o][name], got[o][name]), (o, name)

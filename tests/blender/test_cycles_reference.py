@@ -363,3 +363,112 @@ def test_degree_6_prt_matches_cycles_under_the_full_hdri(scene, core, bundled_hd
               f"(Cycles noise {100 * errors[name][1]:.1f}%)")
     assert all(blocks > 150 and noise < 0.01 for _, noise, blocks in errors.values())
     assert errors["objects"][0] <= 0.04 and errors["objects and ground"][0] <= 0.025, errors
+
+
+def _ball_over_red_floor(scene):
+    """A copper ball (Principled metallic, roughness 0.7: whole at degree 3) hanging 0.2 above a red floor that is not
+    selected (it bounces light as a bounce surface) and hidden from the camera (Cycles still sees it
+    in reflections), framed low from the side: its lower half reflects the floor."""
+    from bpy_scenes import new_material
+
+    floor = add_mesh("grid", x_subdivisions=24, y_subdivisions=24, size=12)
+    floor.visible_camera = False
+    red = new_material("Red floor")
+    p = red.node_tree.nodes["Principled BSDF"]
+    p.inputs["Base Color"].default_value = (0.8, 0.12, 0.08, 1.0)
+    p.inputs["Roughness"].default_value, p.inputs["Specular IOR Level"].default_value = 1.0, 0.0
+    floor.data.materials.append(red)
+    bpy.ops.mesh.primitive_uv_sphere_add(segments=96, ring_count=48, radius=1.0, location=(0.0, 0.0, 1.2))
+    ball = bpy.context.active_object
+    bpy.ops.object.shade_smooth()
+    copper = new_material("Copper")
+    p = copper.node_tree.nodes["Principled BSDF"]
+    p.inputs["Roughness"].default_value, p.inputs["Metallic"].default_value = 0.7, 1.0
+    p.inputs["Base Color"].default_value = (0.95, 0.64, 0.54, 1.0)
+    ball.data.materials.append(copper)
+    _row_camera(scene, 112, 112)
+    cam = scene.camera
+    cam.data.ortho_scale = 2.3
+    cam.location = (0.0, -9.0, 1.5)
+    from mathutils import Vector
+
+    cam.rotation_euler = (Vector((0.0, 0.0, 1.2)) - cam.location).to_track_quat("-Z", "Y").to_euler()
+    return floor, ball
+
+
+def _eevee_prt(scene, path):
+    assert bpy.ops.prt.assign_shading() == {"FINISHED"}
+    scene.render.engine = "BLENDER_EEVEE" if bpy.app.version >= (5, 0, 0) else "BLENDER_EEVEE_NEXT"
+    scene.eevee.taa_render_samples = 16
+    if hasattr(scene.eevee, "use_shadows"):
+        scene.eevee.use_shadows = False  # PRT carries the shadows
+    image = _render_exr(scene, path)
+    bpy.ops.prt.remove_shading()
+    return image
+
+
+def _black_to_diffuse_rays(material):
+    """``material`` as diffuse rays see it turned black (a black diffuse BSDF: it still blocks):
+    light a glossy surface reflects onto diffuse ones — the path PRT's glossy bounce leaves out —
+    is taken out of Cycles' image too."""
+    nt = material.node_tree
+    out = nt.nodes["Material Output"]
+    glossy_shader = out.inputs["Surface"].links[0].from_socket
+    path, mix = nt.nodes.new("ShaderNodeLightPath"), nt.nodes.new("ShaderNodeMixShader")
+    black = nt.nodes.new("ShaderNodeBsdfDiffuse")
+    black.inputs["Color"].default_value = (0.0, 0.0, 0.0, 1.0)
+    nt.links.new(path.outputs["Is Diffuse Ray"], mix.inputs["Fac"])
+    nt.links.new(glossy_shader, mix.inputs[1])
+    nt.links.new(black.outputs["BSDF"], mix.inputs[2])
+    nt.links.new(mix.outputs["Shader"], out.inputs["Surface"])
+
+
+def test_a_copper_ball_reflects_a_red_floor_like_cycles_direct_and_indirect(scene, core, bundled_hdri, tmp_path):
+    """Issue 40: the ball of :func:`_ball_over_red_floor` under *sunrise*'s plain degree-3 SH World,
+    PRT glossy with the floor's bounced light (Eevee, degree 3) against Cycles with indirect light
+    (4 bounces: env → floor → ball → eye), relative RMS over 4 × 4-pixel blocks of the ball and of
+    its lower half (where the floor fills the reflection) — against Cycles with the paths PRT models
+    (the ball black to diffuse rays: :func:`_black_to_diffuse_rays`) and against all of Cycles'
+    paths (the copper also lights the floor beneath it, in red: the rest of the gap). The same bake
+    without bounced light (Reflect Bounced Light off) shows the floor black in the reflection.
+    Measured: 3.5% over the ball and 3.4% over its lower half against the modelled paths (without
+    bounced light 21% / 34%), 7.5% / 11.1% against all of them; Cycles' noise 0.3–0.6%."""
+    _band_limited_world(scene, core, bundled_hdri, tmp_path, light_degree=3, hdri="sunrise", degree=3)
+    floor, ball = _ball_over_red_floor(scene)
+    assert bpy.ops.prt.project_world() == {"FINISHED"}
+    select_only(ball)
+    found = {}
+    for bounced in (True, False):
+        assert bpy.ops.prt.bake(mode="GLOSSY", degree=3, samples=1024, glossy_bounces=bounced) == {"FINISHED"}
+        found[bounced] = _eevee_prt(scene, tmp_path / f"prt_{bounced}.exr")
+    scene.render.engine = "CYCLES"
+    scene.cycles.device, scene.cycles.samples, scene.cycles.use_denoising = "CPU", 128, False
+    scene.cycles.max_bounces = 4
+    cycles = {}
+    for paths in ("all", "modelled"):
+        if paths == "modelled":
+            _black_to_diffuse_rays(ball.data.materials[0])
+        for seed in (1, 2):
+            scene.cycles.seed = seed
+            cycles[paths, seed] = _render_exr(scene, tmp_path / f"cycles_{paths}{seed}.exr")
+    covered = (found[True][..., 3] > 0.999) & (cycles["all", 1][..., 3] > 0.999)
+    lower = covered & (np.arange(covered.shape[0])[:, None] >= covered.shape[0] // 2)  # rows top-down
+    errors = {}
+    for name, mask in (("ball", covered), ("lower half", lower)):
+        for paths in ("all", "modelled"):
+            a, b = (_blocks(cycles[paths, seed][..., :3], mask) for seed in (1, 2))
+            errors[name, paths, "noise"] = _rel_rms(a, b) / 2
+            for bounced in (True, False):
+                errors[name, paths, bounced] = _rel_rms(_blocks(found[bounced][..., :3], mask), 0.5 * (a + b))
+            print(f"copper ball over a red floor, {name} ({len(a)} blocks) vs Cycles' {paths} paths: bounced "
+                  f"{100 * errors[name, paths, True]:.1f}%, without {100 * errors[name, paths, False]:.1f}%, "
+                  f"Cycles noise {100 * errors[name, paths, 'noise']:.1f}%")
+    for name in ("ball", "lower half"):
+        assert errors[name, "all", "noise"] < 0.01 and errors[name, "modelled", "noise"] < 0.01
+        # the view lobe at degree 3 (2.8% at this roughness without a floor, issue 37), the floor's
+        # bounce nodes interpolated across its triangles and the band limit of the incident light
+        assert errors[name, "modelled", True] <= 0.05, errors
+        assert errors[name, "modelled", False] > 4 * errors[name, "modelled", True], errors  # the test can fail
+        # the copper's own reflection onto the floor is not modelled (glossy → diffuse): a real
+        # error users see, bounded here so that it cannot grow unnoticed
+        assert errors[name, "all", True] <= 0.13, errors

@@ -36,7 +36,8 @@ def test_glossy_bake_writes_matrices_the_core_reproduces(scene, core):
     monkey = smooth_suzanne(0, location=(0, 0, 1.2))
     _principled(monkey, 0.7, metallic=1.0)
     select_only(monkey)
-    assert bpy.ops.prt.bake(mode="GLOSSY", degree=2, samples=256, occluders="VISIBLE", plan=False) == {"FINISHED"}
+    assert bpy.ops.prt.bake(mode="GLOSSY", degree=2, samples=256, occluders="VISIBLE", plan=False,
+                            glossy_bounces=False) == {"FINISHED"}
     M, meta = core.ops.read_transport(monkey)
     T, _ = core.ops.read_transport(monkey, part="diffuse")
     V = len(monkey.data.vertices)
@@ -94,3 +95,84 @@ def test_light_changes_look_for_glossy_objects_only_where_a_glossy_bake_was_made
     bpy.ops.prt.clear_bake()
     scene.prt.env_rotation = (0.0, 0.0, 0.5)  # a light change: nothing glossy is left
     assert not scene.get(gl.FLAG)
+
+
+def _matte(obj, base):
+    mat = new_material(f"Matte {base}")
+    p = mat.node_tree.nodes["Principled BSDF"]
+    p.inputs["Base Color"].default_value = (*base, 1.0)
+    p.inputs["Roughness"].default_value, p.inputs["Specular IOR Level"].default_value = 1.0, 0.0
+    obj.data.materials.append(mat)
+    return p
+
+
+def _shiny_ball(location=(0.0, 0.0, 1.3)):
+    ball = add_mesh("uv_sphere", segments=24, ring_count=12, location=location)
+    bpy.ops.object.shade_smooth()
+    _principled(ball, 0.5, metallic=1.0, base=(0.9, 0.9, 0.9))
+    return ball
+
+
+def test_a_shiny_ball_reflects_the_red_floor_it_stands_over_and_its_display_shows_it(scene, core, addon):
+    """Issue 40: a metallic ball over an unselected red floor (a bounce surface), Reflect Bounced
+    Light on (the default): the ball stores its matrices per channel (3K² floats), its lower half
+    reflects red under a white sky, the plan and the log say so, and the display stream the renders
+    read is ``M_c · L_c`` of those matrices."""
+    glossy_bounce = addon.sub("prt_addon.glossy_bounce")
+    streams = addon.sub("operators.kinds.glossy_streams")
+    uniform_world(scene)
+    bpy.ops.prt.project_world()
+    floor = add_mesh("grid", x_subdivisions=12, y_subdivisions=12, size=8)
+    _matte(floor, (0.8, 0.1, 0.1))
+    ball = _shiny_ball()
+    select_only(ball)
+    assert bpy.ops.prt.bake(mode="GLOSSY", degree=2, samples=256) == {"FINISHED"}
+    M, meta = core.ops.read_transport(ball)
+    E, _ = core.ops.read_transport(ball, part="diffuse")
+    V = len(ball.data.vertices)
+    assert M.shape == (V, 9, 9, 3) and E.shape == (V, 9, 3) and meta["rgb"] and meta["bounces"] >= 1
+    assert meta["matrix_attributes"] == [f"_prt_m{i}" for i in range(61)]
+    assert "reflects the light its surroundings bounce" in meta["plan"] and "kept, in color" in meta["plan"]
+    z = np.array([(ball.matrix_world @ v.co).z for v in ball.data.vertices])
+    white = np.zeros((9, 3))
+    white[0] = 2 * np.sqrt(np.pi)
+    seen = glossy_bounce.apply(M.astype(np.float64), white)[:, 0]  # incident light's mean, per channel
+    assert np.all(seen[z < 0.6, 0] > 1.5 * seen[z < 0.6, 1]) and np.allclose(seen[z > 2.25, 0], seen[z > 2.25, 1])
+    assert floor.data.get("prt_bake") is None  # a bounce surface is not baked
+    assert bpy.ops.prt.assign_shading() == {"FINISHED"}
+    light = addon.sub("operators.show.light_state").current_light(scene)
+    assert streams.update(scene, light) == 1
+    names = addon.sub("shaders.glossy_nodes").attribute_names(9)
+    written = np.empty((len(names), V * 4), np.float32)
+    for i, name in enumerate(names):
+        ball.data.attributes[name].data.foreach_get("color", written[i])
+    expected = addon.sub("prt_addon.packing").pack(streams.stream(M, E, light))
+    np.testing.assert_allclose(written.reshape(expected.shape), expected, rtol=1e-5, atol=1e-6)
+
+
+def test_glossy_bakes_keep_bounced_light_only_where_it_can_matter_and_say_why(scene, core):
+    """A black floor: the plan finds nothing to bounce (every albedo 0) and runs no bounce pass; a
+    small grey one 40 m away, baked beside the ball, bounces a hundredth of a percent onto it — both
+    are stored without it (the shadowed layout), the log says how much it was; off (Reflect Bounced
+    Light unchecked), none is gathered."""
+    uniform_world(scene)
+    floor = add_mesh("grid", x_subdivisions=4, y_subdivisions=4, size=8)
+    colour = _matte(floor, (0.0, 0.0, 0.0))
+    ball = _shiny_ball()
+    select_only(ball)
+    assert bpy.ops.prt.bake(mode="GLOSSY", degree=2, samples=64) == {"FINISHED"}
+    M, meta = core.ops.read_transport(ball)
+    assert M.shape[1:] == (9, 9) and not meta["rgb"] and meta["bounces"] == 0
+    assert "no bounced light can reach a reflection (every albedo is 0)" in meta["plan"]
+    colour.inputs["Base Color"].default_value = (0.5, 0.5, 0.5, 1.0)
+    floor.location, floor.scale = (40.0, 0.0, 0.0), (0.1, 0.1, 0.1)
+    select_only(ball, floor)  # baked too (an unselected one is left out: too small and far to bounce)
+    assert bpy.ops.prt.bake(mode="GLOSSY", degree=2, samples=64) == {"FINISHED"}
+    for obj in (ball, floor):
+        M, meta = core.ops.read_transport(obj)
+        assert M.shape[1:] == (9, 9) and not meta["rgb"] and "stored without it" in meta["plan"]
+    floor.location, floor.scale = (0.0, 0.0, 0.0), (1.0, 1.0, 1.0)
+    select_only(ball)
+    assert bpy.ops.prt.bake(mode="GLOSSY", degree=2, samples=64, glossy_bounces=False) == {"FINISHED"}
+    M, meta = core.ops.read_transport(ball)
+    assert M.shape[1:] == (9, 9) and not meta["rgb"] and "bounce" not in meta["plan"]

@@ -3,7 +3,7 @@
 import bpy
 import numpy as np
 import pytest
-from bpy_scenes import add_mesh, image_world, select_only, top_view_reference, world_triangles
+from bpy_scenes import add_mesh, glossy_light, image_world, select_only, top_view_reference, world_triangles
 
 pytestmark = pytest.mark.slow
 
@@ -385,8 +385,8 @@ def _glossy_scene(scene, mods, hdri, degree=2):
         n = np.empty(len(o.data.vertices) * 3, np.float32)
         o.data.vertex_normals.foreach_get("vector", n)  # placed without rotation: world normals
         finishes += mods.bake_meta.BakeMeta.from_dict(meta).finishes()
-        rows.append(np.hstack([(M.astype(np.float64) @ light).reshape(-1, 3 * K), n.reshape(-1, 3),
-                               meta["diffuse_weight"][0] * np.asarray(albedo) * (T @ light),
+        shown, lit = glossy_light(M, T, light)  # with the light they bounce onto each other
+        rows.append(np.hstack([shown, n.reshape(-1, 3), meta["diffuse_weight"][0] * np.asarray(albedo) * lit,
                                np.full((M.shape[0], 1), float(i))]))  # one slot each: the object's finish
     return verts, tris, np.vstack(rows), finishes
 
@@ -472,8 +472,9 @@ def test_eevee_glossy_render_gives_each_material_its_own_lobe(scene, mods, bundl
     n = np.empty(len(islands.data.vertices) * 3, np.float32)
     islands.data.vertex_normals.foreach_get("vector", n)
     base = np.array([[0.9, 0.6, 0.3], [0.2, 0.5, 0.9]])
-    values = np.hstack([(M.astype(np.float64) @ light).reshape(-1, 27), n.reshape(-1, 3).astype(np.float64),
-                        np.asarray(meta["diffuse_weight"])[slot, None] * base[slot] * (T @ light),
+    shown, lit = glossy_light(M, T, light)
+    values = np.hstack([shown, n.reshape(-1, 3).astype(np.float64),
+                        np.asarray(meta["diffuse_weight"])[slot, None] * base[slot] * lit,
                         slot[:, None].astype(np.float64)])
     verts, tris, _ = world_triangles([islands])
     cam = _camera(scene, 1.7, 64, (0.0, 0.0, 10.0), target=(0.0, 0.0, 0.0))

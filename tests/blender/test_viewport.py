@@ -3,7 +3,7 @@
 import bpy
 import numpy as np
 import pytest
-from bpy_scenes import add_mesh, image_world, select_only, top_view_reference, world_triangles
+from bpy_scenes import add_mesh, glossy_light, image_world, select_only, top_view_reference, world_triangles
 
 
 @pytest.fixture(scope="module")
@@ -133,8 +133,9 @@ def test_offscreen_glossy_draw_matches_the_cpu_per_pixel(scene, gpu_mod, mods, b
     for i, o in enumerate((sphere, plane)):
         M, meta = glossy(o)
         T, _ = glossy(o, part="diffuse")
-        incident.append((M.astype(np.float64) @ light).reshape(-1, 3 * K))
-        diffuse.append(meta["diffuse_weight"][0] * 0.8 * (T @ light))  # the plane: no material, grey 0.8
+        shown, lit = glossy_light(M, T, light)  # with the light they bounce onto each other
+        incident.append(shown)
+        diffuse.append(meta["diffuse_weight"][0] * 0.8 * lit)  # the plane: no material, grey 0.8
         finishes += mods.bake_meta.BakeMeta.from_dict(meta).finishes()
         slot.append(np.full((M.shape[0], 1), float(i)))  # one slot each: the object's finish
     values = np.hstack([np.vstack(incident), _world_normals([sphere, plane]), verts, np.vstack(diffuse),
@@ -178,8 +179,9 @@ def test_offscreen_glossy_draw_gives_each_material_its_own_lobe(scene, gpu_mod, 
     T, _ = mods.ops.read_transport(islands, part="diffuse")
     base = np.array([[0.9, 0.6, 0.3], [0.2, 0.5, 0.9]])
     assert meta["roughness"] == [pytest.approx(0.7), pytest.approx(1.0)]
-    diffuse = np.asarray(meta["diffuse_weight"])[slot, None] * base[slot] * (T @ light)
-    values = np.hstack([(M.astype(np.float64) @ light).reshape(-1, 27), _world_normals([islands]), verts, diffuse,
+    shown, lit = glossy_light(M, T, light)
+    diffuse = np.asarray(meta["diffuse_weight"])[slot, None] * base[slot] * lit
+    values = np.hstack([shown, _world_normals([islands]), verts, diffuse,
                         slot[:, None].astype(np.float64)])
     ref_values, inner = top_view_reference(verts, tris, values, 1.6, 96, 96)
     flat = ref_values[inner]

@@ -5,29 +5,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 from meshes import grid_plane, merge, uv_sphere
-from quadrature import exact_sphere_quadrature, random_dirs
+from quadrature import fine_hemisphere, project_sky, random_dirs, sky
 
 from prt_addon import envmap, games202, glossy, layers, lobes, rotation, sh, shading, transport, view_lobes
 from prt_addon.bake_input import BakeInput
 
 FIXTURES = Path(__file__).resolve().parents[3] / "shared" / "fixtures" / "games202"
-SUN = np.array([0.45, -0.3, 0.84]) / np.linalg.norm([0.45, -0.3, 0.84])
-
-
-def sky(dirs):
-    """A smooth analytic environment (no SH): a blue sky fading to a dim warm ground, a broad sun."""
-    d = np.asarray(dirs, np.float64)
-    sun = 4.0 * np.exp(3.0 * (d @ SUN - 1.0))
-    up = 0.5 * (1.0 + np.tanh(3.0 * d[:, 2:3]))
-    base = up * [0.35, 0.45, 0.6] + (1.0 - up) * [0.15, 0.1, 0.05]
-    return base + sun[:, None] * np.array([1.0, 0.9, 0.7])
-
-
-def project(fn, L, degree=80):
-    dirs, w = exact_sphere_quadrature(degree)
-    return envmap.project_directions(dirs, fn(dirs), w, L)
-
-
 def test_lobe_normalisation_and_zonal_factors_match_monte_carlo():
     """The GGX kernel's albedo and its Funk–Hecke factors, by the segmented quadrature, equal a
     plain Monte Carlo over 2M uniform directions (tolerance: 4 standard errors of the MC)."""
@@ -62,15 +45,6 @@ def test_sharper_lobes_need_higher_degrees_and_are_shown_band_limited_with_a_mes
         assert lobes.zonal(lobes.min_roughness(L), L + 1)[L + 1] == pytest.approx(lobes.CUT, abs=2e-3)
 
 
-def _fine_hemisphere(n_z=600, n_phi=1200):
-    """Midpoint rule in (cos θ, φ): independent of the fit's Gauss grid."""
-    z = (np.arange(n_z) + 0.5) / n_z
-    phi = (np.arange(n_phi) + 0.5) * 2 * np.pi / n_phi
-    Z, P = np.meshgrid(z, phi, indexing="ij")
-    s = np.sqrt(1 - Z * Z)
-    return np.stack([s * np.cos(P), s * np.sin(P), Z], -1).reshape(-1, 3), 2 * np.pi / (n_z * n_phi)
-
-
 def test_view_lobe_reproduces_the_ggx_lobe_within_its_stated_residual():
     """M = I (a point seeing the whole band-limited environment): the view lobe's radiance against
     the GGX lobe itself integrated with the environment by an independent quadrature (a fine
@@ -79,10 +53,10 @@ def test_view_lobe_reproduces_the_ggx_lobe_within_its_stated_residual():
     which holds here at every view; and ρ itself stays small (≤ 10%: degree 3, roughness ≥ 0.6,
     two axes; degree 6, roughness 0.5, three axes — 13% with two; the axes are chosen for the
     views a screen shows most, so the worst, grazing, view is not the smallest it could be)."""
-    dirs, w = _fine_hemisphere()
+    dirs, w = fine_hemisphere()
     for L, rough in ((3, 0.6), (3, 0.9), (6, 0.5)):
         lobe = view_lobes.fit(rough, L)
-        light = project(sky, L)
+        light = project_sky(sky, L)
         n = random_dirs(8, seed=1)
         v = random_dirs(8, seed=2)
         v = np.where(np.einsum("vi,vi->v", n, v)[:, None] > 0, v, -v)
@@ -151,8 +125,8 @@ def test_rotating_the_environment_equals_rotating_its_coefficients():
     views = random_dirs(v.shape[0], seed=6)
     Q = np.linalg.qr(np.random.default_rng(7).normal(size=(3, 3)))[0]
     R = rotation.orthonormalize(Q * np.sign(np.linalg.det(Q)))  # a proper random rotation
-    rotated = project(lambda d: sky(d @ R), 3)  # sky(Rᵀω): row d times R = (Rᵀ d)ᵀ
-    by_coeffs = rotation.rotate_coeffs(project(sky, 3), R)
+    rotated = project_sky(lambda d: sky(d @ R), 3)  # sky(Rᵀω): row d times R = (Rᵀ d)ᵀ
+    by_coeffs = rotation.rotate_coeffs(project_sky(sky, 3), R)
     a = shading.shade_glossy(M, rotated, n, views, 0.7)
     b = shading.shade_glossy(M, by_coeffs, n, views, 0.7)
     np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)  # float64 precision: measured 6e-14
@@ -202,11 +176,11 @@ def test_glossy_prt_matches_brute_force_lobe_visibility_environment_on_suzanne_o
     verts, faces, plane = _suzanne_over_plane()
     L, rough = 4, 0.6
     res = transport.bake(verts, faces, occluders=plane, mode="GLOSSY", degree=L, samples=4096)
-    light = project(sky, L)
+    light = project_sky(sky, L)
     inp = BakeInput.build(verts, faces, occluders=plane)
     n = inp.normals
     rng = np.random.default_rng(11)
-    dirs, w = _fine_hemisphere(300, 600)
+    dirs, w = fine_hemisphere(300, 600)
     for eye in (np.array([6.0, -8.0, 4.0]), np.array([-7.0, 3.0, 6.0])):
         view = eye - verts
         view /= np.linalg.norm(view, axis=1, keepdims=True)

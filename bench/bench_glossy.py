@@ -5,6 +5,10 @@
     2–4: time ratio, and the stored floats per vertex.
 [2] Relight, the core: ``M·L`` per vertex (the glossy light change) beside ``T·L`` (a diffuse
     one) at 10k and 100k vertices, degrees 2 and 3 (what the displays show) and 4.
+[4] Bounced light (issue 40): Suzanne (level 2) over a red 20 × 20 plane, both receivers, 1,024
+    rays: the bake with the plane's bounced light (the diffuse interreflected solution, then the
+    glossy rows' closest hits) against the shadowed glossy bake, per pass; the floats per vertex;
+    and the relight ``M_c·L_c`` per channel against ``M·L`` at 10k vertices.
 [3] Relight, in Blender: a glossy object with *Use PRT in Renders* at 10k and 100k vertices —
     ``apply_light`` after an environment rotation (the per-vertex M·L and T·L written for
     Eevee/Cycles), and the offscreen viewport draw after a rotation (its batch rebuilt).
@@ -20,7 +24,8 @@ from functools import partial
 import numpy as np
 from common import suzanne_on_plane, timed
 
-from prt_addon import glossy, sh, transport
+from prt_addon import glossy, glossy_bounce, ray_budgets, sh, transport
+from prt_addon.bake_input import BakeInput
 
 
 def bake_costs():
@@ -51,6 +56,35 @@ def relight_core():
             t_diffuse, _ = timed(partial(np.matmul, T, light), 7)
             print(f"    {V:>7,} vertices, degree {degree}: M·L {1e3 * t_full:7.2f} ms (from packed "
                   f"{1e3 * t_packed:7.2f} ms), T·L {1e3 * t_diffuse:6.2f} ms — {t_full / t_diffuse:5.1f}×")
+
+
+def bounced_costs():
+    (mv, mt), (pv, pt) = suzanne_on_plane(2)
+    verts, tris = np.vstack([mv, pv]), np.vstack([mt, pt + mv.shape[0]])
+    albedo = np.zeros((verts.shape[0], 3))
+    albedo[mv.shape[0]:] = (0.8, 0.15, 0.1)
+    inp, rows, mine = BakeInput.build(verts, tris), np.arange(verts.shape[0]), np.arange(mv.shape[0])
+    print(f"[4] bounced light, Suzanne {mv.shape[0]:,} vertices over a red plane, 1,024 rays (median of 3)")
+    print("    degree | shadowed glossy s | diffuse pass s | bounced glossy pass s | pass ratio | floats/vertex | "
+          "relight 10k ms (symmetric → per channel)")
+    rng = np.random.default_rng(0)
+    for degree in (2, 3, 4):
+        kw = dict(inputs=inp, degree=degree, samples=1024, seed=0)
+        t_plain, _ = timed(partial(transport.bake, mode="GLOSSY", vertices=mine, **kw), 3)
+        t_diffuse, diffuse = timed(partial(transport.drain, ray_budgets.bake_steps(
+            inp, rows, None, mode="INTERREFLECTED", albedo=albedo, bounces=2, samples=1024, degree=degree)), 1)
+        t_bounced, res = timed(partial(transport.bake, mode="GLOSSY", vertices=mine, radiance=diffuse.transport,
+                                       **kw), 3)
+        K = sh.sh_count(degree)
+        M = glossy.unpack_symmetric(rng.normal(size=(10_000, glossy.pair_count(K))).astype(np.float32), K)
+        M_rgb = np.repeat(M[..., None], 3, -1)
+        light = rng.normal(size=(K, 3)).astype(np.float32)
+        t_sym, _ = timed(partial(glossy.apply, M, light), 7)
+        t_rgb, _ = timed(partial(glossy_bounce.apply, M_rgb, light), 7)
+        print(f"    {degree:6d} | {t_plain:17.2f} | {t_diffuse:14.2f} | {t_bounced:21.2f} | "
+              f"{t_bounced / t_plain:10.2f} | {K + glossy.pair_count(K)} → {3 * K + res.glossy.shape[1]} | "
+              f"{1e3 * t_sym:.2f} → {1e3 * t_rgb:.2f}")
+    inp.close()
 
 
 def relight_blender():
@@ -111,4 +145,5 @@ def _draw_into(off, overlay, objects, projection, scene):
 if __name__ == "__main__":
     bake_costs()
     relight_core()
+    bounced_costs()
     relight_blender()

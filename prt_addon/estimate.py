@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import adaptive, envmap, glossy, raytrace, sampling, sh, shading, transport
+from . import adaptive, envmap, glossy, glossy_bounce, raytrace, sampling, sh, shading, transport
 from .bake_input import BakeInput
 from .settings import DEFAULTS
 from .transport import DenseBounce
@@ -242,8 +242,26 @@ def predict(verts=None, tris=None, normals=None, *, mode=DEFAULTS.mode, degree=D
                                                  tolerance=tolerance, degree=degree, samples=samples,
                                                  adaptive_bake=adaptive_bake, gemm_flops=gemm_flops)
         seconds += bounce_seconds
-    return Prediction(seconds, predicted_error, rays, slope, int(rows.size), time.perf_counter() - t0,
-                      errors, n_bounces, pilot_rays + tp.rays)
+    prediction = Prediction(seconds, predicted_error, rays, slope, int(rows.size), time.perf_counter() - t0,
+                            errors, n_bounces, pilot_rays + tp.rays)
+    if glossy_bake and albedo is not None:  # bounced: the diffuse solution first (:mod:`.glossy_bounce`)
+        diffuse = predict(mode="INTERREFLECTED", degree=degree, samples=samples, albedo=albedo,
+                          bounces=max(bounces - 1, 1) if bounces else 0,  # the last bounce: the glossy rows' gather
+                          tolerance=tolerance, pilot_vertices=pilot_vertices, traced=traced, throughput=tp,
+                          gemm_flops=gemm_flops, inputs=inp, budget_share=budget_share)
+        _add_bounced_glossy(prediction, diffuse, tp, degree)
+        prediction.bounces = bounces or diffuse.bounces + 1
+    return prediction
+
+
+def _add_bounced_glossy(glossy_part: Prediction, diffuse: Prediction, tp: Throughput, degree: int) -> None:
+    """A bounced glossy bake's cost: its diffuse interreflected pass, and glossy rays that find the
+    closest hit and gather the light there (:func:`.glossy_bounce.ray_cost`) instead of occlusion."""
+    glossy_rays = glossy_part.rays / tp.occluded_rate * glossy.ray_cost(degree)
+    gathering = glossy_part.rays / tp.closest_hit_rate * glossy_bounce.ray_cost(degree)
+    glossy_part.seconds += diffuse.seconds - tp.setup - tp.build + gathering - glossy_rays
+    glossy_part.rays += diffuse.rays
+    glossy_part.pilot_rays += diffuse.pilot_rays
 
 
 def _bounce_cost(V: int, rays: int, blocked: float, *, albedo, bounces, tolerance, degree, samples,

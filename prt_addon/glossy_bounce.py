@@ -30,8 +30,18 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import glossy, rotation
+from . import glossy, rotation, sh
 from .tracing import TraceSetup, receiver_hits
+
+RAY_COST_PER_COLUMN = 0.002  # a bounced glossy ray's time over a closest-hit ray is glossy.ray_cost + this ×
+#                            the 3K + 3K² gathered columns (bench_glossy [4], closest hits 1.46× occlusion:
+#                            0.0014 / 0.0032 / 0.0016 at degrees 2 / 3 / 4 — predicted within −23…+13%)
+
+
+def ray_cost(degree: int) -> float:
+    """Time of a bounced glossy pass's ray over a closest-hit ray: the matrix and the gathered light."""
+    K = sh.sh_count(degree)
+    return glossy.ray_cost(degree) + RAY_COST_PER_COLUMN * columns(K)
 
 
 def rgb_count(K: int) -> int:
@@ -50,8 +60,14 @@ def unpack_rgb(packed: np.ndarray, K: int, dtype=np.float32) -> np.ndarray:
 
 
 def apply(M: np.ndarray, light: np.ndarray) -> np.ndarray:
-    """``M_c · L_c`` per channel for matrices (V, K, K, 3) and one light (K, 3) → (V, K, 3)."""
-    return np.einsum("vijc,jc->vic", M, light, optimize=True)
+    """``M_c · L_c`` per channel for matrices (V, K, K, 3) and one light (K, 3) → (V, K, 3): one
+    (V·K, 3K) × (3K, 3) product with the light spread over the channels' columns (3× faster than
+    an einsum here: bench_glossy [4])."""
+    V, K = M.shape[:2]
+    spread = np.zeros((K, 3, 3), np.result_type(M.dtype, np.float32))
+    for c in range(3):
+        spread[:, c, c] = light[:, c]
+    return (np.ascontiguousarray(M).reshape(V * K, 3 * K) @ spread.reshape(3 * K, 3)).reshape(V, K, 3)
 
 
 def columns(K: int) -> int:

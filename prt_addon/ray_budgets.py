@@ -127,21 +127,36 @@ def bounced_glossy_steps(inputs, rows, budget, *, samples: int, albedo, glossy_r
     diffuse interreflected bake of ``universe`` (every traced row: receivers and bounce surfaces,
     default ``rows``), then the glossy pass over ``glossy_rows`` among ``rows`` (default all of
     them) with its radiance. A shard passes its own ``rows`` and the whole ``universe``: it traces
-    the diffuse solution in full (the same bits in every shard), and only its glossy rows."""
+    the diffuse solution in full (the same bits in every shard), and only its glossy rows.
+    ``bounces`` counts the surfaces light passes between as in an interreflected bake — the last
+    one onto the glossy row included, so the diffuse solution runs one fewer (``bounces=1``: its
+    direct light only; 0: until a bounce adds less than ``tolerance``)."""
     universe = np.asarray(rows if universe is None else universe, np.int64)
-    diffuse = yield from transport.scaled(
-        bake_steps(inputs, universe, budget, samples=samples, mode="INTERREFLECTED", albedo=albedo,
-                   bounces=bounces, tolerance=tolerance, **params), 0.0, GLOSSY_SHARE)
+    diffuse = yield from transport.scaled(_diffuse_solution(inputs, universe, budget, samples=samples, albedo=albedo,
+                                                            bounces=bounces, tolerance=tolerance, **params),
+                                          0.0, GLOSSY_SHARE)
     mine = np.asarray(rows, np.int64) if glossy_rows is None else np.intersect1d(rows, glossy_rows)
     params = {k: v for k, v in params.items() if k != "spatial_reuse"}  # glossy rows do not reuse
     steps = transport.bake_steps(inputs=inputs, mode="GLOSSY", samples=samples, vertices=mine,
                                  radiance=diffuse.transport, **params)
     result = yield from transport.scaled(steps, GLOSSY_SHARE, 1.0)
-    result.bounces, result.bounce_energy, result.reuse = diffuse.bounces, diffuse.bounce_energy, diffuse.reuse
+    result.bounces, result.bounce_energy, result.reuse = diffuse.bounces + 1, diffuse.bounce_energy, diffuse.reuse
     result.rays += diffuse.rays
     result.blocked_rays += diffuse.blocked_rays
     result.seconds += diffuse.seconds
     result.warnings = list(dict.fromkeys(diffuse.warnings + result.warnings))
+    return result
+
+
+def _diffuse_solution(inputs, rows, budget, *, samples: int, albedo, bounces: int, **params):
+    """The receivers' diffuse exitant transport a bounced glossy bake reflects (:func:`bounced_glossy_steps`)."""
+    if bounces != 1:
+        return (yield from bake_steps(inputs, rows, budget, samples=samples, mode="INTERREFLECTED", albedo=albedo,
+                                      bounces=max(bounces - 1, 0), **params))
+    result, _ = yield from traced_steps(inputs, rows, budget, samples=samples, mode="INTERREFLECTED", albedo=albedo,
+                                        **params)
+    rho = np.clip(np.broadcast_to(np.asarray(albedo, np.float64), (inputs.V, 3)), 0.0, 1.0)
+    result.transport = (result.transport[:, :, None] * rho[:, None, :]).astype(np.float32)  # no bounce between them
     return result
 
 

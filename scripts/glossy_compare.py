@@ -104,7 +104,9 @@ def compare(out: Path, envmap, sh, size: int = 256, samples: int = 512) -> dict:
     for o in bpy.context.view_layer.objects:
         o.select_set(o is monkey)
     bpy.context.view_layer.objects.active = monkey
-    assert bpy.ops.prt.bake(mode="GLOSSY", degree=DEGREE, samples=1024, occluders="VISIBLE") == {"FINISHED"}
+    # direct light, as Cycles below (the floor's bounced light: tests/blender/test_cycles_reference.py)
+    assert bpy.ops.prt.bake(mode="GLOSSY", degree=DEGREE, samples=1024, occluders="VISIBLE",
+                            glossy_bounces=False) == {"FINISHED"}
     meta = monkey.data["prt_bake"]
     bpy.ops.prt.assign_shading()
     scene.render.engine = "BLENDER_EEVEE" if bpy.app.version >= (5, 0, 0) else "BLENDER_EEVEE_NEXT"

@@ -262,7 +262,8 @@ def test_glossy_metals_match_cycles_by_view(scene, core, bundled_hdri, tmp_path,
     _row_camera(scene, 344, 96)
     select_only(*tori)
     samples = 1024 if degree == 3 else 512
-    assert bpy.ops.prt.bake(mode="GLOSSY", degree=degree, samples=samples, occluders="VISIBLE") == {"FINISHED"}
+    assert bpy.ops.prt.bake(mode="GLOSSY", degree=degree, samples=samples, occluders="VISIBLE",
+                            glossy_bounces=False) == {"FINISHED"}  # direct light, as Cycles below
     assert bpy.ops.prt.assign_shading() == {"FINISHED"}
     scene.render.engine = "BLENDER_EEVEE" if bpy.app.version >= (5, 0, 0) else "BLENDER_EEVEE_NEXT"
     scene.eevee.taa_render_samples = 16

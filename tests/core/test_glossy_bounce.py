@@ -24,7 +24,7 @@ def _ball_over_red_floor(floor_cells=40):
 
 def _bake(inp, albedo, rows, glossy_rows, L, S, **kw):
     return transport.drain(ray_budgets.bake_steps(inp, rows, None, samples=S, mode="GLOSSY", degree=L, albedo=albedo,
-                                                  bounces=2, glossy_rows=glossy_rows, **kw))
+                                                  bounces=1, glossy_rows=glossy_rows, **kw))
 
 
 def _floor_radiance(tracer, x, rng, n=32):
@@ -151,3 +151,21 @@ def test_the_packing_layout_names_the_attributes_a_bounced_bake_stores(degree):
     assert len(packing.matrix_attribute_names(K, True)) == -(-3 * K * K // 4)
     assert packing.matrix_float_count(K, True) == glossy_bounce.rgb_count(K)
     assert len(packing.matrix_attribute_names(K)) == -(-glossy.pair_count(K) // 4)
+
+
+def test_a_bounced_glossy_prediction_adds_its_diffuse_solution_and_the_gathering_rays():
+    """Predict Cost of a bounced glossy bake: the interreflected bake of the same rows (its rays,
+    time and bounces) plus the glossy rays at the closest-hit rate and the gathering's cost, in
+    place of the shadowed glossy rays (fixed machine rates: the arithmetic, no clock)."""
+    from prt_addon import estimate
+
+    v, t, albedo, _, _ = _ball_over_red_floor(12)
+    rates = estimate.Throughput(setup=0.25, build=0.125, occluded_rate=4e6, closest_hit_rate=2e6)
+    kw = dict(degree=2, samples=512, throughput=rates, gemm_flops=1e10)
+    plain = estimate.predict(v, t, mode="GLOSSY", **kw)
+    diffuse = estimate.predict(v, t, mode="INTERREFLECTED", albedo=albedo, **kw)
+    bounced = estimate.predict(v, t, mode="GLOSSY", albedo=albedo, **kw)
+    assert bounced.rays == plain.rays + diffuse.rays and bounced.bounces == diffuse.bounces + 1
+    gathering = plain.rays / 2e6 * glossy_bounce.ray_cost(2)
+    assert bounced.seconds == pytest.approx(diffuse.seconds + gathering, rel=1e-9)
+    assert glossy_bounce.ray_cost(2) > glossy.ray_cost(2) and bounced.rel_error == plain.rel_error

@@ -70,22 +70,24 @@ def _resting_sphere():
     return floor, sphere
 
 
-@pytest.mark.parametrize("mode", ["SHADOWED", "GLOSSY"])
-def test_c01_a_sphere_resting_on_a_floor_is_dark_where_it_touches(lit, read, mode):
+@pytest.mark.parametrize("mode, bounced", [("SHADOWED", False), ("GLOSSY", False), ("GLOSSY", True)])
+def test_c01_a_sphere_resting_on_a_floor_is_dark_where_it_touches(lit, read, mode, bounced):
     """C01: the lowest vertex of a smooth sphere resting on a floor (normal straight down, on the
     floor) bakes 0 as in Cycles — it baked 1.000 (its ray origins went through the floor) — and
-    its lower cap agrees with Cycles; GLOSSY: its diffuse part, from the same rays."""
+    its lower cap agrees with Cycles; GLOSSY: its diffuse part, from the same rays — with the
+    floor's bounced light (issue 40) against Cycles' direct and indirect light (3 bounces each):
+    the white floor fills the cap (0.46 where direct light gives 0.085), the contact stays dark."""
     floor, sphere = _resting_sphere()
-    ref = cycles_vertex_bake(lit, sphere, {"DIRECT"}, 256)[:, 0]
+    ref = cycles_vertex_bake(lit, sphere, {"DIRECT", "INDIRECT"} if bounced else {"DIRECT"}, 256)[:, 0]
     select_only(sphere)
-    bpy.ops.prt.bake(mode=mode, samples=1024)
+    bpy.ops.prt.bake(mode=mode, samples=1024, glossy_bounces=bounced, bounces=3)  # as many as Cycles'
     ours = white(read(sphere, part="diffuse")[0] if mode == "GLOSSY" else read(sphere)[0])
     z = _world_verts(sphere)[:, 2]
     bottom = int(np.argmin(z))
     assert abs(z[bottom]) < 1e-6 and ours[bottom] == 0.0 and ref[bottom] < 0.01
     # the cap's rings: Cycles shades a 32×16 sphere per face corner (its terminator), up to 0.03
     # off the smooth surface's value on these coarse faces — the tolerance adds that
-    _compare(f"{mode} sphere cap", ours, ref, (z > 1e-6) & (z < 0.3), tol=NOISE + 0.03)
+    _compare(f"{mode}{' bounced' if bounced else ''} sphere cap", ours, ref, (z > 1e-6) & (z < 0.3), tol=NOISE + 0.03)
 
 
 def test_c02_interreflection_does_not_pour_light_into_contact_shadows(lit, read):
@@ -320,3 +322,4 @@ def test_c07_reuse_on_a_fine_floor_under_a_mirrored_bevelled_box(lit, read, caps
     _compare("floor at the box's foot, reuse against traced", reused, traced, (reach > 0.5) & (reach < 0.6))
     assert np.sqrt(np.mean((reused - traced) ** 2)) < NOISE
     assert [m.name for m in box.modifiers] == ["Bevel"] and len(box.data.vertices) == 8
+

@@ -123,3 +123,45 @@ def test_a_version_5_glossy_bake_reads_with_its_constant_weights():
         assert "glossy material lists" in str(exc)
     else:
         raise AssertionError("accepted lists of different lengths")
+
+
+BOUNCED_ARRAYS = dict(transport=(4, 4, 3), glossy=(4, 48), direct=(4, 4), glossy_direct=(4, 10))
+
+
+@SETTINGS
+@given(meta=st.dictionaries(st.sampled_from(["bounces", "bounce_energy"]), ANY, max_size=2),
+       wrong=st.sampled_from([None, *BOUNCED_ARRAYS]), rows=st.integers(2, 5), nan=st.booleans())
+def test_a_bounced_glossy_part_is_validated_or_one_clear_message(tmp_path_factory, meta, wrong, rows, nan):
+    """Issue 40: a bounced glossy part's extra arrays (its rows without the bounced light) and its
+    bounce record are checked like the rest — a read gives finite rows that match, or one message."""
+    arrays = {k: np.ones((rows if k == wrong else 4, *shape[1:]), np.float32) for k, shape in BOUNCED_ARRAYS.items()}
+    if nan and wrong is not None:
+        arrays[wrong].flat[0] = np.nan
+    record = {**GOOD_META, "bounces": 2, "bounce_energy": [0.1, 0.01], **meta}
+    path = tmp_path_factory.mktemp("parts") / "p.npz"
+    np.savez(path, rows=np.arange(4), meta=np.array(json.dumps(record)), **arrays)
+    try:
+        part = shards.read_parts([path])
+    except ValueError as exc:
+        assert "\n" not in str(exc) and str(path) in str(exc)
+        return
+    assert part.direct.shape == (4, 4) and part.glossy_direct.shape == (4, 10)
+    assert all(np.all(np.isfinite(getattr(part, k))) for k in ("transport", "glossy", "direct", "glossy_direct"))
+    assert isinstance(part.meta["bounces"], int) and all(math.isfinite(e) for e in part.meta["bounce_energy"])
+
+
+def test_a_bounced_glossy_record_lists_its_per_channel_matrices():
+    """Metadata v7: a glossy bake with bounced light (``rgb``) names 3K² floats of matrices; the
+    shadowed layout's names under ``rgb`` (or the reverse) are refused with what to do."""
+    from prt_addon import packing
+
+    bounced = dict(GLOSSY, rgb=True, attributes=packing.attribute_names(4, True),
+                   matrix_attributes=packing.matrix_attribute_names(4, True))
+    assert BakeMeta.from_dict(bounced).rgb and len(bounced["matrix_attributes"]) == 12
+    for bad in (dict(bounced, matrix_attributes=GLOSSY["matrix_attributes"]), dict(GLOSSY, rgb=True)):
+        try:
+            BakeMeta.from_dict(bad, "X")
+        except BakeMetaError as exc:
+            assert "clear it and bake again" in str(exc)
+        else:
+            raise AssertionError("accepted a layout that does not match")

@@ -9,6 +9,10 @@
     rays: the bake with the plane's bounced light (the diffuse interreflected solution, then the
     glossy rows' closest hits) against the shadowed glossy bake, per pass; the floats per vertex;
     and the relight ``M_c·L_c`` per channel against ``M·L`` at 10k vertices.
+[5] Compressed matrices (clustered PCA, :mod:`prt_addon.cpca`), Suzanne level 2, 1,024 rays,
+    degrees 2–4, 64 clusters × 8 basis matrices: the fit's time and stated error, the floats per
+    vertex, and the light change (``M·L`` of every row) raw and compressed at 8k and 100k rows (the
+    bake's compressed rows repeated: the relight's cost does not depend on the values).
 [3] Relight, in Blender: a glossy object with *Use PRT in Renders* at 10k and 100k vertices —
     ``apply_light`` after an environment rotation (the per-vertex M·L and T·L written for
     Eevee/Cycles), and the offscreen viewport draw after a rotation (its batch rebuilt).
@@ -24,7 +28,7 @@ from functools import partial
 import numpy as np
 from common import suzanne_on_plane, timed
 
-from prt_addon import glossy, glossy_bounce, ray_budgets, sh, transport
+from prt_addon import cpca, glossy, glossy_bounce, ray_budgets, sh, transport
 from prt_addon.bake_input import BakeInput
 
 
@@ -87,6 +91,30 @@ def bounced_costs():
     inp.close()
 
 
+def compressed_costs(clusters: int = 64, basis: int = 8):
+    (mv, mt), (pv, pt) = suzanne_on_plane(2)
+    print(f"[5] compressed matrices, Suzanne {mv.shape[0]:,} vertices, {clusters} clusters × {basis} (median of 5)")
+    print("    degree | fit s | stated error | floats/vertex raw → compressed | light change ms raw → compressed "
+          "(8k rows; 100k rows)")
+    rng = np.random.default_rng(0)
+    for degree in (2, 3, 4):
+        K = sh.sh_count(degree)
+        res = transport.bake(mv, mt, occluders=pv[pt], mode="GLOSSY", degree=degree, samples=1024)
+        t_fit, comp = timed(partial(cpca.compress, res.glossy, K, False, clusters, basis), 1)
+        light = rng.normal(size=(K, 3)).astype(np.float32)
+        times = []
+        for rows in (mv.shape[0], 100_000):
+            pick = np.arange(rows) % mv.shape[0]
+            packed = np.ascontiguousarray(res.glossy[pick])
+            big = cpca.Compressed(comp.cluster[pick], comp.weights[pick], comp.means, comp.bases, comp.error)
+            t_raw, _ = timed(partial(glossy.transferred, packed, light), 5)
+            big.groups  # noqa: B018 — made once per bake, as the display keeps it
+            t_cpca, _ = timed(partial(cpca.incident, big, K, False, light), 5)
+            times.append(f"{1e3 * t_raw:.2f} → {1e3 * t_cpca:.2f}")
+        print(f"    {degree:6d} | {t_fit:5.2f} | {100 * comp.error:11.2f}% | {res.glossy.shape[1]} → "
+              f"{comp.floats() / mv.shape[0]:.1f} | {'; '.join(times)}")
+
+
 def relight_blender():
     import os
     from pathlib import Path
@@ -146,4 +174,5 @@ if __name__ == "__main__":
     bake_costs()
     relight_core()
     bounced_costs()
+    compressed_costs()
     relight_blender()

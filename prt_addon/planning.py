@@ -233,7 +233,7 @@ def _shadowers(p: _Prepared, idx, others, owner: int):
     return found != -3, [names[i] for i in ids]
 
 
-def _plan_object(p: _Prepared, others, owner, occ, mode, bounce_tolerance, samples, bounces=0):
+def _plan_object(p: _Prepared, others, owner, occ, mode, bounce_tolerance, samples, bounces=0, reflecting=True):
     """One receiver's proofs → ``(ObjectPlan, local indices still traced, occluders needed)``."""
     idx = np.flatnonzero(p.valid)
     shadowed, shadowers = _shadowers(p, idx, others, owner)  # cheap: a few corners per object
@@ -250,7 +250,7 @@ def _plan_object(p: _Prepared, others, owner, occ, mode, bounce_tolerance, sampl
     reasons = [_proof_reason(idx.size, shadowed, free, skipped, shadowers)]
     if mode == "INTERREFLECTED":
         reasons.append(_bounce_reason(p, n_proven == idx.size, bounce_tolerance, bounces))
-    elif mode == "GLOSSY" and p.r.albedo is not None and not p.r.bounce_only:
+    elif mode == "GLOSSY" and reflecting and p.r.albedo is not None and not p.r.bounce_only:
         reasons.append("sees nothing: no bounced light to reflect" if n_proven == idx.size else
                        "reflects the light its surroundings bounce (kept where it adds more than "
                        f"{100 * bounce_tolerance:.2g}%)")
@@ -336,6 +336,7 @@ def make_plan(receivers, occluders=(), *, mode=DEFAULTS.mode, degree=DEFAULTS.de
         prepared.append(_prepare(r, offset, inputs, contact_inputs))
         offset += prepared[-1].verts.shape[0]
     others, occ = _object_boxes(prepared, occluders)
+    reflecting = any(r.albedo is not None and np.size(r.albedo) and np.max(r.albedo) > 0 for r in receivers)
     owners = {name: i for i, name in enumerate(others[1])}
     traced, plans, needed_occluders = [], [], set()
     any_occlusion = False
@@ -344,14 +345,14 @@ def make_plan(receivers, occluders=(), *, mode=DEFAULTS.mode, degree=DEFAULTS.de
             plans.append(ObjectPlan(p.r.name, p.verts.shape[0], 0, [], ["unshadowed: analytic, 0 rays"]))
             continue
         owner = owners.get(p.r.name, -1) if p.used.size else -1
-        obj_plan, unproven, needed = _plan_object(p, others, owner, occ, mode, bounce_tolerance, samples, bounces)
+        obj_plan, unproven, needed = _plan_object(p, others, owner, occ, mode, bounce_tolerance, samples, bounces,
+                                                  reflecting)
         plans.append(obj_plan)
         traced.append(unproven + p.offset)
         needed_occluders |= needed
         any_occlusion |= unproven.size > 0
     traced = np.concatenate(traced) if traced else np.zeros(0, np.int64)
     dropped = [o.name for o in occluders if o.name not in needed_occluders]
-    reflecting = any(r.albedo is not None and np.size(r.albedo) and np.max(r.albedo) > 0 for r in receivers)
     bounce_possible = mode in ("INTERREFLECTED", "GLOSSY") and any_occlusion and reflecting
     if mode == "GLOSSY" and any(r.albedo is not None for r in receivers) and not bounce_possible:
         notes.append("glossy: no bounced light can reach a reflection (" + ("every albedo is 0" if not reflecting

@@ -169,3 +169,26 @@ def test_a_bounced_glossy_prediction_adds_its_diffuse_solution_and_the_gathering
     gathering = plain.rays / 2e6 * glossy_bounce.ray_cost(2)
     assert bounced.seconds == pytest.approx(diffuse.seconds + gathering, rel=1e-9)
     assert glossy_bounce.ray_cost(2) > glossy.ray_cost(2) and bounced.rel_error == plain.rel_error
+
+
+def test_the_plan_skips_the_bounce_pass_where_nothing_can_bounce_and_says_so():
+    """A glossy plan with albedo gathered: a black floor — no bounce pass, said once and not
+    contradicted per object; the red floor — bounced, the ball's line says so; a ball alone (convex:
+    it sees nothing) — no bounce pass, its line says why."""
+    from prt_addon import planning
+
+    v, t, albedo, ball_v, ball_t = _ball_over_red_floor(12)
+    ball = planning.Receiver("Ball", v[:ball_v], t[:ball_t], albedo=albedo[:ball_v])
+
+    def floor(rho):
+        return planning.Receiver("Floor", v[ball_v:], t[ball_t:] - ball_v, albedo=rho[ball_v:], bounce_only=True)
+
+    black = planning.make_plan([ball, floor(np.zeros_like(albedo))], mode="GLOSSY", degree=2, samples=64)
+    assert not black.bounce_possible and "every albedo is 0" in black.explain()
+    assert "reflects the light" not in black.explain()
+    red = planning.make_plan([ball, floor(albedo)], mode="GLOSSY", degree=2, samples=64)
+    assert red.bounce_possible and "Ball: " in red.explain() and "reflects the light its surroundings" in red.explain()
+    assert "Floor: " in red.explain() and red.explain().count("reflects the light") == 1  # not the bounce surface
+    alone = planning.make_plan([planning.Receiver("Ball", v[:ball_v], t[:ball_t], albedo=np.ones((ball_v, 3)))],
+                               mode="GLOSSY", degree=2, samples=64)
+    assert not alone.bounce_possible and "sees nothing: no bounced light to reflect" in alone.explain()

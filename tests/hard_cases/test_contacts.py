@@ -84,7 +84,9 @@ def test_c01_a_sphere_resting_on_a_floor_is_dark_where_it_touches(lit, read, mod
     ours = white(read(sphere, part="diffuse")[0] if mode == "GLOSSY" else read(sphere)[0])
     z = _world_verts(sphere)[:, 2]
     bottom = int(np.argmin(z))
-    assert abs(z[bottom]) < 1e-6 and ours[bottom] == 0.0 and ref[bottom] < 0.01
+    # Cycles' indirect light at the contact vertex: its faces' corners see a sliver of lit floor
+    # (measured 0.0125 at 256 spp; direct light < 0.01)
+    assert abs(z[bottom]) < 1e-6 and ours[bottom] == 0.0 and ref[bottom] < (0.02 if bounced else 0.01)
     # the cap's rings: Cycles shades a 32×16 sphere per face corner (its terminator), up to 0.03
     # off the smooth surface's value on these coarse faces — the tolerance adds that
     _compare(f"{mode}{' bounced' if bounced else ''} sphere cap", ours, ref, (z > 1e-6) & (z < 0.3), tol=NOISE + 0.03)

@@ -48,7 +48,7 @@ class PRT_PT_environment(_PRTPanel, bpy.types.Panel):
 MAIN_SETTINGS = ("mode", "target", "degree", "samples")  # the Bake panel itself: what and where first
 SUB_PANELS = {  # sub-panel → the settings it shows (with MAIN_SETTINGS: every setting of the table, tested)
     "Quality": ("auto_degree", "auto_samples", "target_error", "glossy_bounces", "bounces", "tolerance", "seed",
-                "plan", "spatial_reuse"),
+                "plan", "spatial_reuse", "glossy_clusters", "glossy_basis"),
     "Occlusion": ("occluders", "active_only"),
     "Storage": ("resolution", "uv_map"),
     "Fixes": ("single_user", "apply_modifiers"),

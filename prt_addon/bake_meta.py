@@ -22,7 +22,8 @@ from .texels import TEXEL_LAYOUT
 VERSION = 7  # 2: domain, depends, per-object plan text; 3: texel bakes (uv_map, resolution); 4: sampler;
 #             5: glossy bakes (matrix_attributes, roughness, specular); 6: glossy finishes (conductor_*,
 #             dielectric_f0: Fresnel and multiscatter energy by view); 7: glossy bakes with bounced light
-#             (``rgb``: the diffuse stream and the matrices per channel, :mod:`.glossy_bounce`)
+#             (``rgb``: the diffuse stream and the matrices per channel, :mod:`.glossy_bounce`) and compressed
+#             ones (clusters, basis, compression_error: :mod:`.cpca`)
 READABLE_VERSIONS = (1, 2, 3, 4, 5, 6, 7)  # same attribute layout; v1 lacks the stale-bake record
 
 
@@ -80,6 +81,11 @@ class BakeMeta:
     conductor_tint: list = field(default_factory=list)
     conductor_f0: list = field(default_factory=list)
     dielectric_f0: list = field(default_factory=list)
+    # GLOSSY v7, compressed (:mod:`.cpca`): clusters (0: the matrices whole), basis matrices per cluster
+    # and the stated error; the clusters' means and bases are the mesh property ``prt_glossy_clusters``
+    clusters: int = 0
+    basis: int = 0
+    compression_error: float = -1.0
     layout: str = packing.LAYOUT
     version: int = VERSION
 
@@ -89,6 +95,11 @@ class BakeMeta:
 
     def to_dict(self) -> dict:
         return asdict(self)
+
+    def cluster_table_size(self) -> int:
+        """Floats of a compressed glossy bake's cluster table (means and bases: ``C (n+1) D``), 0 if whole."""
+        D = packing.matrix_float_count(self.K, self.rgb)
+        return self.clusters * (self.basis + 1) * D
 
     def finishes(self) -> list:
         """The :class:`.layers.Finish` of each material slot of a glossy bake."""
@@ -143,8 +154,12 @@ class BakeMeta:
         if self.mode == "GLOSSY" and (min(slots) < 1 or len(set(slots)) > 1 or finish not in ([0] * 3, slots)):
             raise BakeMetaError(f"{where}bake data damaged (glossy material lists of lengths {slots + finish}): "
                                 "Clear PRT Bake and bake again")
+        if self.clusters and self.mode != "GLOSSY":
+            raise BakeMetaError(f"{where}bake data damaged (a {self.mode.lower()} bake with {self.clusters} "
+                                "glossy clusters): Clear PRT Bake and bake again")
         expected = packing.attribute_names(self.K, self.rgb)
-        matrices = packing.matrix_attribute_names(self.K, self.rgb) if self.mode == "GLOSSY" else []
+        matrices = [] if self.mode != "GLOSSY" else packing.compressed_attribute_names(self.basis) \
+            if self.clusters else packing.matrix_attribute_names(self.K, self.rgb)
         if list(self.attributes) != expected or list(self.matrix_attributes) != matrices:
             raise BakeMetaError(f"{where}the PRT bake lists attributes {list(self.attributes)[:8]} "
                                 f"{list(self.matrix_attributes)[:8]}, its layout needs {expected[:8]} {matrices[:8]}: "
@@ -203,5 +218,6 @@ FIELD_CHECKS = {  # every stored field's type and range (the schema's one statem
     "matrix_attributes": _list_of(_text), "roughness": _list_of(_number), "specular": _list_of(_list_of(_number, 3)),
     "diffuse_weight": _list_of(_number), "conductor_tint": _list_of(_list_of(_number, 3)),
     "conductor_f0": _list_of(_list_of(_number, 3)), "dielectric_f0": _list_of(_number),
+    "clusters": _whole(0, 1 << 16), "basis": _whole(0, 64), "compression_error": _number,
     "layout": _text, "version": _whole(0),
 }

@@ -70,6 +70,33 @@ class Compressed:
         return N * (self.basis + 1) + self.means.size + self.bases.size
 
 
+def to_stream(comp: Compressed) -> np.ndarray:
+    """The rows' stored stream (N, n + 1) float32: the cluster index, then the weights."""
+    return np.hstack([comp.cluster[:, None].astype(np.float32), comp.weights])
+
+
+def to_table(comp: Compressed) -> np.ndarray:
+    """The clusters' stored table (C (n + 1) D,) float32: per cluster its mean, then its basis."""
+    return np.concatenate([comp.means[:, None], comp.bases], axis=1).ravel()
+
+
+def from_stored(stream, table, clusters: int, basis: int, error: float) -> Compressed:
+    """The :class:`Compressed` rows of a stored stream (N, ≥ n + 1) and table (C (n + 1) D,), read as
+    untrusted data: ValueError for a table of the wrong size; a cluster index that is not a whole
+    number in ``[0, C)`` or a weight that is not finite (damaged data) is clipped, never an index
+    error."""
+    table = np.asarray(table, np.float32).ravel()
+    if clusters < 1 or table.size == 0 or table.size % (clusters * (basis + 1)):
+        raise ValueError(f"its cluster table holds {table.size:,} numbers, not {clusters} × {basis + 1} matrices")
+    blocks = np.nan_to_num(table.reshape(clusters, basis + 1, -1), nan=0.0, posinf=0.0, neginf=0.0)
+    stream = np.asarray(stream, np.float32)
+    index = np.nan_to_num(stream[:, 0], nan=0.0, posinf=0.0, neginf=0.0)
+    cluster = np.clip(np.rint(index), 0, clusters - 1).astype(np.int32)
+    weights = np.nan_to_num(stream[:, 1:basis + 1], nan=0.0, posinf=0.0, neginf=0.0)
+    return Compressed(cluster, np.ascontiguousarray(weights), np.ascontiguousarray(blocks[:, 0]),
+                      np.ascontiguousarray(blocks[:, 1:]), float(error))
+
+
 def _fit_cluster(X: np.ndarray, basis: int) -> tuple:
     """Mean (D,) and ``basis`` leading principal directions (basis, D) of rows X (float64); fewer
     rows than directions leave the rest zero."""

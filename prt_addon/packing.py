@@ -56,6 +56,12 @@ def matrix_attribute_names(K: int, rgb: bool = False) -> list:
     return [f"{MATRIX_PREFIX}{i}" for i in range(math.ceil(matrix_float_count(K, rgb) / GROUP))]
 
 
+def compressed_attribute_names(basis: int) -> list:
+    """A compressed glossy bake's matrix stream (:mod:`.cpca`): per row its cluster's index (a
+    whole number, exact in float32) then its ``basis`` weights, in groups of 4 as ``_prt_m0 …``."""
+    return [f"{MATRIX_PREFIX}{i}" for i in range(math.ceil((basis + 1) / GROUP))]
+
+
 def incident_attribute_names(K: int) -> list:
     """The glossy display's attributes: the incident radiance ``M·L`` (K × 3, RGB stream)."""
     return [f"{INCIDENT_PREFIX}{i}" for i in range(attribute_count(K, True))]

@@ -97,6 +97,12 @@ BAKE_SETTINGS = (
             "show the light the surroundings bounce, in their color (a red floor in a shiny ball), not only "
             "the environment's; the plan skips it where nothing around reflects light",
             only_with=("mode", ("GLOSSY",))),
+    Setting("glossy_clusters", "Glossy Clusters", int, 0, "Glossy: keep the transfer matrices whole (0), or "
+            "compress them into this many clusters of a few basis matrices each (clustered PCA): far smaller "
+            "and faster to relight at high detail, at the error the bake log states", 0, 4096,
+            only_with=("mode", ("GLOSSY",))),
+    Setting("glossy_basis", "Basis Matrices", int, 8, "Glossy Clusters: basis matrices per cluster (more: "
+            "closer to the whole matrices, larger)", 1, 64, only_with=("mode", ("GLOSSY",))),
     Setting("seed", "Seed", int, 0, "Another seed gives another, equally good pattern of noise",
             0, (1 << 31) - 1),
     Setting("occluders", "Occluders", "enum", "VISIBLE", "Which other objects cast shadows on the baked "

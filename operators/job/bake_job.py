@@ -46,6 +46,7 @@ class BakeJob:
     targets: list = field(default_factory=list)  # texel_points.TexelTarget per receiver (None: per vertex)
     gloss: list = field(default_factory=list)  # gloss_materials.Gloss per receiver (GLOSSY bakes)
     kinds: list = field(default_factory=list)  # operators.kinds.Kind per receiver: its storage and transfer
+    compression: tuple = (0, 0)  # glossy (clusters, basis matrices): 0 clusters keeps the matrices whole
     scale: np.ndarray | None = None  # (rows,) feature size where given (texel points), else 0
     usable: dict = field(default_factory=dict)  # receiver index → its texel points not inside geometry
     plan: planning.Plan | None = None

@@ -50,8 +50,12 @@ def commit(job: BakeJob, result: transport.BakeResult, params: dict, error: floa
                                                                 job.stored, job.nodes)):
         kind = job.kinds[i]
         lobes_of = job.gloss[i] if job.gloss else []
-        values, matrices, note = kind.transfer.stored_rows(result, slice(start, start + count), params["tolerance"])
+        values, matrices, kept_note = kind.transfer.stored_rows(result, slice(start, start + count),
+                                                                params["tolerance"])
         rgb = values.ndim == 3
+        matrices, table, packed, packed_note = kind.transfer.compressed(matrices, sh.sh_count(result.degree), rgb,
+                                                                        job.compression)
+        note = kind.transfer.log_note(lobes_of, result.degree) + kept_note + packed_note
         rows = kind.storage.node_rows(values, split)
         matrices = None if matrices is None else kind.storage.node_rows(matrices, split)
         meta = BakeMeta(
@@ -61,9 +65,11 @@ def commit(job: BakeJob, result: transport.BakeResult, params: dict, error: floa
             bounce_energy=list(result.bounce_energy) if rgb else [],
             tolerance=params["tolerance"], seconds=round(result.seconds, 4), rays=result.rays,
             occluders=sorted(kept), error_estimate=-1.0 if error is None else float(error),
-            plan=_object_plan(job.plan, obj.name) + kind.transfer.log_note(lobes_of, result.degree) + note,
+            plan=_object_plan(job.plan, obj.name) + note,
             baked_at=stamp, bake_id=uuid.uuid4().hex, depends=_own_depends(job, obj, depends),
-            domain=kind.storage.domain, rows=rows.shape[0], **kind.transfer.meta_fields(lobes_of, result, rgb))
-        kind.storage.write(obj, rows, matrices, meta, job.targets[i] if job.targets else None, job.usable.get(i))
+            domain=kind.storage.domain, rows=rows.shape[0], **{**kind.transfer.meta_fields(lobes_of, result, rgb),
+                                                                **packed})
+        kind.storage.write(obj, rows, matrices, meta, job.targets[i] if job.targets else None, job.usable.get(i),
+                           table)
 
 

@@ -67,8 +67,11 @@ def check_receivers(context, meshes, cfg: BakeSettings, texel_names=None) -> lis
     names = packing.attribute_names(sh.sh_count(cfg.degree), gathers_bounces(cfg))
     if texel_names is None:
         texel_names = kinds.fixed_texel_receivers(cfg, meshes, []) or set()
+    transfer = kinds.transfer(cfg.mode)
     for o in meshes:
         check_receiver(o)
+        transfer.check_compression(o.name, len(o.evaluated_get(depsgraph).data.vertices),
+                                   (cfg.glossy_clusters, cfg.glossy_basis))
         shared = shared_mesh_message(o, users, meshes)
         if shared and not cfg.single_user:
             raise SceneDataError(f"'{o.name}': {shared}")
@@ -163,7 +166,7 @@ def check_and_gather(context, objects, cfg: BakeSettings, *, dry_run: bool = Fal
                    np.concatenate([p.normals for p in parts]),
                    np.concatenate(albedos) if albedos else np.zeros((0, 3)), receivers, occ,
                    depends, notes, nodes=nodes, stored=stored, targets=targets, scale=scale,
-                   gloss=gloss,
+                   gloss=gloss, compression=(cfg.glossy_clusters, cfg.glossy_basis),
                    kinds=[kinds.for_receiver(cfg.mode, n, t) for n, t in zip(nodes, targets)])
 
 

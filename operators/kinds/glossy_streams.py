@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...prt_addon import glossy, glossy_bounce, packing, sh, shading
+from ...prt_addon import cpca, glossy, glossy_bounce, packing, sh, shading
 from ...shaders import budgets, glossy_nodes
 from .. import guard
 from ..scene.geometry import read_local, to_world
@@ -29,18 +29,31 @@ from ..store.vertex_attributes import (
     check_writable,
     domain_size,
     meta_problem,
+    read_clusters,
     read_meta,
     read_stream,
 )
 
-_cache: dict = {}  # (mesh pointer, bake id) → (M (N, K, K) shown degree, T (N, K)) float32
+_cache: dict = {}  # (mesh pointer, bake id, degree) → (M (N, K, K[, 3]) float32 or cpca.Compressed, T)
+
+
+def read_compressed(mesh, meta) -> cpca.Compressed:
+    """A compressed glossy bake's rows (:mod:`prt_addon.cpca`), read as untrusted data."""
+    stream = packing.unpack(read_stream(mesh, meta.matrix_attributes, domain_size(mesh, meta.domain)),
+                            meta.basis + 1, False)
+    return cpca.from_stored(stream, read_clusters(mesh, meta), meta.clusters, meta.basis, meta.compression_error)
 
 
 def read_matrices(mesh, meta) -> np.ndarray:
     """A glossy bake's transfer matrices M (N, K, K) float32 per stored row — with bounced light
-    (``meta.rgb``) per channel, (N, K, K, 3) (:mod:`prt_addon.glossy_bounce`)."""
-    floats = packing.matrix_float_count(meta.K, meta.rgb)
-    packed = packing.unpack(read_stream(mesh, meta.matrix_attributes, domain_size(mesh, meta.domain)), floats, False)
+    (``meta.rgb``) per channel, (N, K, K, 3) (:mod:`prt_addon.glossy_bounce`); a compressed bake's
+    as its clusters keep them."""
+    if meta.clusters:
+        packed = cpca.vector_matrices(read_compressed(mesh, meta).reconstruct(), meta.K, meta.rgb).astype(np.float32)
+    else:
+        floats = packing.matrix_float_count(meta.K, meta.rgb)
+        packed = packing.unpack(read_stream(mesh, meta.matrix_attributes, domain_size(mesh, meta.domain)), floats,
+                                False)
     return glossy_bounce.unpack_rgb(packed, meta.K) if meta.rgb else glossy.unpack_symmetric(packed, meta.K)
 
 
@@ -55,21 +68,29 @@ def arrays(obj, meta, degree: int):
     key = (obj.data.as_pointer(), meta.bake_id, degree)
     if key not in _cache:
         K = sh.sh_count(degree)
-        M, T = read_matrices(obj.data, meta), read_diffuse(obj.data, meta)
+        T = read_diffuse(obj.data, meta)
+        if meta.clusters and degree == meta.degree:  # relit per cluster (:func:`prt_addon.cpca.incident`)
+            M = read_compressed(obj.data, meta)
+        else:
+            M = np.ascontiguousarray(read_matrices(obj.data, meta)[:, :K, :K])
         if len(_cache) > 64:  # bakes replaced many times over: start again
             _cache.clear()
-        _cache[key] = (np.ascontiguousarray(M[:, :K, :K]), np.ascontiguousarray(T[:, :K]))
+        _cache[key] = (M, np.ascontiguousarray(T[:, :K]))
     return _cache[key]
 
 
 def stream(M, T, light) -> np.ndarray:
     """The display stream (N, 3K + 3) float32 under ``light``: ``M·L`` (k-major, RGB), then ``T·L``
-    — ``M`` (N, K, K) or per channel (N, K, K, 3), ``T`` (N, K) or (N, K, 3) (bounced light)."""
-    K = M.shape[1]
+    — ``M`` (N, K, K), per channel (N, K, K, 3) or compressed (:class:`prt_addon.cpca.Compressed`),
+    ``T`` (N, K) or (N, K, 3) (bounced light)."""
+    K, rgb = T.shape[1], T.ndim == 3
     L = sh.fit_coeffs(light, K, np.float32)
-    incident = glossy_bounce.apply(M, L) if M.ndim == 4 else glossy.apply(M, L)
-    diffuse = np.einsum("nkc,kc->nc", T, L) if T.ndim == 3 else T @ L
-    return np.hstack([incident.reshape(M.shape[0], 3 * K), diffuse]).astype(np.float32)
+    if isinstance(M, cpca.Compressed):
+        incident = cpca.incident(M, K, rgb, L)
+    else:
+        incident = glossy_bounce.apply(M, L) if M.ndim == 4 else glossy.apply(M, L)
+    diffuse = np.einsum("nkc,kc->nc", T, L) if rgb else T @ L
+    return np.hstack([incident.reshape(T.shape[0], 3 * K), diffuse]).astype(np.float32)
 
 
 FLAG = "prt_glossy_bakes"  # scene ID property: the file may hold glossy bakes (saved, undone with the data)
@@ -137,7 +158,7 @@ def toward_camera(obj, meta, light, camera) -> list:
     mesh = obj.data
     world = to_world(read_local(mesh), obj.matrix_world)
     M, T = arrays(obj, meta, meta.degree)
-    K = M.shape[1]
+    K = T.shape[1]
     values = stream(M, T, light)
     corners = _per_corner(mesh.loops, "vertex_index")
     rows = corners if meta.domain == "POINT" else np.arange(corners.shape[0])

@@ -36,8 +36,9 @@ class Storage:
         """Does ``mesh`` still have the rows gathered for the bake (checked before writing)?"""
         raise NotImplementedError
 
-    def write(self, obj, rows, matrices, meta, target=None, usable=None) -> None:
-        """Write a finished bake's ``rows`` (one per bake node) of ``obj``; ``meta`` is the common part."""
+    def write(self, obj, rows, matrices, meta, target=None, usable=None, table=None) -> None:
+        """Write a finished bake's ``rows`` (one per bake node) of ``obj``; ``meta`` is the common part
+        (``table``: a compressed glossy bake's cluster table)."""
         raise NotImplementedError
 
     def problem(self, mesh) -> str | None:
@@ -69,8 +70,9 @@ class AttributeStorage(Storage):
     def unchanged(self, mesh, count: int, split) -> bool:
         return self.rows(mesh) == count
 
-    def write(self, obj, rows, matrices, meta, target=None, usable=None) -> None:
-        vertex_attributes.write_transport(obj.data, rows, dataclasses.replace(meta, rows=rows.shape[0]), matrices)
+    def write(self, obj, rows, matrices, meta, target=None, usable=None, table=None) -> None:
+        vertex_attributes.write_transport(obj.data, rows, dataclasses.replace(meta, rows=rows.shape[0]), matrices,
+                                          table)
 
     def problem(self, mesh) -> str | None:
         return vertex_attributes.meta_problem(mesh)
@@ -121,7 +123,7 @@ class TexelStorage(Storage):
     def unchanged(self, mesh, count: int, split) -> bool:
         return True  # the points follow the evaluated surface; the geometry digest says if it changed
 
-    def write(self, obj, rows, matrices, meta, target=None, usable=None) -> None:
+    def write(self, obj, rows, matrices, meta, target=None, usable=None, table=None) -> None:
         meta = dataclasses.replace(meta, attributes=[], domain=self.domain, rows=target.points.P,
                                    uv_map=target.uv_map, resolution=target.points.H, layout=texels.TEXEL_LAYOUT)
         image, _ = texel_images.complete_image(rows[target.rows], target, usable)

@@ -8,7 +8,7 @@ group that shows it in renders, its viewport entry and what a light change must 
 
 from __future__ import annotations
 
-from ...prt_addon import glossy_bounce, layers, lobes, packing, sh
+from ...prt_addon import cpca, glossy_bounce, layers, lobes, packing, sh
 from ...shaders import budgets, glossy_nodes, nodes
 from ..scene import gloss_materials
 from ..scene.geometry import SceneDataError
@@ -42,6 +42,14 @@ class Transfer:
     def stored_rows(self, result, rows: slice, tolerance: float) -> tuple:
         """``(transport rows, matrices or None, what the log adds)`` one receiver stores of ``result``."""
         return result.transport[rows], result.glossy_rows(rows), ""
+
+    def compressed(self, matrices, K: int, rgb: bool, compression: tuple) -> tuple:
+        """``(matrix stream, cluster table or None, metadata fields, what the log adds)`` of one
+        receiver's stored ``matrices`` under ``compression`` = (clusters, basis): as they are here."""
+        return matrices, None, {}, ""
+
+    def check_compression(self, name: str, rows: int, compression: tuple) -> None:
+        """Refuse (``SceneDataError`` with the way forward) a compression a receiver of ``rows`` cannot have."""
 
     def log_note(self, lobes_of_receiver, degree: int) -> str:
         """What the object's stored log adds for this transfer ("" for nothing)."""
@@ -143,6 +151,26 @@ class GlossyTransfer(Transfer):
             return E, M, f"\nglossy: bounced light adds {100 * share:.2g}% to its light: kept, in color"
         return T, M_d, (f"\nglossy: bounced light adds {100 * share:.2g}% (≤ {100 * tolerance:.2g}%): stored "
                         "without it (the environment's reflections only, a third of the size)")
+
+    def compressed(self, matrices, K: int, rgb: bool, compression: tuple) -> tuple:
+        """Glossy Clusters > 0: the clustered PCA of the matrices (:mod:`prt_addon.cpca`) — per row its
+        cluster and weights, the clusters' table beside — and the log says what it kept."""
+        clusters, basis = compression
+        if not clusters:
+            return matrices, None, {}, ""
+        comp = cpca.compress(matrices, K, rgb, clusters, basis)
+        whole = matrices.shape[1]
+        note = (f"\nglossy: compressed into {clusters} clusters × {basis} basis matrices — "
+                f"{comp.floats() / max(len(matrices), 1):.1f} floats a row instead of {whole}, error "
+                f"{100 * comp.error:.2g}% of the matrices")
+        fields = dict(clusters=clusters, basis=basis, compression_error=float(comp.error),
+                      matrix_attributes=packing.compressed_attribute_names(basis))
+        return cpca.to_stream(comp), cpca.to_table(comp), fields, note
+
+    def check_compression(self, name: str, rows: int, compression: tuple) -> None:
+        if compression[0] > rows:
+            raise SceneDataError(f"'{name}': {compression[0]} glossy clusters for its {rows:,} vertices: set Glossy "
+                                 f"Clusters to {rows:,} or fewer (0 keeps the matrices whole)")
 
     def log_note(self, lobes_of_receiver, degree: int) -> str:
         warnings = clamp_warnings(lobes_of_receiver, degree)

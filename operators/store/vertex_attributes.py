@@ -93,8 +93,9 @@ def remove_ours(mesh) -> None:
         attr = mesh.attributes.get(name)
         if attr is not None:
             mesh.attributes.remove(attr)
-    if META_KEY in mesh:
-        del mesh[META_KEY]
+    for key in (META_KEY, CLUSTERS_KEY):
+        if key in mesh:
+            del mesh[key]
     set_color_roles(mesh, tuple(r if r in mesh.color_attributes else "" for r in roles))
 
 
@@ -152,7 +153,28 @@ def meta_problem(mesh) -> str | None:
     if changed:
         return (f"bake data damaged: its attribute(s) {', '.join(changed)} were changed (they must be FLOAT_COLOR "
                 f"in the {meta.domain.lower()} domain): Clear PRT Bake and bake again")
+    return _cluster_problem(mesh, meta)
+
+
+CLUSTERS_KEY = "prt_glossy_clusters"  # a compressed glossy bake's cluster table (means and bases, float32)
+
+
+def _cluster_problem(mesh, meta) -> str | None:
+    if not meta.clusters:
+        return None
+    table = mesh.get(CLUSTERS_KEY)
+    if not hasattr(table, "__len__") or isinstance(table, str) or len(table) != meta.cluster_table_size():
+        return ("bake data damaged: its glossy cluster table is missing or of the wrong size: Clear PRT Bake "
+                "and bake again")
     return None
+
+
+def read_clusters(mesh, meta) -> np.ndarray:
+    """A compressed glossy bake's cluster table (C (n+1) D,) float32 (KeyError where it is missing)."""
+    table = mesh.get(CLUSTERS_KEY)
+    if table is None or _cluster_problem(mesh, meta):
+        raise KeyError(f"'{mesh.name}': its glossy cluster table is missing or damaged")
+    return np.asarray(table.to_list() if hasattr(table, "to_list") else table, np.float32)
 
 
 def _write_stream(mesh, names, stream: np.ndarray, domain: str) -> None:
@@ -161,19 +183,24 @@ def _write_stream(mesh, names, stream: np.ndarray, domain: str) -> None:
         attr.data.foreach_set("color", np.ascontiguousarray(group, np.float32).ravel())
 
 
-def write_transport(mesh, transport: np.ndarray, meta: BakeMeta, matrices: np.ndarray | None = None) -> list:
+def write_transport(mesh, transport: np.ndarray, meta: BakeMeta, matrices: np.ndarray | None = None,
+                    table: np.ndarray | None = None) -> list:
     """Replace our attributes on ``mesh`` by ``transport`` (V, K) or (V, K, 3) and, for a glossy
-    bake, its packed transfer ``matrices`` (V, K(K+1)/2; with bounced light, RGB: (V, 3K²)); returns
-    the names written."""
+    bake, its packed transfer ``matrices`` (V, K(K+1)/2; with bounced light, RGB: (V, 3K²); compressed:
+    each row's cluster and weights, with the clusters' ``table`` kept as :data:`CLUSTERS_KEY`);
+    returns the names written."""
     rgb = transport.ndim == 3
     K = transport.shape[1]
     names = packing.attribute_names(K, rgb)
-    matrix_names = packing.matrix_attribute_names(K, rgb) if matrices is not None else []
+    matrix_names = [] if matrices is None else packing.compressed_attribute_names(meta.basis) if meta.clusters \
+        else packing.matrix_attribute_names(K, rgb)
     check_writable(mesh, names + matrix_names)
     if transport.shape[0] != domain_size(mesh, meta.domain):
         raise ValueError(f"transport has {transport.shape[0]} rows, mesh '{mesh.name}' has "
                          f"{domain_size(mesh, meta.domain)} in the {meta.domain.lower()} domain")
-    if meta.attributes != names or meta.rgb != rgb or meta.K != K or list(meta.matrix_attributes) != matrix_names:
+    table_size = 0 if table is None else np.asarray(table).size
+    if meta.attributes != names or meta.rgb != rgb or meta.K != K or list(meta.matrix_attributes) != matrix_names \
+            or table_size != meta.cluster_table_size():
         raise ValueError(f"metadata of '{mesh.name}' does not describe the transport written")
     guard.keep(mesh)
     roles = color_roles(mesh)
@@ -181,6 +208,8 @@ def write_transport(mesh, transport: np.ndarray, meta: BakeMeta, matrices: np.nd
     _write_stream(mesh, names, transport, meta.domain)
     if matrices is not None:
         _write_stream(mesh, matrix_names, matrices, meta.domain)
+    if table is not None:
+        mesh[CLUSTERS_KEY] = np.asarray(table, np.float32)
     owner = mesh.attributes.new(OWNER, "INT", "POINT")
     owner.data.foreach_set("value", np.full(len(mesh.vertices), OWNER_MARK, np.int32))
     set_color_roles(mesh, roles)  # adding colour attributes must not change what is painted or rendered

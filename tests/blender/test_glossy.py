@@ -176,3 +176,46 @@ def test_glossy_bakes_keep_bounced_light_only_where_it_can_matter_and_say_why(sc
     assert bpy.ops.prt.bake(mode="GLOSSY", degree=2, samples=64, glossy_bounces=False) == {"FINISHED"}
     M, meta = core.ops.read_transport(ball)
     assert M.shape[1:] == (9, 9) and not meta["rgb"] and "bounce" not in meta["plan"]
+
+
+def test_compressed_glossy_matrices_keep_the_stated_error_and_show_what_they_keep(scene, core, addon):
+    """Glossy Clusters (issue 40): the same degree-3 bake kept whole and compressed (16 clusters × 8
+    basis matrices, the same rays): the matrices read back differ from the whole ones by exactly the
+    error the log states, the rows store 9 floats (3 attributes) and the clusters' table beside;
+    the display stream the renders read is the compressed relight of what is kept; Clear removes
+    the table too; a damaged table is reported and Clear still works; more clusters than vertices
+    are refused with the way forward, nothing written."""
+    streams = addon.sub("operators.kinds.glossy_streams")
+    attrs = addon.sub("operators.store.vertex_attributes")
+    uniform_world(scene)
+    bpy.ops.prt.project_world()
+    add_mesh("grid", x_subdivisions=4, y_subdivisions=4, size=8)
+    ball = _shiny_ball()
+    select_only(ball)
+    common = dict(mode="GLOSSY", degree=3, samples=128, glossy_bounces=False)
+    assert bpy.ops.prt.bake(**common) == {"FINISHED"}
+    whole, _ = core.ops.read_transport(ball)
+    assert bpy.ops.prt.bake(**common, glossy_clusters=16, glossy_basis=8) == {"FINISHED"}
+    kept, meta = core.ops.read_transport(ball)
+    error = np.linalg.norm(kept - whole) / np.linalg.norm(whole)
+    assert meta["clusters"] == 16 and meta["basis"] == 8 and error == pytest.approx(meta["compression_error"], rel=1e-3)
+    assert "compressed into 16 clusters × 8 basis matrices" in meta["plan"] and 0 < error < 0.1
+    assert meta["matrix_attributes"] == ["_prt_m0", "_prt_m1", "_prt_m2"] and "_prt_m3" not in ball.data.attributes
+    assert len(ball.data[attrs.CLUSTERS_KEY]) == 16 * 9 * 136
+    assert bpy.ops.prt.assign_shading() == {"FINISHED"}
+    light = addon.sub("operators.show.light_state").current_light(scene)
+    assert streams.update(scene, light) == 1
+    names = addon.sub("shaders.glossy_nodes").attribute_names(16)
+    written = np.empty((len(names), len(ball.data.vertices) * 4), np.float32)
+    for i, name in enumerate(names):
+        ball.data.attributes[name].data.foreach_get("color", written[i])
+    T, _ = core.ops.read_transport(ball, part="diffuse")
+    expected = addon.sub("prt_addon.packing").pack(streams.stream(kept, T, light))
+    np.testing.assert_allclose(written.reshape(expected.shape), expected, atol=2e-5 * np.abs(expected).max())
+    ball.data[attrs.CLUSTERS_KEY] = [1.0, 2.0]
+    assert "cluster table" in attrs.meta_problem(ball.data)
+    assert bpy.ops.prt.clear_bake() == {"FINISHED"}
+    assert attrs.CLUSTERS_KEY not in ball.data and not any(a.name.startswith("_prt") for a in ball.data.attributes)
+    with pytest.raises(RuntimeError, match="set Glossy Clusters to 266 or fewer"):
+        bpy.ops.prt.bake(**common, glossy_clusters=4000)
+    assert "prt_bake" not in ball.data

@@ -8,7 +8,8 @@ render-disabled props; a posed armature deforming a prop; a collection instance 
 excluded), vertex instances, geometry-nodes instances (Instance on Points), a bevelled curve,
 extruded text or a Mesh to Points object above the floor; a prop hidden through its
 collection (excluded, or off in renders) or without shadow rays. Operations: bake (each mode;
-vertices or texels, with Add Lightmap UV; with Apply Modifiers; linked meshes made single-user),
+vertices or texels, with Add Lightmap UV; with Apply Modifiers; linked meshes made single-user;
+glossy with its matrices compressed),
 Use PRT in Renders, Restore, Clear, duplicate and duplicate linked, join, separate, rename, an
 edit, apply transforms, save and reopen, add-on disable and enable. Invariants after each step:
 
@@ -55,7 +56,8 @@ EXTRAS = st.fixed_dictionaries({
                                  "curve", "text", "points"]),
     "hidden": st.sampled_from([None, "collection hidden in renders", "collection excluded", "no shadow rays"]),
 })
-OPS = st.lists(st.sampled_from(["bake shadowed", "bake interreflected", "bake glossy", "bake texels",
+OPS = st.lists(st.sampled_from(["bake shadowed", "bake interreflected", "bake glossy", "bake glossy compressed",
+                                "bake texels",
                                 "bake applying modifiers", "shade", "restore", "clear", "duplicate",
                                 "duplicate linked", "join", "separate", "rename", "edit", "apply transforms",
                                 "save and reopen", "disable and enable"]),
@@ -289,7 +291,8 @@ def _run(op, addon, tmp_path):
         mode = {"shadowed": "SHADOWED", "interreflected": "INTERREFLECTED", "glossy": "GLOSSY",
                 "texels": "SHADOWED", "applying": "SHADOWED"}[op.split()[1]]
         bpy.ops.prt.bake(mode=mode, samples=16, target="TEXELS" if op == "bake texels" else "VERTICES",
-                         resolution=16, single_user=True, apply_modifiers=op == "bake applying modifiers")
+                         resolution=16, single_user=True, apply_modifiers=op == "bake applying modifiers",
+                         glossy_clusters=4 if op == "bake glossy compressed" else 0, glossy_basis=2)
     elif op == "shade":
         bpy.ops.prt.assign_shading()
     elif op == "restore":

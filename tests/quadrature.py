@@ -33,6 +33,16 @@ def fine_hemisphere(n_z=600, n_phi=1200):
     return np.stack([s * np.cos(P), s * np.sin(P), Z], -1).reshape(-1, 3), 2 * np.pi / (n_z * n_phi)
 
 
+def jittered_hemisphere(n_side: int, rng) -> np.ndarray:
+    """``n_side²`` local directions (N, 3) over the upper hemisphere, one jittered per cell of a
+    regular grid in (cos θ, φ): equal solid angle each (2π/N)."""
+    a, b = np.meshgrid(np.arange(n_side), np.arange(n_side), indexing="ij")
+    z = (a.ravel() + rng.random(a.size)) / n_side
+    phi = 2 * np.pi * (b.ravel() + rng.random(a.size)) / n_side
+    s = np.sqrt(1 - z * z)
+    return np.stack([s * np.cos(phi), s * np.sin(phi), z], axis=1)
+
+
 SUN = np.array([0.45, -0.3, 0.84]) / np.linalg.norm([0.45, -0.3, 0.84])
 
 

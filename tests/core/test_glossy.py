@@ -5,7 +5,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from meshes import grid_plane, merge, uv_sphere
-from quadrature import fine_hemisphere, project_sky, random_dirs, sky
+from quadrature import fine_hemisphere, jittered_hemisphere, project_sky, random_dirs, sky
 
 from prt_addon import envmap, games202, glossy, layers, lobes, rotation, sh, shading, transport, view_lobes
 from prt_addon.bake_input import BakeInput
@@ -202,11 +202,7 @@ def test_glossy_prt_matches_brute_force_lobe_visibility_environment_on_suzanne_o
 def _brute_force(inp, i, view, rough, rng, n_side=256):
     """∫_{n·ω>0} sky(ω) V(ω) g(ω; v) dω for vertex ``i``, ``g`` the GGX lobe itself at this view
     (:func:`view_lobes.reflectance`), by a jittered 256² grid in (cos θ, φ)."""
-    a, b = np.meshgrid(np.arange(n_side), np.arange(n_side), indexing="ij")
-    z = (a.ravel() + rng.random(a.size)) / n_side
-    phi = 2 * np.pi * (b.ravel() + rng.random(a.size)) / n_side
-    s = np.sqrt(1 - z * z)
-    local = np.stack([s * np.cos(phi), s * np.sin(phi), z], axis=1)
+    local = jittered_hemisphere(n_side, rng)
     n = inp.normals[i]
     d = local @ view_lobes.local_frame(n, view)
     blocked = inp.tracer().occluded_here(np.repeat(inp.origins[i:i + 1], d.shape[0], 0), d.astype(np.float32))

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 from meshes import grid_plane, merge, uv_sphere
-from quadrature import fine_hemisphere, project_sky, sky
+from quadrature import fine_hemisphere, jittered_hemisphere, project_sky, sky
 
 from prt_addon import glossy, glossy_bounce, ray_budgets, sh, shading, transport, view_lobes
 from prt_addon.bake_input import BakeInput
@@ -42,11 +42,7 @@ def _brute_force(inp, ball_tris, i, view, rough, rng, n_side=128):
     """∫ L_in(ω) g(ω; v) dω at ball vertex ``i``: ``L_in`` the sky where the ray is open and the
     floor's own exitant radiance (:func:`_floor_radiance`, traced here) where it hits the floor —
     no SH, no bounce operator, no interpolation between floor vertices."""
-    a, b = np.meshgrid(np.arange(n_side), np.arange(n_side), indexing="ij")
-    z = (a.ravel() + rng.random(a.size)) / n_side
-    phi = 2 * np.pi * (b.ravel() + rng.random(a.size)) / n_side
-    s = np.sqrt(1 - z * z)
-    local = np.stack([s * np.cos(phi), s * np.sin(phi), z], axis=1)
+    local = jittered_hemisphere(n_side, rng)
     n = inp.normals[i]
     d = local @ view_lobes.local_frame(n, view)
     o = np.repeat(inp.origins[i:i + 1], d.shape[0], 0).astype(np.float32)

@@ -24,7 +24,7 @@ from .store.texel_images import read_meta as read_texel_meta
 
 def header(meta) -> dict:
     """The ``prt:`` attributes of an exported texel bake."""
-    atlas = texels.Atlas(meta.resolution, meta.resolution, texels.stream_floats(meta.K, meta.rgb))
+    atlas = texels.Atlas(meta.resolution, meta.resolution, meta.texel_floats())
     rows, cols = atlas.grid
     return {"prt:layout": meta.layout, "prt:degree": int(meta.degree), "prt:rgb": int(meta.rgb),
             "prt:resolution": int(meta.resolution), "prt:tiles": f"{rows}x{cols}", "prt:pad": texels.PAD,

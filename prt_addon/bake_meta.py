@@ -17,7 +17,7 @@ from dataclasses import asdict, dataclass, field
 
 from . import layers, packing, sh
 from .settings import BY_NAME, MAX_BAKE_DEGREE
-from .texels import TEXEL_LAYOUT
+from .texels import TEXEL_LAYOUT, stream_floats
 
 VERSION = 7  # 2: domain, depends, per-object plan text; 3: texel bakes (uv_map, resolution); 4: sampler;
 #             5: glossy bakes (matrix_attributes, roughness, specular); 6: glossy finishes (conductor_*,
@@ -101,6 +101,10 @@ class BakeMeta:
         D = packing.matrix_float_count(self.K, self.rgb)
         return self.clusters * (self.basis + 1) * D
 
+    def texel_floats(self) -> int:
+        """Floats per texel of a texel bake's atlas (:func:`.texels.stream_floats`)."""
+        return stream_floats(self.K, self.rgb, self.basis + 1 if self.clusters else 0)
+
     def finishes(self) -> list:
         """The :class:`.layers.Finish` of each material slot of a glossy bake."""
         if len(self.conductor_tint) == len(self.roughness):
@@ -143,17 +147,23 @@ class BakeMeta:
         meta.version = VERSION
         return meta
 
-    def _check_layout(self, where: str) -> None:
-        if self.domain == "TEXEL":
-            if not (TEXEL_RESOLUTION[0] <= self.resolution <= TEXEL_RESOLUTION[1]) or not self.uv_map:
-                raise BakeMetaError(f"{where}bake data damaged (a texel bake of resolution {self.resolution} on UV "
-                                    f"map {self.uv_map!r:.40}): Clear PRT Bake and bake again")
-            return
+    def _check_finishes(self, where: str) -> None:
         slots = [len(self.roughness), len(self.specular), len(self.diffuse_weight)]
         finish = [len(self.conductor_tint), len(self.conductor_f0), len(self.dielectric_f0)]
         if self.mode == "GLOSSY" and (min(slots) < 1 or len(set(slots)) > 1 or finish not in ([0] * 3, slots)):
             raise BakeMetaError(f"{where}bake data damaged (glossy material lists of lengths {slots + finish}): "
                                 "Clear PRT Bake and bake again")
+
+    def _check_layout(self, where: str) -> None:
+        if self.domain == "TEXEL":
+            if not (TEXEL_RESOLUTION[0] <= self.resolution <= TEXEL_RESOLUTION[1]) or not self.uv_map \
+                    or (self.mode == "GLOSSY") != (self.clusters > 0):
+                raise BakeMetaError(f"{where}bake data damaged (a texel bake of resolution {self.resolution} on UV "
+                                    f"map {self.uv_map!r:.40}, {self.clusters} glossy clusters): Clear PRT Bake and "
+                                    "bake again")
+            self._check_finishes(where)
+            return
+        self._check_finishes(where)
         if self.clusters and self.mode != "GLOSSY":
             raise BakeMetaError(f"{where}bake data damaged (a {self.mode.lower()} bake with {self.clusters} "
                                 "glossy clusters): Clear PRT Bake and bake again")

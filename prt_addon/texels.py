@@ -264,10 +264,11 @@ def sample(image, uv, nearest: bool = False) -> np.ndarray:
             + (img[cy[1], cx[0]] * (1 - fx) + img[cy[1], cx[1]] * fx) * fy)
 
 
-def stream_floats(K: int, rgb: bool) -> int:
-    """Floats per texel of a texel bake: the :mod:`.packing` stream, then one validity float (1:
+def stream_floats(K: int, rgb: bool, extra: int = 0) -> int:
+    """Floats per texel of a texel bake: the :mod:`.packing` stream, ``extra`` floats (a glossy bake's
+    compressed matrices: :mod:`.cpca`, its cluster then its weights), then one validity float (1:
     baked from the surface, 0: gutter or filled)."""
-    return packing.float_count(K, rgb) + 1
+    return packing.float_count(K, rgb) + extra + 1
 
 
 @dataclass(frozen=True)

@@ -115,8 +115,11 @@ class BakeJob:
         return kinds.transfer(mode).bounce_albedo(mode, self.albedo, self.plan) if len(self.albedo) else None
 
     def stored_rows(self) -> np.ndarray:
-        """The rows written to the receivers (not the bounce-only ones)."""
-        return np.setdiff1d(np.arange(self.verts.shape[0]), self.bounce_rows())
+        """The rows written to the receivers: not the bounce-only ones, nor a texel receiver's
+        vertices (they carry the bounce solution its points gather; its points are what is stored)."""
+        texel_vertices = [np.arange(start, start + t.first) for start, t in zip(self.offsets, self.targets)
+                          if t is not None]
+        return np.setdiff1d(np.arange(self.verts.shape[0]), np.concatenate([self.bounce_rows(), *texel_vertices]))
 
     def ray_budget(self, samples: int) -> np.ndarray:
         """Rays per row (:mod:`prt_addon.ray_budgets`): ``samples``, a bounce-only row's own budget,
@@ -134,10 +137,12 @@ class BakeJob:
     def noise_rows(self, samples: int) -> tuple:
         """``(candidates, traced, shown)``: the traced rows the noise estimate draws from — the
         stored rows at the full budget (a bounce-only row is never shown; a texel point of part of
-        its texel is noisier alone, not in its texel) —, how many stored rows are traced at all
-        (their noise is the texel's: the same) and how many valid rows are stored."""
-        shown = self.inputs().valid.copy()
-        shown[self.bounce_rows()] = False
+        its texel is noisier alone, not in its texel; a texel receiver's vertices only carry its
+        bounce solution) —, how many stored rows are traced at all (their noise is the texel's: the
+        same) and how many valid rows are stored."""
+        shown = np.zeros(self.verts.shape[0], bool)
+        shown[self.stored_rows()] = True
+        shown &= self.inputs().valid
         rows = np.flatnonzero(shown) if self.traced is None else np.asarray(self.traced, np.int64)
         rows = rows[shown[rows]]
         full = self.ray_budget(samples)[rows] == samples

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import time
 import uuid
+from functools import partial
 
 from ...prt_addon import packing, planning, sh, transport
 from ...prt_addon.bake_meta import BakeMeta
@@ -53,9 +54,7 @@ def commit(job: BakeJob, result: transport.BakeResult, params: dict, error: floa
         values, matrices, kept_note = kind.transfer.stored_rows(result, slice(start, start + count),
                                                                 params["tolerance"])
         rgb = values.ndim == 3
-        matrices, table, packed, packed_note = kind.transfer.compressed(matrices, sh.sh_count(result.degree), rgb,
-                                                                        job.compression)
-        note = kind.transfer.log_note(lobes_of, result.degree) + kept_note + packed_note
+        note = kind.transfer.log_note(lobes_of, result.degree) + kept_note
         rows = kind.storage.node_rows(values, split)
         matrices = None if matrices is None else kind.storage.node_rows(matrices, split)
         meta = BakeMeta(
@@ -67,9 +66,8 @@ def commit(job: BakeJob, result: transport.BakeResult, params: dict, error: floa
             occluders=sorted(kept), error_estimate=-1.0 if error is None else float(error),
             plan=_object_plan(job.plan, obj.name) + note,
             baked_at=stamp, bake_id=uuid.uuid4().hex, depends=_own_depends(job, obj, depends),
-            domain=kind.storage.domain, rows=rows.shape[0], **{**kind.transfer.meta_fields(lobes_of, result, rgb),
-                                                                **packed})
+            domain=kind.storage.domain, rows=rows.shape[0], **kind.transfer.meta_fields(lobes_of, result, rgb))
         kind.storage.write(obj, rows, matrices, meta, job.targets[i] if job.targets else None, job.usable.get(i),
-                           table)
+                           partial(kind.transfer.compressed, compression=job.compression))
 
 

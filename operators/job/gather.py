@@ -116,7 +116,8 @@ def check_and_gather(context, objects, cfg: BakeSettings, *, dry_run: bool = Fal
     for i, o in enumerate(meshes):
         notes += subdivision_notes(o, texels=o.name in texel_names)
         if o.name in texel_names:
-            part, target, rho = _texel_receiver(o, depsgraph, cfg, notes)
+            part, target, rho = _texel_receiver(o, depsgraph, cfg, notes,
+                                                [g.diffuse_weight for g in gloss[i]] if gloss else None)
             parts.append(part)
             nodes.append(None)
             targets.append(target)
@@ -199,24 +200,25 @@ def _texel_receivers(context, meshes, cfg: BakeSettings, notes: list) -> set:
     return chosen
 
 
-def _texel_receiver(obj, depsgraph, cfg: BakeSettings, notes: list) -> tuple:
+def _texel_receiver(obj, depsgraph, cfg: BakeSettings, notes: list, slot_weights=None) -> tuple:
     """A receiver baked per texel: ``(its part — vertices, then the texel points —, its
     TexelTarget, the albedo of every row or None)``. Interreflected, the vertices carry the
     bounce solution and each point gathers from it; a point's albedo is its triangle's corner
-    albedo interpolated."""
+    albedo interpolated (``slot_weights``: a glossy material's diffuse share per slot)."""
     uv_map = texel_points.uv_map_name(obj, cfg.uv_map)
-    sources = albedo_mod.sources_for(obj) if cfg.mode == "INTERREFLECTED" else []
+    sources = albedo_mod.sources_for(obj) if gathers_bounces(cfg) else []
     with texel_points.render_levels(obj, depsgraph):
         arrays = evaluated_mesh(obj, depsgraph, with_uv=any(s.kind == "image" for s in sources),
                                 colors=albedo_mod.needed_attributes(sources), texel_uv=uv_map)
     part, target = texel_points.texel_part(arrays, uv_map, cfg.resolution)
     notes += texel_points.notes_for(obj, target)
-    if cfg.mode != "INTERREFLECTED":
+    if not gathers_bounces(cfg):
         return part, target, None
-    corner = albedo_mod.corner_albedo(obj, arrays, sources, notes)
+    corner = albedo_mod.corner_albedo(obj, arrays, sources, notes, slot_weights)
     pts = target.points
     at_points = np.clip(np.einsum("pk,pkc->pc", pts.bary, corner[pts.tri]), 0.0, 1.0)
-    return part, target, np.concatenate([albedo_mod.vertex_albedo(obj, arrays, sources, notes), at_points])
+    return part, target, np.concatenate([albedo_mod.vertex_albedo(obj, arrays, sources, notes, slot_weights),
+                                         at_points])
 
 
 def _depends(meshes, sources, depsgraph, every_caster: bool) -> list:

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import dataclasses
 
+import numpy as np
+
 from ...prt_addon import texels
 from ...shaders import texel_nodes
 from ..store import texel_images, vertex_attributes
@@ -36,9 +38,10 @@ class Storage:
         """Does ``mesh`` still have the rows gathered for the bake (checked before writing)?"""
         raise NotImplementedError
 
-    def write(self, obj, rows, matrices, meta, target=None, usable=None, table=None) -> None:
-        """Write a finished bake's ``rows`` (one per bake node) of ``obj``; ``meta`` is the common part
-        (``table``: a compressed glossy bake's cluster table)."""
+    def write(self, obj, rows, matrices, meta, target=None, usable=None, pack=None) -> None:
+        """Write a finished bake's ``rows`` (one per bake node) of ``obj``; ``meta`` is the common part;
+        ``pack(matrices, K, rgb) → (stream, cluster table or None, metadata fields, log)`` turns its
+        stored ``matrices`` into what is kept (the transfer's :meth:`.transfer.Transfer.compressed`)."""
         raise NotImplementedError
 
     def problem(self, mesh) -> str | None:
@@ -70,7 +73,11 @@ class AttributeStorage(Storage):
     def unchanged(self, mesh, count: int, split) -> bool:
         return self.rows(mesh) == count
 
-    def write(self, obj, rows, matrices, meta, target=None, usable=None, table=None) -> None:
+    def write(self, obj, rows, matrices, meta, target=None, usable=None, pack=None) -> None:
+        table = None
+        if matrices is not None and pack is not None:
+            matrices, table, fields, note = pack(matrices, meta.K, meta.rgb)
+            meta = dataclasses.replace(meta, plan=meta.plan + note, **fields)
         vertex_attributes.write_transport(obj.data, rows, dataclasses.replace(meta, rows=rows.shape[0]), matrices,
                                           table)
 
@@ -123,11 +130,22 @@ class TexelStorage(Storage):
     def unchanged(self, mesh, count: int, split) -> bool:
         return True  # the points follow the evaluated surface; the geometry digest says if it changed
 
-    def write(self, obj, rows, matrices, meta, target=None, usable=None, table=None) -> None:
-        meta = dataclasses.replace(meta, attributes=[], domain=self.domain, rows=target.points.P,
-                                   uv_map=target.uv_map, resolution=target.points.H, layout=texels.TEXEL_LAYOUT)
-        image, _ = texel_images.complete_image(rows[target.rows], target, usable)
-        texel_images.write_image(obj, image, meta)
+    def write(self, obj, rows, matrices, meta, target=None, usable=None, pack=None) -> None:
+        """The points' rows resolved into texels and completed; a glossy bake's matrices with them
+        (linear: averaged and filled like the transport), then compressed per texel — the atlas
+        holds each texel's cluster and weights after its transport (:func:`texel_stream`)."""
+        meta = dataclasses.replace(meta, attributes=[], matrix_attributes=[], domain=self.domain,
+                                   rows=target.points.P, uv_map=target.uv_map, resolution=target.points.H,
+                                   layout=texels.TEXEL_LAYOUT)
+        values = rows[target.rows].reshape(target.points.P, -1)
+        F, table = values.shape[1], None
+        if matrices is not None:
+            values = np.hstack([values, matrices[target.rows]])
+        image, _ = texel_images.complete_image(values, target, usable)
+        if matrices is not None:
+            image, table, fields, note = texel_stream(image, F, meta, pack)
+            meta = dataclasses.replace(meta, plan=meta.plan + note, **dict(fields, matrix_attributes=[]))
+        texel_images.write_image(obj, image, meta, table)
 
     def problem(self, mesh) -> str | None:
         return texel_images.texel_problem(mesh)
@@ -147,6 +165,22 @@ class TexelStorage(Storage):
 
     def viewport_entry(self, obj_eval, scene, meta, transfer):
         return viewport_items.texel_entry(obj_eval, scene, meta, obj_eval.original.data.get(texel_images.IMAGE_KEY))
+
+
+TEXEL_COMPRESSION = (64, 8)  # glossy texel bakes are always compressed: Glossy Clusters 0 gives this
+
+
+def texel_stream(image, F: int, meta, pack) -> tuple:
+    """A completed glossy texel image (H, W, F + D + 1: transport, matrices, validity) with its
+    matrices compressed per texel → ``(image (H, W, F + n + 2), table, fields, log)``."""
+    H, W = image.shape[:2]
+    matrices = image[..., F:-1].reshape(H * W, -1)
+    stream, table, fields, note = pack(matrices, meta.K, meta.rgb)
+    if table is None:  # Glossy Clusters 0: a texel atlas of whole matrices would be 140–340 MB at 512²
+        stream, table, fields, note = pack(matrices, meta.K, meta.rgb, compression=TEXEL_COMPRESSION)
+        note += " (texel bakes are always compressed: Glossy Clusters 0 gives 64 × 8)"
+    kept = np.concatenate([image[..., :F], stream.reshape(H, W, -1), image[..., -1:]], axis=2)
+    return kept, table, fields, note
 
 
 VERTICES = AttributeStorage("POINT")

@@ -107,10 +107,10 @@ class GlossyTransfer(Transfer):
     modes = ("GLOSSY",)
 
     def storage_choice(self, target: str, notes: list):
-        from .storage import VERTICES
+        from .storage import TEXELS, VERTICES
 
         if target == "TEXELS":
-            raise SceneDataError("glossy bakes are stored per vertex for now: set Store In to Vertices")
+            return TEXELS
         if target == "AUTO":
             from ..reporting import PlanNote
 

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...prt_addon import seams, sh, texels
+from ...prt_addon.settings import gathers_bounces
 from ..store.texel_images import image_name, is_ours
 from .geometry import MeshArrays, SceneDataError
 
@@ -54,7 +55,8 @@ def check_target(obj, cfg, degree: int) -> None:
     import bpy
 
     uv_map_name(obj, cfg.uv_map)
-    floats = texels.stream_floats(sh.sh_count(degree), cfg.mode == "INTERREFLECTED")
+    glossy = cfg.mode == "GLOSSY"  # its compressed matrices: a cluster and its weights per texel
+    floats = texels.stream_floats(sh.sh_count(degree), gathers_bounces(cfg), cfg.glossy_basis + 1 if glossy else 0)
     atlas = texels.Atlas(cfg.resolution, cfg.resolution, floats)
     problem = atlas.problem()
     if problem:

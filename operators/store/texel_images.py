@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...prt_addon import seams, texels
+from ...prt_addon import cpca, packing, seams, texels
 from ...prt_addon.bake_meta import BakeMeta, BakeMetaError
 from .. import guard
 from ..scene.geometry import SceneDataError
@@ -30,6 +30,7 @@ from .vertex_attributes import read_meta as read_any_meta
 META_KEY = "prt_texel_bake"
 IMAGE_KEY = "prt_texel_image"
 RADIANCE_KEY = "prt_texel_radiance"  # the radiance image renders read beyond the layout groups
+CLUSTERS_KEY = "prt_texel_glossy_clusters"  # a glossy texel bake's cluster table (:mod:`prt_addon.cpca`)
 IMAGE_OWNER = "prt_owner"
 IMAGE_META = "prt_bake"
 
@@ -58,9 +59,10 @@ def complete_image(values: np.ndarray, target, usable=None):
     return np.concatenate([filled, known.reshape(H, W, 1).astype(np.float64)], axis=2), known.reshape(H, W)
 
 
-def write_image(obj, image_values: np.ndarray, meta: BakeMeta):
+def write_image(obj, image_values: np.ndarray, meta: BakeMeta, table=None):
     """Write the atlas of ``image_values`` (H, W, F) into the object's image (made or reused) and
-    record it on the mesh; returns the image."""
+    record it on the mesh (``table``: a glossy bake's cluster table, kept as :data:`CLUSTERS_KEY`);
+    returns the image."""
     import bpy
 
     H, W, F = image_values.shape
@@ -89,6 +91,10 @@ def write_image(obj, image_values: np.ndarray, meta: BakeMeta):
     image[IMAGE_META] = meta.to_dict()
     obj.data[IMAGE_KEY] = image
     obj.data[META_KEY] = meta.to_dict()
+    if table is not None:
+        obj.data[CLUSTERS_KEY] = np.asarray(table, np.float32)
+    elif CLUSTERS_KEY in obj.data:
+        del obj.data[CLUSTERS_KEY]
     return image
 
 
@@ -116,9 +122,14 @@ def texel_problem(mesh) -> str | None:
     image = mesh.get(IMAGE_KEY)
     if not isinstance(image, bpy.types.Image) or image.name not in bpy.data.images:
         return "the image of its texel bake is missing: bake again"
-    h, w = texels.Atlas(meta.resolution, meta.resolution, texels.stream_floats(meta.K, meta.rgb)).size
+    h, w = texels.Atlas(meta.resolution, meta.resolution, meta.texel_floats()).size
     if tuple(image.size) != (w, h):
         return f"image '{image.name}' is {image.size[0]}×{image.size[1]}, its bake needs {w}×{h}: bake again"
+    table = mesh.get(CLUSTERS_KEY)
+    if meta.clusters and (not hasattr(table, "__len__") or isinstance(table, str)
+                          or len(table) != meta.cluster_table_size()):
+        return ("bake data damaged: its glossy cluster table is missing or of the wrong size: Clear PRT Bake and "
+                "bake again")
     if meta.uv_map not in mesh.uv_layers:
         return f"its UV map '{meta.uv_map}' is gone: bake again (or bring the UV map back)"
     return None
@@ -138,15 +149,36 @@ def read_texel_transport(obj):
     problem = texel_problem(mesh)
     if problem and "UV map" not in problem:  # the values stand without their UV map
         raise KeyError(f"'{mesh.name}': {problem}")
-    image = mesh.get(IMAGE_KEY)
-    R, floats = meta.resolution, texels.stream_floats(meta.K, meta.rgb)
-    atlas = texels.Atlas(R, R, floats)
+    values = _atlas_values(mesh, meta)
+    R, F = meta.resolution, packing.float_count(meta.K, meta.rgb)
+    T = values[..., :F].reshape(R, R, meta.K, 3) if meta.rgb else values[..., :F].reshape(R, R, meta.K)
+    return np.ascontiguousarray(T), values[..., -1] > 0.5, meta.to_dict()
+
+
+def _atlas_values(mesh, meta) -> np.ndarray:
+    """The texel bake's atlas unpacked: (R, R, floats) float32."""
+    R = meta.resolution
+    atlas = texels.Atlas(R, R, meta.texel_floats())
     h, w = atlas.size
     pixels = np.empty(w * h * 4, np.float32)
-    image.pixels.foreach_get(pixels)
-    values = atlas.unpack(pixels.reshape(h, w, 4))
-    T = values[..., :-1].reshape(R, R, meta.K, 3) if meta.rgb else values[..., :-1].reshape(R, R, meta.K)
-    return np.ascontiguousarray(T), values[..., -1] > 0.5, meta.to_dict()
+    mesh.get(IMAGE_KEY).pixels.foreach_get(pixels)
+    return atlas.unpack(pixels.reshape(h, w, 4))
+
+
+def read_texel_glossy(obj):
+    """A glossy texel bake: ``(T (R, R, K) or (R, R, K, 3), its texels' compressed matrices
+    (:class:`prt_addon.cpca.Compressed` over the R² texels, row ``r·R + c``), valid (R, R), meta)``,
+    read as untrusted data (KeyError where it cannot be read)."""
+    mesh = obj.data if hasattr(obj, "data") else obj
+    T, valid, meta = read_texel_transport(mesh)
+    meta = BakeMeta.from_dict(meta)
+    if not meta.clusters:
+        raise KeyError(f"'{mesh.name}' holds no glossy texel bake")
+    values = _atlas_values(mesh, meta)
+    F, R = packing.float_count(meta.K, meta.rgb), meta.resolution
+    stream = values[..., F:F + meta.basis + 1].reshape(R * R, -1)
+    table = np.asarray(mesh[CLUSTERS_KEY].to_list(), np.float32)
+    return T, cpca.from_stored(stream, table, meta.clusters, meta.basis, meta.compression_error), valid, meta
 
 
 def has_texel_bake(obj) -> bool:
@@ -167,7 +199,7 @@ def remove_texel_bake(obj) -> bool:
         guard.remove(group)
     image = mesh.get(IMAGE_KEY)
     found = META_KEY in mesh or image is not None
-    for key in (META_KEY, IMAGE_KEY):
+    for key in (META_KEY, IMAGE_KEY, CLUSTERS_KEY):
         if key in mesh:
             del mesh[key]
     _remove_if_unused(image)

@@ -56,13 +56,31 @@ def test_glossy_bake_writes_matrices_the_core_reproduces(scene, core):
     np.testing.assert_allclose(T, ref.transport, atol=2e-6)
 
 
-def test_glossy_bake_to_texels_is_refused_with_the_way_forward(scene):
+def test_a_glossy_texel_bake_stores_compressed_matrices_per_texel_and_reads_them_back(scene, core, addon):
+    """Issue 40: *Store In: Texels* for a glossy ball over a red floor (bounced light on): the atlas
+    holds per texel the incident diffuse transport and the compressed matrices (64 × 8 when Glossy
+    Clusters is 0, said in the log), read back as the stated error; a mesh without UVs is refused
+    with the way forward, nothing written."""
+    texel_images = addon.sub("operators.store.texel_images")
     uniform_world(scene)
-    cube = add_mesh("cube")
+    floor = add_mesh("grid", x_subdivisions=8, y_subdivisions=8, size=8)
+    _matte(floor, (0.8, 0.1, 0.1))
+    ball = _shiny_ball()
+    select_only(ball)
+    assert bpy.ops.prt.bake(mode="GLOSSY", degree=2, samples=128, target="TEXELS", resolution=32) == {"FINISHED"}
+    T, comp, valid, meta = texel_images.read_texel_glossy(ball)
+    assert T.shape == (32, 32, 9, 3) and meta.rgb and meta.clusters == 64 and meta.basis == 8
+    assert comp.cluster.shape == (32 * 32,) and valid.mean() > 0.5 and 0 < meta.compression_error < 0.1
+    assert "texel bakes are always compressed" in meta.plan and "compressed into 64 clusters" in meta.plan
+    assert len(ball.data[texel_images.CLUSTERS_KEY]) == meta.cluster_table_size()
+    assert texel_images.texel_problem(ball.data) is None
+    cube = add_mesh("cube", location=(4, 0, 1))
+    while cube.data.uv_layers:
+        cube.data.uv_layers.remove(cube.data.uv_layers[0])
     select_only(cube)
-    with pytest.raises(RuntimeError, match="Store In to Vertices"):
+    with pytest.raises(RuntimeError, match="UV"):
         bpy.ops.prt.bake(mode="GLOSSY", degree=2, samples=64, target="TEXELS")
-    assert "prt_bake" not in cube.data and not any(a.name.startswith("_prt") for a in cube.data.attributes)
+    assert "prt_texel_bake" not in cube.data and not any(a.name.startswith("_prt") for a in cube.data.attributes)
 
 
 def test_a_sharp_material_is_shown_band_limited_and_the_plan_says_so(scene, core):

@@ -163,9 +163,12 @@ def band_input(j: int, l: int, t: int) -> str:
     return f"Band {j} {l} {t}"
 
 
-def _interface(tree, L: int) -> None:
+def _interface(tree, L: int, tiles: int = 0) -> None:
     iface = tree.interface
     iface.clear()
+    for i in range(tiles):  # the texel group's stream, from its source group (shaders.texel_nodes)
+        iface.new_socket(f"T{i}", in_out="INPUT", socket_type="NodeSocketVector")
+        iface.new_socket(f"T{i} Alpha", in_out="INPUT", socket_type="NodeSocketFloat")
     iface.new_socket("Albedo", in_out="INPUT", socket_type="NodeSocketColor").default_value = (0.8, 0.8, 0.8, 1.0)
     iface.new_socket("Diffuse Weight", in_out="INPUT", socket_type="NodeSocketFloat").default_value = 1.0
     axes = view_lobes.axis_count(L)
@@ -190,17 +193,20 @@ def set_inputs(node, terms) -> None:
         node.inputs[f"Gloss {t}"].default_value = [float(c) for c in terms.weight[:, t]]
 
 
-def build_group(degree: int):
-    """Create (or return) the per-pixel glossy group of a degree ≤ the renders' budget."""
+def build_group(degree: int, texels: bool = False):
+    """Create (or return) the per-pixel glossy group of a degree ≤ the renders' budget — reading
+    the stream from Attribute nodes, or (``texels``) from its tile inputs ``T0 …`` (a glossy texel
+    bake's incident image, :mod:`operators.kinds.texel_glossy`, through its source group)."""
     degree = budgets.glossy_render_degree(degree)
-    name = group_name(degree)
+    name = group_name(degree) + (" Texels" if texels else "")
     existing = bpy.data.node_groups.get(name)
     if existing is not None and existing.get("prt_group_version") == GROUP_VERSION:
         return existing
     tree = existing if existing is not None else bpy.data.node_groups.new(name, "ShaderNodeTree")
-    _interface(tree, degree)
+    K = sh.sh_count(degree)
+    _interface(tree, degree, math.ceil(stream_floats(K) / packing.GROUP) if texels else 0)
     tree.nodes.clear()
-    _fill(tree, degree)
+    _fill(tree, degree, texels)
     tree["prt_glossy_degree"] = degree
     tree["prt_group_version"] = GROUP_VERSION
     return tree
@@ -316,12 +322,17 @@ def _glossy_weight(tree, g_in, x):
     return total
 
 
-def _fill(tree, L: int) -> None:
+def _fill(tree, L: int, texels: bool = False) -> None:
     K = sh.sh_count(L)
     nodes, links = tree.nodes, tree.links
     g_in, g_out = nodes.new("NodeGroupInput"), nodes.new("NodeGroupOutput")
     g_in.location, g_out.location = (-2800, 400), (900, 0)
-    stream = _stream(tree, K)
+    if texels:
+        n = math.ceil(stream_floats(K) / packing.GROUP)
+        stream = [s for i in range(n) for s in _separate(tree, g_in.outputs[f"T{i}"], g_in.outputs[f"T{i} Alpha"],
+                                                           -200 * i)]
+    else:
+        stream = _stream(tree, K)
     m = _Math(tree)
     total, x = _lobe_sum(tree, m, g_in, stream, L)
     glossy = _vmath(nodes, "MULTIPLY", 0, 100)

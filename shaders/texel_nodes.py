@@ -74,16 +74,18 @@ def build_layout_group(degree: int, rgb: bool):
     return tree
 
 
-def build_source_group(obj, image, uv_map: str, meta):
+def build_source_group(obj, image, uv_map: str, meta, floats: int | None = None):
     """(Re)build ``obj``'s source group reading ``image`` through ``uv_map`` (``meta``: the bake's
-    :class:`prt_addon.bake_meta.BakeMeta`)."""
+    :class:`prt_addon.bake_meta.BakeMeta`): an atlas of the bake's stream, or of ``floats`` values a
+    texel whose tiles are all read (a glossy texel bake's incident image)."""
     name = source_group_name(obj)
     tree = bpy.data.node_groups.get(name) or bpy.data.node_groups.new(name, "ShaderNodeTree")
     tree.interface.clear()
-    n_tiles = packing.attribute_count(meta.K, meta.rgb)
+    atlas = texels.Atlas(meta.resolution, meta.resolution, texels.stream_floats(meta.K, meta.rgb)
+                         if floats is None else floats)
+    n_tiles = packing.attribute_count(meta.K, meta.rgb) if floats is None else atlas.tiles
     _tile_sockets(tree.interface, n_tiles, "OUTPUT")
     tree.nodes.clear()
-    atlas = texels.Atlas(meta.resolution, meta.resolution, texels.stream_floats(meta.K, meta.rgb))
     uv = tree.nodes.new("ShaderNodeUVMap")
     uv.uv_map = uv_map
     uv.location = (-600, 0)

@@ -23,6 +23,7 @@ from ...shaders import budgets, glossy_nodes
 from .. import guard
 from ..scene.geometry import read_local, to_world
 from ..store.originals import is_prt_copy
+from ..store.texel_images import META_KEY as TEXEL_META_KEY
 from ..store.vertex_attributes import (
     META_KEY,
     AttributeConflict,
@@ -104,8 +105,8 @@ def mark_glossy(scenes) -> None:
             scene[FLAG] = True
 
 
-def _is_glossy(mesh) -> bool:
-    meta = mesh.get(META_KEY)  # the raw property: no schema parse for the (many) other bakes
+def _is_glossy(mesh, key: str = META_KEY) -> bool:
+    meta = mesh.get(key)  # the raw property: no schema parse for the (many) other bakes
     return hasattr(meta, "get") and meta.get("mode") == "GLOSSY"
 
 
@@ -204,6 +205,7 @@ def update(scene, light, camera_only: bool = False) -> int:
     written, glossy_meshes = 0, 0
     for obj in scene.objects:
         if obj.type != "MESH" or not _is_glossy(obj.data):
+            glossy_meshes += obj.type == "MESH" and _is_glossy(obj.data, TEXEL_META_KEY)  # texel_glossy's
             continue
         glossy_meshes += 1
         if obj.data.library is None and any(is_prt_copy(s.material) for s in obj.material_slots):

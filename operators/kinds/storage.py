@@ -151,6 +151,11 @@ class TexelStorage(Storage):
         return texel_images.texel_problem(mesh)
 
     def render_groups(self, obj, meta, transfer, reports) -> tuple:
+        """The transfer's texel groups (:meth:`.transfer.Transfer.texel_render_groups`)."""
+        return transfer.texel_render_groups(obj, meta, reports)
+
+    @staticmethod
+    def diffuse_render_groups(obj, meta) -> tuple:
         """Within the texel layout groups the atlas itself; beyond, the radiance image the light
         handler writes (:mod:`.texel_radiance`)."""
         if texel_radiance.beyond_budget(meta):

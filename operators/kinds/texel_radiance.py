@@ -69,8 +69,8 @@ def write(obj, light) -> bool:
     if texel_images.META_KEY not in mesh or texel_images.texel_problem(mesh):
         return False  # a damaged bake is shown as damaged elsewhere, never stops the others
     meta = texel_images.read_meta(mesh)
-    if meta is None or not beyond_budget(meta):
-        return False
+    if meta is None or meta.mode == "GLOSSY" or not beyond_budget(meta):
+        return False  # a glossy texel bake's light: texel_glossy
     T = _transport(obj, meta)
     R = meta.resolution
     flat = T.reshape(R * R, *T.shape[2:])

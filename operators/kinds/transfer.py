@@ -9,10 +9,10 @@ group that shows it in renders, its viewport entry and what a light change must 
 from __future__ import annotations
 
 from ...prt_addon import cpca, glossy_bounce, layers, lobes, packing, sh
-from ...shaders import budgets, glossy_nodes, nodes
+from ...shaders import budgets, glossy_nodes, nodes, texel_nodes
 from ..scene import gloss_materials
 from ..scene.geometry import SceneDataError
-from . import glossy_streams, radiance_streams, texel_radiance, viewport_items
+from . import glossy_streams, radiance_streams, texel_glossy, texel_radiance, viewport_items
 
 
 class Transfer:
@@ -62,6 +62,12 @@ class Transfer:
     def render_group(self, obj, meta, reports: list):
         """The node group that shades a bake kept in mesh attributes (``reports``: what it cannot show)."""
         raise NotImplementedError
+
+    def texel_render_groups(self, obj, meta, reports: list) -> tuple:
+        """``(group, source group)`` that shade a texel bake in renders."""
+        from .storage import TexelStorage
+
+        return TexelStorage.diffuse_render_groups(obj, meta)
 
     def set_render_inputs(self, node, meta, slot: int) -> None:
         """A render copy's group node: this bake's per-material inputs (none for diffuse)."""
@@ -198,14 +204,25 @@ class GlossyTransfer(Transfer):
         node.inputs["Diffuse Weight"].default_value = finish.dielectric_weight
         glossy_nodes.set_inputs(node, layers.terms(finish, degree))
 
+    def texel_render_groups(self, obj, meta, reports: list) -> tuple:
+        """The "PRT Glossy Texels" group over the incident image the light handler writes per texel
+        (:mod:`.texel_glossy`), at the degree the renders' groups reach (said where it is lower)."""
+        degree = texel_glossy.render_degree(meta)
+        if degree < meta.degree:
+            reports.append(f"'{obj.name}': its degree-{meta.degree} glossy texel bake renders at degree {degree} "
+                           "(band-limited; the viewport shows every degree)")
+        image = texel_glossy.incident_image(obj, meta)
+        return (glossy_nodes.build_group(meta.degree, texels=True),
+                texel_nodes.build_source_group(obj, image, meta.uv_map, meta, texel_glossy.floats(degree)))
+
     def write_render_stream(self, obj, light) -> bool:
-        return glossy_streams.write(obj, light)
+        return glossy_streams.write(obj, light) or texel_glossy.write(obj, light)
 
     def after_bake(self, scenes) -> None:
         glossy_streams.mark_glossy(scenes)  # light changes now write its display stream
 
     def on_light_change(self, scene, light) -> int:
-        return glossy_streams.update(scene, light)
+        return glossy_streams.update(scene, light) + texel_glossy.update(scene, light)
 
     def viewport_entry(self, obj_eval, scene, meta, storage):
         return viewport_items.glossy_entry(obj_eval, scene, meta, storage)

@@ -1,0 +1,114 @@
+"""Glossy texel bakes on screen: per texel the incident radiance ``M·L`` and the diffuse ``T·L``
+under the current light, from the texels' compressed matrices (:mod:`prt_addon.cpca`: the light
+through each cluster's matrices once, then a short weighted sum a texel).
+
+Renders: written on each light change into one float atlas image, ``PRT Glossy <object>`` (the
+display stream of :mod:`.glossy_streams` per texel — ``M·L`` k-major RGB, then ``T·L`` — in the
+tile layout of :class:`prt_addon.texels.Atlas`), recorded on the mesh where a texel bake's
+radiance image is (``texel_images.RADIANCE_KEY``: re-bakes and Clear remove it), read by the
+object's source group and the "PRT Glossy Texels" group, which evaluates the view lobe per pixel
+(:mod:`shaders.glossy_nodes`) at the degree the renders' groups reach (3: a higher degree renders
+band-limited, the viewport shows it whole). The viewport reads :func:`values` of the same texels.
+The image is generated, not packed: a light change rewrites it. The texels' rows are read from
+the atlas once per bake and kept (:data:`_cache`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ...prt_addon import sh, texels
+from ...shaders import budgets
+from .. import guard
+from ..store import texel_images
+from ..store.originals import is_prt_copy
+from . import glossy_streams
+
+_cache: dict = {}  # (mesh pointer, bake id) → (T (R², K) or (R², K, 3), the texels' cpca.Compressed)
+
+
+def image_name(obj) -> str:
+    return f"PRT Glossy {obj.name}"
+
+
+def render_degree(meta) -> int:
+    """The degree the renders' glossy groups show of this bake."""
+    return budgets.glossy_render_degree(meta.degree)
+
+
+def floats(degree: int) -> int:
+    """Floats per texel of the incident image at ``degree``: ``M·L`` (3K) then ``T·L`` (3)."""
+    return 3 * sh.sh_count(degree) + 3
+
+
+def _rows(obj, meta):
+    key = (obj.data.as_pointer(), meta.bake_id)
+    if key not in _cache:
+        if len(_cache) > 16:
+            _cache.clear()
+        T, comp, _, _ = texel_images.read_texel_glossy(obj)
+        _cache[key] = (np.ascontiguousarray(T.reshape(comp.cluster.shape[0], *T.shape[2:]), np.float32), comp)
+    return _cache[key]
+
+
+def values(obj, meta, light, degree: int) -> np.ndarray:
+    """Per texel (R², 3K_d + 3) float32 under ``light``: ``M·L`` cut to ``degree`` (k-major RGB), then
+    ``T·L`` — the stream :func:`.glossy_streams.stream` gives, per texel."""
+    T, comp = _rows(obj, meta)
+    full = glossy_streams.stream(comp, T, light)
+    K, Kd = meta.K, sh.sh_count(degree)
+    incident = full[:, :3 * K].reshape(-1, K, 3)[:, :Kd].reshape(-1, 3 * Kd)
+    return np.ascontiguousarray(np.hstack([incident, full[:, 3 * K:]]), np.float32)
+
+
+def incident_image(obj, meta):
+    """``obj``'s incident image (made, or remade at the bake's size), recorded on its mesh."""
+    import bpy
+
+    h, w = texels.Atlas(meta.resolution, meta.resolution, floats(render_degree(meta))).size
+    image = obj.data.get(texel_images.RADIANCE_KEY)
+    image = image if isinstance(image, bpy.types.Image) and image.name in bpy.data.images else None
+    if image is not None and tuple(image.size) != (w, h):
+        guard.remove(image)
+        image = None
+    if image is None:
+        guard.keep(obj.data)
+        image = bpy.data.images.new(image_name(obj), w, h, alpha=True, float_buffer=True)
+        image.colorspace_settings.is_data = True  # light, not colour: no view transform
+        image.use_half_precision = False
+        image[texel_images.IMAGE_OWNER] = texel_images.OWNER_MARK
+        obj.data[texel_images.RADIANCE_KEY] = image
+    return image
+
+
+def _shown_meta(obj):
+    mesh = obj.data
+    if texel_images.META_KEY not in mesh or texel_images.texel_problem(mesh):
+        return None  # a damaged bake is shown as damaged elsewhere, never stops the others
+    meta = texel_images.read_meta(mesh)
+    return meta if meta is not None and meta.mode == "GLOSSY" else None
+
+
+def write(obj, light) -> bool:
+    """Write ``obj``'s incident image under ``light``; False when it has no glossy texel bake."""
+    meta = _shown_meta(obj)
+    if meta is None:
+        return False
+    degree = render_degree(meta)
+    R = meta.resolution
+    atlas = texels.Atlas(R, R, floats(degree))
+    image = incident_image(obj, meta)
+    image.pixels.foreach_set(atlas.pack(values(obj, meta, light, degree).reshape(R, R, -1)).ravel())
+    image.update()
+    return True
+
+
+def update(scene, light) -> int:
+    """Write the incident image of every glossy texel bake ``scene`` shows in renders (a scene
+    without glossy bakes: one property lookup)."""
+    if not scene.get(glossy_streams.FLAG):
+        return 0
+    return sum(write(obj, light) for obj in scene.objects
+               if obj.type == "MESH" and obj.data.library is None and texel_images.META_KEY in obj.data
+               and any(is_prt_copy(s.material) for s in obj.material_slots))
+

@@ -31,6 +31,7 @@ from . import glossy, glossy_bounce
 
 ROUNDS = 12  # CPCA rounds at most (each: refit, reassign)
 SEED = 0
+FIT_ROWS = 1 << 15  # the rounds run on this many rows spread over the data; every row is then assigned
 
 
 @dataclass(frozen=True)
@@ -53,8 +54,12 @@ class Compressed:
         return self.bases.shape[1]
 
     def reconstruct(self) -> np.ndarray:
-        """The rows' vectors (N, D) float32 as the compression keeps them."""
-        return self.means[self.cluster] + np.einsum("ni,nid->nd", self.weights, self.bases[self.cluster])
+        """The rows' vectors (N, D) float32 as the compression keeps them (cluster by cluster)."""
+        out = np.empty((self.cluster.shape[0], self.means.shape[1]), np.float32)
+        order, bounds, weights = self.groups
+        for k, (a, b) in enumerate(zip(bounds[:-1], bounds[1:])):
+            out[order[a:b]] = self.means[k] + weights[a:b] @ self.bases[k]
+        return out
 
     @cached_property
     def groups(self) -> tuple:
@@ -141,12 +146,19 @@ def _seeds(X, sq, clusters: int, rng) -> np.ndarray:
     return np.asarray(chosen)
 
 
-def fit(vectors: np.ndarray, clusters: int, basis: int, rounds: int = ROUNDS, seed: int = SEED) -> Compressed:
-    """The CPCA of rows ``vectors`` (N, D) (module doc): ``clusters`` ≤ N, ``basis`` ≥ 0."""
+def fit(vectors: np.ndarray, clusters: int, basis: int, rounds: int = ROUNDS, seed: int = SEED,
+        fit_rows: int = FIT_ROWS) -> Compressed:
+    """The CPCA of rows ``vectors`` (N, D) (module doc): ``clusters`` ≤ N, ``basis`` ≥ 0. Beyond
+    ``fit_rows`` rows (a texel atlas: 262k at 512²) the rounds run on that many rows spread evenly
+    over the data, then every row is assigned to its best cluster once and weighted there."""
     X = np.asarray(vectors, np.float64)
     N, D = X.shape
     if not 1 <= clusters <= N:
         raise ValueError(f"{clusters} clusters for {N} rows: between 1 and the row count")
+    if N > fit_rows:
+        fitted = fit(X[np.linspace(0, N - 1, fit_rows).round().astype(np.int64)], clusters, basis, rounds, seed,
+                     fit_rows)
+        return _assigned(X, fitted.means.astype(np.float64), fitted.bases.astype(np.float64))
     rng = np.random.default_rng(seed)
     sq = np.einsum("nd,nd->n", X, X)
     means, bases = X[_seeds(X, sq, clusters, rng)].copy(), np.zeros((clusters, basis, D))
@@ -163,10 +175,29 @@ def fit(vectors: np.ndarray, clusters: int, basis: int, rounds: int = ROUNDS, se
         assign = moved
         for k in changed:  # a cluster no row left or joined keeps its fit
             means[k], bases[k] = _fit_cluster(X[assign == k], basis)
-    weights = np.einsum("nid,nd->ni", bases[assign], X - means[assign])
-    recon = means[assign] + np.einsum("ni,nid->nd", weights, bases[assign])
-    total = float(sq.sum())
-    error = float(np.sqrt(np.sum((X - recon) ** 2) / total)) if total > 0 else 0.0
+    return _weighted(X, assign, means, bases)
+
+
+def _assigned(X, means, bases) -> Compressed:
+    """Every row of ``X`` in the cluster that reconstructs it best, weighted there."""
+    sq = np.einsum("nd,nd->n", X, X)
+    assign = np.concatenate([np.argmin(_residuals(X[a:a + 8192], sq[a:a + 8192], means, bases), axis=1)
+                             for a in range(0, X.shape[0], 8192)])
+    return _weighted(X, assign, means, bases)
+
+
+def _weighted(X, assign, means, bases) -> Compressed:
+    """The rows' weights in their clusters and the stated error (module doc), cluster by cluster
+    (no (N, n, D) temporary: 2 GB for a 512² atlas)."""
+    weights = np.zeros((X.shape[0], bases.shape[1]))
+    missed = 0.0
+    for k in range(means.shape[0]):
+        rows = np.flatnonzero(assign == k)
+        centred = X[rows] - means[k]
+        weights[rows] = centred @ bases[k].T
+        missed += float(np.sum((centred - weights[rows] @ bases[k]) ** 2))
+    total = float(np.einsum("nd,nd->", X, X))
+    error = float(np.sqrt(missed / total)) if total > 0 else 0.0
     return Compressed(assign.astype(np.int32), weights.astype(np.float32), means.astype(np.float32),
                       bases.astype(np.float32), error)
 

@@ -148,6 +148,19 @@ def light_buffer_data(light, exposure: float = 1.0):
     return block
 
 
+TAP_SOURCE = (  # one atlas tile's exact bilinear value at texel position p (as prt_addon.texels.sample)
+    "vec4 tap(ivec2 origin, vec2 p)\n{\n"
+    "  int last = int(resolution) - 1;\n"
+    "  vec2 f = p - floor(p);\n"
+    "  ivec2 a = clamp(ivec2(floor(p)), ivec2(0), ivec2(last));\n"
+    "  ivec2 b = clamp(ivec2(floor(p)) + 1, ivec2(0), ivec2(last));\n"
+    "  vec4 t00 = texelFetch(atlas, origin + a, 0), t10 = texelFetch(atlas, origin + ivec2(b.x, a.y), 0);\n"
+    "  vec4 t01 = texelFetch(atlas, origin + ivec2(a.x, b.y), 0), t11 = texelFetch(atlas, origin + b, 0);\n"
+    "  return mix(mix(t00, t10, f.x), mix(t01, t11, f.x), f.y);\n"
+    "}\n"
+)
+
+
 def texel_fragment_source(K: int, rgb: bool) -> str:
     """The fragment shader of texel bakes: the stream read from the atlas (``prt_addon.texels``'s
     tile layout; the push constant ``resolution`` = texels per side) with exact bilinear weights
@@ -164,15 +177,7 @@ def texel_fragment_source(K: int, rgb: bool) -> str:
         for i in range(n))
     body = _sum_source(K, rgb, "shade")
     return (
-        "vec4 tap(ivec2 origin, vec2 p)\n{\n"
-        "  int last = int(resolution) - 1;\n"
-        "  vec2 f = p - floor(p);\n"
-        "  ivec2 a = clamp(ivec2(floor(p)), ivec2(0), ivec2(last));\n"
-        "  ivec2 b = clamp(ivec2(floor(p)) + 1, ivec2(0), ivec2(last));\n"
-        "  vec4 t00 = texelFetch(atlas, origin + a, 0), t10 = texelFetch(atlas, origin + ivec2(b.x, a.y), 0);\n"
-        "  vec4 t01 = texelFetch(atlas, origin + ivec2(a.x, b.y), 0), t11 = texelFetch(atlas, origin + b, 0);\n"
-        "  return mix(mix(t00, t10, f.x), mix(t01, t11, f.x), f.y);\n"
-        "}\n"
+        TAP_SOURCE +
         "void main()\n{\n"
         f"  int side = int(resolution) + {2 * pad};\n"
         "  vec2 p = texel_uv * resolution - 0.5;\n"
@@ -295,14 +300,16 @@ def _axis_lines(j: int) -> str:
             f"  float Y{j}[K_];\n  prt_sh(a{j}, Y{j});\n")
 
 
-def glossy_fragment_source(K: int) -> str:
+def glossy_fragment_source(K: int, fetch: str | None = None, diffuse: str = "dif", groups: int | None = None) -> str:
     """Per fragment: ``x = n·v``, the two lobe axes between ``n`` and the reflected view direction
     ``r``, then ``Σ_j Σ_k w_jl(x) Y_k(a_j) (M·L)_k`` over the interpolated incident-radiance stream
     (RGB layout of :mod:`prt_addon.packing`, read by :func:`_glossy_fetch`: any degree), times the
     glossy weight ``W(x)``, plus the
-    per-vertex diffuse radiance times ``D(x)``: :func:`prt_addon.shading.glossy_radiance`."""
+    per-vertex diffuse radiance times ``D(x)``: :func:`prt_addon.shading.glossy_radiance`. A texel
+    bake's shader passes its own ``fetch`` (``prt_incident`` from the incident atlas, filling
+    ``groups`` vec4s), and ``diffuse`` expression (:func:`texel_glossy_fragment_source`)."""
     L = _degree(K)
-    n = packing.attribute_count(K, True)
+    n = packing.attribute_count(K, True) if groups is None else groups
     g = packing.GROUP
     A = view_lobes.axis_count(L)
     weights = "".join(f"  float w{j}_{l} = prt_poly(gloss.band[{2 * (j * (L + 1) + l)}], "
@@ -313,7 +320,7 @@ def glossy_fragment_source(K: int) -> str:
                     f"f[{packing.float_index(k, 2, True)}]);\n" for k in range(K))
     axes = "".join(_axis_lines(j) for j in range(A)).replace("K_", str(K))
     return (
-        POLY + _glossy_fetch(K) + "void main()\n{\n"
+        POLY + (_glossy_fetch(K) if fetch is None else fetch) + "void main()\n{\n"
         "  vec3 nn = normalize(wnor);\n"
         "  vec3 v = gloss.eye.w > 0.5 ? normalize(gloss.eye.xyz - wpos) : normalize(gloss.eye.xyz);\n"
         "  float x = clamp(dot(nn, v), 0.0, 1.0);\n"
@@ -326,7 +333,7 @@ def glossy_fragment_source(K: int) -> str:
         "  vec3 W = vec3(prt_poly(gloss.weight[0], gloss.weight[1], x), prt_poly(gloss.weight[2], gloss.weight[3], x),"
         " prt_poly(gloss.weight[4], gloss.weight[5], x));\n"
         "  float D = prt_poly(gloss.layer[0], gloss.layer[1], x);\n"
-        "  fragColor = vec4((D * dif + W * c) * gloss.exposure.x, 1.0);\n"
+        f"  fragColor = vec4((D * {diffuse} + W * c) * gloss.exposure.x, 1.0);\n"
         "}\n"
     )
 
@@ -355,6 +362,67 @@ def create_glossy_shader(K: int):
     info.vertex_source(GLOSSY_VERTEX_SOURCE)
     info.fragment_source(sh_function_source(_degree(K)) + glossy_fragment_source(K))
     return gpu.shader.create_from_info(info)  # iface, alive until here, outlives the compile
+
+
+TEXEL_GLOSSY_VERTEX_SOURCE = (
+    "void main()\n{\n"
+    "  vec4 world = ModelMatrix * vec4(pos, 1.0);\n"
+    "  wpos = world.xyz;\n"
+    "  wnor = transpose(inverse(mat3(ModelMatrix))) * nor;\n"
+    "  shade = albedo;\n"
+    "  texel_uv = uv;\n"
+    "  gl_Position = ModelViewProjectionMatrix * vec4(pos, 1.0);\n"
+    "  gl_Position.z -= 2e-5 * gl_Position.w;  /* win the depth tie with the object's own draw */\n"
+    "}\n"
+)
+
+
+def texel_glossy_fragment_source(K: int) -> str:
+    """A glossy texel bake's fragment shader: ``M·L`` (3K) and ``T·L`` (3) per texel from the
+    incident atlas the light change writes (:mod:`operators.kinds.texel_glossy`, the tile layout
+    of :class:`prt_addon.texels.Atlas`), bilinear as the CPU samples it, then the glossy lobe of
+    :func:`glossy_fragment_source`; the diffuse part is the corner's weighted albedo × ``T·L``."""
+    from ..prt_addon import texels
+
+    floats = 3 * K + 3
+    atlas = texels.Atlas(1, 1, floats)
+    _, cols = atlas.grid
+    g, pad = packing.GROUP, texels.PAD
+    taps = "\n".join(
+        f"  {{ vec4 t = tap(ivec2({i % cols} * side + {pad}, {i // cols} * side + {pad}), p);"
+        f" f[{g * i}] = t.x; f[{g * i + 1}] = t.y; f[{g * i + 2}] = t.z; f[{g * i + 3}] = t.w; }}"
+        for i in range(atlas.tiles))
+    fetch = (TAP_SOURCE + f"void prt_incident(out float f[{g * atlas.tiles}])\n{{\n"
+             f"  int side = int(resolution) + {2 * pad};\n"
+             "  vec2 p = texel_uv * resolution - 0.5;\n"
+             f"{taps}\n}}\n")
+    return glossy_fragment_source(K, fetch, f"shade * vec3(f[{3 * K}], f[{3 * K + 1}], f[{3 * K + 2}])",
+                                  atlas.tiles)
+
+
+def create_texel_glossy_shader(K: int):
+    """Compile a glossy texel bake's shader: per corner the position, normal, weighted albedo and
+    UV; the incident atlas ``atlas`` (``resolution`` texels per side) and the slot's ``gloss``."""
+    import gpu
+
+    iface = gpu.types.GPUStageInterfaceInfo(f"prt_texel_glossy_iface_{K}")
+    for name in ("wpos", "wnor", "shade"):
+        iface.smooth("VEC3", name)
+    iface.smooth("VEC2", "texel_uv")
+    info = gpu.types.GPUShaderCreateInfo()
+    info.typedef_source(glossy_typedef_source(K))
+    info.uniform_buf(0, "PRTGloss", "gloss")
+    info.sampler(0, "FLOAT_2D", "atlas")
+    info.push_constant("MAT4", "ModelViewProjectionMatrix")
+    info.push_constant("MAT4", "ModelMatrix")
+    info.push_constant("FLOAT", "resolution")
+    for i, (name, kind) in enumerate((("pos", "VEC3"), ("nor", "VEC3"), ("albedo", "VEC3"), ("uv", "VEC2"))):
+        info.vertex_in(i, kind, name)
+    info.vertex_out(iface)
+    info.fragment_out(0, "VEC4", "fragColor")
+    info.vertex_source(TEXEL_GLOSSY_VERTEX_SOURCE)
+    info.fragment_source(sh_function_source(_degree(K)) + texel_glossy_fragment_source(K))
+    return gpu.shader.create_from_info(info)
 
 
 def _degree(K: int) -> int:

@@ -8,7 +8,9 @@
   (:func:`.glsl.create_texel_shader`);
 * :data:`GLOSSY` — the incident radiance ``M·L`` per vertex in a stream texture (any degree),
   interpolated per fragment from its triangle's vertices; the lobe, weights and eye per material
-  slot (:func:`.glsl.create_glossy_shader`); one corner buffer, an index buffer per slot.
+  slot (:func:`.glsl.create_glossy_shader`); one corner buffer, an index buffer per slot;
+* :data:`TEXEL_GLOSSY` — a glossy texel bake: its UVs per corner, the texels' ``M·L`` and ``T·L``
+  in an atlas sampler, the lobe per slot as :data:`GLOSSY` (:func:`.glsl.create_texel_glossy_shader`).
 
 A program compiles its shader per layout ``(K, rgb)`` once, builds an item's batch from the
 arrays its ``build()`` gives, and draws it; :mod:`.viewport` groups items by program and layout
@@ -156,8 +158,54 @@ class GlossyProgram(Program):
             slot_batch.draw(shader)
 
 
+class TexelGlossyProgram(Program):
+    """Glossy texel bakes: per corner its position, normal, weighted albedo and UV; the incident
+    atlas (``M·L`` and ``T·L`` per texel under the item's light) as a sampler; per material slot
+    its terms and the eye, as :class:`GlossyProgram` (:func:`.glsl.create_texel_glossy_shader`)."""
+
+    def create(self, K: int, rgb: bool):
+        return glsl.create_texel_glossy_shader(K)
+
+    def batch(self, item, K: int, arrays):
+        """``[(batch, slot)]``: one corner buffer, an index buffer per material slot."""
+        import gpu
+
+        positions, uvs, albedo, normals, slots = arrays
+        content = {"pos": positions, "nor": normals, "albedo": albedo, "uv": uvs}
+        fmt = gpu.types.GPUVertFormat()  # the format from the shader's own inputs (GlossyProgram.batch)
+        for name, kind in self.shader(K, False).attrs_info_get():
+            fmt.attr_add(id=name, comp_type="F32", len=2 if kind == "VEC2" else 3, fetch_mode="FLOAT")
+        vbo = gpu.types.GPUVertBuf(fmt, positions.shape[0])
+        for name, data in content.items():
+            vbo.attr_fill(name, np.ascontiguousarray(data, np.float32))
+        out = []
+        for slot in np.unique(slots):
+            seq = (np.flatnonzero(slots == slot)[:, None] * 3 + np.arange(3)).astype(np.int32)
+            ibo = gpu.types.GPUIndexBuf(type="TRIS", seq=np.ascontiguousarray(seq))
+            out.append((gpu.types.GPUBatch(type="TRIS", buf=vbo, elem=ibo), int(slot)))
+        return out
+
+    def bind(self, shader, light, exposure: float, K: int):
+        shader.bind()  # the light is inside the atlas (M·L, T·L)
+        return None
+
+    def draw(self, shader, item, batch, view_projection, eye, exposure: float, keep: list) -> None:
+        blocks = [_uniform_block(glsl.gloss_buffer_data(item.glossy.slot(slot), eye, exposure)) for _, slot in batch]
+        keep += blocks
+        shader.uniform_float("ModelViewProjectionMatrix", view_projection @ item.matrix_world)
+        shader.uniform_float("ModelMatrix", item.matrix_world)
+        shader.uniform_float("resolution", float(item.resolution))
+        atlas = item.texture()
+        keep.append(atlas)
+        for (slot_batch, _), block in zip(batch, blocks):
+            shader.uniform_sampler("atlas", atlas)
+            shader.uniform_block("gloss", block)
+            slot_batch.draw(shader)
+
+
 ATTRIBUTES = Program()
 STREAM = StreamProgram()
 TEXELS = TexelProgram()
 GLOSSY = GlossyProgram()
-PROGRAMS = (ATTRIBUTES, STREAM, TEXELS, GLOSSY)
+TEXEL_GLOSSY = TexelGlossyProgram()
+PROGRAMS = (ATTRIBUTES, STREAM, TEXELS, GLOSSY, TEXEL_GLOSSY)

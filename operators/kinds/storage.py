@@ -14,7 +14,7 @@ import numpy as np
 from ...prt_addon import texels
 from ...shaders import texel_nodes
 from ..store import texel_images, vertex_attributes
-from . import radiance_streams, texel_radiance, viewport_items
+from . import radiance_streams, texel_radiance
 
 
 class Storage:
@@ -169,7 +169,7 @@ class TexelStorage(Storage):
         return groups
 
     def viewport_entry(self, obj_eval, scene, meta, transfer):
-        return viewport_items.texel_entry(obj_eval, scene, meta, obj_eval.original.data.get(texel_images.IMAGE_KEY))
+        return transfer.texel_viewport_entry(obj_eval, scene, meta)
 
 
 TEXEL_COMPRESSION = (64, 8)  # glossy texel bakes are always compressed: Glossy Clusters 0 gives this

@@ -61,6 +61,19 @@ def values(obj, meta, light, degree: int) -> np.ndarray:
     return np.ascontiguousarray(np.hstack([incident, full[:, 3 * K:]]), np.float32)
 
 
+def atlas_texture(obj, meta, light):
+    """The texels' values under ``light`` at the bake's degree as an RGBA32F GPU texture in the
+    tile layout (the viewport's: every degree)."""
+    import gpu
+
+    R = meta.resolution
+    atlas = texels.Atlas(R, R, floats(meta.degree))
+    pixels = atlas.pack(values(obj, meta, light, meta.degree).reshape(R, R, -1))
+    h, w = atlas.size
+    return gpu.types.GPUTexture((w, h), format="RGBA32F", data=gpu.types.Buffer("FLOAT", pixels.size,
+                                                                                pixels.ravel()))
+
+
 def incident_image(obj, meta):
     """``obj``'s incident image (made, or remade at the bake's size), recorded on its mesh."""
     import bpy

@@ -86,6 +86,12 @@ class Transfer:
     def viewport_entry(self, obj_eval, scene, meta, storage):
         return viewport_items.attribute_entry(obj_eval, scene, meta, storage)
 
+    def texel_viewport_entry(self, obj_eval, scene, meta):
+        """A texel bake's viewport entry: the atlas itself."""
+        from ..store import texel_images
+
+        return viewport_items.texel_entry(obj_eval, scene, meta, obj_eval.original.data.get(texel_images.IMAGE_KEY))
+
 
 class DiffuseTransfer(Transfer):
     """The transport vector ``T``; beyond Eevee's attribute budget renders read its radiance
@@ -111,17 +117,6 @@ class GlossyTransfer(Transfer):
     """Per-row transfer matrices ``M`` (packed upper triangles) beside the diffuse shadowed ``T``."""
 
     modes = ("GLOSSY",)
-
-    def storage_choice(self, target: str, notes: list):
-        from .storage import TEXELS, VERTICES
-
-        if target == "TEXELS":
-            return TEXELS
-        if target == "AUTO":
-            from ..reporting import PlanNote
-
-            notes.append(PlanNote("Store In Auto: glossy bakes are stored per vertex"))
-        return VERTICES
 
     def material_lobes(self, meshes, cfg, notes: list) -> list:
         found = [gloss_materials.glosses_of(o) for o in meshes]
@@ -226,6 +221,9 @@ class GlossyTransfer(Transfer):
 
     def viewport_entry(self, obj_eval, scene, meta, storage):
         return viewport_items.glossy_entry(obj_eval, scene, meta, storage)
+
+    def texel_viewport_entry(self, obj_eval, scene, meta):
+        return viewport_items.texel_glossy_entry(obj_eval, scene, meta)
 
 
 def clamp_warnings(slots, degree: int) -> list:

@@ -24,7 +24,7 @@ from ...shaders import budgets, viewport, viewport_programs
 from ..scene import albedo as albedo_mod
 from ..scene.geometry import read_local
 from ..store.originals import original_of
-from . import glossy_streams
+from . import glossy_streams, texel_glossy
 
 _glossy_rows: dict = {}  # object identity → (key, the light-independent arrays of a glossy item)
 
@@ -143,6 +143,39 @@ def texel_entry(obj_eval, scene, meta, image) -> Entry:
                                  meta.rgb, build, "", texture=lambda: gpu.texture.from_image(image),
                                  resolution=int(meta.resolution), program=viewport_programs.TEXELS)
     return Entry(meta.degree, "", key, deforms(original, scene), make)
+
+
+def texel_glossy_entry(obj_eval, scene, meta) -> Entry:
+    """A glossy texel bake: per drawn corner its UV, normal and weighted albedo; the texels' ``M·L``
+    and ``T·L`` under the light in the item's atlas texture (:func:`.texel_glossy.values`, every
+    degree), so the light keys the batch."""
+    original = obj_eval.original
+    look = tuple(meta.finishes())
+    note = "; ".join(dict.fromkeys(w for r in meta.roughness if (w := lobes.clamp(r, meta.degree)[1])))
+    key = (meta.bake_id, meta.degree, meta.domain, len(obj_eval.data.polygons), material_key(original), look)
+    gloss = viewport.GlossyLook([layers.terms(f, meta.degree) for f in look])
+
+    def build():
+        sources = albedo_mod.sources_for(original)
+        arrays = read_local(obj_eval.data, with_uv=any(s.kind == "image" for s in sources),
+                            colors=albedo_mod.needed_attributes(sources), texel_uv=meta.uv_map)
+        if arrays.texel_uv is None:
+            raise ValueError(f"its UV map '{meta.uv_map}' is missing from the evaluated mesh")
+        corner = _corner_albedo(obj_eval, arrays, sources, False, meta.diffuse_weight)
+        flat = arrays.tris.ravel()
+        normals = arrays.corner_normals[arrays.tri_loops.ravel()] if arrays.corner_normals is not None \
+            else arrays.normals[flat]
+        return (arrays.verts[flat].astype(np.float32), arrays.texel_uv.reshape(-1, 2).astype(np.float32),
+                corner.reshape(-1, 3), normals.astype(np.float32), arrays.tri_material)
+
+    def make(obj_eval, key, light):
+        fitted = sh.fit_coeffs(light, meta.K, np.float32)
+        return viewport.DrawItem(original.as_pointer(), original.name, key + (fitted.tobytes(),),
+                                 obj_eval.matrix_world, meta.degree, False, build, note,
+                                 texture=lambda: texel_glossy.atlas_texture(original, meta, fitted),
+                                 resolution=int(meta.resolution), glossy=gloss,
+                                 program=viewport_programs.TEXEL_GLOSSY)
+    return Entry(meta.degree, note, key, deforms(original, scene), make)
 
 
 def glossy_entry(obj_eval, scene, meta, storage) -> Entry:

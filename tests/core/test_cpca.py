@@ -94,3 +94,13 @@ def test_a_cluster_per_row_needs_no_basis():
     packed = np.random.default_rng(0).normal(size=(6, glossy.pair_count(4))).astype(np.float32)
     comp = cpca.compress(packed, 4, False, 6, 0)
     np.testing.assert_allclose(cpca.incident(comp, 4, False, light), glossy.transferred(packed, light), atol=1e-5)
+
+
+def test_many_rows_are_fitted_on_a_spread_of_them_and_every_row_assigned():
+    """Beyond ``fit_rows`` the rounds run on rows spread over the data; every row is then in its
+    best cluster: on exact subspace data the error stays ~0, and a sparse fit assigns as a full one."""
+    X, labels = _subspace_rows(C=4, n=2, D=20, per=400)
+    whole = cpca.fit(X, 4, 2)
+    sparse = cpca.fit(X, 4, 2, fit_rows=200)
+    assert sparse.error < 1e-5 and whole.error < 1e-5
+    assert len(set(zip(labels.tolist(), sparse.cluster.tolist()))) == 4

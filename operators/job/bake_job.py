@@ -179,7 +179,7 @@ def plan_job(job: BakeJob, cfg: BakeSettings, params: dict, light=None) -> dict:
             check_writable(obj.data, packing.attribute_names(sh.sh_count(updated["degree"]),
                                                              job.bounce_albedo(params["mode"]) is not None))
         else:
-            texel_points.check_target(obj, cfg, updated["degree"])
+            texel_points.check_target(obj, cfg, updated["degree"], kinds.transfer(cfg.mode).texel_extra_floats(cfg))
     return updated
 
 

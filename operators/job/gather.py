@@ -78,7 +78,7 @@ def check_receivers(context, meshes, cfg: BakeSettings, texel_names=None) -> lis
         if shared:
             fixes.append((make_single_user, o))
         if o.name in texel_names:  # the image follows the evaluated mesh: modifiers stay, attributes untouched
-            texel_points.check_target(o, cfg, cfg.degree)
+            texel_points.check_target(o, cfg, cfg.degree, kinds.transfer(cfg.mode).texel_extra_floats(cfg))
             continue
         evaluated = len(o.evaluated_get(depsgraph).data.vertices)
         if evaluated != len(o.data.vertices):

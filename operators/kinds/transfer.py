@@ -27,6 +27,10 @@ class Transfer:
 
         return {"VERTICES": VERTICES, "TEXELS": TEXELS}.get(target)
 
+    def texel_extra_floats(self, cfg) -> int:
+        """Floats a texel of this transfer holds besides its transport (none for diffuse)."""
+        return 0
+
     def material_lobes(self, meshes, cfg, notes: list) -> list:
         """Per receiver what its materials give the bake besides albedo ([] for none)."""
         return []
@@ -117,6 +121,12 @@ class GlossyTransfer(Transfer):
     """Per-row transfer matrices ``M`` (packed upper triangles) beside the diffuse shadowed ``T``."""
 
     modes = ("GLOSSY",)
+
+    def texel_extra_floats(self, cfg) -> int:
+        """The compressed matrices: a cluster and its weights (Glossy Clusters 0: the texels' own 64 × 8)."""
+        from .storage import TEXEL_COMPRESSION
+
+        return (cfg.glossy_basis if cfg.glossy_clusters else TEXEL_COMPRESSION[1]) + 1
 
     def material_lobes(self, meshes, cfg, notes: list) -> list:
         found = [gloss_materials.glosses_of(o) for o in meshes]

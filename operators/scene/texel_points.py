@@ -50,13 +50,13 @@ def uv_map_name(obj, wanted: str) -> str:
     return render.name
 
 
-def check_target(obj, cfg, degree: int) -> None:
-    """Refuse what would stop a texel bake of ``obj`` at ``degree`` before anything is done."""
+def check_target(obj, cfg, degree: int, extra: int = 0) -> None:
+    """Refuse what would stop a texel bake of ``obj`` at ``degree`` before anything is done
+    (``extra``: floats a texel holds besides its transport — a glossy bake's compressed matrices)."""
     import bpy
 
     uv_map_name(obj, cfg.uv_map)
-    glossy = cfg.mode == "GLOSSY"  # its compressed matrices: a cluster and its weights per texel
-    floats = texels.stream_floats(sh.sh_count(degree), gathers_bounces(cfg), cfg.glossy_basis + 1 if glossy else 0)
+    floats = texels.stream_floats(sh.sh_count(degree), gathers_bounces(cfg), extra)
     atlas = texels.Atlas(cfg.resolution, cfg.resolution, floats)
     problem = atlas.problem()
     if problem:

@@ -13,6 +13,9 @@
     degrees 2–4, 64 clusters × 8 basis matrices: the fit's time and stated error, the floats per
     vertex, and the light change (``M·L`` of every row) raw and compressed at 8k and 100k rows (the
     bake's compressed rows repeated: the relight's cost does not depend on the values).
+[6] Glossy texel bakes (issue 40): a copper plane under a sphere baked per texel at 256², 256
+    rays, degrees 2–4: the bake's time, the atlas's floats per texel compressed (64 × 8) against
+    the raw matrices', the stated error, and a light change (the texels' ``M·L`` and ``T·L``).
 [3] Relight, in Blender: a glossy object with *Use PRT in Renders* at 10k and 100k vertices —
     ``apply_light`` after an environment rotation (the per-vertex M·L and T·L written for
     Eevee/Cycles), and the offscreen viewport draw after a rotation (its batch rebuilt).
@@ -115,6 +118,46 @@ def compressed_costs(clusters: int = 64, basis: int = 8):
               f"{comp.floats() / mv.shape[0]:.1f} | {'; '.join(times)}")
 
 
+def texel_costs():
+    import os
+    import time
+    from pathlib import Path
+
+    import bpy
+    import devext
+    from bpy_scenes import add_mesh, new_material, select_only, uniform_world
+
+    name, _ = devext.enable_checkout(Path(os.environ["BLENDER_USER_RESOURCES"]).parent, "prt_bench")
+    tg = devext.submodule(name, "operators.kinds.texel_glossy")
+    images = devext.submodule(name, "operators.store.texel_images")
+    light_mod = devext.submodule(name, "operators.show.light_state")
+    print("[6] glossy texel bakes, a copper plane under a sphere, 256² texels, 256 rays (light change: median of 5)")
+    print("    degree | bake s | floats/texel raw → stored | stated error | light change ms")
+    for degree in (2, 3, 4):
+        bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
+        scene = bpy.context.scene
+        uniform_world(scene)
+        bpy.ops.prt.project_world()
+        add_mesh("uv_sphere", segments=32, ring_count=16, radius=0.4, location=(0.3, -0.2, 0.6))
+        plane = add_mesh("plane", size=3)
+        copper = new_material("Copper")
+        p = copper.node_tree.nodes["Principled BSDF"]
+        p.inputs["Metallic"].default_value, p.inputs["Roughness"].default_value = 1.0, 0.7
+        plane.data.materials.append(copper)
+        select_only(plane)
+        t = time.perf_counter()
+        bpy.ops.prt.bake(mode="GLOSSY", degree=degree, samples=256, target="TEXELS", resolution=256)
+        bake_s = time.perf_counter() - t
+        meta = images.read_meta(plane.data)
+        light = light_mod.current_light(scene)
+        t_relight, _ = timed(partial(tg.values, plane, meta, light, degree), 5)
+        K = sh.sh_count(degree)
+        raw = K * (3 if meta.rgb else 1) + (3 * K * K if meta.rgb else glossy.pair_count(K))
+        stored = meta.texel_floats() + meta.cluster_table_size() / 256 ** 2
+        print(f"    {degree:6d} | {bake_s:6.2f} | {raw} → {stored:.1f} | {100 * meta.compression_error:11.2f}% | "
+              f"{1e3 * t_relight:.1f}")
+
+
 def relight_blender():
     import os
     from pathlib import Path
@@ -175,4 +218,5 @@ if __name__ == "__main__":
     relight_core()
     bounced_costs()
     compressed_costs()
+    texel_costs()
     relight_blender()

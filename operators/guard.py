@@ -176,6 +176,17 @@ def users(id_) -> int:
     return id_.users - len(gone)
 
 
+def unused(id_) -> bool:
+    """Is every ID that uses ``id_`` a running change's copy or removed by it (an image its removed
+    node group reads through many Image Texture nodes: each node a user, one group)?"""
+    import bpy
+
+    if not _active:
+        return id_.users == 0
+    removed = {r.session_uid for journal in _active for r, _name in journal._removed}
+    return all(is_kept_copy(u) or u.session_uid in removed for u in bpy.data.user_map(subset=[id_]).get(id_, ()))
+
+
 def current() -> Journal:
     if not _active:
         raise RuntimeError("PRT Bake tried to change user data outside a guarded change (a bug: please report it)")

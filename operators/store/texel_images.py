@@ -220,5 +220,5 @@ def _remove_if_unused(image) -> None:
     import bpy
 
     image = image if isinstance(image, bpy.types.Image) and image.name in bpy.data.images else None
-    if image is not None and hasattr(image, "pixels") and is_ours(image) and guard.users(image) == 0:
+    if image is not None and hasattr(image, "pixels") and is_ours(image) and guard.unused(image):
         guard.remove(image)

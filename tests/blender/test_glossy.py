@@ -59,8 +59,9 @@ def test_glossy_bake_writes_matrices_the_core_reproduces(scene, core):
 def test_a_glossy_texel_bake_stores_compressed_matrices_per_texel_and_reads_them_back(scene, core, addon):
     """Issue 40: *Store In: Texels* for a glossy ball over a red floor (bounced light on): the atlas
     holds per texel the incident diffuse transport and the compressed matrices (64 × 8 when Glossy
-    Clusters is 0, said in the log), read back as the stated error; a mesh without UVs is refused
-    with the way forward, nothing written."""
+    Clusters is 0, said in the log), read back as the stated error; shown in renders, its light per
+    texel is an image of ours; a damaged cluster table is reported and Clear removes everything;
+    a mesh without UVs is refused with the way forward, nothing written."""
     texel_images = addon.sub("operators.store.texel_images")
     uniform_world(scene)
     floor = add_mesh("grid", x_subdivisions=8, y_subdivisions=8, size=8)
@@ -74,6 +75,14 @@ def test_a_glossy_texel_bake_stores_compressed_matrices_per_texel_and_reads_them
     assert "texel bakes are always compressed" in meta.plan and "compressed into 64 clusters" in meta.plan
     assert len(ball.data[texel_images.CLUSTERS_KEY]) == meta.cluster_table_size()
     assert texel_images.texel_problem(ball.data) is None
+    bpy.ops.prt.project_world()
+    assert bpy.ops.prt.assign_shading() == {"FINISHED"}  # the renders' light per texel: written
+    assert bpy.data.images.get("PRT Glossy Sphere") is not None
+    ball.data[texel_images.CLUSTERS_KEY] = [0.0] * 5
+    assert "cluster table" in texel_images.texel_problem(ball.data)
+    assert bpy.ops.prt.clear_bake() == {"FINISHED"}  # a damaged table does not stop Clear
+    assert texel_images.CLUSTERS_KEY not in ball.data and "prt_texel_bake" not in ball.data
+    assert bpy.data.images.get("PRT Glossy Sphere") is None and bpy.data.images.get("PRT Sphere") is None
     cube = add_mesh("cube", location=(4, 0, 1))
     while cube.data.uv_layers:
         cube.data.uv_layers.remove(cube.data.uv_layers[0])

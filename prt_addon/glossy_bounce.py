@@ -44,6 +44,9 @@ def ray_cost(degree: int) -> float:
     return glossy.ray_cost(degree) + RAY_COST_PER_COLUMN * columns(K)
 
 
+COMBINE_ROWS = 4096  # rows combined at once
+
+
 def rgb_count(K: int) -> int:
     """Floats per row of a bounced glossy bake's matrices."""
     return 3 * K * K
@@ -110,8 +113,12 @@ def combine(block: np.ndarray, K: int) -> tuple:
     P = glossy.pair_count(K)
     T, M_d = block[:, :K], block[:, K:K + P]
     E = T[:, :, None] + block[:, K + P:K + P + 3 * K].reshape(-1, K, 3)
-    M = glossy.unpack_symmetric(M_d, K, np.float64)[..., None] + block[:, K + P + 3 * K:].reshape(-1, K, K, 3)
-    return E.astype(np.float32), pack_rgb(M.astype(np.float32)), T.astype(np.float32), M_d.astype(np.float32)
+    M = np.empty((block.shape[0], rgb_count(K)), np.float32)
+    for a in range(0, block.shape[0], COMBINE_ROWS):  # no (V, K, K, 3) float64 temporaries
+        rows = slice(a, a + COMBINE_ROWS)
+        M[rows] = (glossy.unpack_symmetric(M_d[rows], K, np.float64)[..., None]
+                   + block[rows, K + P + 3 * K:].reshape(-1, K, K, 3)).reshape(-1, rgb_count(K))
+    return E.astype(np.float32), M, T.astype(np.float32), M_d.astype(np.float32)
 
 
 def bounce_share(E, M, T_direct, M_direct) -> float:

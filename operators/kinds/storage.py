@@ -139,10 +139,10 @@ class TexelStorage(Storage):
                                    layout=texels.TEXEL_LAYOUT)
         values = rows[target.rows].reshape(target.points.P, -1)
         F, table = values.shape[1], None
-        if matrices is not None:
-            values = np.hstack([values, matrices[target.rows]])
         image, _ = texel_images.complete_image(values, target, usable)
         if matrices is not None:
+            image = np.concatenate([image[..., :-1], completed_matrices(matrices[target.rows], target, usable),
+                                    image[..., -1:]], axis=2)
             image, table, fields, note = texel_stream(image, F, meta, pack)
             meta = dataclasses.replace(meta, plan=meta.plan + note, **dict(fields, matrix_attributes=[]))
         texel_images.write_image(obj, image, meta, table)
@@ -173,6 +173,18 @@ class TexelStorage(Storage):
 
 
 TEXEL_COMPRESSION = (64, 8)  # glossy texel bakes are always compressed: Glossy Clusters 0 gives this
+MATRIX_BLOCK = 64  # matrix floats resolved and filled at once (the completion's temporaries are float64)
+
+
+def completed_matrices(matrices, target, usable) -> np.ndarray:
+    """The points' matrices (P, D) resolved into texels and completed as the transport is (linear:
+    each float alone), :data:`MATRIX_BLOCK` floats at a time into one float32 image (H, W, D)."""
+    H, W = target.points.H, target.points.W
+    out = np.empty((H, W, matrices.shape[1]), np.float32)
+    for a in range(0, matrices.shape[1], MATRIX_BLOCK):
+        out[..., a:a + MATRIX_BLOCK] = texel_images.complete_image(matrices[:, a:a + MATRIX_BLOCK], target,
+                                                                   usable)[0][..., :-1]
+    return out
 
 
 def texel_stream(image, F: int, meta, pack) -> tuple:

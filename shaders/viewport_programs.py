@@ -31,6 +31,19 @@ def _uniform_block(block):
     return gpu.types.GPUUniformBuf(gpu.types.Buffer("FLOAT", block.size, block.ravel().tolist()))
 
 
+def _slot_batches(vbo, slots) -> list:
+    """``[(batch, slot)]``: the corner buffer ``vbo`` (three corners a triangle) drawn per material
+    slot of each triangle ``slots`` (T,), one index buffer each."""
+    import gpu
+
+    out = []
+    for slot in np.unique(slots):
+        seq = (np.flatnonzero(slots == slot)[:, None] * 3 + np.arange(3)).astype(np.int32)
+        ibo = gpu.types.GPUIndexBuf(type="TRIS", seq=np.ascontiguousarray(seq))
+        out.append((gpu.types.GPUBatch(type="TRIS", buf=vbo, elem=ibo), int(slot)))
+    return out
+
+
 class Program:
     """The attribute program; the others change what differs."""
 
@@ -133,12 +146,7 @@ class GlossyProgram(Program):
         vbo = gpu.types.GPUVertBuf(fmt, corners.size)
         for name, data in content.items():
             vbo.attr_fill(name, np.ascontiguousarray(data, np.float32))
-        out = []
-        for slot in np.unique(slots):
-            seq = (np.flatnonzero(slots == slot)[:, None] * 3 + np.arange(3)).astype(np.int32)
-            ibo = gpu.types.GPUIndexBuf(type="TRIS", seq=np.ascontiguousarray(seq))
-            out.append((gpu.types.GPUBatch(type="TRIS", buf=vbo, elem=ibo), int(slot)))
-        return out, glsl.stream_texture(groups)
+        return _slot_batches(vbo, slots), glsl.stream_texture(groups)
 
     def bind(self, shader, light, exposure: float, K: int):
         shader.bind()  # the light is inside the stream (M·L)
@@ -178,12 +186,7 @@ class TexelGlossyProgram(Program):
         vbo = gpu.types.GPUVertBuf(fmt, positions.shape[0])
         for name, data in content.items():
             vbo.attr_fill(name, np.ascontiguousarray(data, np.float32))
-        out = []
-        for slot in np.unique(slots):
-            seq = (np.flatnonzero(slots == slot)[:, None] * 3 + np.arange(3)).astype(np.int32)
-            ibo = gpu.types.GPUIndexBuf(type="TRIS", seq=np.ascontiguousarray(seq))
-            out.append((gpu.types.GPUBatch(type="TRIS", buf=vbo, elem=ibo), int(slot)))
-        return out
+        return _slot_batches(vbo, slots)
 
     def bind(self, shader, light, exposure: float, K: int):
         shader.bind()  # the light is inside the atlas (M·L, T·L)

@@ -319,3 +319,39 @@ def glossy_light(M, T, light):
     incident = np.einsum("vijc,jc->vic", M, light) if M.ndim == 4 else M @ light
     diffuse = np.einsum("vkc,kc->vc", T, light) if T.ndim == 3 else T @ light
     return incident.reshape(M.shape[0], -1), diffuse
+
+
+COPPER = (0.95, 0.64, 0.54)
+
+
+def copper_plane_under_sphere():
+    """A 3 m plane of copper (Principled metallic, roughness 0.7) under a sphere (default material:
+    it shadows the plane and bounces light onto it), the plane selected; → the plane."""
+    add_mesh("uv_sphere", segments=32, ring_count=16, radius=0.4, location=(0.3, -0.2, 0.6))
+    bpy.ops.object.shade_smooth()
+    plane = add_mesh("plane", size=3)
+    copper = new_material("Copper")
+    p = copper.node_tree.nodes["Principled BSDF"]
+    p.inputs["Metallic"].default_value, p.inputs["Roughness"].default_value = 1.0, 0.7
+    p.inputs["Base Color"].default_value = (*COPPER, 1.0)
+    plane.data.materials.append(copper)
+    select_only(plane)
+    return plane
+
+
+def texel_glossy_from_above(addon, obj, light, uv, nearest=False) -> np.ndarray:
+    """The CPU's glossy radiance (N, 3) of ``obj``'s glossy texel bake at ``uv`` (N, 2) seen from
+    straight above (normal and view +Z; its material copper): the kept matrices read back and
+    reconstructed, the light applied, sampled at ``uv`` — not the light handler's code."""
+    cpca, glossy, bounce = (addon.sub(f"prt_addon.{m}") for m in ("cpca", "glossy", "glossy_bounce"))
+    T, comp, _, meta = addon.sub("operators.store.texel_images").read_texel_glossy(obj)
+    R, K = meta.resolution, meta.K
+    kept = cpca.vector_matrices(comp.reconstruct(), K, meta.rgb).astype(np.float32)
+    incident = (bounce.apply(bounce.unpack_rgb(kept, K), light) if meta.rgb else
+                glossy.apply(glossy.unpack_symmetric(kept, K), light)).reshape(R, R, 3 * K)
+    lit = np.einsum("hwkc,kc->hwc", T, light) if meta.rgb else T @ light
+    at = addon.sub("prt_addon.texels").sample(np.concatenate([incident, lit], axis=2), uv, nearest)
+    finish = meta.finishes()[0]
+    up = np.tile([0.0, 0.0, 1.0], (uv.shape[0], 1))
+    return addon.sub("prt_addon.shading").glossy_radiance(at[:, :3 * K].reshape(-1, K, 3), up, up, [finish], None,
+                                                          finish.dielectric_weight * np.asarray(COPPER) * at[:, 3 * K:])

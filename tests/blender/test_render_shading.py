@@ -20,10 +20,7 @@ def mods(addon):
         sh = addon.sub("prt_addon.sh")
         lobes = addon.sub("prt_addon.lobes")
         bake_meta = addon.sub("prt_addon.bake_meta")
-        cpca = addon.sub("prt_addon.cpca")
-        glossy = addon.sub("prt_addon.glossy")
-        glossy_bounce = addon.sub("prt_addon.glossy_bounce")
-        texel_images = addon.sub("operators.store.texel_images")
+    M.addon = addon
     return M
 
 
@@ -532,22 +529,13 @@ def test_a_glossy_texel_bake_renders_its_texels_lobe_like_the_cpu(scene, mods, b
     radiance of the texels' matrices as kept (read back, reconstructed, the light applied — not the
     light handler's code), sampled at the pixel's UV, toward the camera. Eevee with the tiles set
     to Closest (its Linear filter is not exact bilinear: test_texel_bake_renders_match_…)."""
-    from bpy_scenes import new_material
+    from bpy_scenes import copper_plane_under_sphere, texel_glossy_from_above
 
     image_world(scene, bundled_hdri("sunset"))
     scene.prt.degree = 2
     bpy.ops.prt.project_world()
-    add_mesh("uv_sphere", segments=32, ring_count=16, radius=0.4, location=(0.3, -0.2, 0.6))
-    bpy.ops.object.shade_smooth()
-    plane = add_mesh("plane", size=3)
-    copper = new_material("Copper")
-    p = copper.node_tree.nodes["Principled BSDF"]
-    p.inputs["Metallic"].default_value, p.inputs["Roughness"].default_value = 1.0, 0.7
-    p.inputs["Base Color"].default_value = (0.95, 0.64, 0.54, 1.0)
-    plane.data.materials.append(copper)
-    select_only(plane)
-    R = 32
-    assert bpy.ops.prt.bake(mode="GLOSSY", degree=2, samples=64, target="TEXELS", resolution=R) == {"FINISHED"}
+    plane = copper_plane_under_sphere()
+    assert bpy.ops.prt.bake(mode="GLOSSY", degree=2, samples=64, target="TEXELS", resolution=32) == {"FINISHED"}
     assert bpy.ops.prt.assign_shading() == {"FINISHED"}
     nearest = engine == "EEVEE"
     if nearest:
@@ -556,12 +544,6 @@ def test_a_glossy_texel_bake_renders_its_texels_lobe_like_the_cpu(scene, mods, b
                 node.interpolation = "Closest"
     scene.prt.env_rotation = (0.0, 0.0, 0.7)  # the handler rewrites the texels' M·L for the turned light
     scene.prt.exposure = 0.8
-    T, comp, _, meta = mods.texel_images.read_texel_glossy(plane)
-    light = mods.light.current_light(scene, 9)
-    kept = mods.cpca.vector_matrices(comp.reconstruct(), 9, meta.rgb).astype(np.float32)
-    incident = (mods.glossy_bounce.apply(mods.glossy_bounce.unpack_rgb(kept, 9), light) if meta.rgb else
-                mods.glossy.apply(mods.glossy.unpack_symmetric(kept, 9), light)).reshape(R, R, 27)
-    lit = np.einsum("hwkc,kc->hwc", T, light) if meta.rgb else T @ light
     s, res = 1.4, 64  # pixel centres away from texel edges (Closest in Eevee)
     _top_camera(scene, s, res)
     if engine == "EEVEE":
@@ -574,12 +556,7 @@ def test_a_glossy_texel_bake_renders_its_texels_lobe_like_the_cpu(scene, mods, b
     x, y = _pixel_world(s, res)
     off_sphere = np.hypot(x - 0.3, y + 0.2) > 0.5
     uv = np.column_stack([x[off_sphere] / 3 + 0.5, y[off_sphere] / 3 + 0.5])
-    at = mods.texels.sample(np.concatenate([incident, lit], axis=2), uv, nearest)
-    finish = meta.finishes()[0]
-    up = np.tile([0.0, 0.0, 1.0], (uv.shape[0], 1))
-    ref = mods.shading.glossy_radiance(at[:, :27].reshape(-1, 9, 3), up, up, [finish], None,
-                                       finish.dielectric_weight * np.asarray(p.inputs["Base Color"].default_value[:3])
-                                       * at[:, 27:]) * 0.8
+    ref = texel_glossy_from_above(mods.addon, plane, mods.light.current_light(scene, 9), uv, nearest) * 0.8
     err = np.abs(px[..., :3][off_sphere] - ref) / np.abs(ref).max()
     print(f"{engine} glossy texels: {off_sphere.sum()} pixels, max relative error {err.max():.2e}, "
           f"99th percentile {np.percentile(err, 99):.2e}")

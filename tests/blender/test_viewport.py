@@ -277,43 +277,23 @@ def test_offscreen_draw_of_a_glossy_texel_bake_matches_the_cpu(scene, gpu_mod, m
     bouncing light onto it), drawn toward an eye straight above: each pixel equals the CPU's glossy
     radiance of the texels' kept matrices (read back, reconstructed, the light applied), sampled
     bilinearly at the pixel's UV — degree 2 and 4 (the viewport shows every degree)."""
-    from bpy_scenes import new_material
+    from bpy_scenes import copper_plane_under_sphere, texel_glossy_from_above
 
-    cpca, texel_images = addon.sub("prt_addon.cpca"), addon.sub("operators.store.texel_images")
-    glossy, glossy_bounce = addon.sub("prt_addon.glossy"), addon.sub("prt_addon.glossy_bounce")
     image_world(scene, bundled_hdri("sunset"))
     scene.prt.degree = degree
     bpy.ops.prt.project_world()
-    add_mesh("uv_sphere", segments=32, ring_count=16, radius=0.4, location=(0.3, -0.2, 0.6))
-    plane = add_mesh("plane", size=3)
-    copper = new_material("Copper")
-    p = copper.node_tree.nodes["Principled BSDF"]
-    p.inputs["Metallic"].default_value, p.inputs["Roughness"].default_value = 1.0, 0.7
-    p.inputs["Base Color"].default_value = (0.95, 0.64, 0.54, 1.0)
-    plane.data.materials.append(copper)
-    select_only(plane)
-    R, K = 32, (degree + 1) ** 2
-    assert bpy.ops.prt.bake(mode="GLOSSY", degree=degree, samples=64, target="TEXELS", resolution=R) == {"FINISHED"}
+    plane = copper_plane_under_sphere()
+    assert bpy.ops.prt.bake(mode="GLOSSY", degree=degree, samples=64, target="TEXELS", resolution=32) == {"FINISHED"}
     scene.prt.exposure = 0.5
     scene.prt.env_rotation = (0.0, 0.0, 1.0)
     W = 96
     n, px = _draw(gpu_mod, mods, scene, [plane], s=1.4, W=W, H=W)
     assert n == 1, mods.viewport.problems()
-    T, comp, _, meta = texel_images.read_texel_glossy(plane)
-    light = mods.light.current_light(scene, K)
-    kept = cpca.vector_matrices(comp.reconstruct(), K, meta.rgb).astype(np.float32)
-    incident = (glossy_bounce.apply(glossy_bounce.unpack_rgb(kept, K), light) if meta.rgb else
-                glossy.apply(glossy.unpack_symmetric(kept, K), light)).reshape(R, R, 3 * K)
-    lit = np.einsum("hwkc,kc->hwc", T, light) if meta.rgb else T @ light
     c = (np.arange(W) + 0.5) / W * 2.8 - 1.4
     x, y = np.meshgrid(c, -c, indexing="xy")  # row 0 at the top, as _draw returns
     uv = np.column_stack([x.ravel() / 3 + 0.5, y.ravel() / 3 + 0.5])
-    at = addon.sub("prt_addon.texels").sample(np.concatenate([incident, lit], axis=2), uv)
-    finish = meta.finishes()[0]
-    up = np.tile([0.0, 0.0, 1.0], (uv.shape[0], 1))
-    weighted = finish.dielectric_weight * np.asarray(p.inputs["Base Color"].default_value[:3])
-    ref = mods.shading.glossy_radiance(at[:, :3 * K].reshape(-1, K, 3), up, up, [finish], None,
-                                       weighted * at[:, 3 * K:]).reshape(W, W, 3) * 0.5
+    light = mods.light.current_light(scene, (degree + 1) ** 2)
+    ref = texel_glossy_from_above(addon, plane, light, uv).reshape(W, W, 3) * 0.5
     err = np.abs(px[..., :3] - ref)
     print(f"glossy texel viewport degree {degree}: max |gpu - cpu| {err.max():.2e} of max {np.abs(ref).max():.3f}")
     assert np.abs(ref).max() > 0.05

@@ -198,6 +198,16 @@ def test_texel_bake_of_degree_4_rgb_renders_its_radiance_image_in_cycles(scene, 
     assert err.max() < 1e-5  # float32 image and arithmetic, as the degree 2 Cycles render
 
 
+def _top_view_engine(scene, engine: str) -> None:
+    """Eevee at one sample, no pixel filter (each pixel its centre's value), or Cycles as :func:`_use_cycles`."""
+    if engine == "EEVEE":
+        scene.render.engine = "BLENDER_EEVEE" if bpy.app.version >= (5, 0, 0) else "BLENDER_EEVEE_NEXT"
+        scene.eevee.taa_render_samples = 1
+        scene.render.filter_size = 0.0
+    else:
+        _use_cycles(scene)
+
+
 def _pixel_world(s, res):
     """World x, y of the pixel centres of the top camera, rows top → bottom (OIIO's order)."""
     c = (np.arange(res) + 0.5) / res * 2 * s - s
@@ -214,12 +224,7 @@ def test_texel_bake_renders_match_the_cpu_texel_reference(scene, mods, bundled_h
     _, reference = _texel_scene(scene, mods, bundled_hdri("forest"), nearest=engine == "EEVEE")
     s, res = 1.4, 64
     _top_camera(scene, s, res)
-    if engine == "EEVEE":
-        scene.render.engine = "BLENDER_EEVEE" if bpy.app.version >= (5, 0, 0) else "BLENDER_EEVEE_NEXT"
-        scene.eevee.taa_render_samples = 1
-        scene.render.filter_size = 0.0
-    else:
-        _use_cycles(scene)
+    _top_view_engine(scene, engine)
     px = _render(scene, tmp_path / f"{engine}.exr")
     x, y = _pixel_world(s, res)
     off_sphere = np.hypot(x - 0.3, y + 0.2) > 0.5
@@ -546,12 +551,7 @@ def test_a_glossy_texel_bake_renders_its_texels_lobe_like_the_cpu(scene, mods, b
     scene.prt.exposure = 0.8
     s, res = 1.4, 64  # pixel centres away from texel edges (Closest in Eevee)
     _top_camera(scene, s, res)
-    if engine == "EEVEE":
-        scene.render.engine = "BLENDER_EEVEE" if bpy.app.version >= (5, 0, 0) else "BLENDER_EEVEE_NEXT"
-        scene.eevee.taa_render_samples = 1
-        scene.render.filter_size = 0.0
-    else:
-        _use_cycles(scene)
+    _top_view_engine(scene, engine)
     px = _render(scene, tmp_path / f"glossy_texels_{engine}.exr")
     x, y = _pixel_world(s, res)
     off_sphere = np.hypot(x - 0.3, y + 0.2) > 0.5

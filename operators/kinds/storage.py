@@ -137,13 +137,11 @@ class TexelStorage(Storage):
         meta = dataclasses.replace(meta, attributes=[], matrix_attributes=[], domain=self.domain,
                                    rows=target.points.P, uv_map=target.uv_map, resolution=target.points.H,
                                    layout=texels.TEXEL_LAYOUT)
-        values = rows[target.rows].reshape(target.points.P, -1)
-        F, table = values.shape[1], None
-        image, _ = texel_images.complete_image(values, target, usable)
+        image, _ = texel_images.complete_image(rows[target.rows].reshape(target.points.P, -1), target, usable)
+        table = None
         if matrices is not None:
-            image = np.concatenate([image[..., :-1], completed_matrices(matrices[target.rows], target, usable),
-                                    image[..., -1:]], axis=2)
-            image, table, fields, note = texel_stream(image, F, meta, pack)
+            kept = completed_matrices(matrices[target.rows], target, usable)
+            image, table, fields, note = texel_stream(image, kept, meta, pack)
             meta = dataclasses.replace(meta, plan=meta.plan + note, **dict(fields, matrix_attributes=[]))
         texel_images.write_image(obj, image, meta, table)
 
@@ -187,16 +185,16 @@ def completed_matrices(matrices, target, usable) -> np.ndarray:
     return out
 
 
-def texel_stream(image, F: int, meta, pack) -> tuple:
-    """A completed glossy texel image (H, W, F + D + 1: transport, matrices, validity) with its
-    matrices compressed per texel → ``(image (H, W, F + n + 2), table, fields, log)``."""
+def texel_stream(image, matrices, meta, pack) -> tuple:
+    """A completed texel image (H, W, F + 1: transport, validity) and its texels' matrices (H, W, D)
+    compressed per texel → ``(image (H, W, F + n + 2), table, fields, log)``."""
     H, W = image.shape[:2]
-    matrices = image[..., F:-1].reshape(H * W, -1)
+    matrices = matrices.reshape(H * W, -1)
     stream, table, fields, note = pack(matrices, meta.K, meta.rgb)
     if table is None:  # Glossy Clusters 0: a texel atlas of whole matrices would be 140–340 MB at 512²
         stream, table, fields, note = pack(matrices, meta.K, meta.rgb, compression=TEXEL_COMPRESSION)
         note += " (texel bakes are always compressed: Glossy Clusters 0 gives 64 × 8)"
-    kept = np.concatenate([image[..., :F], stream.reshape(H, W, -1), image[..., -1:]], axis=2)
+    kept = np.concatenate([image[..., :-1], stream.reshape(H, W, -1), image[..., -1:]], axis=2)
     return kept, table, fields, note
 
 

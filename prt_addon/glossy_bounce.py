@@ -33,9 +33,9 @@ import numpy as np
 from . import glossy, rotation, sh
 from .tracing import TraceSetup, receiver_hits
 
-RAY_COST_PER_COLUMN = 0.002  # a bounced glossy ray's time over a closest-hit ray is glossy.ray_cost + this ×
-#                            the 3K + 3K² gathered columns (bench_glossy [4], closest hits 1.46× occlusion:
-#                            0.0014 / 0.0032 / 0.0016 at degrees 2 / 3 / 4 — predicted within −23…+13%)
+RAY_COST_PER_COLUMN = 0.0013  # a bounced glossy ray's time over a closest-hit ray is glossy.ray_cost + this ×
+#                             the 3K + 3K² gathered columns (bench_glossy [4], closest hits 1.46× occlusion:
+#                             0.0021 / 0.0013 / 0.0008 at degrees 2 / 3 / 4 — predicted within −13…+26%)
 
 
 def ray_cost(degree: int) -> float:
@@ -98,7 +98,9 @@ def work(setup: TraceSetup, radiance: np.ndarray):
         rays, p, bary = receiver_hits(inp, prim, u, v, dirs)
         seen = np.zeros((dirs.shape[0], 3 * K), np.float32)  # R at each ray's hit (0: open or no receiver)
         seen[rays] = np.einsum("hk,hkj->hj", bary.astype(np.float32), R[inp.tris[p]])
-        gathered = np.matmul(weights, seen.reshape(vid.size, S, 3 * K)).astype(np.float64)  # (C, K+1, 3K)
+        # (C, K+1, 3K); einsum, not matmul: BLAS threads fight the ray workers (bench_glossy [4]: the
+        # pass 1.4× slower at degree 3, 1.2× at 4 with matmul; 0.9× at degree 2)
+        gathered = np.einsum("ws,csj->cwj", weights, seen.reshape(vid.size, S, 3 * K)).astype(np.float64)
         D = rotation.rotation_matrices(frames, setup.degree)  # the rows' local SH frame → world
         M_b = np.einsum("cij,cjk->cik", D, gathered[:, :K])
         block = np.hstack([tables.direct(vis, frames), gathered[:, K], M_b.reshape(vid.size, -1)])

@@ -151,14 +151,15 @@ def fit(vectors: np.ndarray, clusters: int, basis: int, rounds: int = ROUNDS, se
     """The CPCA of rows ``vectors`` (N, D) (module doc): ``clusters`` ≤ N, ``basis`` ≥ 0. Beyond
     ``fit_rows`` rows (a texel atlas: 262k at 512²) the rounds run on that many rows spread evenly
     over the data, then every row is assigned to its best cluster once and weighted there."""
-    X = np.asarray(vectors, np.float64)
+    X = np.asarray(vectors)
     N, D = X.shape
     if not 1 <= clusters <= N:
         raise ValueError(f"{clusters} clusters for {N} rows: between 1 and the row count")
-    if N > fit_rows:
+    if N > fit_rows:  # the rows stay as given (float32: a 512² atlas's are 0.8 GB); blocks are read in float64
         fitted = fit(X[np.linspace(0, N - 1, fit_rows).round().astype(np.int64)], clusters, basis, rounds, seed,
                      fit_rows)
         return _assigned(X, fitted.means.astype(np.float64), fitted.bases.astype(np.float64))
+    X = X.astype(np.float64)
     rng = np.random.default_rng(seed)
     sq = np.einsum("nd,nd->n", X, X)
     means, bases = X[_seeds(X, sq, clusters, rng)].copy(), np.zeros((clusters, basis, D))
@@ -179,11 +180,12 @@ def fit(vectors: np.ndarray, clusters: int, basis: int, rounds: int = ROUNDS, se
 
 
 def _assigned(X, means, bases) -> Compressed:
-    """Every row of ``X`` in the cluster that reconstructs it best, weighted there."""
-    sq = np.einsum("nd,nd->n", X, X)
-    assign = np.concatenate([np.argmin(_residuals(X[a:a + 8192], sq[a:a + 8192], means, bases), axis=1)
-                             for a in range(0, X.shape[0], 8192)])
-    return _weighted(X, assign, means, bases)
+    """Every row of ``X`` in the cluster that reconstructs it best, weighted there (8,192 rows at a time)."""
+    assign = []
+    for a in range(0, X.shape[0], 8192):
+        block = np.asarray(X[a:a + 8192], np.float64)
+        assign.append(np.argmin(_residuals(block, np.einsum("nd,nd->n", block, block), means, bases), axis=1))
+    return _weighted(X, np.concatenate(assign), means, bases)
 
 
 def _weighted(X, assign, means, bases) -> Compressed:
@@ -193,10 +195,10 @@ def _weighted(X, assign, means, bases) -> Compressed:
     missed = 0.0
     for k in range(means.shape[0]):
         rows = np.flatnonzero(assign == k)
-        centred = X[rows] - means[k]
+        centred = np.asarray(X[rows], np.float64) - means[k]
         weights[rows] = centred @ bases[k].T
         missed += float(np.sum((centred - weights[rows] @ bases[k]) ** 2))
-    total = float(np.einsum("nd,nd->", X, X))
+    total = sum(float(np.sum(np.asarray(X[a:a + 8192], np.float64) ** 2)) for a in range(0, X.shape[0], 8192))
     error = float(np.sqrt(missed / total)) if total > 0 else 0.0
     return Compressed(assign.astype(np.int32), weights.astype(np.float32), means.astype(np.float32),
                       bases.astype(np.float32), error)
@@ -209,9 +211,9 @@ def _off_diagonal_scale(K: int) -> np.ndarray:
 
 def matrix_vectors(packed: np.ndarray, K: int, rgb: bool) -> np.ndarray:
     """A glossy bake's stored matrices (V, P) — per channel (V, 3K²) — as vectors whose norm is the
-    matrices' Frobenius norm (module doc)."""
-    packed = np.asarray(packed, np.float64)
-    return packed if rgb else packed * _off_diagonal_scale(K)
+    matrices' Frobenius norm (module doc), in their own precision (float32 as stored)."""
+    packed = np.asarray(packed)
+    return packed if rgb else packed * _off_diagonal_scale(K).astype(packed.dtype)
 
 
 def vector_matrices(vectors: np.ndarray, K: int, rgb: bool) -> np.ndarray:

@@ -101,11 +101,19 @@ def to_world(M_local: np.ndarray, frames: np.ndarray) -> np.ndarray:
     return np.einsum("vik,vlk->vil", DM, D)
 
 
+UNOCCLUDED_ROWS = 8192  # rows turned at once (each row alone: the same values; (V, K, K) temporaries bounded)
+
+
 def unoccluded(normals: np.ndarray, L: int) -> np.ndarray:
     """Packed world transfer (V, P) float64 of vertices that see their whole hemisphere."""
     normals = np.asarray(normals, np.float64)
-    H = np.broadcast_to(hemisphere_matrix(L), (normals.shape[0],) + hemisphere_matrix(L).shape)
-    return pack_symmetric(to_world(H, sampling.orthonormal_frames(normals)))
+    H = hemisphere_matrix(L)
+    out = np.empty((normals.shape[0], pair_count(H.shape[0])))
+    for a in range(0, normals.shape[0], UNOCCLUDED_ROWS):
+        n = normals[a:a + UNOCCLUDED_ROWS]
+        out[a:a + n.shape[0]] = pack_symmetric(to_world(np.broadcast_to(H, (n.shape[0],) + H.shape),
+                                                        sampling.orthonormal_frames(n)))
+    return out
 
 
 @dataclass(frozen=True)

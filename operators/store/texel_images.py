@@ -24,7 +24,7 @@ from ...prt_addon.bake_meta import BakeMeta, BakeMetaError
 from .. import guard
 from ..scene.geometry import SceneDataError
 from .vertex_attributes import META_KEY as VERTEX_META_KEY
-from .vertex_attributes import OWNER_MARK
+from .vertex_attributes import OWNER_MARK, cluster_problem, read_clusters
 from .vertex_attributes import read_meta as read_any_meta
 
 META_KEY = "prt_texel_bake"
@@ -125,11 +125,9 @@ def texel_problem(mesh) -> str | None:
     h, w = texels.Atlas(meta.resolution, meta.resolution, meta.texel_floats()).size
     if tuple(image.size) != (w, h):
         return f"image '{image.name}' is {image.size[0]}×{image.size[1]}, its bake needs {w}×{h}: bake again"
-    table = mesh.get(CLUSTERS_KEY)
-    if meta.clusters and (not hasattr(table, "__len__") or isinstance(table, str)
-                          or len(table) != meta.cluster_table_size()):
-        return ("bake data damaged: its glossy cluster table is missing or of the wrong size: Clear PRT Bake and "
-                "bake again")
+    problem = cluster_problem(mesh, meta, CLUSTERS_KEY)
+    if problem:
+        return problem
     if meta.uv_map not in mesh.uv_layers:
         return f"its UV map '{meta.uv_map}' is gone: bake again (or bring the UV map back)"
     return None
@@ -142,17 +140,24 @@ def read_texel_transport(obj):
     metadata as a dict. The shading of a texel is ``Σ_k L_k T_k``, as for vertices.
 
     Raises ``KeyError`` if the object holds no texel bake or its image is missing."""
-    mesh = obj.data if hasattr(obj, "data") else obj
+    T, valid, _, meta = _read_atlas(obj.data if hasattr(obj, "data") else obj)
+    return T, valid, meta.to_dict()
+
+
+def _read_atlas(mesh) -> tuple:
+    """``(T, valid, the atlas's floats after the transport (R, R, extra), meta)`` of a texel bake,
+    checked first (KeyError: no texel bake, or one that cannot be read — its UV map aside: the
+    values stand without it)."""
     meta = read_meta(mesh)
     if meta is None:
         raise KeyError(f"'{mesh.name}' has no PRT texel bake")
     problem = texel_problem(mesh)
-    if problem and "UV map" not in problem:  # the values stand without their UV map
+    if problem and "UV map" not in problem:
         raise KeyError(f"'{mesh.name}': {problem}")
     values = _atlas_values(mesh, meta)
     R, F = meta.resolution, packing.float_count(meta.K, meta.rgb)
     T = values[..., :F].reshape(R, R, meta.K, 3) if meta.rgb else values[..., :F].reshape(R, R, meta.K)
-    return np.ascontiguousarray(T), values[..., -1] > 0.5, meta.to_dict()
+    return np.ascontiguousarray(T), values[..., -1] > 0.5, values[..., F:-1], meta
 
 
 def _atlas_values(mesh, meta) -> np.ndarray:
@@ -170,15 +175,12 @@ def read_texel_glossy(obj):
     (:class:`prt_addon.cpca.Compressed` over the R² texels, row ``r·R + c``), valid (R, R), meta)``,
     read as untrusted data (KeyError where it cannot be read)."""
     mesh = obj.data if hasattr(obj, "data") else obj
-    T, valid, meta = read_texel_transport(mesh)
-    meta = BakeMeta.from_dict(meta)
+    T, valid, stream, meta = _read_atlas(mesh)
     if not meta.clusters:
         raise KeyError(f"'{mesh.name}' holds no glossy texel bake")
-    values = _atlas_values(mesh, meta)
-    F, R = packing.float_count(meta.K, meta.rgb), meta.resolution
-    stream = values[..., F:F + meta.basis + 1].reshape(R * R, -1)
-    table = np.asarray(mesh[CLUSTERS_KEY].to_list(), np.float32)
-    return T, cpca.from_stored(stream, table, meta.clusters, meta.basis, meta.compression_error), valid, meta
+    table = read_clusters(mesh, meta, CLUSTERS_KEY)
+    return T, cpca.from_stored(stream.reshape(meta.resolution ** 2, -1), table, meta.clusters, meta.basis,
+                               meta.compression_error), valid, meta
 
 
 def has_texel_bake(obj) -> bool:

@@ -153,27 +153,29 @@ def meta_problem(mesh) -> str | None:
     if changed:
         return (f"bake data damaged: its attribute(s) {', '.join(changed)} were changed (they must be FLOAT_COLOR "
                 f"in the {meta.domain.lower()} domain): Clear PRT Bake and bake again")
-    return _cluster_problem(mesh, meta)
+    return cluster_problem(mesh, meta)
 
 
 CLUSTERS_KEY = "prt_glossy_clusters"  # a compressed glossy bake's cluster table (means and bases, float32)
 
 
-def _cluster_problem(mesh, meta) -> str | None:
+def cluster_problem(mesh, meta, key: str = CLUSTERS_KEY) -> str | None:
+    """Why a compressed glossy bake's cluster table (the mesh property ``key``: a vertex bake's, or
+    a texel bake's) cannot be read, or None (a whole bake needs none)."""
     if not meta.clusters:
         return None
-    table = mesh.get(CLUSTERS_KEY)
+    table = mesh.get(key)
     if not hasattr(table, "__len__") or isinstance(table, str) or len(table) != meta.cluster_table_size():
         return ("bake data damaged: its glossy cluster table is missing or of the wrong size: Clear PRT Bake "
                 "and bake again")
     return None
 
 
-def read_clusters(mesh, meta) -> np.ndarray:
+def read_clusters(mesh, meta, key: str = CLUSTERS_KEY) -> np.ndarray:
     """A compressed glossy bake's cluster table (C (n+1) D,) float32 (KeyError where it is missing)."""
-    table = mesh.get(CLUSTERS_KEY)
-    if table is None or _cluster_problem(mesh, meta):
+    if cluster_problem(mesh, meta, key):
         raise KeyError(f"'{mesh.name}': its glossy cluster table is missing or damaged")
+    table = mesh[key]
     return np.asarray(table.to_list() if hasattr(table, "to_list") else table, np.float32)
 
 

@@ -19,7 +19,6 @@ import numpy as np
 
 from ...prt_addon import sh, texels
 from ...shaders import budgets
-from .. import guard
 from ..store import texel_images
 from ..store.originals import is_prt_copy
 from . import glossy_streams
@@ -61,37 +60,30 @@ def values(obj, meta, light, degree: int) -> np.ndarray:
     return np.ascontiguousarray(np.hstack([incident, full[:, 3 * K:]]), np.float32)
 
 
+def _atlas(meta, degree: int) -> texels.Atlas:
+    return texels.Atlas(meta.resolution, meta.resolution, floats(degree))
+
+
+def _pixels(obj, meta, light, degree: int) -> np.ndarray:
+    """:func:`values` in the tile layout: the atlas pixels (height, width, 4) float32."""
+    return _atlas(meta, degree).pack(values(obj, meta, light, degree).reshape(meta.resolution, meta.resolution, -1))
+
+
 def atlas_texture(obj, meta, light):
     """The texels' values under ``light`` at the bake's degree as an RGBA32F GPU texture in the
     tile layout (the viewport's: every degree)."""
     import gpu
 
-    R = meta.resolution
-    atlas = texels.Atlas(R, R, floats(meta.degree))
-    pixels = atlas.pack(values(obj, meta, light, meta.degree).reshape(R, R, -1))
-    h, w = atlas.size
+    pixels = _pixels(obj, meta, light, meta.degree)
+    h, w = pixels.shape[:2]
     return gpu.types.GPUTexture((w, h), format="RGBA32F", data=gpu.types.Buffer("FLOAT", pixels.size,
                                                                                 pixels.ravel()))
 
 
 def incident_image(obj, meta):
     """``obj``'s incident image (made, or remade at the bake's size), recorded on its mesh."""
-    import bpy
-
-    h, w = texels.Atlas(meta.resolution, meta.resolution, floats(render_degree(meta))).size
-    image = obj.data.get(texel_images.RADIANCE_KEY)
-    image = image if isinstance(image, bpy.types.Image) and image.name in bpy.data.images else None
-    if image is not None and tuple(image.size) != (w, h):
-        guard.remove(image)
-        image = None
-    if image is None:
-        guard.keep(obj.data)
-        image = bpy.data.images.new(image_name(obj), w, h, alpha=True, float_buffer=True)
-        image.colorspace_settings.is_data = True  # light, not colour: no view transform
-        image.use_half_precision = False
-        image[texel_images.IMAGE_OWNER] = texel_images.OWNER_MARK
-        obj.data[texel_images.RADIANCE_KEY] = image
-    return image
+    h, w = _atlas(meta, render_degree(meta)).size
+    return texel_images.light_image(obj, image_name(obj), w, h)
 
 
 def _shown_meta(obj):
@@ -107,11 +99,8 @@ def write(obj, light) -> bool:
     meta = _shown_meta(obj)
     if meta is None:
         return False
-    degree = render_degree(meta)
-    R = meta.resolution
-    atlas = texels.Atlas(R, R, floats(degree))
     image = incident_image(obj, meta)
-    image.pixels.foreach_set(atlas.pack(values(obj, meta, light, degree).reshape(R, R, -1)).ravel())
+    image.pixels.foreach_set(_pixels(obj, meta, light, render_degree(meta)).ravel())
     image.update()
     return True
 

@@ -17,7 +17,6 @@ from __future__ import annotations
 import numpy as np
 
 from ...shaders import budgets
-from .. import guard
 from ..store import texel_images
 from ..store.originals import is_prt_copy
 from . import radiance_streams
@@ -45,22 +44,7 @@ def _transport(obj, meta):
 
 def radiance_image(obj, meta):
     """``obj``'s radiance image (made, or remade at the bake's resolution), recorded on its mesh."""
-    import bpy
-
-    image = obj.data.get(texel_images.RADIANCE_KEY)
-    image = image if isinstance(image, bpy.types.Image) and image.name in bpy.data.images else None
-    if image is not None and tuple(image.size) != (meta.resolution, meta.resolution):
-        guard.remove(image)
-        image = None
-    if image is None:
-        guard.keep(obj.data)
-        image = bpy.data.images.new(image_name(obj), meta.resolution, meta.resolution, alpha=True,
-                                    float_buffer=True)
-        image.colorspace_settings.is_data = True  # light, not colour: no view transform
-        image.use_half_precision = False
-        image[texel_images.IMAGE_OWNER] = texel_images.OWNER_MARK
-        obj.data[texel_images.RADIANCE_KEY] = image
-    return image
+    return texel_images.light_image(obj, image_name(obj), meta.resolution, meta.resolution)
 
 
 def write(obj, light) -> bool:

@@ -209,6 +209,27 @@ def remove_texel_bake(obj) -> bool:
     return found
 
 
+def light_image(obj, name: str, width: int, height: int):
+    """``obj``'s image of the light renders read per texel (:data:`RADIANCE_KEY`: a texel bake's
+    radiance, or a glossy texel bake's incident light): the one recorded on its mesh, or made (or
+    remade at another size) as ``name`` — float32, data, ours."""
+    import bpy
+
+    image = obj.data.get(RADIANCE_KEY)
+    image = image if isinstance(image, bpy.types.Image) and image.name in bpy.data.images else None
+    if image is not None and tuple(image.size) != (width, height):
+        guard.remove(image)
+        image = None
+    if image is None:
+        guard.keep(obj.data)
+        image = bpy.data.images.new(name, width, height, alpha=True, float_buffer=True)
+        image.colorspace_settings.is_data = True  # light, not colour: no view transform
+        image.use_half_precision = False
+        image[IMAGE_OWNER] = OWNER_MARK
+        obj.data[RADIANCE_KEY] = image
+    return image
+
+
 def remove_radiance(mesh) -> None:
     """Remove the radiance image renders read of ``mesh``'s texel bake (ours, used by nothing else)."""
     image = mesh.get(RADIANCE_KEY)

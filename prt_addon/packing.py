@@ -62,6 +62,12 @@ def compressed_attribute_names(basis: int) -> list:
     return [f"{MATRIX_PREFIX}{i}" for i in range(math.ceil((basis + 1) / GROUP))]
 
 
+def display_float_count(K: int) -> int:
+    """Floats a row (a vertex, a corner or a texel) of the glossy display stream: ``M·L`` (K × 3,
+    RGB layout) then ``T·L`` (3)."""
+    return 3 * K + 3
+
+
 def incident_attribute_names(K: int) -> list:
     """The glossy display's attributes: the incident radiance ``M·L`` (K × 3, RGB stream)."""
     return [f"{INCIDENT_PREFIX}{i}" for i in range(attribute_count(K, True))]

@@ -81,7 +81,7 @@ def build_camera_group():
 
 def stream_floats(K: int) -> int:
     """Floats per vertex of the glossy display stream: M·L (K × 3), then T·L (3)."""
-    return 3 * K + 3
+    return packing.display_float_count(K)
 
 
 def attribute_names(K: int) -> list:

@@ -161,6 +161,21 @@ TAP_SOURCE = (  # one atlas tile's exact bilinear value at texel position p (as 
 )
 
 
+def _atlas_taps(floats: int, tiles: int, array: str) -> str:
+    """GLSL that fills ``array`` (the caller's, ``4 · tiles`` floats) with the first ``tiles`` tiles
+    of an atlas of ``floats`` values a texel at the fragment's ``texel_uv`` — exact bilinear weights
+    (:data:`TAP_SOURCE`), the tile layout of :class:`prt_addon.texels.Atlas`."""
+    from ..prt_addon import texels
+
+    _, cols = texels.Atlas(1, 1, floats).grid
+    g, pad = packing.GROUP, texels.PAD
+    taps = "\n".join(
+        f"  {{ vec4 t = tap(ivec2({i % cols} * side + {pad}, {i // cols} * side + {pad}), p);"
+        f" {array}[{g * i}] = t.x; {array}[{g * i + 1}] = t.y; {array}[{g * i + 2}] = t.z;"
+        f" {array}[{g * i + 3}] = t.w; }}" for i in range(tiles))
+    return f"  int side = int(resolution) + {2 * pad};\n  vec2 p = texel_uv * resolution - 0.5;\n{taps}"
+
+
 def texel_fragment_source(K: int, rgb: bool) -> str:
     """The fragment shader of texel bakes: the stream read from the atlas (``prt_addon.texels``'s
     tile layout; the push constant ``resolution`` = texels per side) with exact bilinear weights
@@ -168,20 +183,11 @@ def texel_fragment_source(K: int, rgb: bool) -> str:
     from ..prt_addon import texels
 
     n = packing.attribute_count(K, rgb)
-    _, cols = texels.Atlas(1, 1, texels.stream_floats(K, rgb)).grid
-    g = packing.GROUP
-    pad = texels.PAD
-    fetch = "\n".join(
-        f"  {{ vec4 t = tap(ivec2({i % cols} * side + {pad}, {i // cols} * side + {pad}), p);"
-        f" s[{g * i}] = t.x; s[{g * i + 1}] = t.y; s[{g * i + 2}] = t.z; s[{g * i + 3}] = t.w; }}"
-        for i in range(n))
     body = _sum_source(K, rgb, "shade")
     return (
         TAP_SOURCE +
         "void main()\n{\n"
-        f"  int side = int(resolution) + {2 * pad};\n"
-        "  vec2 p = texel_uv * resolution - 0.5;\n"
-        f"  float s[{g * n}];\n{fetch}\n"
+        f"  float s[{packing.GROUP * n}];\n{_atlas_taps(texels.stream_floats(K, rgb), n, 's')}\n"
         "  vec3 c = vec3(0.0);\n"
         f"{body}"
         "  fragColor = vec4(c * light.exposure.x, 1.0);\n"
@@ -384,20 +390,11 @@ def texel_glossy_fragment_source(K: int) -> str:
     :func:`glossy_fragment_source`; the diffuse part is the corner's weighted albedo × ``T·L``."""
     from ..prt_addon import texels
 
-    floats = 3 * K + 3
-    atlas = texels.Atlas(1, 1, floats)
-    _, cols = atlas.grid
-    g, pad = packing.GROUP, texels.PAD
-    taps = "\n".join(
-        f"  {{ vec4 t = tap(ivec2({i % cols} * side + {pad}, {i // cols} * side + {pad}), p);"
-        f" f[{g * i}] = t.x; f[{g * i + 1}] = t.y; f[{g * i + 2}] = t.z; f[{g * i + 3}] = t.w; }}"
-        for i in range(atlas.tiles))
-    fetch = (TAP_SOURCE + f"void prt_incident(out float f[{g * atlas.tiles}])\n{{\n"
-             f"  int side = int(resolution) + {2 * pad};\n"
-             "  vec2 p = texel_uv * resolution - 0.5;\n"
-             f"{taps}\n}}\n")
-    return glossy_fragment_source(K, fetch, f"shade * vec3(f[{3 * K}], f[{3 * K + 1}], f[{3 * K + 2}])",
-                                  atlas.tiles)
+    floats = packing.display_float_count(K)
+    tiles = texels.Atlas(1, 1, floats).tiles
+    fetch = (TAP_SOURCE + f"void prt_incident(out float f[{packing.GROUP * tiles}])\n{{\n"
+             f"{_atlas_taps(floats, tiles, 'f')}\n}}\n")
+    return glossy_fragment_source(K, fetch, f"shade * vec3(f[{3 * K}], f[{3 * K + 1}], f[{3 * K + 2}])", tiles)
 
 
 def create_texel_glossy_shader(K: int):

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...prt_addon import sh, texels
+from ...prt_addon import packing, sh, texels
 from ...shaders import budgets
 from ..store import texel_images
 from ..store.originals import is_prt_copy
@@ -37,7 +37,7 @@ def render_degree(meta) -> int:
 
 def floats(degree: int) -> int:
     """Floats per texel of the incident image at ``degree``: ``M·L`` (3K) then ``T·L`` (3)."""
-    return 3 * sh.sh_count(degree) + 3
+    return packing.display_float_count(sh.sh_count(degree))
 
 
 def _rows(obj, meta):

@@ -344,30 +344,40 @@ def glossy_fragment_source(K: int, fetch: str | None = None, diffuse: str = "dif
     )
 
 
+def _compile_glossy(K: int, tag: str, varyings, sampler: str, inputs, vertex: str, fragment: str,
+                    resolution: bool = False):
+    """A glossy shader of ``K`` coefficients: the slot's ``gloss`` block, ``sampler`` (FLOAT_2D), the
+    model matrices (and ``resolution``), vertex ``inputs`` [(name, kind)], ``varyings`` [(kind, name,
+    flat)] from the vertex stage, the SH functions before ``fragment``."""
+    import gpu
+
+    iface = gpu.types.GPUStageInterfaceInfo(f"prt_{tag}_iface_{K}")
+    for kind, name, flat in varyings:
+        (iface.flat if flat else iface.smooth)(kind, name)
+    info = gpu.types.GPUShaderCreateInfo()
+    info.typedef_source(glossy_typedef_source(K))
+    info.uniform_buf(0, "PRTGloss", "gloss")
+    info.sampler(0, "FLOAT_2D", sampler)
+    info.push_constant("MAT4", "ModelViewProjectionMatrix")
+    info.push_constant("MAT4", "ModelMatrix")
+    if resolution:
+        info.push_constant("FLOAT", "resolution")
+    for i, (name, kind) in enumerate(inputs):
+        info.vertex_in(i, kind, name)
+    info.vertex_out(iface)
+    info.fragment_out(0, "VEC4", "fragColor")
+    info.vertex_source(vertex)
+    info.fragment_source(sh_function_source(_degree(K)) + fragment)
+    return gpu.shader.create_from_info(info)  # iface, alive until here, outlives the compile
+
+
 def create_glossy_shader(K: int):
     """Compile the glossy PRT shader (any degree): per corner the position, normal, diffuse
     radiance, its triangle's vertex indices ``tri`` and its barycentric one-hot ``corner``; the
     incident radiance from the stream texture ``stream``."""
-    import gpu
-
-    iface = gpu.types.GPUStageInterfaceInfo(f"prt_glossy_iface_{K}")
-    for name in ("wpos", "wnor", "dif", "weights"):
-        iface.smooth("VEC3", name)
-    iface.flat("IVEC3", "vertices")
-    info = gpu.types.GPUShaderCreateInfo()
-    info.typedef_source(glossy_typedef_source(K))
-    info.uniform_buf(0, "PRTGloss", "gloss")
-    info.sampler(0, "FLOAT_2D", "stream")
-    info.push_constant("MAT4", "ModelViewProjectionMatrix")
-    info.push_constant("MAT4", "ModelMatrix")
-    for i, (name, kind) in enumerate((("pos", "VEC3"), ("nor", "VEC3"), ("diffuse", "VEC3"), ("corner", "VEC3"),
-                                      ("tri", "VEC3"))):
-        info.vertex_in(i, kind, name)
-    info.vertex_out(iface)
-    info.fragment_out(0, "VEC4", "fragColor")
-    info.vertex_source(GLOSSY_VERTEX_SOURCE)
-    info.fragment_source(sh_function_source(_degree(K)) + glossy_fragment_source(K))
-    return gpu.shader.create_from_info(info)  # iface, alive until here, outlives the compile
+    varyings = [("VEC3", name, False) for name in ("wpos", "wnor", "dif", "weights")] + [("IVEC3", "vertices", True)]
+    inputs = [(name, "VEC3") for name in ("pos", "nor", "diffuse", "corner", "tri")]
+    return _compile_glossy(K, "glossy", varyings, "stream", inputs, GLOSSY_VERTEX_SOURCE, glossy_fragment_source(K))
 
 
 TEXEL_GLOSSY_VERTEX_SOURCE = (
@@ -400,26 +410,10 @@ def texel_glossy_fragment_source(K: int) -> str:
 def create_texel_glossy_shader(K: int):
     """Compile a glossy texel bake's shader: per corner the position, normal, weighted albedo and
     UV; the incident atlas ``atlas`` (``resolution`` texels per side) and the slot's ``gloss``."""
-    import gpu
-
-    iface = gpu.types.GPUStageInterfaceInfo(f"prt_texel_glossy_iface_{K}")
-    for name in ("wpos", "wnor", "shade"):
-        iface.smooth("VEC3", name)
-    iface.smooth("VEC2", "texel_uv")
-    info = gpu.types.GPUShaderCreateInfo()
-    info.typedef_source(glossy_typedef_source(K))
-    info.uniform_buf(0, "PRTGloss", "gloss")
-    info.sampler(0, "FLOAT_2D", "atlas")
-    info.push_constant("MAT4", "ModelViewProjectionMatrix")
-    info.push_constant("MAT4", "ModelMatrix")
-    info.push_constant("FLOAT", "resolution")
-    for i, (name, kind) in enumerate((("pos", "VEC3"), ("nor", "VEC3"), ("albedo", "VEC3"), ("uv", "VEC2"))):
-        info.vertex_in(i, kind, name)
-    info.vertex_out(iface)
-    info.fragment_out(0, "VEC4", "fragColor")
-    info.vertex_source(TEXEL_GLOSSY_VERTEX_SOURCE)
-    info.fragment_source(sh_function_source(_degree(K)) + texel_glossy_fragment_source(K))
-    return gpu.shader.create_from_info(info)
+    varyings = [("VEC3", name, False) for name in ("wpos", "wnor", "shade")] + [("VEC2", "texel_uv", False)]
+    inputs = [("pos", "VEC3"), ("nor", "VEC3"), ("albedo", "VEC3"), ("uv", "VEC2")]
+    return _compile_glossy(K, "texel_glossy", varyings, "atlas", inputs, TEXEL_GLOSSY_VERTEX_SOURCE,
+                           texel_glossy_fragment_source(K), resolution=True)
 
 
 def _degree(K: int) -> int:

@@ -8,10 +8,12 @@ approximated by the cluster's mean and ``n`` orthonormal basis vectors::
 
     x ≈ μ_k + Σ_i w_i b_k,i          (w_i = b_k,i · (x − μ_k))
 
-Fit: k-means++ seeds (deterministic: a seeded generator), then CPCA rounds — refit each
-cluster's mean and its ``n`` leading principal directions (SVD, float64), reassign each row to
-the cluster whose affine subspace reconstructs it best — until no row moves (at most
-:data:`ROUNDS`); an emptied cluster is re-seeded at the worst-reconstructed row. The error the
+Fit: k-means++ seeds (deterministic: a seeded generator), then CPCA rounds — refit the mean and
+the ``n`` leading principal directions (float64, from the smaller Gram matrix's eigenvectors) of
+each cluster whose rows changed, reassign each row to the cluster whose affine subspace
+reconstructs it best — until no row moves (at most :data:`ROUNDS`); an emptied cluster is
+re-seeded at the worst-reconstructed row. Beyond :data:`FIT_ROWS` rows the rounds run on rows
+spread over the data, then every row is assigned once. The error the
 bake states is the relative RMS of the reconstruction, ``sqrt(Σ‖x − x̂‖² / Σ‖x‖²)``
 (:attr:`Compressed.error`).
 

@@ -155,7 +155,7 @@ def _diffuse_solution(inputs, rows, budget, *, samples: int, albedo, bounces: in
                                       bounces=max(bounces - 1, 0), **params))
     result, _ = yield from traced_steps(inputs, rows, budget, samples=samples, mode="INTERREFLECTED", albedo=albedo,
                                         **params)
-    rho = np.clip(np.broadcast_to(np.asarray(albedo, np.float64), (inputs.V, 3)), 0.0, 1.0)
+    rho = transport.checked_albedo(albedo, inputs.V, result.warnings)
     result.transport = (result.transport[:, :, None] * rho[:, None, :]).astype(np.float32)  # no bounce between them
     return result
 

@@ -94,7 +94,8 @@ def _check_settings(mode, samples, sampler) -> str:
     return mode
 
 
-def _checked_albedo(albedo, V: int, warnings: list) -> np.ndarray:
+def checked_albedo(albedo, V: int, warnings: list) -> np.ndarray:
+    """``albedo`` (V, 3) or (3,) (None: 1) as (V, 3) in [0, 1]: values outside clamped, said in ``warnings``."""
     rho = np.broadcast_to(np.asarray(1.0 if albedo is None else albedo, np.float64), (V, 3))
     if np.any(~np.isfinite(rho)):
         raise ValueError("albedo contains NaN/Inf")
@@ -255,7 +256,7 @@ def bake_steps(verts=None, tris=None, normals=None, *, mode=DEFAULTS.mode, degre
         result.seconds = time.perf_counter() - t_start
         yield 1.0, "done"
         return result
-    rho = _checked_albedo(albedo, V, result.warnings) if mode == "INTERREFLECTED" else None
+    rho = checked_albedo(albedo, V, result.warnings) if mode == "INTERREFLECTED" else None
     bounce_op, stride = _gather_operator(V, samples, sampler, bounce_stride, result.warnings) \
         if mode == "INTERREFLECTED" else (None, 1)
     setup = TraceSetup(inputs, degree, samples, seed, bounce_op, stride)
@@ -314,7 +315,7 @@ def bounce_result(direct: BakeResult, coded, albedo, *, bounces=DEFAULTS.bounces
     op.set_rows(coded)
     result = replace(direct, bounce_energy=[], bounces=0, bounce_operator=None,
                      direct=np.asarray(direct.transport, np.float32), warnings=[])
-    rho = _checked_albedo(albedo, V, result.warnings)
+    rho = checked_albedo(albedo, V, result.warnings)
     result.warnings = list(dict.fromkeys(direct.warnings + result.warnings))  # the direct pass said it too
     result.transport = drain(bounce_series(op, direct.transport.astype(np.float64), rho, bounces=bounces,
                                            tolerance=tolerance, max_bounces=max_bounces,

@@ -70,17 +70,16 @@ def check_receivers(context, meshes, cfg: BakeSettings, texel_names=None) -> lis
     transfer = kinds.transfer(cfg.mode)
     for o in meshes:
         check_receiver(o)
-        transfer.check_compression(o.name, len(o.evaluated_get(depsgraph).data.vertices),
-                                   (cfg.glossy_clusters, cfg.glossy_basis))
+        evaluated = len(o.evaluated_get(depsgraph).data.vertices)
+        transfer.check_compression(o.name, evaluated, (cfg.glossy_clusters, cfg.glossy_basis))
         shared = shared_mesh_message(o, users, meshes)
         if shared and not cfg.single_user:
             raise SceneDataError(f"'{o.name}': {shared}")
         if shared:
             fixes.append((make_single_user, o))
         if o.name in texel_names:  # the image follows the evaluated mesh: modifiers stay, attributes untouched
-            texel_points.check_target(o, cfg, cfg.degree, kinds.transfer(cfg.mode).texel_extra_floats(cfg))
+            texel_points.check_target(o, cfg, cfg.degree, transfer.texel_extra_floats(cfg))
             continue
-        evaluated = len(o.evaluated_get(depsgraph).data.vertices)
         if evaluated != len(o.data.vertices):
             if not cfg.apply_modifiers:
                 check_topology(o, evaluated)
@@ -115,9 +114,9 @@ def check_and_gather(context, objects, cfg: BakeSettings, *, dry_run: bool = Fal
     parts, albedos, nodes, targets = [], [], [], []
     for i, o in enumerate(meshes):
         notes += subdivision_notes(o, texels=o.name in texel_names)
+        weights = [g.diffuse_weight for g in gloss[i]] if gloss else None  # a glossy material's diffuse share
         if o.name in texel_names:
-            part, target, rho = _texel_receiver(o, depsgraph, cfg, notes,
-                                                [g.diffuse_weight for g in gloss[i]] if gloss else None)
+            part, target, rho = _texel_receiver(o, depsgraph, cfg, notes, weights)
             parts.append(part)
             nodes.append(None)
             targets.append(target)
@@ -139,7 +138,6 @@ def check_and_gather(context, objects, cfg: BakeSettings, *, dry_run: bool = Fal
         arrays = split.node_arrays(arrays) if split is not None else arrays
         parts.append(arrays)
         if interreflected:  # a glossy object reflects diffusely its base colour's dielectric share
-            weights = [g.diffuse_weight for g in gloss[i]] if gloss else None
             albedos.append(albedo_mod.vertex_albedo(o, arrays, sources, notes, weights))
     occ = occluder_sources(context, depsgraph, meshes, cfg.occluders) if cfg.mode != "UNSHADOWED" else []
     depends = _depends(meshes, occ, depsgraph, cfg.occluders == "VISIBLE" and cfg.mode != "UNSHADOWED")

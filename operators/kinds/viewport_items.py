@@ -62,14 +62,11 @@ def material_key(obj) -> tuple:
 
 
 def _corner_albedo(obj_eval, arrays, sources, rgb: bool, slot_weight=None) -> np.ndarray:
-    """(T, 3, 3) float32: each triangle corner's material albedo (ones for RGB bakes, which carry
-    theirs), scaled per material slot by ``slot_weight`` (a glossy bake's diffuse weight)."""
-    corner = (np.ones((arrays.tris.shape[0], 3, 3), np.float32) if rgb else
-              albedo_mod.corner_albedo(obj_eval.original, arrays, sources, []).astype(np.float32))
-    if slot_weight is not None:
-        slots = np.clip(arrays.tri_material, 0, len(slot_weight) - 1)
-        corner = corner * np.asarray(slot_weight, np.float32)[slots][:, None, None]
-    return corner
+    """(T, 3, 3) float32: each triangle corner's material albedo (ones for RGB diffuse bakes, which
+    carry theirs), scaled per material slot by ``slot_weight`` (a glossy bake's diffuse weight)."""
+    if rgb:
+        return np.ones((arrays.tris.shape[0], 3, 3), np.float32)
+    return albedo_mod.corner_albedo(obj_eval.original, arrays, sources, [], slot_weight).astype(np.float32)
 
 
 def drawn_rows(obj_eval, storage, names, rgb, slot_weight=None) -> tuple:
@@ -145,15 +142,21 @@ def texel_entry(obj_eval, scene, meta, image) -> Entry:
     return Entry(meta.degree, "", key, deforms(original, scene), make)
 
 
+def _glossy_look(meta) -> tuple:
+    """``(finishes — one per material slot, part of a batch's key —, the panel's note on lobes
+    sharper than the degree, the item's GlossyLook)`` of a glossy bake, at its degree."""
+    look = tuple(meta.finishes())
+    note = "; ".join(dict.fromkeys(w for r in meta.roughness if (w := lobes.clamp(r, meta.degree)[1])))
+    return look, note, viewport.GlossyLook([layers.terms(f, meta.degree) for f in look])
+
+
 def texel_glossy_entry(obj_eval, scene, meta) -> Entry:
     """A glossy texel bake: per drawn corner its UV, normal and weighted albedo; the texels' ``M·L``
     and ``T·L`` under the light in the item's atlas texture (:func:`.texel_glossy.values`, every
     degree), so the light keys the batch."""
     original = obj_eval.original
-    look = tuple(meta.finishes())
-    note = "; ".join(dict.fromkeys(w for r in meta.roughness if (w := lobes.clamp(r, meta.degree)[1])))
+    look, note, gloss = _glossy_look(meta)
     key = (meta.bake_id, meta.degree, meta.domain, len(obj_eval.data.polygons), material_key(original), look)
-    gloss = viewport.GlossyLook([layers.terms(f, meta.degree) for f in look])
 
     def build():
         sources = albedo_mod.sources_for(original)
@@ -183,11 +186,9 @@ def glossy_entry(obj_eval, scene, meta, storage) -> Entry:
     here; the light is inside the arrays (``M·L``), so it keys the batch."""
     original = obj_eval.original
     degree = meta.degree  # every degree: M·L is read from a stream texture
-    look = tuple(meta.finishes())  # one finish per material slot: part of the batch's key
-    note = "; ".join(dict.fromkeys(w for r in meta.roughness if (w := lobes.clamp(r, degree)[1])))
+    look, note, gloss = _glossy_look(meta)
     key = (meta.bake_id, degree, meta.domain, len(obj_eval.data.vertices), len(obj_eval.data.polygons),
            material_key(original), look)
-    gloss = viewport.GlossyLook([layers.terms(f, degree) for f in look])
     K = sh.sh_count(degree)
 
     def make(obj_eval, key, light):

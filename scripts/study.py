@@ -348,7 +348,7 @@ def main(argv=None):
     lines += ["", "![texels](texels_error_vs_time.png)"]
     folder = Path(bpy.utils.system_resource("DATAFILES", path="studiolights/world"))
     study_glossy.glossy_sweep(*scenes["courtyard"][:2], folder / "courtyard.exr", rows, lines)
-    study_glossy.compression_sweep(*scenes["courtyard"][:2], folder / "courtyard.exr", rows, lines)
+    study_glossy.compression_sweep(*scenes["courtyard"][:2], folder / "courtyard.exr", rows, lines, timed)
     lines += ["", "![samples](samples_error_vs_time.png)", "", "![degree, bounces, Cycles](degree_bounces_cycles.png)",
               "", f"Study time: {time.perf_counter() - t0:.0f} s."]
     (out / "study.md").write_text("\n".join(lines) + "\n")

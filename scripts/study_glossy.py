@@ -105,11 +105,12 @@ def glossy_sweep(verts, tris, image_path, rows_out, lines):
 COMPRESSIONS = ((16, 4), (32, 8), (64, 8), (64, 16), (128, 16))  # (clusters, basis matrices)
 
 
-def compression_sweep(verts, tris, image_path, rows_out, lines):
+def compression_sweep(verts, tris, image_path, rows_out, lines, timed):
     """Clustered PCA (:mod:`prt_addon.cpca`) of the scene's glossy bake at degrees 3 and 4 (1,024
     rays): per (clusters, basis) the floats per vertex, the stated error (the matrices'), the error
     of the incident light ``M·L`` under courtyard.exr against the raw matrices', the fit's time and
-    one light change's (raw: one product over the packed triangles)."""
+    one light change's (raw: one product over the packed triangles); ``timed(fn) → (seconds,
+    result)`` is the study's timer."""
     pixels = envmap.load_image(str(image_path)).pixels
     inp = BakeInput.build(verts, tris)
     lines += ["", "## Glossy PRT: compressed transfer (clustered PCA)", "", compression_sweep.__doc__.split("\n\n")[0]
@@ -120,13 +121,14 @@ def compression_sweep(verts, tris, image_path, rows_out, lines):
         K = sh.sh_count(degree)
         light = envmap.project_equirect(pixels, degree)
         res = transport.bake(inputs=inp, mode="GLOSSY", degree=degree, samples=1024)
-        raw, raw_ms = _timed_ms(partial(glossy.transferred, res.glossy, light))
-        lines.append(f"| {degree} | raw | {res.glossy.shape[1]} | — | — | — | {raw_ms:.2f} ms |")
+        raw_s, raw = timed(partial(glossy.transferred, res.glossy, light))
+        lines.append(f"| {degree} | raw | {res.glossy.shape[1]} | — | — | — | {1e3 * raw_s:.2f} ms |")
         for clusters, basis in COMPRESSIONS:
             t = time.perf_counter()
             comp = cpca.compress(res.glossy, K, False, clusters, basis)
             fit_s = time.perf_counter() - t
-            shown, ms = _timed_ms(partial(cpca.incident, comp, K, False, light))
+            relight_s, shown = timed(partial(cpca.incident, comp, K, False, light))
+            ms = 1e3 * relight_s
             err = float(np.sqrt(np.mean((shown - raw) ** 2) / np.mean(raw ** 2)))
             lines.append(f"| {degree} | {clusters} × {basis} | {comp.floats() / inp.V:.1f} | {100 * comp.error:.2f}% | "
                          f"{100 * err:.2f}% | {fit_s:.2f} s | {ms:.2f} ms |")
@@ -135,11 +137,3 @@ def compression_sweep(verts, tris, image_path, rows_out, lines):
                                  relight_ms=ms))
     inp.close()
 
-
-def _timed_ms(fn, repeats: int = 5):
-    times, out = [], None
-    for _ in range(repeats):
-        t = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t)
-    return out, 1e3 * sorted(times)[repeats // 2]

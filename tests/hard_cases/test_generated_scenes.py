@@ -9,7 +9,7 @@ excluded), vertex instances, geometry-nodes instances (Instance on Points), a be
 extruded text or a Mesh to Points object above the floor; a prop hidden through its
 collection (excluded, or off in renders) or without shadow rays. Operations: bake (each mode;
 vertices or texels, with Add Lightmap UV; with Apply Modifiers; linked meshes made single-user;
-glossy with its matrices compressed),
+glossy with its matrices compressed, glossy per texel),
 Use PRT in Renders, Restore, Clear, duplicate and duplicate linked, join, separate, rename, an
 edit, apply transforms, save and reopen, add-on disable and enable. Invariants after each step:
 
@@ -57,7 +57,7 @@ EXTRAS = st.fixed_dictionaries({
     "hidden": st.sampled_from([None, "collection hidden in renders", "collection excluded", "no shadow rays"]),
 })
 OPS = st.lists(st.sampled_from(["bake shadowed", "bake interreflected", "bake glossy", "bake glossy compressed",
-                                "bake texels",
+                                "bake texels", "bake glossy texels",
                                 "bake applying modifiers", "shade", "restore", "clear", "duplicate",
                                 "duplicate linked", "join", "separate", "rename", "edit", "apply transforms",
                                 "save and reopen", "disable and enable"]),
@@ -290,7 +290,7 @@ def _run(op, addon, tmp_path):
     if op.startswith("bake"):
         mode = {"shadowed": "SHADOWED", "interreflected": "INTERREFLECTED", "glossy": "GLOSSY",
                 "texels": "SHADOWED", "applying": "SHADOWED"}[op.split()[1]]
-        bpy.ops.prt.bake(mode=mode, samples=16, target="TEXELS" if op == "bake texels" else "VERTICES",
+        bpy.ops.prt.bake(mode=mode, samples=16, target="TEXELS" if op.endswith("texels") else "VERTICES",
                          resolution=16, single_user=True, apply_modifiers=op == "bake applying modifiers",
                          glossy_clusters=4 if op == "bake glossy compressed" else 0, glossy_basis=2)
     elif op == "shade":
@@ -318,8 +318,8 @@ def _run(op, addon, tmp_path):
 
 # what an operation may change of the user's data: None, anything (by design: Blender's own edits,
 # Apply Modifiers, where B28 and B29 test what stays); a set, the parts of the file it documents
-DOCUMENTED = {"bake texels": {"mesh_props", "meshes"}, "clear": set(), "save and reopen": set(),
-              "disable and enable": set(), "bake applying modifiers": None,
+DOCUMENTED = {"bake texels": {"mesh_props", "meshes"}, "bake glossy texels": {"mesh_props", "meshes"}, "clear": set(),
+              "save and reopen": set(), "disable and enable": set(), "bake applying modifiers": None,
               **dict.fromkeys(["duplicate", "duplicate linked", "join", "separate", "apply transforms",
                                "rename", "edit"])}
 NEUTRAL = {"rename", "save and reopen", "disable and enable", "shade", "restore"}
@@ -360,7 +360,7 @@ def test_generated_scenes_keep_every_invariant(addon, tmp_path_factory, props, e
     tmp_path = tmp_path_factory.mktemp("generated")
     for op in ops:
         select_only(*[o for o in bpy.context.view_layer.objects if o.type == "MESH" and o.visible_get()])
-        if op == "bake texels":  # its way forward first: a UV map for the texels (documented)
+        if op.endswith("texels"):  # its way forward first: a UV map for the texels (documented)
             bpy.ops.prt.add_lightmap_uv()
         reopen = op == "save and reopen"
         before, stale, shared = file_state(), _stale(addon, reopen), _shared_meshes()

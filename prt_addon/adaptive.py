@@ -11,7 +11,10 @@ the hemisphere's open sky and solid walls are integrated nearly exactly by the F
    hemisphere). Where those all agree, the fine
    direction's visibility is *inferred* from its nearest pilot ray — it lies inside a region the
    pilot saw open (or closed) all round it. Where they disagree it lies near an edge and is
-   *traced*.
+   *traced*. So are the fine directions below :data:`HORIZON` (``cos θ``) wherever the pilot saw
+   an edge: a curved surface's own horizon and the walls and floors seen edge-on lie there, where
+   the cosine-weighted pilot is sparsest (on Suzanne over a plane 86% of the pilot's wrong
+   inferences were below it, 1% of the directions).
 3. **Level per vertex**: the finest ``N1`` whose traced directions fit the vertex's budget
    ``samples − N0`` (a vertex whose hemisphere is all edges keeps its pilot estimate). So
    every vertex traces at most ``samples`` rays; :attr:`~.transport.BakeResult.rays` counts
@@ -25,7 +28,9 @@ Every vertex depends only on its own rays (its frame is turned by its own hashed
 for uniform QMC), so bakes are deterministic and independent of chunking, subsets and shards.
 What inference can miss — an occluder smaller than the pilot's spacing that no pilot ray
 hits — makes the estimate depend on the vertex's random turn, so it shows up in the two-seed
-error estimate like noise (:mod:`.estimate`). Interreflection gathers bounce light with the
+error estimate like noise (:mod:`.estimate`); and a vertex whose pilot saw only sky takes the
+open hemisphere's estimate, so a wall all round it lower than the pilot's lowest direction
+(``cos θ ≈ √(0.5/N0)``: 2.0° at 410 pilot rays) goes unseen. Interreflection gathers bounce light with the
 pilot rays (weight ``1/N0`` each, scaled per vertex by :func:`gather_scale` so that the gather
 covers exactly the hemisphere the direct light misses): indirect light is smooth, its gather
 needs fewer rays.
@@ -50,6 +55,7 @@ MAX_FINE = 1 << 18  # directions of the finest set …
 MAX_TABLE = 1 << 22  # … and N1 × K of its SH table (32 MB float64: degree 2 up to 2^18, degree 8 up to 51k)
 RAY_COST = 2.5  # time of an adaptive bake's edge ray over a uniform occlusion ray (bench_transport.py [4]: 2.6)
 BLOCK = 256  # fine directions per tile of the neighbour search
+HORIZON = 0.1  # fine directions below this height (cos θ) are traced at every vertex with an edge (tuned: 0.07–0.14 alike)
 
 
 @dataclass(frozen=True)
@@ -61,6 +67,7 @@ class Level:
     Y: np.ndarray  # (N1, K) float64
     nearest: np.ndarray  # (N1,) the nearest pilot direction
     groups: np.ndarray  # (G, NEIGHBOURS) distinct neighbour sets of the fine directions
+    forced: np.ndarray  # (G,) bool: sets below HORIZON (their directions traced wherever the vertex has an edge)
     group_size: np.ndarray  # (G,) fine directions per neighbour set
     members: np.ndarray  # (N1,) fine directions ordered by neighbour set …
     offsets: np.ndarray  # (G + 1,) … set g holding members[offsets[g]:offsets[g + 1]]
@@ -130,12 +137,13 @@ def _level(n1: int, pilot: np.ndarray, degree: int, N0: int) -> Level:
     fine = sampling.cosine_fibonacci(n1)
     Y = sh.eval_sh(fine, degree)
     nn = _neighbours(fine, pilot, min(NEIGHBOURS, N0))
-    groups, group_of = np.unique(np.sort(nn, axis=1), axis=0, return_inverse=True)
-    group_of = group_of.reshape(-1)
+    low = (fine[:, 2] < HORIZON).astype(np.int64)
+    keys, group_of = np.unique(np.column_stack([np.sort(nn, axis=1), low]), axis=0, return_inverse=True)
+    groups, forced, group_of = keys[:, :-1], keys[:, -1].astype(bool), group_of.reshape(-1)
     size = np.bincount(group_of, minlength=groups.shape[0])
     Y_inferred = np.zeros((N0, Y.shape[1]))
     np.add.at(Y_inferred, nn[:, 0], Y)
-    return Level(n1, fine.astype(np.float32), Y, nn[:, 0], groups, size, np.argsort(group_of, kind="stable"),
+    return Level(n1, fine.astype(np.float32), Y, nn[:, 0], groups, forced, size, np.argsort(group_of, kind="stable"),
                  np.concatenate([[0], np.cumsum(size)]), Y_inferred)
 
 
@@ -155,7 +163,7 @@ def mixed_sets(lvl: Level, vis_t: np.ndarray) -> np.ndarray:
     open_count = vis_t[lvl.groups[:, 0]].copy()
     for j in range(1, lvl.groups.shape[1]):
         open_count += vis_t[lvl.groups[:, j]]
-    return (open_count > 0) & (open_count < lvl.groups.shape[1])
+    return ((open_count > 0) & (open_count < lvl.groups.shape[1])) | lvl.forced[:, None]
 
 
 def _traced_count(lvl: Level, mixed: np.ndarray) -> np.ndarray:

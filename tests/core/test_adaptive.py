@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from meshes import grid_plane, merge, uv_sphere
 
-from prt_addon import adaptive, envmap, estimate, sampling, shading, transport
+from prt_addon import adaptive, envmap, estimate, sampling, sh, shading, transport
 
 WHITE = envmap.project_constant([1.0, 1.0, 1.0], 2)
 
@@ -33,6 +33,50 @@ def test_open_hemispheres_trace_only_the_pilot_and_match_the_analytic_transport(
     assert res.rays == valid.sum() * adaptive.pilot_size(1024) and res.blocked_rays == 0
     un = transport.bake(v, t, mode="UNSHADOWED", degree=3)
     assert np.abs(res.transport - un.transport).max() < 2e-4  # finest set: 13,120 directions
+
+
+def ring_wall(radius: float, elevation_deg: float, segments: int = 256) -> np.ndarray:
+    """Occluder triangles (M, 3, 3): a wall of ``segments`` quads round the origin, as high as
+    seen from the origin at ``elevation_deg`` above the horizon."""
+    a = np.linspace(0.0, 2.0 * np.pi, segments, endpoint=False)
+    b, h = np.roll(a, -1), radius * np.tan(np.radians(elevation_deg))
+
+    def p(angle, z):
+        return np.stack([radius * np.cos(angle), radius * np.sin(angle), np.full(angle.shape, z)], -1)
+
+    return np.concatenate([np.stack([p(a, 0), p(b, 0), p(b, h)], 1), np.stack([p(a, 0), p(b, h), p(a, h)], 1)])
+
+
+def ring_transport(elevation_deg: float, degree: int = 2) -> np.ndarray:
+    """Exact transport of an upward normal that sees the sky above ``elevation_deg`` all round:
+    zonal, ``T_l0 = 2 ∫_{z0}^1 z Y_l0(z) dz`` (midpoint rule on 200,000 steps: exact to 1e-10)."""
+    z = np.linspace(np.sin(np.radians(elevation_deg)), 1.0, 200_001)
+    mid = 0.5 * (z[1:] + z[:-1])
+    Y = sh.eval_sh(np.stack([np.sqrt(1.0 - mid ** 2), 0.0 * mid, mid], 1), degree)
+    return 2.0 * (mid[:, None] * Y).sum(axis=0) * (z[1] - z[0])
+
+
+def test_a_low_wall_all_round_is_traced_at_the_horizon(monkeypatch):
+    """A floor patch inside a wall 4° high, 20 m away: the blocked band (0.5% of the cosine-weighted
+    hemisphere) is a long edge where the pilot's directions are sparsest. The fine directions below
+    HORIZON are traced at every vertex with an edge, so the bake converges on the exact transport
+    (measured 1.2e-5 – 3.0e-5 of it at 512 – 2,048 samples); inferred from the pilot's nearest
+    direction as everywhere else it does not (3e-3 – 4e-3 at any budget — the same bake with
+    HORIZON = 0 below, so this test fails if the band stops being traced)."""
+    v, t = grid_plane(0.2, 10)  # 20 cm: the wall's height seen from it varies by < 0.03°
+    wall, exact = ring_wall(20.0, 4.0), ring_transport(4.0)
+
+    def error(samples):
+        res = transport.bake(v, t, mode="SHADOWED", degree=2, samples=samples, seed=1, occluders=wall)
+        return float(np.sqrt(((res.transport[:, 0] - exact[0]) ** 2).mean()) / exact[0])
+
+    assert max(error(512), error(2048)) < 1e-4
+    monkeypatch.setattr(adaptive, "HORIZON", 0.0)
+    adaptive.tables.cache_clear()
+    try:
+        assert min(error(512), error(2048)) > 2e-3
+    finally:
+        adaptive.tables.cache_clear()
 
 
 def test_closed_enclosure_is_black_with_the_pilot_alone():

@@ -160,28 +160,58 @@ def equal_error(quick: bool):
 def seed_comparison(quick: bool):
     """[5]: the seed's C++ figures beside ours at its error levels (Suzanne level 2; ours under
     courtyard.exr: GraceCathedral is not here), as ratios of CPU time at equal error — ours on one
-    thread, and on all threads (their CPU time summed, and the wall time)."""
-    import time
-
-    from prt_addon import estimate, transport
+    thread, and on all threads (their CPU time summed, and the wall time); and ours before the
+    adaptive sampler traced its horizon band (``HORIZON = 0``) beside it, in the same run."""
+    from prt_addon import adaptive, estimate
 
     (mv, mt), (pv, pt) = suzanne_on_plane(2)
     light, rows, occluders = courtyard(), estimate.pilot_indices(len(mv), 512), pv[pt]
     targets = [e for _, e, _ in SEED_CPP]
-    per = samples_for_errors(mv, mt, light, occluders, rows, targets, "adaptive", quick)
     print(f"[5] equal error with the seed's C++ (its figures: one thread, under its cubemap, measured on another "
-          f"day; ours under courtyard.exr, Suzanne level 2, {len(mv)} vertices, the plane as occluder):")
-    for (seed_samples, err, seed_seconds), (rays, samples) in zip(SEED_CPP, per):
-        runs = {}
-        for workers in (1, None):
-            wall, cpu = time.perf_counter(), time.process_time()
-            transport.bake(mv, mt, mode="SHADOWED", degree=2, samples=samples, seed=1, occluders=occluders,
-                           workers=workers)
-            runs[workers] = (time.perf_counter() - wall, time.process_time() - cpu)
-        (one, _), (all_wall, all_cpu) = runs[1], runs[None]
+          f"day — this machine's speed varies up to 2× from day to day, so these ratios are ±2×; ours under "
+          f"courtyard.exr, Suzanne level 2, {len(mv)} vertices, the plane as occluder):")
+    ours = {}
+    for label, horizon in (("before (no horizon band)", 0.0), ("now", adaptive.HORIZON)):
+        with _horizon(adaptive, horizon):
+            per = samples_for_errors(mv, mt, light, occluders, rows, targets, "adaptive", quick)
+            ours[label] = [(rays, samples, _cpu_seconds(mv, mt, occluders, samples)) for rays, samples in per]
+    for k, (seed_samples, err, seed_seconds) in enumerate(SEED_CPP):
+        rays, _, (one, all_wall, all_cpu) = ours["now"][k]
+        before = ours["before (no horizon band)"][k][2][0]
         print(f"    {err:.3%}: seed {seed_samples:,} samples {seed_seconds:.1f} s; ours {rays:,.0f} rays/vertex — one "
-              f"thread {one:.2f} s ({seed_seconds / one:.0f}× less CPU time), all threads {all_wall:.2f} s wall, "
-              f"{all_cpu:.2f} s CPU ({seed_seconds / all_cpu:.0f}× less CPU, {seed_seconds / all_wall:.0f}× sooner)")
+              f"thread {one:.2f} s ({seed_seconds / one:.0f}× less CPU time; before the horizon band {before:.2f} s, "
+              f"{before / one:.2f}× as long), all threads {all_wall:.2f} s wall, {all_cpu:.2f} s CPU "
+              f"({seed_seconds / all_cpu:.0f}× less CPU, {seed_seconds / all_wall:.0f}× sooner)")
+
+
+class _horizon:
+    """``with _horizon(adaptive, h)``: the adaptive sampler's horizon band at ``h`` (tables rebuilt), then back."""
+
+    def __init__(self, module, value):
+        self.module, self.value = module, value
+
+    def __enter__(self):
+        self.saved, self.module.HORIZON = self.module.HORIZON, self.value
+        self.module.tables.cache_clear()
+
+    def __exit__(self, *exc):
+        self.module.HORIZON = self.saved
+        self.module.tables.cache_clear()
+
+
+def _cpu_seconds(mv, mt, occluders, samples):
+    """(one thread's seconds, all threads' wall seconds, all threads' CPU seconds) of a shadowed bake."""
+    import time
+
+    from prt_addon import transport
+
+    runs = {}
+    for workers in (1, None):
+        wall, cpu = time.perf_counter(), time.process_time()
+        transport.bake(mv, mt, mode="SHADOWED", degree=2, samples=samples, seed=1, occluders=occluders,
+                       workers=workers)
+        runs[workers] = (time.perf_counter() - wall, time.process_time() - cpu)
+    return runs[1][0], runs[None][0], runs[None][1]
 
 
 if __name__ == "__main__":

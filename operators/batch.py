@@ -358,6 +358,8 @@ def _bake_shard(args, job, params, values, shards, bake_job) -> int:
                                                                **params))
     seconds = time.perf_counter() - started
     meta = dict(_part_meta(job, values, shards), shard=i, count=n, rays=int(result.rays))
+    if result.reuse is not None:  # the merge states what reuse did over every part
+        meta["reuse"] = result.reuse.record()
     if result.rgb_matrices:  # every shard traced the same diffuse solution: the same bounces
         meta.update(bounces=int(result.bounces), bounce_energy=[float(e) for e in result.bounce_energy])
     out = os.path.abspath(args.output)

@@ -55,7 +55,7 @@ MAX_FINE = 1 << 18  # directions of the finest set …
 MAX_TABLE = 1 << 22  # … and N1 × K of its SH table (32 MB float64: degree 2 up to 2^18, degree 8 up to 51k)
 RAY_COST = 2.5  # time of an adaptive bake's edge ray over a uniform occlusion ray (bench_transport.py [4]: 2.6)
 BLOCK = 256  # fine directions per tile of the neighbour search
-HORIZON = 0.1  # fine directions below this height (cos θ) are traced at every vertex with an edge (tuned: 0.07–0.14 alike)
+HORIZON = 0.1  # fine directions below this height (cos θ), traced at every edged vertex (0.07–0.14: alike)
 
 
 @dataclass(frozen=True)

@@ -73,6 +73,19 @@ class Reuse:
                      max(self.noise, other.noise), np.union1d(self.accepted, other.accepted),
                      max(self.sample_share, other.sample_share))
 
+    def record(self) -> dict:
+        """The counts and the gate's figures as plain numbers (a shard's part carries them)."""
+        return {key: (float if key in SHARED else int)(getattr(self, key)) for key in COUNTS + SHARED}
+
+    @classmethod
+    def from_records(cls, records, accepted) -> Reuse:
+        """The one-process figures of a sharded bake from its parts' :meth:`record` (each checked by
+        :func:`record_problem`): the counts add up (each row is one part's), the gate is global;
+        ``accepted``: every part's predicted rows."""
+        counts = {key: sum(r[key] for r in records) for key in COUNTS}
+        shared = {key: max(r[key] for r in records) for key in SHARED}
+        return cls(**counts, **shared, accepted=np.asarray(accepted, np.int64))
+
     def describe(self) -> str:
         if self.sample_share < WORTH_IT:
             return (f"no vertex predicted from its neighbours: the light varies too fast across these meshes "
@@ -81,6 +94,24 @@ class Reuse:
         share = self.predicted / max(self.rows, 1)
         return (f"{self.predicted:,} of {self.rows:,} vertices ({100 * share:.0f}%) predicted from their "
                 f"neighbours within {100 * self.tolerance:.2g}% (checked; {self.refused:,} refused and traced)")
+
+
+COUNTS = ("rows", "predicted", "refused", "check_rays")  # what a part's record adds up …
+SHARED = ("tolerance", "noise", "sample_share")  # … and what the gate decided for every part
+
+
+def record_problem(record) -> str | None:
+    """What is wrong with a part's reuse record (untrusted input), or None."""
+    if not isinstance(record, dict) or set(record) != set(COUNTS + SHARED):
+        return "its reuse record is not one"
+    if not all(isinstance(record[k], int) and not isinstance(record[k], bool) and record[k] >= 0 for k in COUNTS):
+        return "its reuse counts are not whole numbers"
+    if not all(isinstance(record[k], (int, float)) and not isinstance(record[k], bool) and math.isfinite(record[k])
+               and record[k] >= 0 for k in SHARED):
+        return "its reuse tolerance, noise or sample share is not a number"
+    if record["predicted"] + record["refused"] > record["rows"]:
+        return "its reuse record predicts more rows than it has"
+    return None
 
 
 def open_norm(degree: int) -> float:

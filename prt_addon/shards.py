@@ -29,6 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import reuse
 from .bounce import ARRAY_KEYS as BOUNCE_KEYS
 from .bounce import Rows8
 
@@ -121,6 +122,7 @@ class Merged:
     predicted: np.ndarray | None = None  # the rows spatial reuse predicted, every part's (ascending)
     direct: np.ndarray | None = None  # bounced GLOSSY parts: the rows' shadowed diffuse transport …
     glossy_direct: np.ndarray | None = None  # … and shadowed matrices
+    reuse: object = None  # what spatial reuse did, the parts' records joined (:class:`.reuse.Reuse`)
 
 
 def fill(result, merged: Merged) -> None:
@@ -134,6 +136,7 @@ def fill(result, merged: Merged) -> None:
     if "bounces" in merged.meta:
         result.bounces, result.bounce_energy = merged.meta["bounces"], list(merged.meta["bounce_energy"])
     result.rays = merged.rays
+    result.reuse = merged.reuse
 
 
 META_FIELDS = {"shard": int, "count": int, "rays": int, "version": int, "settings": dict, "objects": list}
@@ -191,6 +194,8 @@ def _part_problem(rows, transport, meta, extra) -> str | None:
             return f"its {key.replace('_', ' ')} rows do not match its rows or are not finite"
     if "bounces" in meta and not _bounce_record(meta):
         return "its bounce count or energies are not numbers"
+    if "reuse" in meta and (problem := reuse.record_problem(meta["reuse"])):
+        return problem
     predicted = extra.get("predicted")
     if predicted is not None and (predicted.ndim != 1 or predicted.dtype.kind not in "iu"
                                   or not np.all(np.isin(predicted, rows))):
@@ -228,11 +233,12 @@ def read_parts(paths) -> Merged:
     parts = [_read_part(path) for path in paths]
     if not parts:
         raise ValueError("--merge needs the part files")
-    common = {k: v for k, v in parts[0][3].items() if k not in ("shard", "rays")}
+    own = ("shard", "rays", "reuse")  # each part's own figures
+    common = {k: v for k, v in parts[0][3].items() if k not in own}
     for path, _, _, meta, _ in parts:
         if meta.get("version") != PART_VERSION:
             raise ValueError(f"{path}: part format {meta.get('version')}, this version reads {PART_VERSION}")
-        other = {k: v for k, v in meta.items() if k not in ("shard", "rays")}
+        other = {k: v for k, v in meta.items() if k not in own}
         if other != common:
             diff = sorted(k for k in set(other) | set(common) if other.get(k) != common.get(k))
             raise ValueError(f"{path}: from another bake than {parts[0][0]} (differs in {', '.join(diff)})")
@@ -247,10 +253,13 @@ def read_parts(paths) -> Merged:
     bounce = Rows8.join(p[4]["bounce"] for p in parts) if all("bounce" in p[4] for p in parts) else None
     pilot = tuple(joined(k) for k in PILOT_KEYS) if all(PILOT_KEYS[0] in p[4] for p in parts) else None
     predicted = joined("predicted")
+    predicted = None if predicted is None else np.sort(predicted).astype(np.int64)
+    records = [p[3]["reuse"] for p in parts if "reuse" in p[3]]
+    reused = reuse.Reuse.from_records(records, predicted if predicted is not None else []) \
+        if len(records) == len(parts) else None
     return Merged(np.concatenate([p[1] for p in parts]), np.concatenate([p[2] for p in parts]), common,
-                  sum(int(p[3]["rays"]) for p in parts), joined("glossy"), bounce, pilot,
-                  None if predicted is None else np.sort(predicted).astype(np.int64), joined("direct"),
-                  joined("glossy_direct"))
+                  sum(int(p[3]["rays"]) for p in parts), joined("glossy"), bounce, pilot, predicted,
+                  joined("direct"), joined("glossy_direct"), reused)
 
 
 PILOT_KEYS = ("pilot_rows", "pilot_first", "pilot_second")

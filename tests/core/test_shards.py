@@ -123,3 +123,28 @@ def test_a_part_with_a_damaged_noise_pilot_is_refused_in_one_line(tmp_path):
         shards.write_part(tmp_path / "bad.npz", rows, T, meta, pilot=pilot)
         with pytest.raises(ValueError, match=f"damaged PRT Bake part file .*{says}"):
             shards.read_parts([tmp_path / "bad.npz"])
+
+
+def test_the_parts_reuse_records_add_up_and_a_damaged_one_is_refused(tmp_path):
+    """Each part carries what spatial reuse did over its own rows: the merge adds the counts (every
+    row is one part's) and keeps the gate's global figures, so a merged bake's log says what the
+    one-process log says; a record that is not one is refused in one line, naming what is wrong."""
+    meta = dict(settings={}, objects=["A"], vertices=10, traced=10, digest="x", count=2, rays=1)
+    records = [dict(rows=5, predicted=3, refused=1, check_rays=96, tolerance=0.004, noise=0.001, sample_share=0.8),
+               dict(rows=5, predicted=2, refused=0, check_rays=64, tolerance=0.004, noise=0.001, sample_share=0.8)]
+    for i, record in enumerate(records):
+        rows = np.arange(i * 5, i * 5 + 5)
+        shards.write_part(tmp_path / f"p{i}.npz", rows, np.ones((5, 9), np.float32), dict(meta, shard=i, reuse=record),
+                          predicted=rows[:record["predicted"]])
+    merged = shards.read_parts([tmp_path / "p0.npz", tmp_path / "p1.npz"])
+    joined = merged.reuse
+    assert (joined.rows, joined.predicted, joined.refused, joined.check_rays) == (10, 5, 1, 160)
+    assert (joined.tolerance, joined.sample_share) == (0.004, 0.8) and list(joined.accepted) == [0, 1, 2, 5, 6]
+    assert "5 of 10 vertices (50%) predicted" in joined.describe()
+    bad = {"not one": dict(records[1], extra=1), "whole numbers": dict(records[1], rows=-5),
+           "not a number": dict(records[1], noise=float("nan")), "more rows": dict(records[1], predicted=9)}
+    for says, record in bad.items():
+        shards.write_part(tmp_path / "p1.npz", np.arange(5, 10), np.ones((5, 9), np.float32),
+                          dict(meta, shard=1, reuse=record))
+        with pytest.raises(ValueError, match=f"damaged PRT Bake part file .*{says}"):
+            shards.read_parts([tmp_path / "p0.npz", tmp_path / "p1.npz"])

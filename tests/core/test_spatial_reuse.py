@@ -175,7 +175,8 @@ def test_interreflected_predictions_get_their_anchors_bounced_light(box_on_floor
 
 def test_an_interreflected_bake_with_reuse_merges_from_shards_bit_for_bit(box_on_floor, interreflected):
     """Two shards' direct passes (each tracing the anchors its rows read, keeping its own bounce
-    rows), joined and bounced with the predicted rows they list: the one-process bake's bits."""
+    rows), joined and bounced with the predicted rows they list: the one-process bake's bits — and
+    their reuse records joined, its figures (what the merge's log says)."""
     inputs, rows, _, _, _ = box_on_floor
     _, reused, _, kw = interreflected
     parts = [transport.drain(ray_budgets.traced_steps(inputs, half, None, samples=SAMPLES, universe=rows,
@@ -189,6 +190,10 @@ def test_an_interreflected_bake_with_reuse_merges_from_shards_bit_for_bit(box_on
     fill = ray_budgets.reuse_fill(inputs, rows, None, SAMPLES, "INTERREFLECTED", predicted)
     merged = transport.bounce_result(direct, coded, kw["albedo"], bounces=3, fill=fill)
     np.testing.assert_array_equal(merged.transport, reused.transport)
+    joined, one = reuse.Reuse.from_records([p[0].reuse.record() for p in parts], predicted), reused.reuse
+    assert (joined.rows, joined.predicted, joined.refused, joined.tolerance, joined.sample_share) == \
+        (one.rows, one.predicted, one.refused, one.tolerance, one.sample_share)  # what the merge's log says
+    assert joined.describe() == one.describe()
 
 
 def test_where_predictions_would_not_pay_every_vertex_is_traced_and_the_log_says_why():

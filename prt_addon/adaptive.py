@@ -30,10 +30,10 @@ What inference can miss — an occluder smaller than the pilot's spacing that no
 hits — makes the estimate depend on the vertex's random turn, so it shows up in the two-seed
 error estimate like noise (:mod:`.estimate`); and a vertex whose pilot saw only sky takes the
 open hemisphere's estimate, so a wall all round it lower than the pilot's lowest direction
-(``cos θ ≈ √(0.5/N0)``: 2.0° at 410 pilot rays) goes unseen. Interreflection gathers bounce light with the
-pilot rays (weight ``1/N0`` each, scaled per vertex by :func:`gather_scale` so that the gather
-covers exactly the hemisphere the direct light misses): indirect light is smooth, its gather
-needs fewer rays.
+(``cos θ ≈ √(0.5/N0)``: 2.0° at 410 pilot rays) goes unseen. Interreflection gathers bounce
+light with the pilot rays (weight ``1/N0`` each, scaled per vertex by :func:`gather_scale` so
+that the gather covers exactly the hemisphere the direct light misses): indirect light is
+smooth, its gather needs fewer rays.
 """
 
 from __future__ import annotations
@@ -143,8 +143,8 @@ def _level(n1: int, pilot: np.ndarray, degree: int, N0: int) -> Level:
     size = np.bincount(group_of, minlength=groups.shape[0])
     Y_inferred = np.zeros((N0, Y.shape[1]))
     np.add.at(Y_inferred, nn[:, 0], Y)
-    return Level(n1, fine.astype(np.float32), Y, nn[:, 0], groups, forced, size, np.argsort(group_of, kind="stable"),
-                 np.concatenate([[0], np.cumsum(size)]), Y_inferred)
+    return Level(n1, fine.astype(np.float32), Y, nn[:, 0], groups, forced, size,
+                 np.argsort(group_of, kind="stable"), np.concatenate([[0], np.cumsum(size)]), Y_inferred)
 
 
 @lru_cache(maxsize=4)

@@ -174,11 +174,14 @@ def _gather_operator(V: int, samples: int, sampler: str, bounce_stride: int, war
 
 def _untraced(normals, valid, degree: int, mode: str, bounced: bool = False) -> np.ndarray:
     """The transport of rows no ray reaches (a subset bake keeps it): unshadowed, and for GLOSSY
-    the hemisphere's transfer matrix after it (V, K [+ P]) float64 — ``bounced``: then zero bounce
-    columns (:func:`.glossy_bounce.columns`); invalid rows zero."""
+    the hemisphere's transfer matrix after it (V, K [+ P]) — ``bounced``: then zero bounce
+    columns (:func:`.glossy_bounce.columns`); invalid rows zero. Float32: every column is stored
+    so, and each traced row is written once from its work item's float64 sums — the bits of
+    rounding at the end, at half the memory (a bounced glossy bake's block: 968 columns a row at
+    degree 3)."""
     K = sh.sh_count(degree)
     glossy_columns = glossy.pair_count(K) + (glossy_bounce.columns(K) if bounced else 0)
-    T = np.zeros((normals.shape[0], K + (glossy_columns if mode == "GLOSSY" else 0)))
+    T = np.zeros((normals.shape[0], K + (glossy_columns if mode == "GLOSSY" else 0)), np.float32)
     T[valid, :K] = unshadowed(normals[valid], degree)
     if mode == "GLOSSY":
         T[valid, K:K + glossy.pair_count(K)] = glossy.unoccluded(normals[valid], degree)

@@ -10,6 +10,7 @@ scene now; the panel and the batch script show the result ("bake is out of date:
 from __future__ import annotations
 
 import zlib
+from collections import Counter
 
 import numpy as np
 
@@ -83,26 +84,34 @@ def _new_casters(obj, depends, objects_by_name) -> list:
 
 
 def _recorded_casters(obj, depends, depsgraph, objects_by_name) -> tuple:
-    """The recorded casters' digests missing from the scene (deleted or renamed), and whether one
-    present under its name changed."""
-    missing, changed = set(), False
+    """The recorded casters' digests missing from the scene (deleted or renamed; one entry each:
+    two identical casters are two), and whether one present under its name changed."""
+    missing, changed = Counter(), False
     for name, digest in zip(depends.get("casting_names", []), depends.get("casting_digests", [])):
         if name == obj.name_full:
             continue
         other = objects_by_name.get(name)
         if other is None:
-            missing.add(digest)
+            missing[digest] += 1
         elif object_digest(other, depsgraph) != digest:
             changed = True
     return missing, changed
 
 
-def _renamed(missing: set, depends, depsgraph, objects_by_name) -> set:
-    """Objects not recorded by name whose digest is a missing caster's: renamed since the bake."""
+def _renamed(missing: Counter, depends, depsgraph, objects_by_name) -> set:
+    """Objects not recorded by name whose digest is a missing caster's: renamed since the bake —
+    one object for each missing caster. A copy of a caster has its digest too (duplicated in
+    place, then both renamed): the first of them by name is taken as the renamed one, the others
+    appeared."""
     if not missing:
         return set()
-    recorded = set(depends.get("casting_names", []))
-    return {n for n, o in objects_by_name.items() if n not in recorded and object_digest(o, depsgraph) in missing}
+    recorded, left, renamed = set(depends.get("casting_names", [])), Counter(missing), set()
+    for name in sorted(n for n in objects_by_name if n not in recorded):
+        digest = object_digest(objects_by_name[name], depsgraph)
+        if left[digest] > 0:
+            left[digest] -= 1
+            renamed.add(name)
+    return renamed
 
 
 def stale_reasons(obj, depends: dict, depsgraph, objects_by_name) -> list:
@@ -121,10 +130,10 @@ def stale_reasons(obj, depends: dict, depsgraph, objects_by_name) -> list:
         reasons.append("its geometry changed (edit, modifier or deformation)")
     missing, changed = _recorded_casters(obj, depends, depsgraph, objects_by_name)
     renamed = _renamed(missing, depends, depsgraph, objects_by_name)
-    if changed or len(missing) > len(renamed):
+    if changed or missing.total() > len(renamed):
         reasons.append("an object that shadows it moved or changed")
     new = [n for n in _new_casters(obj, depends, objects_by_name) if n not in renamed]
-    new = new[max(0, len(missing) - len(renamed)):]  # as many as went missing: renamed and changed, said above
+    new = new[max(0, missing.total() - len(renamed)):]  # as many as went missing: renamed and changed, said above
     if new:
         reasons.append(f"{'an object' if len(new) == 1 else f'{len(new)} objects'} that may shadow it "
                        f"appeared ({', '.join(new[:3])}{' …' if len(new) > 3 else ''})")

@@ -24,12 +24,14 @@ edit, apply transforms, save and reopen, add-on disable and enable. Invariants a
 (d) every baked value is finite, and a bake that cannot be read says why in one line;
 (e) save and reopen, and the add-on disabled and enabled, read back the same bits;
 (f) what cannot change the light (rename, save and reopen, disable and enable, shading, restore)
-    makes no bake out of date.
+    makes no bake out of date, and no out-of-date bake up to date (its reasons the same, the
+    objects they name aside: a rename renames them).
 
 A fixed, derandomised corpus runs in ``make test`` (bounded, clock-free, small meshes and sample
-counts); ``make fuzz`` runs many more examples (``PRT_FUZZ_EXAMPLES``). What it found is named
-in H71–H72 (a renamed caster made bakes stale; faceless meshes in the selection stopped bakes and
-Add Lightmap UV).
+counts); ``make fuzz`` runs many more examples (``PRT_FUZZ_EXAMPLES``); runs with other seeds
+(``derandomize`` off, ``--hypothesis-seed``) find new scenes. What it found is named in H71–H73
+(a renamed caster made bakes stale; faceless meshes in the selection stopped bakes and Add
+Lightmap UV; a caster duplicated in place, both renamed, made the bake up to date).
 """
 
 import os
@@ -253,6 +255,11 @@ def _stale(addon, by_name_only=False) -> dict:
     return out
 
 
+def _unnamed(reasons) -> tuple:
+    """Out-of-date reasons without the objects they name (a rename renames them in the message)."""
+    return tuple(re.sub(r" \(.*\)$", "", r) for r in reasons)
+
+
 def _blender_op(op):
     """The artist's own edits (Blender operators); False where one does not apply to the selection."""
     active = bpy.context.view_layer.objects.active
@@ -374,9 +381,10 @@ def test_generated_scenes_keep_every_invariant(addon, tmp_path_factory, props, e
             continue
         _check_kept(op, _user_view(before), _user_view(file_state()), shared if op.startswith("bake") else set())
         dict(_baked_values(addon.sub("operators").read_transport))  # (d) finite
-        if op in NEUTRAL:  # (f) nothing that cannot change the light makes a bake out of date
+        if op in NEUTRAL:  # (f) nothing that cannot change the light makes a bake out of date (or up to date)
             now = _stale(addon, reopen)
-            assert {n: r for n, r in now.items() if n in stale} == stale, (op, stale, now)
+            kept = {n: _unnamed(r) for n, r in now.items() if n in stale}
+            assert kept == {n: _unnamed(r) for n, r in stale.items()}, (op, stale, now)
 
 
 def _by_corner_key(obj, T):

@@ -412,6 +412,28 @@ def test_h71_renaming_an_occluder_or_the_baked_object_keeps_the_bake_up_to_date(
     assert m.panels.stale(prop, meta, bpy.context) == ["an object that shadows it moved or changed"]
 
 
+def test_h73_a_copy_of_a_caster_stays_new_when_both_are_renamed(scene, m):
+    """H73 (found by the generated-scene suite): a floor duplicated in place under a baked prop made
+    the prop "out of date: an object that may shadow it appeared (Grid.001)"; renaming both then
+    made it up to date — both copies carry the floor's digest and each was taken for the renamed
+    floor. One object now stands for each missing caster (the first by name); the other still
+    appeared. Renaming the prop too, or only the copy, changes nothing either."""
+    uniform_world(scene)
+    floor = add_mesh("grid", x_subdivisions=4, y_subdivisions=4, size=4)
+    prop = add_mesh("cube", size=0.5, location=(0, 0, 0.25))
+    bake(prop, mode="SHADOWED")
+    meta = m.attributes.read_meta(prop.data)
+    select_only(floor)
+    bpy.ops.object.duplicate()
+    copy = bpy.context.active_object
+    assert m.panels.stale(prop, meta, bpy.context) == ["an object that may shadow it appeared (Grid.001)"]
+    for obj in (floor, copy, prop):
+        obj.name, obj.data.name = obj.name + " renamed", obj.data.name + " renamed"
+    assert m.panels.stale(prop, meta, bpy.context) == ["an object that may shadow it appeared (Grid.001 renamed)"]
+    bpy.data.objects.remove(copy)
+    assert m.panels.stale(prop, meta, bpy.context) == []
+
+
 def test_h72_faceless_meshes_in_the_selection_are_skipped_not_fatal(scene, capfd, m):
     """H72 (found by the generated-scene suite): a vertex instancer (loose vertices) or a Mesh to
     Points object selected with the floor stopped an interreflected bake with "zero-size array to

@@ -95,7 +95,7 @@ class PRT_OT_copy_bake_log(bpy.types.Operator):
         log = "\n".join([
             f"{obj.name}: {meta.mode.lower()} bake, degree {meta.degree}, {meta.samples} samples, {meta.bounces} "
             f"bounce(s), stored {meta.stored_where()}",
-            f"{meta.rays:,} rays in {meta.seconds:.2f} s on {meta.baked_at}; measured noise "
+            f"{meta.rays:,} rays in {meta.seconds:.2f} s on {meta.baked_at[:19]}; measured noise "
             + (f"{100 * meta.error_estimate:.2g}%" if meta.error_estimate >= 0 else "not measured"),
             "", meta.plan or "(no plan stored)"]) + "\n"
         text = guard.change(lambda: _write_text(f"PRT Bake log {obj.name}", log))

@@ -3,7 +3,7 @@ as its kind stores it (:mod:`..kinds`); called only after a finished bake, insid
 
 from __future__ import annotations
 
-import time
+import datetime
 import uuid
 from functools import partial
 
@@ -44,7 +44,8 @@ def commit(job: BakeJob, result: transport.BakeResult, params: dict, error: floa
     """Write every receiver's slice of the result (called only after a finished bake), each as its
     kind stores it."""
     kept = {s.name for s in job.kept_sources}
-    stamp = time.strftime("%Y-%m-%d %H:%M:%S")
+    # to the microsecond: of two bakes a mesh holds (vertex, texel) the newer is shown, even a second apart
+    stamp = datetime.datetime.now().strftime("%Y-%m-%d %H:%M:%S.%f")
     if result.mode != "UNSHADOWED":
         probe_texels(job, result.seed)  # done by job_steps; a merged sharded bake does it here
     for i, (obj, start, depends, count, split) in enumerate(zip(job.receivers, job.offsets, job.depends,

@@ -87,10 +87,7 @@ def incident_image(obj, meta):
 
 
 def _shown_meta(obj):
-    mesh = obj.data
-    if texel_images.META_KEY not in mesh or texel_images.texel_problem(mesh):
-        return None  # a damaged bake is shown as damaged elsewhere, never stops the others
-    meta = texel_images.read_meta(mesh)
+    meta = texel_images.shown_texel_meta(obj.data)
     return meta if meta is not None and meta.mode == "GLOSSY" else None
 
 

@@ -49,10 +49,7 @@ def radiance_image(obj, meta):
 
 def write(obj, light) -> bool:
     """Write ``obj``'s radiance image under ``light``; False when it has no texel bake beyond the budget."""
-    mesh = obj.data
-    if texel_images.META_KEY not in mesh or texel_images.texel_problem(mesh):
-        return False  # a damaged bake is shown as damaged elsewhere, never stops the others
-    meta = texel_images.read_meta(mesh)
+    meta = texel_images.shown_texel_meta(obj.data)
     if meta is None or meta.mode == "GLOSSY" or not beyond_budget(meta):
         return False  # a glossy texel bake's light: texel_glossy
     T = _transport(obj, meta)

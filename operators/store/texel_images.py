@@ -103,6 +103,20 @@ def read_meta(mesh) -> BakeMeta | None:
     return read_any_meta(mesh, META_KEY)
 
 
+def shown_texel_meta(mesh) -> BakeMeta | None:
+    """The metadata of ``mesh``'s texel bake where it is whole and the bake the mesh shows — the
+    newer of the two a mesh may hold (:func:`operators.kinds.shown`) — else None: what the light
+    writers read (an older texel bake under a newer vertex bake has no light images to write)."""
+    if META_KEY not in mesh or texel_problem(mesh):
+        return None  # a damaged bake is shown as damaged elsewhere, never stops the others
+    meta = read_meta(mesh)
+    try:
+        vertex = read_any_meta(mesh)
+    except BakeMetaError:
+        vertex = None  # shown as damaged elsewhere
+    return meta if meta is not None and (vertex is None or meta.baked_at >= vertex.baked_at) else None
+
+
 def is_baked_any(obj) -> bool:
     """Does ``obj`` hold a vertex or a texel bake?"""
     return obj.type == "MESH" and (obj.data.get(VERTEX_META_KEY) is not None or obj.data.get(META_KEY) is not None)
@@ -217,16 +231,23 @@ def light_image(obj, name: str, width: int, height: int):
 
     image = obj.data.get(RADIANCE_KEY)
     image = image if isinstance(image, bpy.types.Image) and image.name in bpy.data.images else None
-    if image is not None and tuple(image.size) != (width, height):
-        guard.remove(image)
-        image = None
-    if image is None:
-        guard.keep(obj.data)
-        image = bpy.data.images.new(name, width, height, alpha=True, float_buffer=True)
-        image.colorspace_settings.is_data = True  # light, not colour: no view transform
-        image.use_half_precision = False
-        image[IMAGE_OWNER] = OWNER_MARK
-        obj.data[RADIANCE_KEY] = image
+    if image is not None and tuple(image.size) == (width, height):
+        return image
+    # a change to the file: guarded (its own change where a light handler asks, e.g. after the image was deleted)
+    return guard.change(lambda: _made_light_image(obj, name, width, height, image))
+
+
+def _made_light_image(obj, name, width, height, old):
+    import bpy
+
+    if old is not None:
+        guard.remove(old)
+    guard.keep(obj.data)
+    image = bpy.data.images.new(name, width, height, alpha=True, float_buffer=True)
+    image.colorspace_settings.is_data = True  # light, not colour: no view transform
+    image.use_half_precision = False
+    image[IMAGE_OWNER] = OWNER_MARK
+    obj.data[RADIANCE_KEY] = image
     return image
 
 

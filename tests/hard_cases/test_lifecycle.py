@@ -434,6 +434,39 @@ def test_h73_a_copy_of_a_caster_stays_new_when_both_are_renamed(scene, m):
     assert m.panels.stale(prop, meta, bpy.context) == []
 
 
+def test_h74_light_images_are_written_for_the_bake_shown_and_made_again_when_deleted(scene, m, addon):
+    """H74 (found by the generated-scene suite): a glossy texel bake under a newer vertex bake of the
+    same mesh (baked per texel, joined, baked per vertex) made *Use PRT in Renders* fail — "tried to
+    change user data outside a guarded change": the light writers made the older texel bake's
+    incident image after the change. Now they write only the bake a mesh shows (no image for the
+    older one; which is newer was a tie within a second, the texel bake shown: the stamps are now to
+    the microsecond); and a shown bake's image the user deleted is made again in a guarded change
+    of its own on the next light change (from a property's update, outside any operator)."""
+    texel_images = addon.sub("operators.store.texel_images")
+    uniform_world(scene)
+    bpy.ops.prt.project_world()
+    plane = add_mesh("plane", size=3)
+    copper = new_material("Copper")
+    bsdf = copper.node_tree.nodes["Principled BSDF"]
+    bsdf.inputs["Metallic"].default_value, bsdf.inputs["Roughness"].default_value = 1.0, 0.7
+    plane.data.materials.append(copper)
+    select_only(plane)
+    assert bpy.ops.prt.add_lightmap_uv() == {"FINISHED"}
+    bake(plane, mode="GLOSSY", target="TEXELS", resolution=16)
+    bake(plane, mode="SHADOWED")  # newer, per vertex: the one shown
+    assert bpy.ops.prt.assign_shading() == {"FINISHED"}
+    scene.prt.env_rotation = (0.0, 0.0, 0.4)  # a light change
+    assert texel_images.RADIANCE_KEY not in plane.data and not [i for i in bpy.data.images if "PRT Glossy" in i.name]
+    assert bpy.ops.prt.remove_shading() == {"FINISHED"}
+    bake(plane, mode="GLOSSY", target="TEXELS", resolution=16)  # newer again: shown
+    assert bpy.ops.prt.assign_shading() == {"FINISHED"}
+    image = plane.data[texel_images.RADIANCE_KEY]
+    bpy.data.images.remove(image)
+    scene.prt.env_rotation = (0.0, 0.0, 0.8)  # the writer makes it again, guarded
+    again = plane.data.get(texel_images.RADIANCE_KEY)
+    assert again is not None and again.name in bpy.data.images and max(again.pixels[:]) > 0
+
+
 def test_h72_faceless_meshes_in_the_selection_are_skipped_not_fatal(scene, capfd, m):
     """H72 (found by the generated-scene suite): a vertex instancer (loose vertices) or a Mesh to
     Points object selected with the floor stopped an interreflected bake with "zero-size array to

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from ..store import texel_images
 from .storage import CORNERS, TEXELS, VERTICES, Storage
 from .transfer import DIFFUSE, GLOSSY, Transfer
 
@@ -56,7 +57,7 @@ def shown(obj):
         return None, None
     texel = TEXELS.read_meta(obj.data) if TEXELS.holds(obj.data) else None
     vertex = VERTICES.read_meta(obj.data)
-    meta = texel if texel is not None and (vertex is None or texel.baked_at >= vertex.baked_at) else vertex
+    meta = texel if texel_images.texel_shown(texel, vertex) else vertex
     return (None, None) if meta is None else (of_meta(meta), meta)
 
 

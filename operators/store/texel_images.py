@@ -103,10 +103,16 @@ def read_meta(mesh) -> BakeMeta | None:
     return read_any_meta(mesh, META_KEY)
 
 
+def texel_shown(texel: BakeMeta | None, vertex: BakeMeta | None) -> bool:
+    """Of the two bakes a mesh may hold, is the texel one (its metadata ``texel``, or None) the one
+    it shows? The newer is (their stamps are to the microsecond; a tie, from older files: texel)."""
+    return texel is not None and (vertex is None or texel.baked_at >= vertex.baked_at)
+
+
 def shown_texel_meta(mesh) -> BakeMeta | None:
-    """The metadata of ``mesh``'s texel bake where it is whole and the bake the mesh shows — the
-    newer of the two a mesh may hold (:func:`operators.kinds.shown`) — else None: what the light
-    writers read (an older texel bake under a newer vertex bake has no light images to write)."""
+    """The metadata of ``mesh``'s texel bake where it is whole and the bake the mesh shows
+    (:func:`texel_shown`), else None: what the light writers read (an older texel bake under a
+    newer vertex bake has no light images to write)."""
     if META_KEY not in mesh or texel_problem(mesh):
         return None  # a damaged bake is shown as damaged elsewhere, never stops the others
     meta = read_meta(mesh)
@@ -114,7 +120,7 @@ def shown_texel_meta(mesh) -> BakeMeta | None:
         vertex = read_any_meta(mesh)
     except BakeMetaError:
         vertex = None  # shown as damaged elsewhere
-    return meta if meta is not None and (vertex is None or meta.baked_at >= vertex.baked_at) else None
+    return meta if texel_shown(meta, vertex) else None
 
 
 def is_baked_any(obj) -> bool:

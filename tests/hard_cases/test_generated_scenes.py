@@ -370,6 +370,8 @@ def test_generated_scenes_keep_every_invariant(addon, tmp_path_factory, props, e
         if op.endswith("texels"):  # its way forward first: a UV map for the texels (documented)
             bpy.ops.prt.add_lightmap_uv()
         reopen = op == "save and reopen"
+        if reopen:  # a save keeps no datablock without users (Blender's: a join leaves its meshes so)
+            bpy.data.orphans_purge(do_local_ids=True, do_linked_ids=False, do_recursive=True)
         before, stale, shared = file_state(), _stale(addon, reopen), _shared_meshes()
         try:
             _run(op, addon, tmp_path)

@@ -7,7 +7,7 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 import addon_utils  # noqa: E402  (importable only after bpy)
-from bpy_scenes import add_mesh, blend_state, new_material, select_only, uniform_world  # noqa: E402
+from bpy_scenes import add_mesh, blend_state, copper_plane_under_sphere, new_material, select_only, uniform_world  # noqa: E402
 
 
 @pytest.fixture
@@ -445,12 +445,7 @@ def test_h74_light_images_are_written_for_the_bake_shown_and_made_again_when_del
     texel_images = addon.sub("operators.store.texel_images")
     uniform_world(scene)
     bpy.ops.prt.project_world()
-    plane = add_mesh("plane", size=3)
-    copper = new_material("Copper")
-    bsdf = copper.node_tree.nodes["Principled BSDF"]
-    bsdf.inputs["Metallic"].default_value, bsdf.inputs["Roughness"].default_value = 1.0, 0.7
-    plane.data.materials.append(copper)
-    select_only(plane)
+    plane = copper_plane_under_sphere()
     assert bpy.ops.prt.add_lightmap_uv() == {"FINISHED"}
     bake(plane, mode="GLOSSY", target="TEXELS", resolution=16)
     bake(plane, mode="SHADOWED")  # newer, per vertex: the one shown

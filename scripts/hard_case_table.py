@@ -38,13 +38,30 @@ def table() -> str:
     return "\n".join(rows)
 
 
+def summary() -> str:
+    """The page's count of the cases (its first sentence), from the same docstrings."""
+    tags = [tag for tag, _ in cases()]
+    count = {kind: sum(t.startswith(kind) for t in tags) for kind in ORDER}
+    last = max((t for t in tags if t.startswith("H")), default="H00")
+    return (f"{count['H']} hard cases (H01–H26 the numeric core, several parametrised, two property-based with "
+            f"hypothesis; H27–{last} scenes built as artists build them: mirrored and instanced objects, far from "
+            "the origin, Light Path Worlds, re-bakes, stale bakes, materials and Worlds kept, hard edges, joins, "
+            f"duplicates, reloads, and what the generated-scene suite found), {count['B']} bad-input cases through "
+            f"the operators and the batch script (B), {count['C']} contact cases (C) and {count['V']} visibility "
+            "cases (V).")
+
+
 PAGE = ROOT / "docs" / "hard-cases.md"
 HEADER = "| # | guards against — and the tolerance asserted |"
+INTRO = "## Hard cases (`tests/hard_cases/`)\n\n"
 
 
 def write_page() -> None:
-    """Put the current table into docs/hard-cases.md (in place of the one there)."""
+    """Put the current count and table into docs/hard-cases.md (in place of the ones there)."""
     text = PAGE.read_text()
+    first = text.index(INTRO) + len(INTRO)
+    sentence_end = text.index(" The table is generated", first)
+    text = text[:first] + summary() + text[sentence_end:]
     start = text.index(HEADER)
     end = text.find("\n\n", start)
     PAGE.write_text(text[:start] + table() + (text[end:] if end >= 0 else "\n"))

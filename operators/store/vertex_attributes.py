@@ -148,8 +148,12 @@ def meta_problem(mesh) -> str | None:
     missing = [n for n in meta.attributes + meta.matrix_attributes if n not in mesh.attributes]
     if missing:
         return f"its baked attribute(s) {', '.join(missing)} are missing: bake again"
-    changed = [f"{a.name} ({a.data_type}, {a.domain.lower()})" for a in map(mesh.attributes.get, meta.attributes +
-               meta.matrix_attributes) if a.data_type != "FLOAT_COLOR" or a.domain != meta.domain]
+    baked = list(map(mesh.attributes.get, meta.attributes + meta.matrix_attributes))
+    changed = [f"{a.name} ({a.data_type}, {a.domain.lower()})" for a in baked
+               if a.data_type != "FLOAT_COLOR" or a.domain != meta.domain]
+    if changed and meta.domain == "POINT" and all(a.data_type == "FLOAT_COLOR" and a.domain == "CORNER" for a in baked):
+        return ("its baked attributes were made per face corner after the bake — a join with an object baked per "
+                "face corner does that, and a separate keeps it: Clear PRT Bake and bake again")
     if changed:
         return (f"bake data damaged: its attribute(s) {', '.join(changed)} were changed (they must be FLOAT_COLOR "
                 f"in the {meta.domain.lower()} domain): Clear PRT Bake and bake again")

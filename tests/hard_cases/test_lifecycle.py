@@ -462,6 +462,38 @@ def test_h74_light_images_are_written_for_the_bake_shown_and_made_again_when_del
     assert again is not None and again.name in bpy.data.images and max(again.pixels[:]) > 0
 
 
+def test_h75_a_vertex_bake_joined_with_a_corner_bake_and_separated_says_what_happened(scene, m):
+    """H75 (found by the generated-scene suite): a floor baked per vertex joined with a cube baked per
+    face corner (flat shading), then separated again, said "bake data damaged: its attribute(s)
+    _prt_0 (FLOAT_COLOR, corner), … were changed" — the join makes every PRT attribute per corner
+    and the separate keeps them so, even for the part with the floor's own vertices. It now says a
+    join did it; Clear removes every attribute of ours from both parts, and they bake again."""
+    uniform_world(scene)
+    floor = add_mesh("grid", x_subdivisions=4, y_subdivisions=4, size=4)
+    cube = add_mesh("cube", size=0.5, location=(0, 0, 0.25))  # flat: baked per face corner
+    bake(floor, cube, mode="SHADOWED")
+    assert floor.data.attributes["_prt_0"].domain == "POINT" and cube.data.attributes["_prt_0"].domain == "CORNER"
+    select_only(floor, cube)
+    bpy.context.view_layer.objects.active = floor
+    assert bpy.ops.object.join() == {"FINISHED"}
+    bpy.ops.object.mode_set(mode="EDIT")
+    bpy.ops.mesh.select_all(action="SELECT")
+    bpy.ops.mesh.separate(type="LOOSE")
+    bpy.ops.object.mode_set(mode="OBJECT")
+    parts = [o for o in bpy.data.objects if o.type == "MESH"]
+    assert sorted(len(o.data.vertices) for o in parts) == [8, 25]
+    for part in parts:
+        problem = m.attributes.meta_problem(part.data)
+        assert "a join with an object baked per face corner" in problem and "Clear PRT Bake" in problem, problem
+        with pytest.raises(KeyError, match="after the bake"):
+            m.read(part)
+    select_only(*parts)
+    assert bpy.ops.prt.clear_bake() == {"FINISHED"}
+    assert not any(ours(p) for p in parts) and not any("prt_bake" in p.data for p in parts)
+    bake(*parts, mode="SHADOWED")
+    assert all(np.all(np.isfinite(m.read(p)[0])) for p in parts)
+
+
 def test_h72_faceless_meshes_in_the_selection_are_skipped_not_fatal(scene, capfd, m):
     """H72 (found by the generated-scene suite): a vertex instancer (loose vertices) or a Mesh to
     Points object selected with the floor stopped an interreflected bake with "zero-size array to

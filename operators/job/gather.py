@@ -221,14 +221,15 @@ def _texel_receiver(obj, depsgraph, cfg: BakeSettings, notes: list, slot_weights
 
 def _depends(meshes, sources, depsgraph, every_caster: bool) -> list:
     """Each receiver's stale-bake record, taken before baking; the shadow-casting state is
-    every source's objects and every receiver (one digest for the whole bake). ``every_caster``:
-    the sources are every object that blocks light (so one appearing later is news)."""
+    every source's objects and every receiver (one digest for the whole bake), and the receiver's
+    own name in it (``own``: its entry is not a caster of its own, whatever it is renamed to).
+    ``every_caster``: the sources are every object that blocks light (so one appearing later is news)."""
     casting = {o.name_full: o for s in sources for o in s.objects}
     casting.update({o.name_full: o for o in meshes})
     names = sorted(casting)  # parallel lists: ID-property keys could not hold every object name
     shared = {"casting_names": names, "casting_complete": every_caster,
               "casting_digests": [freshness.object_digest(casting[n], depsgraph) for n in names]}
     return [{"matrix": freshness.matrix_list(o), "geometry": freshness.geometry_digest(o.evaluated_get(depsgraph)),
-             "world": freshness.world_moments(o, depsgraph), **shared} for o in meshes]
+             "world": freshness.world_moments(o, depsgraph), "own": o.name_full, **shared} for o in meshes]
 
 

@@ -67,6 +67,12 @@ def _same_world(recorded, current) -> bool:
     return bool(np.all(np.abs(np.subtract(recorded, current)) <= WORLD_TOLERANCE * size * scale))
 
 
+def _other_casters(obj, depends) -> set:
+    """The names the record lists but for the object's own (under the name it was baked with: an
+    object that has its old name since a rename is another one)."""
+    return set(depends.get("casting_names", [])) - {depends.get("own", obj.name_full)}
+
+
 def _new_casters(obj, depends, objects_by_name) -> list:
     """Objects that block light now but were not recorded (added, or switched back on), when the
     record listed every one; named for the message."""
@@ -77,7 +83,7 @@ def _new_casters(obj, depends, objects_by_name) -> list:
     from ..scene.occluders import MESH_LIKE
     from ..scene.visibility import blocks_light, rendered_objects
 
-    recorded = set(depends.get("casting_names", []))
+    recorded = _other_casters(obj, depends)
     rendered = rendered_objects(bpy.context.view_layer)
     return sorted(n for n in rendered - recorded - {obj.name_full}
                   if (o := objects_by_name.get(n)) is not None and o.type in MESH_LIKE and blocks_light(o))
@@ -86,9 +92,9 @@ def _new_casters(obj, depends, objects_by_name) -> list:
 def _recorded_casters(obj, depends, depsgraph, objects_by_name) -> tuple:
     """The recorded casters' digests missing from the scene (deleted or renamed; one entry each:
     two identical casters are two), and whether one present under its name changed."""
-    missing, changed = Counter(), False
+    missing, changed, own = Counter(), False, depends.get("own", obj.name_full)  # its own entry: not a caster
     for name, digest in zip(depends.get("casting_names", []), depends.get("casting_digests", [])):
-        if name == obj.name_full:
+        if name == own:
             continue
         other = objects_by_name.get(name)
         if other is None:
@@ -98,15 +104,15 @@ def _recorded_casters(obj, depends, depsgraph, objects_by_name) -> tuple:
     return missing, changed
 
 
-def _renamed(missing: Counter, depends, depsgraph, objects_by_name) -> set:
+def _renamed(obj, missing: Counter, depends, depsgraph, objects_by_name) -> set:
     """Objects not recorded by name whose digest is a missing caster's: renamed since the bake —
     one object for each missing caster. A copy of a caster has its digest too (duplicated in
     place, then both renamed): the first of them by name is taken as the renamed one, the others
     appeared."""
     if not missing:
         return set()
-    recorded, left, renamed = set(depends.get("casting_names", [])), Counter(missing), set()
-    for name in sorted(n for n in objects_by_name if n not in recorded):
+    recorded, left, renamed = _other_casters(obj, depends), Counter(missing), set()
+    for name in sorted(n for n in objects_by_name if n not in recorded and n != obj.name_full):
         digest = object_digest(objects_by_name[name], depsgraph)
         if left[digest] > 0:
             left[digest] -= 1
@@ -129,7 +135,7 @@ def stale_reasons(obj, depends: dict, depsgraph, objects_by_name) -> list:
     if edited:
         reasons.append("its geometry changed (edit, modifier or deformation)")
     missing, changed = _recorded_casters(obj, depends, depsgraph, objects_by_name)
-    renamed = _renamed(missing, depends, depsgraph, objects_by_name)
+    renamed = _renamed(obj, missing, depends, depsgraph, objects_by_name)
     if changed or missing.total() > len(renamed):
         reasons.append("an object that shadows it moved or changed")
     new = [n for n in _new_casters(obj, depends, objects_by_name) if n not in renamed]

@@ -494,6 +494,28 @@ def test_h75_a_vertex_bake_joined_with_a_corner_bake_and_separated_says_what_hap
     assert all(np.all(np.isfinite(m.read(p)[0])) for p in parts)
 
 
+def test_h76_an_edited_bake_renamed_is_not_shadowed_by_itself(scene, m):
+    """H76 (found by the generated-scene suite, seed 31337): a prop edited after its bake said "its
+    geometry changed"; renaming it then added "an object that shadows it moved or changed" — the
+    record lists every receiver among the casters, the prop too, and under its new name its own
+    (edited) entry looked like a caster gone. The record now names the receiver's own entry, so a
+    rename changes nothing; an object that takes its old name is another one, and appeared."""
+    uniform_world(scene)
+    floor = add_mesh("grid", x_subdivisions=4, y_subdivisions=4, size=4)
+    prop = add_mesh("cube", size=0.5, location=(0, 0, 0.25))
+    bake(floor, prop, mode="SHADOWED")
+    meta = m.attributes.read_meta(prop.data)
+    prop.data.vertices[0].co.z += 0.05
+    prop.data.update()
+    edited = ["its geometry changed (edit, modifier or deformation)"]
+    assert m.panels.stale(prop, meta, bpy.context) == edited
+    prop.name = "Prop renamed"
+    assert m.panels.stale(prop, meta, bpy.context) == edited
+    newcomer = add_mesh("cube", size=0.3, location=(1.0, 0.0, 0.15))
+    newcomer.name = "Cube"  # the prop's name at the bake: another object
+    assert m.panels.stale(prop, meta, bpy.context) == edited + ["an object that may shadow it appeared (Cube)"]
+
+
 def test_h72_faceless_meshes_in_the_selection_are_skipped_not_fatal(scene, capfd, m):
     """H72 (found by the generated-scene suite): a vertex instancer (loose vertices) or a Mesh to
     Points object selected with the floor stopped an interreflected bake with "zero-size array to

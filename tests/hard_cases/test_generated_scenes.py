@@ -425,10 +425,18 @@ def _built_by_hand():
     """The scene again, as an artist would freeze it: every instance made real, every mesh's
     evaluated geometry (rig, shape keys, parents, negative scales) applied into world space, its
     shading normals kept (as custom normals: a non-uniform scale shades with the transformed
-    normals, which recomputing them from the scaled faces would not give)."""
-    select_only(*[o for o in bpy.context.view_layer.objects if o.instance_type != "NONE"])
+    normals, which recomputing them from the scaled faces would not give). The objects a vertex or
+    face instancer instanced are not rendered themselves (only their instances are): once their
+    instances are real, they go."""
+    bpy.context.view_layer.update()  # objects linked since the last sync are not in view_layer.objects before it
+    instancers = [o for o in bpy.context.view_layer.objects if o.instance_type != "NONE"]
+    originals = [o for o in bpy.context.view_layer.objects
+                 if o.parent in instancers and o.parent.instance_type in ("VERTS", "FACES")]
+    select_only(*instancers)
     if bpy.context.selected_objects:
         bpy.ops.object.duplicates_make_real()
+    for obj in originals:
+        bpy.data.objects.remove(obj)
     depsgraph = bpy.context.evaluated_depsgraph_get()
     frozen = {}
     for obj in [o for o in bpy.context.view_layer.objects if o.type == "MESH" and o.visible_get()]:

@@ -151,9 +151,11 @@ def meta_problem(mesh) -> str | None:
     baked = list(map(mesh.attributes.get, meta.attributes + meta.matrix_attributes))
     changed = [f"{a.name} ({a.data_type}, {a.domain.lower()})" for a in baked
                if a.data_type != "FLOAT_COLOR" or a.domain != meta.domain]
-    if changed and meta.domain == "POINT" and all(a.data_type == "FLOAT_COLOR" and a.domain == "CORNER" for a in baked):
-        return ("its baked attributes were made per face corner after the bake — a join with an object baked per "
-                "face corner does that, and a separate keeps it: Clear PRT Bake and bake again")
+    moved = {a.domain for a in baked}
+    if changed and len(moved) == 1 and all(a.data_type == "FLOAT_COLOR" for a in baked) and moved <= set(DOMAINS):
+        where = DOMAINS[moved.pop()].where  # every one moved to one other domain: what a join does
+        return (f"its baked attributes were made {where} after the bake — a join with an object baked {where} "
+                "does that, and a separate keeps it: Clear PRT Bake and bake again")
     if changed:
         return (f"bake data damaged: its attribute(s) {', '.join(changed)} were changed (they must be FLOAT_COLOR "
                 f"in the {meta.domain.lower()} domain): Clear PRT Bake and bake again")

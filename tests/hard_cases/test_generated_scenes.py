@@ -28,22 +28,29 @@ edit, apply transforms, save and reopen, add-on disable and enable. Invariants a
     objects they name aside: a rename renames them).
 
 A fixed, derandomised corpus runs in ``make test`` (bounded, clock-free, small meshes and sample
-counts); ``make fuzz`` runs many more examples (``PRT_FUZZ_EXAMPLES``); runs with other seeds
-(``derandomize`` off, ``--hypothesis-seed``) find new scenes. What it found is named in H71–H73
-(a renamed caster made bakes stale; faceless meshes in the selection stopped bakes and Add
-Lightmap UV; a caster duplicated in place, both renamed, made the bake up to date).
+counts); ``make fuzz`` runs many more examples (``PRT_FUZZ_EXAMPLES``), and with ``PRT_FUZZ_SEED``
+new scenes drawn from that seed. What it found is named in H71–H76 (a renamed caster made bakes
+stale; faceless meshes in the selection stopped bakes and Add Lightmap UV; a caster duplicated in
+place, both renamed, made the bake up to date; an older texel bake's light image made outside a
+guarded change; a join with a corner bake called "damage"; a renamed edited bake shadowed by
+itself).
 """
 
 import os
 import re
 
 import bpy
+import hypothesis
 import numpy as np
 from bpy_scenes import add_mesh, file_state, in_new_collection, new_material, select_only, uniform_world
 from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 
 EXAMPLES = int(os.environ.get("PRT_FUZZ_EXAMPLES", "12"))
+# the fixed corpus, unless PRT_FUZZ_SEED asks for new scenes (``PRT_FUZZ_SEED=7 make fuzz``: what found H73–H76)
+SEED = os.environ.get("PRT_FUZZ_SEED")
+DERANDOMIZE = SEED is None
+SEEDED = hypothesis.seed(int(SEED)) if SEED else (lambda test: test)
 PROP = st.fixed_dictionaries({
     "kind": st.sampled_from(["grid", "cube", "uv_sphere", "monkey"]),
     "x": st.floats(-2, 2), "rest": st.booleans(), "turn": st.floats(-3.2, 3.2),
@@ -358,8 +365,9 @@ def _check_kept(op, was, after, shared):
 PHASES = [p for p in Phase if p != Phase.shrink or os.environ.get("PRT_FUZZ_SHRINK")]
 
 
-@settings(max_examples=EXAMPLES, derandomize=True, deadline=None, suppress_health_check=list(HealthCheck),
+@settings(max_examples=EXAMPLES, derandomize=DERANDOMIZE, deadline=None, suppress_health_check=list(HealthCheck),
           phases=PHASES)
+@SEEDED
 @given(props=st.lists(PROP, min_size=1, max_size=3), extras=EXTRAS, ops=OPS)
 def test_generated_scenes_keep_every_invariant(addon, tmp_path_factory, props, extras, ops):
     bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
@@ -458,8 +466,9 @@ def _built_by_hand():
         obj.data, obj.matrix_world = me, ((1, 0, 0, 0), (0, 1, 0, 0), (0, 0, 1, 0), (0, 0, 0, 1))
 
 
-@settings(max_examples=max(4, EXAMPLES // 2), derandomize=True, deadline=None,
+@settings(max_examples=max(4, EXAMPLES // 2), derandomize=DERANDOMIZE, deadline=None,
           suppress_health_check=list(HealthCheck), phases=PHASES)
+@SEEDED
 @given(props=st.lists(PROP.filter(lambda p: p["subsurf"] != "on"), min_size=1, max_size=2),
        rig=st.booleans(), occluder=st.sampled_from([None, "collection instance", "vertex instances"]))
 def test_generated_bakes_equal_the_same_geometry_built_by_hand(addon, props, rig, occluder):

@@ -125,7 +125,7 @@ def texel_costs():
 
     import bpy
     import devext
-    from bpy_scenes import copper_plane_under_sphere, uniform_world
+    from bpy_scenes import add_mesh, new_material, select_only, uniform_world
 
     name, _ = devext.enable_checkout(Path(os.environ["BLENDER_USER_RESOURCES"]).parent, "prt_bench")
     tg = devext.submodule(name, "operators.kinds.texel_glossy")
@@ -138,7 +138,13 @@ def texel_costs():
         scene = bpy.context.scene
         uniform_world(scene)
         bpy.ops.prt.project_world()
-        plane = copper_plane_under_sphere()
+        add_mesh("uv_sphere", segments=32, ring_count=16, radius=0.4, location=(0.3, -0.2, 0.6))
+        plane = add_mesh("plane", size=3)
+        copper = new_material("Copper")
+        p = copper.node_tree.nodes["Principled BSDF"]
+        p.inputs["Metallic"].default_value, p.inputs["Roughness"].default_value = 1.0, 0.7
+        plane.data.materials.append(copper)
+        select_only(plane)
         t = time.perf_counter()
         bpy.ops.prt.bake(mode="GLOSSY", degree=degree, samples=256, target="TEXELS", resolution=256)
         bake_s = time.perf_counter() - t

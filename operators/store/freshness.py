@@ -67,10 +67,15 @@ def _same_world(recorded, current) -> bool:
     return bool(np.all(np.abs(np.subtract(recorded, current)) <= WORLD_TOLERANCE * size * scale))
 
 
+def _own_name(obj, depends) -> str:
+    """The name the record lists the object itself under: the one it was baked with (an object that
+    has that name since a rename is another one); records from before it: its name now."""
+    return depends.get("own", obj.name_full)
+
+
 def _other_casters(obj, depends) -> set:
-    """The names the record lists but for the object's own (under the name it was baked with: an
-    object that has its old name since a rename is another one)."""
-    return set(depends.get("casting_names", [])) - {depends.get("own", obj.name_full)}
+    """The names the record lists but for the object's own."""
+    return set(depends.get("casting_names", [])) - {_own_name(obj, depends)}
 
 
 def _new_casters(obj, depends, objects_by_name) -> list:
@@ -92,7 +97,7 @@ def _new_casters(obj, depends, objects_by_name) -> list:
 def _recorded_casters(obj, depends, depsgraph, objects_by_name) -> tuple:
     """The recorded casters' digests missing from the scene (deleted or renamed; one entry each:
     two identical casters are two), and whether one present under its name changed."""
-    missing, changed, own = Counter(), False, depends.get("own", obj.name_full)  # its own entry: not a caster
+    missing, changed, own = Counter(), False, _own_name(obj, depends)  # its own entry: not a caster
     for name, digest in zip(depends.get("casting_names", []), depends.get("casting_digests", [])):
         if name == own:
             continue
